@@ -1,0 +1,463 @@
+//! Dense layers, activations and initialisers, each with forward, VJP and JVP.
+//!
+//! A dense layer computes `y = act(x · Wᵀ + b)` for a row-major batch `x` of shape
+//! `[n, in]`; `weight` has PyTorch's shape `[out, in]`, so a saved model loads into
+//! `torch.nn.Linear` unchanged.
+//!
+//! ```
+//! use dme::layer::{Activation, Dense};
+//! use ndarray::array;
+//! let w = array![[1.0, -1.0], [0.5, 2.0]];
+//! let b = array![0.0, -1.0];
+//! let dense = Dense::new(w.view(), b.view(), Activation::Relu)?;
+//! let y = dense.forward(array![[2.0, 1.0]].view())?;
+//! assert_eq!(y, array![[1.0, 2.0]]);
+//! # Ok::<(), dme::Error>(())
+//! ```
+//!
+//! Derivatives are taken from the layer's *output* `y` (relu: `y > 0`; leaky relu: `y > 0`
+//! gives 1, else the slope; tanh: `1 - y²`; elu: `y > 0` gives 1, else `y + alpha`), so a
+//! forward pass stores one array per layer. At a kink (pre-activation exactly 0) the
+//! derivative used is the left one.
+
+use crate::error::{Error, Result};
+use crate::kernel::{matmul, Strides};
+use crate::Scalar;
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut2};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal, Uniform};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// An elementwise nonlinearity. Written in specs as `"identity"`, `"relu"`, `"tanh"`,
+/// `"leaky_relu"` (slope 0.2, TensorFlow's default that the original code used),
+/// `"leaky_relu(0.01)"`, `"elu"` (alpha 1) or `"elu(0.5)"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Activation {
+    /// `x`.
+    Identity,
+    /// `max(x, 0)`.
+    Relu,
+    /// `x` for `x > 0`, else `slope * x`; slope in `[0, 1]`.
+    LeakyRelu(f64),
+    /// `tanh(x)`.
+    Tanh,
+    /// `x` for `x > 0`, else `alpha * (exp(x) - 1)`; alpha > 0.
+    Elu(f64),
+}
+
+impl Activation {
+    /// Leaky relu with TensorFlow's default slope 0.2, as used by the paper's code.
+    pub const LEAKY_RELU: Activation = Activation::LeakyRelu(0.2);
+
+    fn validate(self) -> std::result::Result<Self, String> {
+        match self {
+            Activation::LeakyRelu(s) if !(0.0..=1.0).contains(&s) => {
+                Err(format!("leaky_relu slope must be in [0, 1], got {s}"))
+            }
+            Activation::Elu(a) if !(a > 0.0 && a.is_finite()) => Err(format!("elu alpha must be > 0, got {a}")),
+            a => Ok(a),
+        }
+    }
+
+    /// Applies the activation in place.
+    pub fn apply<F: Scalar>(self, xs: &mut [F]) {
+        match self {
+            Activation::Identity => {}
+            Activation::Relu => xs.iter_mut().for_each(|v| *v = v.max(F::zero())),
+            Activation::LeakyRelu(s) => {
+                let s = F::cast_from(s);
+                xs.iter_mut().for_each(|v| *v = if *v > F::zero() { *v } else { *v * s });
+            }
+            Activation::Tanh => xs.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Elu(a) => {
+                let a = F::cast_from(a);
+                xs.iter_mut().for_each(|v| *v = if *v > F::zero() { *v } else { a * v.exp_m1() });
+            }
+        }
+    }
+
+    /// Multiplies `d` by the derivative at the points whose outputs are `y`.
+    pub fn scale_by_derivative<F: Scalar>(self, y: &[F], d: &mut [F]) {
+        debug_assert_eq!(y.len(), d.len());
+        match self {
+            Activation::Identity => {}
+            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { F::zero() }),
+            Activation::LeakyRelu(s) => {
+                let s = F::cast_from(s);
+                d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * s });
+            }
+            Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * (F::one() - y * y)),
+            Activation::Elu(a) => {
+                let a = F::cast_from(a);
+                d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * (y + a) });
+            }
+        }
+    }
+
+    /// Adds the bias row to every row of `y` and applies the activation, in one pass.
+    pub(crate) fn bias_apply<F: Scalar>(self, y: &mut [F], bias: &[F]) {
+        let d = bias.len();
+        if d == 0 {
+            return;
+        }
+        for row in y.chunks_exact_mut(d) {
+            row.iter_mut().zip(bias).for_each(|(v, &b)| *v = *v + b);
+            self.apply(row);
+        }
+    }
+}
+
+impl fmt::Display for Activation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Activation::Identity => write!(f, "identity"),
+            Activation::Relu => write!(f, "relu"),
+            Activation::LeakyRelu(s) => write!(f, "leaky_relu({s})"),
+            Activation::Tanh => write!(f, "tanh"),
+            Activation::Elu(a) => write!(f, "elu({a})"),
+        }
+    }
+}
+
+/// Splits `"name(1.5)"` into `("name", Some(1.5))` and `"name"` into `("name", None)`.
+fn parse_call(what: &'static str, s: &str) -> Result<(String, Option<f64>)> {
+    let err = |reason: String| Error::Parse { what, text: s.to_string(), reason };
+    let t = s.trim();
+    match t.find('(') {
+        None => Ok((t.to_ascii_lowercase(), None)),
+        Some(i) => {
+            let inner = t[i + 1..].strip_suffix(')').ok_or_else(|| err("missing ')'".into()))?;
+            let v: f64 = inner.trim().parse().map_err(|_| err(format!("{inner:?} is not a number")))?;
+            Ok((t[..i].trim().to_ascii_lowercase(), Some(v)))
+        }
+    }
+}
+
+impl FromStr for Activation {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let (name, arg) = parse_call("activation", s)?;
+        let a = match (name.as_str(), arg) {
+            ("identity" | "linear", None) => Activation::Identity,
+            ("relu", None) => Activation::Relu,
+            ("tanh", None) => Activation::Tanh,
+            ("leaky_relu", a) => Activation::LeakyRelu(a.unwrap_or(0.2)),
+            ("elu", a) => Activation::Elu(a.unwrap_or(1.0)),
+            _ => {
+                return Err(Error::Parse {
+                    what: "activation",
+                    text: s.into(),
+                    reason: "expected identity, relu, tanh, leaky_relu, leaky_relu(SLOPE), elu or elu(ALPHA)".into(),
+                })
+            }
+        };
+        a.validate().map_err(|reason| Error::Parse { what: "activation", text: s.into(), reason })
+    }
+}
+
+impl TryFrom<String> for Activation {
+    type Error = Error;
+    fn try_from(s: String) -> Result<Self> {
+        s.parse()
+    }
+}
+impl From<Activation> for String {
+    fn from(a: Activation) -> String {
+        a.to_string()
+    }
+}
+
+/// How a weight matrix `[out, in]` is initialised (biases start at zero). Written in specs as
+/// `"normc(1.0)"`, `"orthogonal(1.414)"`, `"xavier"` or `"zeros"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Init {
+    /// Gaussian, then each output unit's weight vector (a row here, a column of TensorFlow's
+    /// `[in, out]` matrix) scaled to this norm: the baselines `normc_initializer`.
+    NormalizedColumns(f64),
+    /// A random orthogonal matrix (orthonormal rows or columns, whichever is fewer) times the gain.
+    Orthogonal(f64),
+    /// Glorot uniform: U(-a, a), a = sqrt(6 / (in + out)).
+    Xavier,
+    /// All zeros.
+    Zeros,
+}
+
+impl Init {
+    /// Fills `w` (`[out, in]`) from `rng`.
+    pub fn fill<F: Scalar, R: Rng + ?Sized>(self, mut w: ArrayViewMut2<F>, rng: &mut R) {
+        let (out, inp) = w.dim();
+        match self {
+            Init::Zeros => w.fill(F::zero()),
+            Init::Xavier => {
+                let a = (6.0 / (out + inp).max(1) as f64).sqrt();
+                let u = Uniform::new(-a, a).expect("finite bounds");
+                w.iter_mut().for_each(|v| *v = F::cast_from(u.sample(rng)));
+            }
+            Init::NormalizedColumns(scale) => {
+                for mut row in w.rows_mut() {
+                    let g: Vec<f64> = (0..inp).map(|_| StandardNormal.sample(rng)).collect();
+                    let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
+                    row.iter_mut().zip(&g).for_each(|(v, x)| *v = F::cast_from(scale * x / norm));
+                }
+            }
+            Init::Orthogonal(gain) => {
+                // Modified Gram-Schmidt on the columns of a tall Gaussian matrix.
+                let (rows, cols) = (out.max(inp), out.min(inp));
+                let mut q: Vec<Vec<f64>> =
+                    (0..cols).map(|_| (0..rows).map(|_| StandardNormal.sample(rng)).collect()).collect();
+                for j in 0..cols {
+                    for p in 0..j {
+                        let d: f64 = (0..rows).map(|i| q[j][i] * q[p][i]).sum();
+                        for i in 0..rows {
+                            q[j][i] -= d * q[p][i];
+                        }
+                    }
+                    let n = q[j].iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
+                    q[j].iter_mut().for_each(|x| *x /= n);
+                }
+                for o in 0..out {
+                    for i in 0..inp {
+                        let v = if out >= inp { q[i][o] } else { q[o][i] };
+                        w[[o, i]] = F::cast_from(gain * v);
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl fmt::Display for Init {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Init::NormalizedColumns(s) => write!(f, "normc({s})"),
+            Init::Orthogonal(g) => write!(f, "orthogonal({g})"),
+            Init::Xavier => write!(f, "xavier"),
+            Init::Zeros => write!(f, "zeros"),
+        }
+    }
+}
+
+impl FromStr for Init {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let (name, arg) = parse_call("initialiser", s)?;
+        let bad = |reason: &str| Error::Parse { what: "initialiser", text: s.into(), reason: reason.into() };
+        let check = |v: f64| if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(bad("the scale must be finite and >= 0")) };
+        match (name.as_str(), arg) {
+            ("normc", a) => Ok(Init::NormalizedColumns(check(a.unwrap_or(1.0))?)),
+            ("orthogonal", a) => Ok(Init::Orthogonal(check(a.unwrap_or(1.0))?)),
+            ("xavier" | "glorot", None) => Ok(Init::Xavier),
+            ("zeros", None) => Ok(Init::Zeros),
+            _ => Err(bad("expected normc(SCALE), orthogonal(GAIN), xavier or zeros")),
+        }
+    }
+}
+
+impl TryFrom<String> for Init {
+    type Error = Error;
+    fn try_from(s: String) -> Result<Self> {
+        s.parse()
+    }
+}
+impl From<Init> for String {
+    fn from(i: Init) -> String {
+        i.to_string()
+    }
+}
+
+/// Where one dense layer's weight and bias sit in a flat parameter buffer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct DenseSlot {
+    pub weight: usize,
+    pub bias: usize,
+    pub din: usize,
+    pub dout: usize,
+    pub act: Activation,
+}
+
+impl DenseSlot {
+    pub fn weight<'a, F>(&self, p: &'a [F]) -> &'a [F] {
+        &p[self.weight..self.weight + self.din * self.dout]
+    }
+    pub fn bias<'a, F>(&self, p: &'a [F]) -> &'a [F] {
+        &p[self.bias..self.bias + self.dout]
+    }
+
+    /// `y = act(x Wᵀ + b)` for `n` rows; `y` is resized (keeping its allocation).
+    pub fn forward<F: Scalar>(&self, p: &[F], x: &[F], n: usize, y: &mut Vec<F>) {
+        y.resize(n * self.dout, F::zero());
+        matmul(n, self.dout, self.din, x, Strides::rows(self.din), self.weight(p), Strides::transposed(self.din), y, self.dout, false);
+        self.act.bias_apply(y, self.bias(p));
+    }
+
+    /// Reverse mode. On entry `dy` holds dL/dy; on exit dL/d(pre-activation). Accumulates
+    /// dL/dW and dL/db into `grad` (at the layer's offsets) and writes dL/dx into `dx`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward<F: Scalar>(&self, p: &[F], x: &[F], y: &[F], dy: &mut [F], n: usize, grad: &mut [F], dx: Option<&mut Vec<F>>) {
+        self.act.scale_by_derivative(y, dy);
+        let (din, dout) = (self.din, self.dout);
+        // dW [out, in] += dpreᵀ [out, n] · x [n, in]
+        matmul(dout, din, n, dy, Strides::transposed(dout), x, Strides::rows(din), &mut grad[self.weight..self.weight + dout * din], din, true);
+        let gb = &mut grad[self.bias..self.bias + dout];
+        for row in dy.chunks_exact(dout) {
+            gb.iter_mut().zip(row).for_each(|(g, &d)| *g = *g + d);
+        }
+        if let Some(dx) = dx {
+            dx.resize(n * din, F::zero());
+            matmul(n, din, dout, dy, Strides::rows(dout), self.weight(p), Strides::rows(din), dx, din, false);
+        }
+    }
+
+    /// Forward mode: `dy = act'(·) ⊙ (dx Wᵀ + x dWᵀ + db)` with the parameter tangent `tp`
+    /// (a whole flat tangent buffer) and an optional input tangent `dx`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn jvp<F: Scalar>(&self, p: &[F], tp: &[F], x: &[F], y: &[F], dx: Option<&[F]>, n: usize, dy: &mut Vec<F>) {
+        let (din, dout) = (self.din, self.dout);
+        dy.resize(n * dout, F::zero());
+        matmul(n, dout, din, x, Strides::rows(din), self.weight(tp), Strides::transposed(din), dy, dout, false);
+        if let Some(dx) = dx {
+            matmul(n, dout, din, dx, Strides::rows(din), self.weight(p), Strides::transposed(din), dy, dout, true);
+        }
+        Activation::Identity.bias_apply(dy, self.bias(tp));
+        self.act.scale_by_derivative(y, dy);
+    }
+}
+
+/// A dense layer over borrowed weights: the per-layer API (the networks keep their parameters
+/// in one flat buffer and use the same kernels).
+#[derive(Clone, Debug)]
+pub struct Dense<'a, F> {
+    weight: ArrayView2<'a, F>,
+    bias: ArrayView1<'a, F>,
+    activation: Activation,
+}
+
+/// Gradients of a dense layer (VJP output).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DenseGrads<F> {
+    /// dL/dx, `[n, in]`.
+    pub x: Array2<F>,
+    /// dL/dW, `[out, in]`.
+    pub weight: Array2<F>,
+    /// dL/db, `[out]`.
+    pub bias: Array1<F>,
+}
+
+impl<'a, F: Scalar> Dense<'a, F> {
+    /// Checks that `bias` has `weight.nrows()` entries.
+    pub fn new(weight: ArrayView2<'a, F>, bias: ArrayView1<'a, F>, activation: Activation) -> Result<Self> {
+        if bias.len() != weight.nrows() {
+            return Err(Error::Shape { what: "dense bias".into(), expected: vec![weight.nrows()], found: vec![bias.len()] });
+        }
+        Ok(Dense { weight, bias, activation })
+    }
+    fn slot(&self) -> (DenseSlot, Vec<F>) {
+        let (dout, din) = self.weight.dim();
+        let mut p: Vec<F> = self.weight.iter().copied().collect();
+        p.extend(self.bias.iter().copied());
+        (DenseSlot { weight: 0, bias: dout * din, din, dout, act: self.activation }, p)
+    }
+    fn check_x(&self, what: &str, x: &ArrayView2<F>, n: usize) -> Result<Vec<F>> {
+        if x.dim() != (n, self.weight.ncols()) {
+            return Err(Error::Shape { what: what.into(), expected: vec![n, self.weight.ncols()], found: x.shape().to_vec() });
+        }
+        Ok(x.iter().copied().collect())
+    }
+    /// `act(x Wᵀ + b)`.
+    pub fn forward(&self, x: ArrayView2<F>) -> Result<Array2<F>> {
+        let n = x.nrows();
+        let xs = self.check_x("dense input", &x, n)?;
+        let (slot, p) = self.slot();
+        let mut y = Vec::new();
+        slot.forward(&p, &xs, n, &mut y);
+        Ok(Array2::from_shape_vec((n, slot.dout), y).expect("shape"))
+    }
+    /// Reverse mode: given the input `x`, the output `y` of [`Dense::forward`] and the output
+    /// cotangent `dy`, the gradients with respect to `x`, the weight and the bias.
+    pub fn vjp(&self, x: ArrayView2<F>, y: ArrayView2<F>, dy: ArrayView2<F>) -> Result<DenseGrads<F>> {
+        let n = x.nrows();
+        let xs = self.check_x("dense input", &x, n)?;
+        let (slot, p) = self.slot();
+        let want = [n, slot.dout];
+        for (what, a) in [("dense output", &y), ("dense output cotangent", &dy)] {
+            if a.shape() != want {
+                return Err(Error::Shape { what: what.into(), expected: want.to_vec(), found: a.shape().to_vec() });
+            }
+        }
+        let ys: Vec<F> = y.iter().copied().collect();
+        let mut d: Vec<F> = dy.iter().copied().collect();
+        let mut g = vec![F::zero(); p.len()];
+        let mut dx = Vec::new();
+        slot.backward(&p, &xs, &ys, &mut d, n, &mut g, Some(&mut dx));
+        let bias = Array1::from(g.split_off(slot.bias));
+        Ok(DenseGrads {
+            x: Array2::from_shape_vec((n, slot.din), dx).expect("shape"),
+            weight: Array2::from_shape_vec((slot.dout, slot.din), g).expect("shape"),
+            bias,
+        })
+    }
+    /// Forward mode: the output tangent for tangents of the input, weight and bias.
+    pub fn jvp(&self, x: ArrayView2<F>, y: ArrayView2<F>, dx: ArrayView2<F>, dweight: ArrayView2<F>, dbias: ArrayView1<F>) -> Result<Array2<F>> {
+        let n = x.nrows();
+        let xs = self.check_x("dense input", &x, n)?;
+        let dxs = self.check_x("dense input tangent", &dx, n)?;
+        let (slot, p) = self.slot();
+        if dweight.dim() != self.weight.dim() || dbias.len() != slot.dout {
+            return Err(Error::Shape { what: "dense parameter tangent".into(), expected: vec![slot.dout, slot.din], found: dweight.shape().to_vec() });
+        }
+        let mut tp: Vec<F> = dweight.iter().copied().collect();
+        tp.extend(dbias.iter().copied());
+        let ys: Vec<F> = y.iter().copied().collect();
+        if ys.len() != n * slot.dout {
+            return Err(Error::Shape { what: "dense output".into(), expected: vec![n, slot.dout], found: y.shape().to_vec() });
+        }
+        let mut dy = Vec::new();
+        slot.jvp(&p, &tp, &xs, &ys, Some(&dxs), n, &mut dy);
+        Ok(Array2::from_shape_vec((n, slot.dout), dy).expect("shape"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn parse_and_print_round_trip() {
+        for s in ["identity", "relu", "tanh", "leaky_relu(0.2)", "elu(1)"] {
+            let a: Activation = s.parse().unwrap();
+            assert_eq!(a.to_string().parse::<Activation>().unwrap(), a);
+        }
+        assert_eq!("leaky_relu".parse::<Activation>().unwrap(), Activation::LeakyRelu(0.2));
+        let e = "leaky_relu(-1)".parse::<Activation>().unwrap_err().to_string();
+        assert!(e.contains("slope must be in [0, 1]"), "{e}");
+        let e = "swish".parse::<Activation>().unwrap_err().to_string();
+        assert!(e.contains("expected identity, relu"), "{e}");
+        assert_eq!("normc(0.01)".parse::<Init>().unwrap(), Init::NormalizedColumns(0.01));
+        assert!("normc(x)".parse::<Init>().unwrap_err().to_string().contains("is not a number"));
+    }
+
+    #[test]
+    fn initialisers_have_their_defining_property() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut w = Array2::<f64>::zeros((4, 7));
+        Init::NormalizedColumns(0.5).fill(w.view_mut(), &mut rng);
+        for r in w.rows() {
+            assert!((r.dot(&r).sqrt() - 0.5).abs() < 1e-12);
+        }
+        for (o, i) in [(4, 7), (7, 4), (5, 5)] {
+            let mut w = Array2::<f64>::zeros((o, i));
+            Init::Orthogonal(2.0).fill(w.view_mut(), &mut rng);
+            let g = if o <= i { w.dot(&w.t()) } else { w.t().dot(&w) };
+            let eye = Array2::<f64>::eye(o.min(i)) * 4.0;
+            assert!((g - eye).iter().all(|x| x.abs() < 1e-10));
+        }
+        Init::Xavier.fill(w.view_mut(), &mut rng);
+        let a = (6.0f64 / 11.0).sqrt();
+        assert!(w.iter().all(|x| x.abs() <= a));
+    }
+}

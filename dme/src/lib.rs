@@ -1,0 +1,53 @@
+//! # dme: deep M-embeddings
+//!
+//! Permutation-invariant networks on sets, after Hüttenrauch, Šošić and Neumann, "Deep
+//! M-embeddings for robot swarms" (Section 3): every element of a set goes through the same
+//! feature network phi, and a pooling — mean (eq. 7), max (eq. 8) or softmax with a learnable
+//! temperature per feature (eq. 9), plus sum, min and concatenations of them — turns the set
+//! into one vector, whatever the number or order of its elements. A [`SetNetwork`] (Fig. 4)
+//! combines several such embeddings with a flat input and a head MLP.
+//!
+//! Every layer and every network has hand-written, exactly tested derivatives in both modes:
+//! reverse ([`SetNetwork::vjp`]) and forward ([`SetNetwork::jvp`]), with all parameters in one
+//! flat buffer ([`params`]), so second-order methods such as TRPO's Fisher-vector products
+//! are `J^T M J v`.
+//!
+//! ```
+//! use dme::{pool::Pooling, EmbeddingSpec, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+//! use dme::network::HeadSpec;
+//! use ndarray::array;
+//! use rand::SeedableRng;
+//!
+//! let spec = SetNetworkSpec {
+//!     sets: vec![EmbeddingSpec::new("points", 2, vec![32], vec![Pooling::Softmax])],
+//!     flat: None,
+//!     head: Some(HeadSpec { widths: vec![32], output_dim: 1, ..toml::from_str("output_dim = 1").unwrap() }),
+//! };
+//! let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
+//! let x = SetBatch::new(array![[0.0, 1.0], [2.0, 3.0], [4.0, 5.0]], vec![0, 2, 3])?;
+//! let y = net.forward(&NetworkInput::new(vec![x], None)?)?;
+//! assert_eq!(y.dim(), (2, 1));
+//! # Ok::<(), dme::Error>(())
+//! ```
+
+#![warn(missing_docs)]
+
+pub mod embedding;
+pub mod error;
+mod kernel;
+pub mod layer;
+pub mod network;
+pub mod optim;
+pub mod params;
+pub mod pool;
+mod scalar;
+pub mod set;
+#[cfg(feature = "testing")]
+pub mod testing;
+
+pub use embedding::{BetaInit, EmbeddingSpec, MEmbedding};
+pub use error::{Error, Result, SetError};
+pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, SetNetworkSpec, Tape, Workspace};
+pub use pool::Pooling;
+pub use scalar::Scalar;
+pub use set::{SetBatch, SetBatchBuilder};

@@ -1,0 +1,105 @@
+//! Adam over a flat parameter buffer (Kingma & Ba, 2015), with bias correction.
+//!
+//! ```
+//! use dme::optim::{Adam, AdamConfig};
+//! let mut adam = Adam::new(AdamConfig { lr: 0.1, ..AdamConfig::default() }, 1)?;
+//! let mut x = vec![3.0f64];
+//! for _ in 0..200 {
+//!     let g = vec![2.0 * x[0]]; // d/dx x²
+//!     adam.step(&mut x, &g)?;
+//! }
+//! assert!(x[0].abs() < 0.05);
+//! # Ok::<(), dme::Error>(())
+//! ```
+
+use crate::error::{check_finite, Error, Result};
+use crate::Scalar;
+use serde::{Deserialize, Serialize};
+
+/// Adam's hyperparameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamConfig {
+    /// Step size (1e-3 in the paper's value-function fit).
+    pub lr: f64,
+    /// Decay of the first-moment average.
+    pub beta1: f64,
+    /// Decay of the second-moment average.
+    pub beta2: f64,
+    /// Added to the root of the second moment.
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+    }
+}
+
+impl AdamConfig {
+    fn validate(&self) -> Result<()> {
+        let bad = |name, value: f64, reason| Err(Error::Hyperparameter { name, value: value.to_string(), reason });
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return bad("lr", self.lr, "must be finite and > 0");
+        }
+        if !(0.0..1.0).contains(&self.beta1) {
+            return bad("beta1", self.beta1, "must be in [0, 1)");
+        }
+        if !(0.0..1.0).contains(&self.beta2) {
+            return bad("beta2", self.beta2, "must be in [0, 1)");
+        }
+        if !(self.eps > 0.0 && self.eps.is_finite()) {
+            return bad("eps", self.eps, "must be finite and > 0");
+        }
+        Ok(())
+    }
+}
+
+/// Adam's state: the moment estimates and the step count (serialisable for checkpoints).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Adam {
+    config: AdamConfig,
+    m: Vec<f64>,
+    v: Vec<f64>,
+    t: u64,
+}
+
+impl Adam {
+    /// A fresh optimiser for `n` parameters; rejects invalid settings.
+    pub fn new(config: AdamConfig, n: usize) -> Result<Self> {
+        config.validate()?;
+        Ok(Adam { config, m: vec![0.0; n], v: vec![0.0; n], t: 0 })
+    }
+    /// The settings.
+    pub fn config(&self) -> &AdamConfig {
+        &self.config
+    }
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.t
+    }
+    /// One descent step on `params` along the gradient `grad`. Rejects a gradient of the wrong
+    /// length or with non-finite values, leaving everything unchanged.
+    pub fn step<F: Scalar>(&mut self, params: &mut [F], grad: &[F]) -> Result<()> {
+        if params.len() != self.m.len() || grad.len() != self.m.len() {
+            return Err(Error::Shape {
+                what: "Adam parameters / gradient".into(),
+                expected: vec![self.m.len()],
+                found: vec![params.len(), grad.len()],
+            });
+        }
+        check_finite("gradient", grad)?;
+        self.t += 1;
+        let c = &self.config;
+        let b1t = 1.0 - c.beta1.powi(self.t.min(i32::MAX as u64) as i32);
+        let b2t = 1.0 - c.beta2.powi(self.t.min(i32::MAX as u64) as i32);
+        let step = c.lr * b2t.sqrt() / b1t;
+        for ((p, &g), (m, v)) in params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(self.v.iter_mut())) {
+            let g = g.as_f64();
+            *m = c.beta1 * *m + (1.0 - c.beta1) * g;
+            *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
+            *p = F::cast_from(p.as_f64() - step * *m / (v.sqrt() + c.eps * b2t.sqrt()));
+        }
+        Ok(())
+    }
+}

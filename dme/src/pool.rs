@@ -1,0 +1,436 @@
+//! Poolings over sets: mean (eq. 7), max (eq. 8), softmax with a per-feature temperature
+//! beta (eq. 9), sum and min; each with forward, VJP and JVP. A *multi-pooling* is a list of
+//! poolings whose outputs are concatenated in list order, all computed from one feature pass.
+//!
+//! ```
+//! use dme::{pool::{self, Pooling}, SetBatch};
+//! use ndarray::array;
+//! let x = SetBatch::new(array![[1.0, 4.0], [3.0, 2.0], [5.0, 5.0]], vec![0, 2, 3, 3])?;
+//! let y = pool::forward(&[Pooling::Mean, Pooling::Max], &x, None)?;
+//! assert_eq!(y, array![[2.0, 3.0, 3.0, 4.0], [5.0, 5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 0.0]]);
+//! # Ok::<(), dme::Error>(())
+//! ```
+//!
+//! Conventions:
+//! - An empty set pools to zeros, with zero gradients.
+//! - Ties: where several elements share the maximum (minimum) of a feature, the cotangent of
+//!   that feature is split evenly among them, and the JVP is the mean of their tangents, so
+//!   VJP and JVP stay transposes of each other.
+//! - Softmax subtracts, per set and feature, the maximum of `beta_j * phi_ij` before `exp`,
+//!   so it stays finite for any finite beta (tested to |beta| = 1e4). Negative beta weights the
+//!   smallest values: beta → -∞ gives the min, beta → 0 the mean, beta → +∞ the max. For
+//!   beta > 0: `max - m <= (N - 1) / (e * beta)`.
+
+use crate::error::{Error, Result};
+use crate::set::SetBatch;
+use crate::Scalar;
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// One pooling of a set's feature vectors into one vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pooling {
+    /// Mean over the elements (eq. 7).
+    Mean,
+    /// Elementwise maximum (eq. 8).
+    Max,
+    /// Softmax-weighted mean with a learnable temperature per feature (eq. 9).
+    Softmax,
+    /// Sum over the elements.
+    Sum,
+    /// Elementwise minimum.
+    Min,
+}
+
+impl fmt::Display for Pooling {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Pooling::Mean => "mean",
+            Pooling::Max => "max",
+            Pooling::Softmax => "softmax",
+            Pooling::Sum => "sum",
+            Pooling::Min => "min",
+        })
+    }
+}
+
+/// Where one pooling reads and writes inside a tile (all row-major).
+pub(crate) struct PoolIo<'a, F> {
+    /// Feature rows of the tile's sets, `[rows, d]`.
+    pub h: &'a [F],
+    pub d: usize,
+    /// `t + 1` offsets into `h` (global offsets are fine: `offsets[0]` is subtracted).
+    pub offsets: &'a [usize],
+    /// The temperatures (softmax only).
+    pub beta: &'a [F],
+    /// Row stride and column of this pooling's block in the output matrix.
+    pub stride: usize,
+    pub col: usize,
+}
+
+impl<F: Scalar> PoolIo<'_, F> {
+    fn rows(&self, s: usize) -> (usize, usize) {
+        (self.offsets[s] - self.offsets[0], self.offsets[s + 1] - self.offsets[0])
+    }
+    fn n_sets(&self) -> usize {
+        self.offsets.len() - 1
+    }
+    fn block(&self, s: usize) -> std::ops::Range<usize> {
+        s * self.stride + self.col..s * self.stride + self.col + self.d
+    }
+}
+
+impl Pooling {
+    /// Forward: writes each set's pooled vector into `out`; for softmax, `w` (same size as
+    /// `h`) receives the weights.
+    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F]) {
+        let d = io.d;
+        for s in 0..io.n_sets() {
+            let (r0, r1) = io.rows(s);
+            let n = r1 - r0;
+            let o = &mut out[io.block(s)];
+            if n == 0 {
+                o.fill(F::zero());
+                continue;
+            }
+            let hs = &io.h[r0 * d..r1 * d];
+            match self {
+                Pooling::Mean | Pooling::Sum => {
+                    o.fill(F::zero());
+                    for row in hs.chunks_exact(d) {
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = *a + b);
+                    }
+                    if self == Pooling::Mean {
+                        let inv = F::one() / F::cast_from(n as f64);
+                        o.iter_mut().for_each(|a| *a = *a * inv);
+                    }
+                }
+                Pooling::Max => {
+                    o.copy_from_slice(&hs[..d]);
+                    for row in hs.chunks_exact(d).skip(1) {
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = if b > *a { b } else { *a });
+                    }
+                }
+                Pooling::Min => {
+                    o.copy_from_slice(&hs[..d]);
+                    for row in hs.chunks_exact(d).skip(1) {
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = if b < *a { b } else { *a });
+                    }
+                }
+                Pooling::Softmax => {
+                    let ws = &mut w[r0 * d..r1 * d];
+                    let beta = io.beta;
+                    // o temporarily holds max_i beta_j h_ij
+                    o.iter_mut().zip(beta).zip(&hs[..d]).for_each(|((a, &b), &h)| *a = b * h);
+                    for row in hs.chunks_exact(d).skip(1) {
+                        o.iter_mut().zip(beta).zip(row).for_each(|((a, &b), &h)| {
+                            let z = b * h;
+                            *a = if z > *a { z } else { *a }
+                        });
+                    }
+                    for (wr, hr) in ws.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
+                        wr.iter_mut().zip(hr).zip(beta).zip(o.iter()).for_each(|(((w, &h), &b), &z)| *w = b * h - z);
+                    }
+                    F::exp_in_place(ws);
+                    // o now holds the normalisers, then the pooled values
+                    o.fill(F::zero());
+                    for wr in ws.chunks_exact(d) {
+                        o.iter_mut().zip(wr).for_each(|(a, &w)| *a = *a + w);
+                    }
+                    let inv: &mut [F] = o;
+                    inv.iter_mut().for_each(|a| *a = F::one() / *a);
+                    for wr in ws.chunks_exact_mut(d) {
+                        wr.iter_mut().zip(inv.iter()).for_each(|(w, &i)| *w = *w * i);
+                    }
+                    o.fill(F::zero());
+                    for (wr, hr) in ws.chunks_exact(d).zip(hs.chunks_exact(d)) {
+                        o.iter_mut().zip(wr).zip(hr).for_each(|((a, &w), &h)| *a = *a + w * h);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Reverse mode: adds dL/dh into `dh` and (softmax) dL/dbeta into `dbeta`, given the
+    /// pooled outputs `out` and the cotangents `g` (both laid out as in [`PoolIo`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backward_tile<F: Scalar>(
+        self,
+        io: &PoolIo<F>,
+        out: &[F],
+        w: &[F],
+        g: &[F],
+        dh: &mut [F],
+        dbeta: &mut [F],
+        scratch: &mut Vec<F>,
+    ) {
+        let d = io.d;
+        for s in 0..io.n_sets() {
+            let (r0, r1) = io.rows(s);
+            let n = r1 - r0;
+            if n == 0 {
+                continue;
+            }
+            let gs = &g[io.block(s)];
+            let hs = &io.h[r0 * d..r1 * d];
+            let dhs = &mut dh[r0 * d..r1 * d];
+            match self {
+                Pooling::Mean | Pooling::Sum => {
+                    let scale = if self == Pooling::Mean { F::one() / F::cast_from(n as f64) } else { F::one() };
+                    for row in dhs.chunks_exact_mut(d) {
+                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a = *a + g * scale);
+                    }
+                }
+                Pooling::Max | Pooling::Min => {
+                    let m = &out[io.block(s)];
+                    tie_shares(hs, m, d, scratch);
+                    for (row, hr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
+                        for j in 0..d {
+                            if hr[j] == m[j] {
+                                row[j] = row[j] + gs[j] * scratch[j];
+                            }
+                        }
+                    }
+                }
+                Pooling::Softmax => {
+                    let m = &out[io.block(s)];
+                    let ws = &w[r0 * d..r1 * d];
+                    let beta = io.beta;
+                    for ((row, hr), wr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
+                        for j in 0..d {
+                            let c = hr[j] - m[j];
+                            row[j] = row[j] + gs[j] * wr[j] * (F::one() + beta[j] * c);
+                            dbeta[j] = dbeta[j] + gs[j] * wr[j] * c * c;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Forward mode: writes the pooled tangent into `dout` (laid out as the output) from the
+    /// feature tangent `dh` and (softmax) the temperature tangent `dbeta`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn jvp_tile<F: Scalar>(
+        self,
+        io: &PoolIo<F>,
+        out: &[F],
+        w: &[F],
+        dh: &[F],
+        dbeta: &[F],
+        dout: &mut [F],
+        scratch: &mut Vec<F>,
+    ) {
+        let d = io.d;
+        for s in 0..io.n_sets() {
+            let (r0, r1) = io.rows(s);
+            let n = r1 - r0;
+            let o = &mut dout[io.block(s)];
+            o.fill(F::zero());
+            if n == 0 {
+                continue;
+            }
+            let hs = &io.h[r0 * d..r1 * d];
+            let dhs = &dh[r0 * d..r1 * d];
+            match self {
+                Pooling::Mean | Pooling::Sum => {
+                    for row in dhs.chunks_exact(d) {
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = *a + b);
+                    }
+                    if self == Pooling::Mean {
+                        let inv = F::one() / F::cast_from(n as f64);
+                        o.iter_mut().for_each(|a| *a = *a * inv);
+                    }
+                }
+                Pooling::Max | Pooling::Min => {
+                    let m = &out[io.block(s)];
+                    tie_shares(hs, m, d, scratch);
+                    for (dr, hr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)) {
+                        for j in 0..d {
+                            if hr[j] == m[j] {
+                                o[j] = o[j] + dr[j] * scratch[j];
+                            }
+                        }
+                    }
+                }
+                Pooling::Softmax => {
+                    let m = &out[io.block(s)];
+                    let ws = &w[r0 * d..r1 * d];
+                    let beta = io.beta;
+                    for ((dr, hr), wr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
+                        for j in 0..d {
+                            let c = hr[j] - m[j];
+                            o[j] = o[j] + wr[j] * (dr[j] * (F::one() + beta[j] * c) + dbeta[j] * c * c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `scratch[j] = 1 / #{i : h_ij == m_j}`: the share of each tied extremum.
+fn tie_shares<F: Scalar>(hs: &[F], m: &[F], d: usize, scratch: &mut Vec<F>) {
+    scratch.clear();
+    scratch.resize(d, F::zero());
+    for hr in hs.chunks_exact(d) {
+        for j in 0..d {
+            if hr[j] == m[j] {
+                scratch[j] = scratch[j] + F::one();
+            }
+        }
+    }
+    scratch.iter_mut().for_each(|c| *c = F::one() / *c);
+}
+
+/// Checks a multi-pooling list: non-empty, no pooling twice.
+pub(crate) fn validate_list(poolings: &[Pooling]) -> std::result::Result<(), String> {
+    if poolings.is_empty() {
+        return Err("the pooling list is empty".into());
+    }
+    for (i, p) in poolings.iter().enumerate() {
+        if poolings[..i].contains(p) {
+            return Err(format!("pooling {p} is listed twice"));
+        }
+    }
+    Ok(())
+}
+
+fn check_beta<F: Scalar>(poolings: &[Pooling], d: usize, beta: Option<ArrayView1<F>>) -> Result<Vec<F>> {
+    validate_list(poolings).map_err(Error::Spec)?;
+    let needs = poolings.contains(&Pooling::Softmax);
+    match (needs, beta) {
+        (true, Some(b)) if b.len() == d => {
+            let v: Vec<F> = b.iter().copied().collect();
+            crate::error::check_finite("beta", &v)?;
+            Ok(v)
+        }
+        (true, Some(b)) => Err(Error::Shape { what: "beta".into(), expected: vec![d], found: vec![b.len()] }),
+        (true, None) => Err(Error::Input("softmax pooling needs beta".into())),
+        (false, _) => Ok(Vec::new()),
+    }
+}
+
+fn io<'a, F: Scalar>(x: &'a SetBatch<F>, beta: &'a [F], k: usize, i: usize) -> PoolIo<'a, F> {
+    PoolIo { h: x.as_slice(), d: x.dim(), offsets: x.offsets(), beta, stride: k * x.dim(), col: i * x.dim() }
+}
+
+/// Pools every set of `x`: output `[n_sets, poolings.len() * dim]`. `beta` (length `dim`) is
+/// required when the list holds [`Pooling::Softmax`].
+pub fn forward<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Array2<F>> {
+    let beta = check_beta(poolings, x.dim(), beta)?;
+    let k = poolings.len();
+    let mut out = vec![F::zero(); x.n_sets() * k * x.dim()];
+    let mut w = vec![F::zero(); x.as_slice().len()];
+    for (i, p) in poolings.iter().enumerate() {
+        p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w);
+    }
+    Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), out).expect("shape"))
+}
+
+/// Reverse mode: given the cotangent of [`forward`]'s output, returns dL/dx (shaped like the
+/// stacked rows) and, when softmax is in the list, dL/dbeta.
+pub fn vjp<F: Scalar>(
+    poolings: &[Pooling],
+    x: &SetBatch<F>,
+    beta: Option<ArrayView1<F>>,
+    cotangent: ArrayView2<F>,
+) -> Result<(Array2<F>, Option<Array1<F>>)> {
+    let y = forward(poolings, x, beta)?;
+    let beta = check_beta(poolings, x.dim(), beta)?;
+    if cotangent.dim() != y.dim() {
+        return Err(Error::Shape { what: "pooling cotangent".into(), expected: y.shape().to_vec(), found: cotangent.shape().to_vec() });
+    }
+    let k = poolings.len();
+    let g: Vec<F> = cotangent.iter().copied().collect();
+    let mut w = vec![F::zero(); x.as_slice().len()];
+    let mut dx = vec![F::zero(); x.as_slice().len()];
+    let mut db = vec![F::zero(); x.dim()];
+    let mut scratch = Vec::new();
+    let out = y.as_slice().expect("standard");
+    for (i, p) in poolings.iter().enumerate() {
+        let io = io(x, &beta, k, i);
+        let mut tmp = vec![F::zero(); out.len()];
+        p.forward_tile(&io, &mut tmp, &mut w);
+        p.backward_tile(&io, out, &w, &g, &mut dx, &mut db, &mut scratch);
+    }
+    let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
+    Ok((dx, poolings.contains(&Pooling::Softmax).then(|| Array1::from(db))))
+}
+
+/// Forward mode: the output tangent for an input tangent `dx` (shaped like the stacked rows)
+/// and, for softmax, a temperature tangent `dbeta` (zero when `None`).
+pub fn jvp<F: Scalar>(
+    poolings: &[Pooling],
+    x: &SetBatch<F>,
+    beta: Option<ArrayView1<F>>,
+    dx: ArrayView2<F>,
+    dbeta: Option<ArrayView1<F>>,
+) -> Result<Array2<F>> {
+    let y = forward(poolings, x, beta)?;
+    let beta = check_beta(poolings, x.dim(), beta)?;
+    if dx.dim() != (x.n_rows(), x.dim()) {
+        return Err(Error::Shape { what: "pooling input tangent".into(), expected: vec![x.n_rows(), x.dim()], found: dx.shape().to_vec() });
+    }
+    let dbeta: Vec<F> = match dbeta {
+        Some(b) if b.len() == x.dim() => b.iter().copied().collect(),
+        Some(b) => return Err(Error::Shape { what: "beta tangent".into(), expected: vec![x.dim()], found: vec![b.len()] }),
+        None => vec![F::zero(); x.dim()],
+    };
+    let k = poolings.len();
+    let dxs: Vec<F> = dx.iter().copied().collect();
+    let mut w = vec![F::zero(); x.as_slice().len()];
+    let out = y.as_slice().expect("standard");
+    let mut dout = vec![F::zero(); out.len()];
+    let mut scratch = Vec::new();
+    for (i, p) in poolings.iter().enumerate() {
+        let io = io(x, &beta, k, i);
+        let mut tmp = vec![F::zero(); out.len()];
+        p.forward_tile(&io, &mut tmp, &mut w);
+        p.jvp_tile(&io, out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
+    }
+    Ok(Array2::from_shape_vec(y.dim(), dout).expect("shape"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn ties_split_the_gradient_evenly() {
+        let x = SetBatch::new(array![[2.0f64, 1.0], [2.0, 0.0], [2.0, 1.0]], vec![0, 3]).unwrap();
+        let (dx, _) = vjp(&[Pooling::Max], &x, None, array![[3.0, 1.0]].view()).unwrap();
+        assert_eq!(dx, array![[1.0, 0.5], [1.0, 0.0], [1.0, 0.5]]);
+        let (dx, _) = vjp(&[Pooling::Min], &x, None, array![[3.0, 1.0]].view()).unwrap();
+        assert_eq!(dx, array![[1.0, 0.0], [1.0, 1.0], [1.0, 0.0]]);
+        let t = jvp(&[Pooling::Max], &x, None, array![[1.0, 4.0], [2.0, 5.0], [6.0, 8.0]].view(), None).unwrap();
+        assert_eq!(t, array![[3.0, 6.0]]);
+    }
+
+    #[test]
+    fn softmax_is_finite_for_huge_temperatures() {
+        let x = SetBatch::new(array![[-3.0f32, 0.5], [2.0, 0.25], [1.0, -1.0]], vec![0, 3]).unwrap();
+        for b in [1e4f32, -1e4] {
+            let beta = array![b, b];
+            let y = forward(&[Pooling::Softmax], &x, Some(beta.view())).unwrap();
+            let expect = if b > 0.0 { [2.0, 0.5] } else { [-3.0, -1.0] };
+            assert_eq!(y.as_slice().unwrap(), &expect);
+            let (dx, db) = vjp(&[Pooling::Softmax], &x, Some(beta.view()), array![[1.0, 1.0]].view()).unwrap();
+            assert!(dx.iter().chain(db.unwrap().iter()).all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn list_errors_are_named() {
+        let x = SetBatch::new(array![[1.0f64]], vec![0, 1]).unwrap();
+        let e = forward(&[Pooling::Mean, Pooling::Mean], &x, None).unwrap_err().to_string();
+        assert!(e.contains("pooling mean is listed twice"), "{e}");
+        let e = forward(&[Pooling::Softmax], &x, None).unwrap_err().to_string();
+        assert!(e.contains("softmax pooling needs beta"), "{e}");
+        let e = forward(&[Pooling::Softmax], &x, Some(array![1.0, 2.0].view())).unwrap_err().to_string();
+        assert!(e.contains("beta: expected shape [1], found [2]"), "{e}");
+    }
+}

@@ -1,0 +1,1 @@
+//! Umbrella package: owns examples/, benches/ and tests/.
