@@ -124,13 +124,13 @@ pub struct FdConfig {
     pub eps: f64,
     /// Allowed `|analytic - numeric| / max(1, |analytic|, |numeric|)` for central differences.
     pub tol: f64,
-    /// The same for one-sided differences (their error is O(eps)).
+    /// The same for the second-order one-sided differences used where the central one fails.
     pub one_sided_tol: f64,
 }
 
 impl Default for FdConfig {
     fn default() -> Self {
-        FdConfig { eps: 1e-6, tol: 1e-6, one_sided_tol: 1e-4 }
+        FdConfig { eps: 1e-6, tol: 1e-6, one_sided_tol: 1e-6 }
     }
 }
 
@@ -138,19 +138,22 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / 1f64.max(a.abs()).max(b.abs())
 }
 
-/// Checks one coordinate: `g` against the differences of `h(t)` around t = 0.
+/// Checks one coordinate: `g` against differences of `h(t)` around t = 0. The one-sided
+/// differences are second order, `(-3h(0) + 4h(e/2) - h(e)) / e`, and stay on one side.
 fn check_coord(what: &str, g: f64, h: &mut dyn FnMut(f64) -> f64, c: FdConfig) -> Result<(), String> {
-    let (fp, fm, f0) = (h(c.eps), h(-c.eps), h(0.0));
-    let central = (fp - fm) / (2.0 * c.eps);
+    let e = c.eps;
+    let (fp, fm) = (h(e), h(-e));
+    let central = (fp - fm) / (2.0 * e);
     if rel(g, central) <= c.tol {
         return Ok(());
     }
-    let fwd = (fp - f0) / c.eps;
-    let bwd = (f0 - fm) / c.eps;
+    let f0 = h(0.0);
+    let fwd = (-3.0 * f0 + 4.0 * h(e / 2.0) - fp) / e;
+    let bwd = (3.0 * f0 - 4.0 * h(-e / 2.0) + fm) / e;
     if rel(g, fwd) <= c.one_sided_tol || rel(g, bwd) <= c.one_sided_tol {
         return Ok(());
     }
-    Err(format!("{what}: analytic {g:e}, central difference {central:e} (forward {fwd:e}, backward {bwd:e})"))
+    Err(format!("{what}: analytic {g:e}, central difference {central:e} (one-sided {fwd:e}, {bwd:e})"))
 }
 
 fn dot(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
@@ -230,10 +233,13 @@ fn along(net: &SetNetwork<f64>, input: &NetworkInput<f64>, v: &[f64], dx: Option
 pub fn check_jvp(net: &SetNetwork<f64>, input: &NetworkInput<f64>, v: &[f64], dx: Option<&InputArrays<f64>>, c: FdConfig) -> Result<(), String> {
     let tape = net.forward_tape(input).map_err(|e| e.to_string())?;
     let j = net.jvp(&tape, v, dx).map_err(|e| e.to_string())?;
-    let (fp, fm, f0) = (along(net, input, v, dx, c.eps), along(net, input, v, dx, -c.eps), tape.output().to_owned());
+    let steps = [c.eps, -c.eps, c.eps / 2.0, -c.eps / 2.0, 0.0];
+    let outs: Vec<Array2<f64>> = steps.iter().map(|&t| along(net, input, v, dx, t)).collect();
     for (i, &jv) in j.iter().enumerate() {
-        let (p, m, z) = (fp.as_slice().unwrap()[i], fm.as_slice().unwrap()[i], f0.as_slice().unwrap()[i]);
-        let mut h = |t: f64| if t > 0.0 { p } else if t < 0.0 { m } else { z };
+        let mut h = |t: f64| {
+            let k = steps.iter().position(|&s| s == t).expect("one of the steps");
+            outs[k].as_slice().expect("standard")[i]
+        };
         check_coord(&format!("output value {i}"), jv, &mut h, c)?;
     }
     Ok(())
