@@ -1,1 +1,4 @@
-//! Umbrella package: owns examples/, benches/ and tests/.
+//! Umbrella package of the workspace: it owns the top-level `examples/`, `benches/` and
+//! `tests/`. This library holds only what several of them share.
+
+pub mod bench_shapes;

@@ -90,12 +90,12 @@ proptest! {
         let input = swarm_input(agents.clone(), objects.clone(), &mut r);
         let all = net.forward(&input).unwrap();
         let tape = net.forward_tape(&input).unwrap();
-        prop_assert_eq!(&all, &tape.output().to_owned());
+        prop_assert!(max_rel_diff(&all, &tape.output().to_owned()) <= 1e-12);
         for s in [0, n / 2, n - 1] {
             let one = |b: &SetBatch<f64>| SetBatch::from_sets(b.dim(), &[b.set(s)]).unwrap();
             let single = NetworkInput::new(vec![one(&agents), one(&objects)], Some(input.flat().unwrap().slice(ndarray::s![s..s + 1, ..]).to_owned())).unwrap();
             let y = net.forward(&single).unwrap();
-            prop_assert!(max_rel_diff(&y, &all.slice(ndarray::s![s..s + 1, ..]).to_owned()) <= 1e-14);
+            prop_assert!(max_rel_diff(&y, &all.slice(ndarray::s![s..s + 1, ..]).to_owned()) <= 1e-12);
         }
     }
 }

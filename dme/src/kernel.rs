@@ -102,3 +102,109 @@ mod tests {
         }
     }
 }
+
+/// The instruction-set levels dme's own loops are compiled for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// x86-64-v4 (AVX-512).
+    V4,
+    /// x86-64-v3 (AVX2 + FMA).
+    V3,
+    /// The build's baseline (SSE2 on x86-64).
+    Base,
+}
+
+/// The best level this CPU supports (detected once).
+pub(crate) fn isa() -> Isa {
+    static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+    *ISA.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            let v3 = has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt");
+            if v3 && has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
+                return Isa::V4;
+            }
+            if v3 {
+                return Isa::V3;
+            }
+        }
+        Isa::Base
+    })
+}
+
+/// Products with at most this many rows use [`matmul_rows`] on the inference path; above it
+/// `gemm`'s packed kernels are faster (measured: 1.5x at 640 x 64 x 64), at the price of the
+/// packing buffers it allocates per product.
+pub(crate) const ROWS_KERNEL_MAX_ROWS: usize = 256;
+
+/// Rows and columns of one register block of [`matmul_rows`]: 4 x 32 keeps eight AVX-512
+/// accumulators of f32 in flight, enough to hide the FMA latency.
+const MR: usize = 4;
+const NR: usize = 32;
+
+/// `c[m×n] = a[m×k] · b[k×n]`, all row-major and contiguous: a register-blocked product with no
+/// packing and no allocation, for the inference path (small batches, where `gemm`'s packing
+/// and buffers cost more than the arithmetic). Inlined into the caller's instruction set.
+#[inline(always)]
+pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
+    let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
+    let full_rows = m - m % MR;
+    let full_cols = n - n % NR;
+    for j in (0..full_cols).step_by(NR) {
+        for i in (0..full_rows).step_by(MR) {
+            block::<F, MR>(i, j, n, k, a, b, c);
+        }
+        for i in full_rows..m {
+            block::<F, 1>(i, j, n, k, a, b, c);
+        }
+    }
+    if full_cols < n {
+        // the ragged right edge (narrow outputs such as a policy head): axpy form per row
+        for i in 0..m {
+            let row = &mut c[i * n + full_cols..(i + 1) * n];
+            row.fill(F::zero());
+            for p in 0..k {
+                let av = a[i * k + p];
+                row.iter_mut().zip(&b[p * n + full_cols..(p + 1) * n]).for_each(|(x, &bv)| *x = *x + av * bv);
+            }
+        }
+    }
+}
+
+/// One `R x NR` block of `c` at row `i`, column `j`.
+#[inline(always)]
+fn block<F: Scalar, const R: usize>(i: usize, j: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
+    let mut acc = [[F::zero(); NR]; R];
+    for p in 0..k {
+        let bv: [F; NR] = b[p * n + j..p * n + j + NR].try_into().expect("NR values");
+        for (r, accr) in acc.iter_mut().enumerate() {
+            let av = a[(i + r) * k + p];
+            for q in 0..NR {
+                accr[q] = accr[q] + av * bv[q];
+            }
+        }
+    }
+    for (r, accr) in acc.iter().enumerate() {
+        c[(i + r) * n + j..(i + r) * n + j + NR].copy_from_slice(accr);
+    }
+}
+
+#[cfg(test)]
+mod rows_tests {
+    #[test]
+    fn matmul_rows_matches_naive_on_ragged_shapes() {
+        for (m, n, k) in [(1, 1, 1), (5, 17, 3), (4, 16, 8), (9, 33, 0), (10, 4, 192)] {
+            let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.3).sin()).collect();
+            let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.7).cos()).collect();
+            let mut c = vec![f64::NAN; m * n];
+            super::matmul_rows(m, n, k, &a, &b, &mut c);
+            for i in 0..m {
+                for j in 0..n {
+                    let s: f64 = (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum();
+                    assert!((c[i * n + j] - s).abs() < 1e-12);
+                }
+            }
+        }
+    }
+}

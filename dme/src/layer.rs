@@ -21,7 +21,7 @@
 //! derivative used is the left one.
 
 use crate::error::{Error, Result};
-use crate::kernel::{matmul, Strides};
+use crate::kernel::{matmul, matmul_rows, Strides};
 use crate::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayViewMut2};
 use rand::Rng;
@@ -63,6 +63,7 @@ impl Activation {
     }
 
     /// Applies the activation in place.
+    #[inline(always)]
     pub fn apply<F: Scalar>(self, xs: &mut [F]) {
         match self {
             Activation::Identity => {}
@@ -80,6 +81,7 @@ impl Activation {
     }
 
     /// Multiplies `d` by the derivative at the points whose outputs are `y`.
+    #[inline(always)]
     pub fn scale_by_derivative<F: Scalar>(self, y: &[F], d: &mut [F]) {
         debug_assert_eq!(y.len(), d.len());
         match self {
@@ -98,6 +100,7 @@ impl Activation {
     }
 
     /// Adds the bias row to every row of `y` and applies the activation, in one pass.
+    #[inline(always)]
     pub(crate) fn bias_apply<F: Scalar>(self, y: &mut [F], bias: &[F]) {
         let d = bias.len();
         if d == 0 {
@@ -287,16 +290,35 @@ impl DenseSlot {
         &p[self.bias..self.bias + self.dout]
     }
 
-    /// `y = act(x Wᵀ + b)` for `n` rows; `y` is resized (keeping its allocation).
-    pub fn forward<F: Scalar>(&self, p: &[F], x: &[F], n: usize, y: &mut Vec<F>) {
+    /// `y = act(x Wᵀ + b)` for `n` rows; `y` is resized (keeping its allocation). With `wt`
+    /// (a buffer holding every weight transposed, at the weights' offsets) products of up to
+    /// [`crate::kernel::ROWS_KERNEL_MAX_ROWS`] rows run in the allocation-free kernel; larger
+    /// ones, and all without `wt`, in `gemm`.
+    #[inline(always)]
+    pub fn forward<F: Scalar>(&self, p: &[F], wt: Option<&[F]>, x: &[F], n: usize, y: &mut Vec<F>) {
         y.resize(n * self.dout, F::zero());
-        matmul(n, self.dout, self.din, x, Strides::rows(self.din), self.weight(p), Strides::transposed(self.din), y, self.dout, false);
+        match wt {
+            Some(wt) if n <= crate::kernel::ROWS_KERNEL_MAX_ROWS => matmul_rows(n, self.dout, self.din, x, self.weight(wt), y),
+            _ => matmul(n, self.dout, self.din, x, Strides::rows(self.din), self.weight(p), Strides::transposed(self.din), y, self.dout, false),
+        }
         self.act.bias_apply(y, self.bias(p));
+    }
+
+    /// Writes this layer's weight transposed (`[in, out]`) into `wt` at the weight's offset.
+    pub fn write_transposed<F: Scalar>(&self, p: &[F], wt: &mut [F]) {
+        let w = self.weight(p);
+        let t = &mut wt[self.weight..self.weight + self.din * self.dout];
+        for o in 0..self.dout {
+            for i in 0..self.din {
+                t[i * self.dout + o] = w[o * self.din + i];
+            }
+        }
     }
 
     /// Reverse mode. On entry `dy` holds dL/dy; on exit dL/d(pre-activation). Accumulates
     /// dL/dW and dL/db into `grad` (at the layer's offsets) and writes dL/dx into `dx`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn backward<F: Scalar>(&self, p: &[F], x: &[F], y: &[F], dy: &mut [F], n: usize, grad: &mut [F], dx: Option<&mut Vec<F>>) {
         self.act.scale_by_derivative(y, dy);
         let (din, dout) = (self.din, self.dout);
@@ -315,6 +337,7 @@ impl DenseSlot {
     /// Forward mode: `dy = act'(·) ⊙ (dx Wᵀ + x dWᵀ + db)` with the parameter tangent `tp`
     /// (a whole flat tangent buffer) and an optional input tangent `dx`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn jvp<F: Scalar>(&self, p: &[F], tp: &[F], x: &[F], y: &[F], dx: Option<&[F]>, n: usize, dy: &mut Vec<F>) {
         let (din, dout) = (self.din, self.dout);
         dy.resize(n * dout, F::zero());
@@ -373,7 +396,7 @@ impl<'a, F: Scalar> Dense<'a, F> {
         let xs = self.check_x("dense input", &x, n)?;
         let (slot, p) = self.slot();
         let mut y = Vec::new();
-        slot.forward(&p, &xs, n, &mut y);
+        slot.forward(&p, None, &xs, n, &mut y);
         Ok(Array2::from_shape_vec((n, slot.dout), y).expect("shape"))
     }
     /// Reverse mode: given the input `x`, the output `y` of [`Dense::forward`] and the output

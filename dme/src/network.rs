@@ -50,7 +50,7 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Samples per tile.
-pub const TILE_SETS: usize = 32;
+pub const TILE_SETS: usize = 64;
 /// At most this many groups of tiles accumulate parameter gradients side by side.
 const MAX_GROUPS: usize = 16;
 
@@ -294,10 +294,40 @@ struct Scratch<F> {
 #[derive(Debug)]
 pub struct Tape<'a, F> {
     stamp: u64,
+    recycle: Recycler<F>,
     input: &'a NetworkInput<F>,
     tiles: Vec<TileTape<F>>,
     output: Array2<F>,
 }
+
+impl<F> Drop for Tape<'_, F> {
+    fn drop(&mut self) {
+        // hand the tile buffers back, so the next forward pass reuses their allocations
+        if let Ok(mut pool) = self.recycle.0.lock() {
+            if pool.len() < MAX_RECYCLED_TILES {
+                pool.append(&mut self.tiles);
+            }
+        }
+    }
+}
+
+/// Tile buffers of dropped tapes, shared by a network and its tapes.
+#[derive(Debug)]
+struct Recycler<F>(std::sync::Arc<std::sync::Mutex<Vec<TileTape<F>>>>);
+
+impl<F> Clone for Recycler<F> {
+    fn clone(&self) -> Self {
+        Recycler(self.0.clone())
+    }
+}
+impl<F> Default for Recycler<F> {
+    fn default() -> Self {
+        Recycler(Default::default())
+    }
+}
+
+/// At most this many tiles wait for reuse (bounds the memory a network keeps).
+const MAX_RECYCLED_TILES: usize = 4096;
 
 impl<F: Scalar> Tape<'_, F> {
     /// The network's output `[batch, output_dim]`.
@@ -312,12 +342,16 @@ impl<F: Scalar> Tape<'_, F> {
 pub struct Workspace<F> {
     tapes: Vec<TileTape<F>>,
     out: Vec<F>,
+    /// The parameters with every weight transposed, for the allocation-free kernel.
+    wt: Vec<F>,
+    /// Which parameters `wt` was made from.
+    wt_stamp: u64,
 }
 
 impl<F> Workspace<F> {
     /// An empty workspace.
     pub fn new() -> Self {
-        Workspace { tapes: Vec::new(), out: Vec::new() }
+        Workspace { tapes: Vec::new(), out: Vec::new(), wt: Vec::new(), wt_stamp: 0 }
     }
 }
 
@@ -356,6 +390,36 @@ pub struct SetNetwork<F> {
     layout: ParamLayout,
     params: Vec<F>,
     stamp: u64,
+    recycle: Recycler<F>,
+}
+
+/// Defines `fn $name(&self, args) -> ret` that runs `$imp` (an `#[inline(always)]` method)
+/// compiled for the CPU's best instruction set, see [`crate::kernel::isa`]. Release builds
+/// target the x86-64 baseline (SSE2); this vectorises dme's own loops with AVX2 or AVX-512
+/// without a `target-cpu` flag. Every level computes the same operations in the same order.
+macro_rules! isa_dispatch {
+    ($name:ident, $imp:ident, ($($arg:ident : $ty:ty),*) $(-> $ret:ty)?) => {
+        fn $name(&self, $($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+                unsafe fn v4<F: Scalar>(me: &SetNetwork<F>, $($arg: $ty),*) $(-> $ret)? {
+                    me.$imp($($arg),*)
+                }
+                #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+                unsafe fn v3<F: Scalar>(me: &SetNetwork<F>, $($arg: $ty),*) $(-> $ret)? {
+                    me.$imp($($arg),*)
+                }
+                match crate::kernel::isa() {
+                    // SAFETY: the CPU has the features these copies are compiled for.
+                    crate::kernel::Isa::V4 => return unsafe { v4(self, $($arg),*) },
+                    crate::kernel::Isa::V3 => return unsafe { v3(self, $($arg),*) },
+                    crate::kernel::Isa::Base => {}
+                }
+            }
+            self.$imp($($arg),*)
+        }
+    };
 }
 
 static STAMPS: AtomicU64 = AtomicU64::new(1);
@@ -446,18 +510,20 @@ fn init_params<F: Scalar, R: Rng + ?Sized>(spec: &SetNetworkSpec, plan: &Plan, l
 }
 
 /// Runs an MLP chain forward over `n` rows; `acts[l]` receives layer `l`'s output.
-fn chain_forward<F: Scalar>(layers: &[DenseSlot], p: &[F], x: &[F], n: usize, acts: &mut Vec<Vec<F>>) {
+#[inline(always)]
+fn chain_forward<F: Scalar>(layers: &[DenseSlot], p: &[F], wt: Option<&[F]>, x: &[F], n: usize, acts: &mut Vec<Vec<F>>) {
     acts.resize_with(layers.len(), Vec::new);
     for (l, layer) in layers.iter().enumerate() {
         let (done, rest) = acts.split_at_mut(l);
         let input = if l == 0 { x } else { &done[l - 1] };
-        layer.forward(p, input, n, &mut rest[0]);
+        layer.forward(p, wt, input, n, &mut rest[0]);
     }
 }
 
 /// Backward through an MLP chain. On entry `s.a` holds dL/d(chain output); on exit, when
 /// `want_dx`, `s.a` holds dL/dx.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn chain_backward<F: Scalar>(
     layers: &[DenseSlot],
     p: &[F],
@@ -482,6 +548,7 @@ fn chain_backward<F: Scalar>(
 /// Tangent through an MLP chain: on entry `a` holds the input tangent (or is ignored when
 /// `has_dx` is false); on exit `a` holds the output tangent.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn chain_jvp<F: Scalar>(
     layers: &[DenseSlot],
     p: &[F],
@@ -505,6 +572,7 @@ fn chain_jvp<F: Scalar>(
     }
 }
 
+#[inline(always)]
 fn copy_block<F: Scalar>(src: &[F], src_stride: usize, src_col: usize, dst: &mut [F], dst_stride: usize, dst_col: usize, width: usize, rows: usize) {
     for r in 0..rows {
         dst[r * dst_stride + dst_col..r * dst_stride + dst_col + width]
@@ -518,7 +586,7 @@ impl<F: Scalar> SetNetwork<F> {
         spec.validate()?;
         let (plan, layout) = build_plan(&spec);
         let params = init_params(&spec, &plan, &layout, rng);
-        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp() })
+        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
     }
 
     /// Builds a network with the given flat parameters (length and finiteness checked).
@@ -527,7 +595,7 @@ impl<F: Scalar> SetNetwork<F> {
         let (plan, layout) = build_plan(&spec);
         layout.check_len(params.len())?;
         check_finite("parameters", &params)?;
-        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp() })
+        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
     }
 
     /// The spec it was built from.
@@ -596,8 +664,11 @@ impl<F: Scalar> SetNetwork<F> {
         batch.div_ceil(TILE_SETS)
     }
 
-    /// The forward pass of one tile (samples `s0..s1`) into `tt`.
-    fn forward_tile(&self, input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>) {
+    // The forward pass of one tile (samples `s0..s1`) into `tt`.
+    isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, wt: Option<&[F]>));
+
+    #[inline(always)]
+    fn forward_tile_impl(&self, input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, wt: Option<&[F]>) {
         let p = &self.params;
         let plan = &self.plan;
         let t = s1 - s0;
@@ -610,7 +681,7 @@ impl<F: Scalar> SetNetwork<F> {
             let offs = &x.offsets()[s0..=s1];
             let (r0, r1) = (offs[0], offs[t]);
             let xs = &x.as_slice()[r0 * b.din..r1 * b.din];
-            chain_forward(&b.layers, p, xs, r1 - r0, &mut tt.branch[bi]);
+            chain_forward(&b.layers, p, wt, xs, r1 - r0, &mut tt.branch[bi]);
             let h: &[F] = tt.branch[bi].last().map_or(xs, |v| v.as_slice());
             let w = &mut tt.weights[bi];
             if b.beta.is_some() {
@@ -624,11 +695,11 @@ impl<F: Scalar> SetNetwork<F> {
         }
         if let Some(f) = &plan.flat {
             let xs = &input.flat_slice()[s0 * f.din..s1 * f.din];
-            chain_forward(&f.layers, p, xs, t, &mut tt.flat);
+            chain_forward(&f.layers, p, wt, xs, t, &mut tt.flat);
             let out: &[F] = tt.flat.last().map_or(xs, |v| v.as_slice());
             copy_block(out, f.dout, 0, &mut tt.concat, plan.concat, f.col, f.dout, t);
         }
-        chain_forward(&plan.head, p, &tt.concat, t, &mut tt.head);
+        chain_forward(&plan.head, p, wt, &tt.concat, t, &mut tt.head);
     }
 
     fn tile_output<'t>(&self, tt: &'t TileTape<F>) -> &'t [F] {
@@ -650,6 +721,17 @@ impl<F: Scalar> SetNetwork<F> {
         let n_tiles = Self::n_tiles(batch);
         let groups = n_tiles.min(MAX_GROUPS);
         ws.out.resize(batch * out_dim, F::zero());
+        if ws.wt_stamp != self.stamp || ws.wt.len() != self.params.len() {
+            ws.wt.clear();
+            ws.wt.extend_from_slice(&self.params);
+            let plan = &self.plan;
+            let slots = plan.branches.iter().flat_map(|b| &b.layers).chain(plan.flat.iter().flat_map(|f| &f.layers)).chain(&plan.head);
+            for slot in slots {
+                slot.write_transposed(&self.params, &mut ws.wt);
+            }
+            ws.wt_stamp = self.stamp;
+        }
+        let ws_wt = std::mem::take(&mut ws.wt);
         if ws.tapes.len() < groups {
             ws.tapes.resize_with(groups, TileTape::default);
         }
@@ -658,7 +740,7 @@ impl<F: Scalar> SetNetwork<F> {
             let base = t0 * TILE_SETS;
             for tile in t0..t1 {
                 let (s0, s1) = (tile * TILE_SETS, ((tile + 1) * TILE_SETS).min(batch));
-                self.forward_tile(input, s0, s1, tt);
+                self.forward_tile(input, s0, s1, tt, Some(&ws_wt));
                 out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
             }
         };
@@ -670,6 +752,7 @@ impl<F: Scalar> SetNetwork<F> {
             let chunks = split_by_groups(&mut ws.out, groups, n_tiles, batch, out_dim);
             ws.tapes[..groups].par_iter_mut().zip(chunks).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
         }
+        ws.wt = ws_wt;
         Ok(ArrayView2::from_shape((batch, out_dim), &ws.out[..]).expect("shape"))
     }
 
@@ -678,8 +761,14 @@ impl<F: Scalar> SetNetwork<F> {
         self.check_input(input)?;
         let batch = input.batch;
         let n_tiles = Self::n_tiles(batch);
-        let mut tiles: Vec<TileTape<F>> = (0..n_tiles).map(|_| TileTape::default()).collect();
-        let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * TILE_SETS, ((i + 1) * TILE_SETS).min(batch), tt);
+        let mut tiles: Vec<TileTape<F>> = {
+            let mut pool = self.recycle.0.lock().unwrap_or_else(|e| e.into_inner());
+            let keep = pool.len().saturating_sub(n_tiles);
+            let mut t = pool.split_off(keep);
+            t.resize_with(n_tiles, TileTape::default);
+            t
+        };
+        let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * TILE_SETS, ((i + 1) * TILE_SETS).min(batch), tt, None);
         if n_tiles <= 1 {
             tiles.iter_mut().enumerate().for_each(work);
         } else {
@@ -693,7 +782,7 @@ impl<F: Scalar> SetNetwork<F> {
                 o[tt.s0 * out_dim..tt.s1 * out_dim].copy_from_slice(self.tile_output(tt));
             }
         }
-        Ok(Tape { stamp: self.stamp, input, tiles, output })
+        Ok(Tape { stamp: self.stamp, recycle: self.recycle.clone(), input, tiles, output })
     }
 
     fn check_tape(&self, tape: &Tape<F>) -> Result<()> {
@@ -703,9 +792,12 @@ impl<F: Scalar> SetNetwork<F> {
         Ok(())
     }
 
-    /// Backward through one tile; `dout` is the tile's output cotangent. Accumulates parameter
-    /// gradients into `grad`; with `dx`, writes the tile's input gradients there.
-    fn backward_tile(&self, input: &NetworkInput<F>, tt: &TileTape<F>, dout: &[F], grad: &mut [F], s: &mut Scratch<F>, dx: Option<&mut InputArrays<F>>) {
+    // Backward through one tile; `dout` is the tile's output cotangent. Accumulates parameter
+    // gradients into `grad`; with `dx`, writes the tile's input gradients there.
+    isa_dispatch!(backward_tile, backward_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>, dout: &[F], grad: &mut [F], s: &mut Scratch<F>, dx: Option<&mut InputArrays<F>>));
+
+    #[inline(always)]
+    fn backward_tile_impl(&self, input: &NetworkInput<F>, tt: &TileTape<F>, dout: &[F], grad: &mut [F], s: &mut Scratch<F>, dx: Option<&mut InputArrays<F>>) {
         let p = &self.params;
         let plan = &self.plan;
         let (s0, s1) = (tt.s0, tt.s1);
@@ -820,7 +912,10 @@ impl<F: Scalar> SetNetwork<F> {
         InputArrays { sets, flat }
     }
 
-    fn jvp_tile(&self, input: &NetworkInput<F>, tt: &TileTape<F>, tp: &[F], dx: Option<&InputArrays<F>>, s: &mut Scratch<F>) -> Vec<F> {
+    isa_dispatch!(jvp_tile, jvp_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>, tp: &[F], dx: Option<&InputArrays<F>>, s: &mut Scratch<F>) -> Vec<F>);
+
+    #[inline(always)]
+    fn jvp_tile_impl(&self, input: &NetworkInput<F>, tt: &TileTape<F>, tp: &[F], dx: Option<&InputArrays<F>>, s: &mut Scratch<F>) -> Vec<F> {
         let p = &self.params;
         let plan = &self.plan;
         let (s0, s1) = (tt.s0, tt.s1);

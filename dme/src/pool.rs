@@ -85,6 +85,7 @@ impl<F: Scalar> PoolIo<'_, F> {
 impl Pooling {
     /// Forward: writes each set's pooled vector into `out`; for softmax, `w` (same size as
     /// `h`) receives the weights.
+    #[inline(always)]
     pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F]) {
         let d = io.d;
         for s in 0..io.n_sets() {
@@ -156,6 +157,7 @@ impl Pooling {
     /// Reverse mode: adds dL/dh into `dh` and (softmax) dL/dbeta into `dbeta`, given the
     /// pooled outputs `out` and the cotangents `g` (both laid out as in [`PoolIo`]).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(crate) fn backward_tile<F: Scalar>(
         self,
         io: &PoolIo<F>,
@@ -185,25 +187,30 @@ impl Pooling {
                 }
                 Pooling::Max | Pooling::Min => {
                     let m = &out[io.block(s)];
+                    // scratch = the cotangent share of each tied extremum
                     tie_shares(hs, m, d, scratch);
+                    let share = &mut scratch[..d];
+                    share.iter_mut().zip(gs).for_each(|(c, &g)| *c = *c * g);
                     for (row, hr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
-                        for j in 0..d {
-                            if hr[j] == m[j] {
-                                row[j] = row[j] + gs[j] * scratch[j];
-                            }
-                        }
+                        row.iter_mut().zip(hr).zip(m).zip(share.iter()).for_each(|(((r, &h), &m), &g)| {
+                            *r = *r + if h == m { g } else { F::zero() };
+                        });
                     }
                 }
                 Pooling::Softmax => {
                     let m = &out[io.block(s)];
                     let ws = &w[r0 * d..r1 * d];
-                    let beta = io.beta;
+                    let beta = &io.beta[..d];
+                    let dbeta = &mut dbeta[..d];
                     for ((row, hr), wr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
-                        for j in 0..d {
-                            let c = hr[j] - m[j];
-                            row[j] = row[j] + gs[j] * wr[j] * (F::one() + beta[j] * c);
-                            dbeta[j] = dbeta[j] + gs[j] * wr[j] * c * c;
-                        }
+                        row.iter_mut().zip(hr).zip(wr).zip(m).zip(gs).zip(beta).zip(dbeta.iter_mut()).for_each(
+                            |((((((r, &h), &w), &m), &g), &b), db)| {
+                                let c = h - m;
+                                let gw = g * w;
+                                *r = *r + gw * (F::one() + b * c);
+                                *db = *db + gw * c * c;
+                            },
+                        );
                     }
                 }
             }
@@ -213,6 +220,7 @@ impl Pooling {
     /// Forward mode: writes the pooled tangent into `dout` (laid out as the output) from the
     /// feature tangent `dh` and (softmax) the temperature tangent `dbeta`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(crate) fn jvp_tile<F: Scalar>(
         self,
         io: &PoolIo<F>,
@@ -247,23 +255,25 @@ impl Pooling {
                 Pooling::Max | Pooling::Min => {
                     let m = &out[io.block(s)];
                     tie_shares(hs, m, d, scratch);
+                    let share = &scratch[..d];
                     for (dr, hr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)) {
-                        for j in 0..d {
-                            if hr[j] == m[j] {
-                                o[j] = o[j] + dr[j] * scratch[j];
-                            }
-                        }
+                        o.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(|((((a, &t), &h), &m), &c)| {
+                            *a = *a + if h == m { t * c } else { F::zero() };
+                        });
                     }
                 }
                 Pooling::Softmax => {
                     let m = &out[io.block(s)];
                     let ws = &w[r0 * d..r1 * d];
-                    let beta = io.beta;
+                    let beta = &io.beta[..d];
+                    let dbeta = &dbeta[..d];
                     for ((dr, hr), wr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
-                        for j in 0..d {
-                            let c = hr[j] - m[j];
-                            o[j] = o[j] + wr[j] * (dr[j] * (F::one() + beta[j] * c) + dbeta[j] * c * c);
-                        }
+                        o.iter_mut().zip(dr).zip(hr).zip(wr).zip(m).zip(beta).zip(dbeta).for_each(
+                            |((((((a, &t), &h), &w), &m), &b), &db)| {
+                                let c = h - m;
+                                *a = *a + w * (t * (F::one() + b * c) + db * c * c);
+                            },
+                        );
                     }
                 }
             }
@@ -272,17 +282,15 @@ impl Pooling {
 }
 
 /// `scratch[j] = 1 / #{i : h_ij == m_j}`: the share of each tied extremum.
+#[inline(always)]
 fn tie_shares<F: Scalar>(hs: &[F], m: &[F], d: usize, scratch: &mut Vec<F>) {
     scratch.clear();
     scratch.resize(d, F::zero());
+    let counts = &mut scratch[..d];
     for hr in hs.chunks_exact(d) {
-        for j in 0..d {
-            if hr[j] == m[j] {
-                scratch[j] = scratch[j] + F::one();
-            }
-        }
+        counts.iter_mut().zip(hr).zip(m).for_each(|((c, &h), &m)| *c = *c + if h == m { F::one() } else { F::zero() });
     }
-    scratch.iter_mut().for_each(|c| *c = F::one() / *c);
+    counts.iter_mut().for_each(|c| *c = F::one() / *c);
 }
 
 /// Checks a multi-pooling list: non-empty, no pooling twice.

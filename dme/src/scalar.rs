@@ -52,6 +52,7 @@ impl Scalar for f32 {
     fn as_f64(self) -> f64 {
         self as f64
     }
+    #[inline(always)]
     fn exp_in_place(xs: &mut [Self]) {
         for x in xs.iter_mut() {
             *x = exp_f32(*x);
@@ -80,6 +81,7 @@ impl Scalar for f64 {
     fn as_f64(self) -> f64 {
         self
     }
+    #[inline(always)]
     fn exp_in_place(xs: &mut [Self]) {
         for x in xs.iter_mut() {
             *x = exp_f64(*x);

@@ -1,0 +1,27 @@
+//! Runs one benchmark shape in a loop, for profilers: `cargo run --release --example
+//! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000`.
+use dme_suite::bench_shapes::{swarm_case, toy_case};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let which = args.first().map_or("toy", |s| s.as_str());
+    let kind = args.get(1).map_or("mean", |s| s.as_str());
+    let mode = args.get(2).map_or("fwd_bwd", |s| s.as_str());
+    let iters: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(200);
+    let batch: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(4096);
+    let kind2 = args.get(5).map_or(kind, |s| s.as_str());
+    let (net, input) = if which == "toy" { toy_case(kind) } else { swarm_case(kind, kind2, batch) };
+    let cot = ndarray::Array2::<f32>::ones((input.batch_size(), net.output_dim()));
+    let mut grad = vec![0.0f32; net.num_params()];
+    let mut ws = dme::Workspace::new();
+    let t = std::time::Instant::now();
+    for _ in 0..iters {
+        if mode == "fwd" {
+            std::hint::black_box(net.forward_with(&input, &mut ws).unwrap()[[0, 0]]);
+        } else {
+            let tape = net.forward_tape(&input).unwrap();
+            net.vjp_accumulate(&tape, cot.view(), &mut grad, false).unwrap();
+        }
+    }
+    println!("{which} {kind} {mode}: {:.3} ms per iteration", t.elapsed().as_secs_f64() * 1e3 / iters as f64);
+}
