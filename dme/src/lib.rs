@@ -21,7 +21,7 @@
 //! let spec = SetNetworkSpec {
 //!     sets: vec![EmbeddingSpec::new("points", 2, vec![32], vec![Pooling::Softmax])],
 //!     flat: None,
-//!     head: Some(HeadSpec { widths: vec![32], output_dim: 1, ..toml::from_str("output_dim = 1").unwrap() }),
+//!     head: Some(HeadSpec::new(vec![32], 1)),
 //! };
 //! let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
 //! let x = SetBatch::new(array![[0.0, 1.0], [2.0, 3.0], [4.0, 5.0]], vec![0, 2, 3])?;

@@ -101,6 +101,27 @@ pub struct HeadSpec {
     pub output_init: Init,
 }
 
+impl FlatSpec {
+    /// A flat input of width `input_dim` through `widths` (relu, normc(1.0)).
+    pub fn new(input_dim: usize, widths: Vec<usize>) -> Self {
+        FlatSpec { input_dim, widths, activation: default_hidden_activation(), init: default_init() }
+    }
+}
+
+impl HeadSpec {
+    /// A head with hidden `widths` (relu, normc(1.0)) and a linear output of `output_dim`.
+    pub fn new(widths: Vec<usize>, output_dim: usize) -> Self {
+        HeadSpec {
+            widths,
+            activation: default_hidden_activation(),
+            init: default_init(),
+            output_dim,
+            output_activation: default_output_activation(),
+            output_init: default_init(),
+        }
+    }
+}
+
 /// A whole network, as written in TOML or JSON (see the [module docs](self)). Unknown keys are
 /// rejected.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

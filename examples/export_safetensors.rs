@@ -1,0 +1,103 @@
+//! Writes a model, a ragged input batch and the model's outputs as safetensors files, so that
+//! the numbers can be checked outside Rust (`docs/check_in_pytorch.py` rebuilds the forward
+//! pass in PyTorch from these files).
+//!
+//!     cargo run --release --example export_safetensors -- OUT_DIR
+//!     python3 docs/check_in_pytorch.py OUT_DIR
+//!
+//! Files: `model.safetensors` (tensors named as in `dme::params`, the spec as JSON under the
+//! metadata key `dme.spec`), `inputs.safetensors` (`{set}.data` `[rows, dim]` f32 and
+//! `{set}.offsets` `[n_sets + 1]` i64 for each set input, `flat` `[batch, dim]`),
+//! `outputs.safetensors` (`output` `[batch, output_dim]`).
+
+use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+use ndarray::Array2;
+use rand::{Rng, SeedableRng};
+use std::borrow::Cow;
+use std::collections::HashMap;
+
+struct Raw {
+    dtype: safetensors::Dtype,
+    shape: Vec<usize>,
+    bytes: Vec<u8>,
+}
+
+impl safetensors::View for Raw {
+    fn dtype(&self) -> safetensors::Dtype {
+        self.dtype
+    }
+    fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+    fn data(&self) -> Cow<'_, [u8]> {
+        Cow::Borrowed(&self.bytes)
+    }
+    fn data_len(&self) -> usize {
+        self.bytes.len()
+    }
+}
+
+fn f32s(a: &Array2<f32>) -> Raw {
+    Raw { dtype: safetensors::Dtype::F32, shape: a.shape().to_vec(), bytes: a.iter().flat_map(|v| v.to_le_bytes()).collect() }
+}
+
+fn i64s(v: &[usize]) -> Raw {
+    Raw { dtype: safetensors::Dtype::I64, shape: vec![v.len()], bytes: v.iter().flat_map(|&o| (o as i64).to_le_bytes()).collect() }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "target/dme-export".into()));
+    std::fs::create_dir_all(&out)?;
+    let spec: SetNetworkSpec = toml::from_str(
+        r#"
+        [[sets]]
+        name = "agents"
+        input_dim = 5
+        phi = [64]
+        activation = "leaky_relu(0.2)"
+        pooling = ["mean", "max"]
+        [[sets]]
+        name = "objects"
+        input_dim = 6
+        phi = [32, 64]
+        activation = "elu"
+        pooling = "softmax"
+        [flat]
+        input_dim = 4
+        widths = [64]
+        activation = "tanh"
+        [head]
+        widths = [64]
+        activation = "leaky_relu(0.2)"
+        output_dim = 4
+    "#,
+    )?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2024);
+    let net = SetNetwork::<f32>::new(spec, &mut rng)?;
+    let batch = 50;
+    let ragged = |dim: usize, max_len: usize, rng: &mut rand::rngs::StdRng| {
+        // lengths include empty sets, and the last set is empty
+        let mut lens: Vec<usize> = (0..batch).map(|_| rng.random_range(0..=max_len)).collect();
+        lens[batch - 1] = 0;
+        let rows = lens.iter().sum();
+        SetBatch::from_lengths(Array2::from_shape_fn((rows, dim), |_| rng.random_range(-1.0f32..1.0)), &lens)
+    };
+    let agents = ragged(5, 12, &mut rng)?;
+    let objects = ragged(6, 5, &mut rng)?;
+    let flat = Array2::from_shape_fn((batch, 4), |_| rng.random_range(-1.0f32..1.0));
+    let input = NetworkInput::new(vec![agents.clone(), objects.clone()], Some(flat.clone()))?;
+    let output = net.forward(&input)?;
+
+    net.save(out.join("model.safetensors"))?;
+    let inputs = vec![
+        ("agents.data".to_string(), f32s(&agents.data().to_owned())),
+        ("agents.offsets".to_string(), i64s(agents.offsets())),
+        ("objects.data".to_string(), f32s(&objects.data().to_owned())),
+        ("objects.offsets".to_string(), i64s(objects.offsets())),
+        ("flat".to_string(), f32s(&flat)),
+    ];
+    std::fs::write(out.join("inputs.safetensors"), safetensors::serialize(inputs, None::<HashMap<String, String>>)?)?;
+    std::fs::write(out.join("outputs.safetensors"), safetensors::serialize(vec![("output".to_string(), f32s(&output))], None::<HashMap<String, String>>)?)?;
+    println!("wrote model.safetensors ({} parameters), inputs.safetensors ({batch} samples) and outputs.safetensors to {}", net.num_params(), out.display());
+    Ok(())
+}
