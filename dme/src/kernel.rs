@@ -166,7 +166,7 @@ pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &
             row.fill(F::zero());
             for p in 0..k {
                 let av = a[i * k + p];
-                row.iter_mut().zip(&b[p * n + full_cols..(p + 1) * n]).for_each(|(x, &bv)| *x = *x + av * bv);
+                row.iter_mut().zip(&b[p * n + full_cols..(p + 1) * n]).for_each(|(x, &bv)| *x += av * bv);
             }
         }
     }
@@ -181,7 +181,7 @@ fn block<F: Scalar, const R: usize>(i: usize, j: usize, n: usize, k: usize, a: &
         for (r, accr) in acc.iter_mut().enumerate() {
             let av = a[(i + r) * k + p];
             for q in 0..NR {
-                accr[q] = accr[q] + av * bv[q];
+                accr[q] += av * bv[q];
             }
         }
     }

@@ -91,7 +91,7 @@ impl Activation {
                 let s = F::cast_from(s);
                 d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * s });
             }
-            Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * (F::one() - y * y)),
+            Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= F::one() - y * y),
             Activation::Elu(a) => {
                 let a = F::cast_from(a);
                 d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * (y + a) });
@@ -107,7 +107,7 @@ impl Activation {
             return;
         }
         for row in y.chunks_exact_mut(d) {
-            row.iter_mut().zip(bias).for_each(|(v, &b)| *v = *v + b);
+            row.iter_mut().zip(bias).for_each(|(v, &b)| *v += b);
             self.apply(row);
         }
     }
@@ -213,14 +213,14 @@ impl Init {
                 let mut q: Vec<Vec<f64>> =
                     (0..cols).map(|_| (0..rows).map(|_| StandardNormal.sample(rng)).collect()).collect();
                 for j in 0..cols {
-                    for p in 0..j {
-                        let d: f64 = (0..rows).map(|i| q[j][i] * q[p][i]).sum();
-                        for i in 0..rows {
-                            q[j][i] -= d * q[p][i];
-                        }
+                    let (done, rest) = q.split_at_mut(j);
+                    let qj = &mut rest[0];
+                    for qp in done.iter() {
+                        let d: f64 = qj.iter().zip(qp).map(|(a, b)| a * b).sum();
+                        qj.iter_mut().zip(qp).for_each(|(a, b)| *a -= d * b);
                     }
-                    let n = q[j].iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
-                    q[j].iter_mut().for_each(|x| *x /= n);
+                    let n = qj.iter().map(|x| x * x).sum::<f64>().sqrt().max(f64::MIN_POSITIVE);
+                    qj.iter_mut().for_each(|x| *x /= n);
                 }
                 for o in 0..out {
                     for i in 0..inp {
@@ -326,7 +326,7 @@ impl DenseSlot {
         matmul(dout, din, n, dy, Strides::transposed(dout), x, Strides::rows(din), &mut grad[self.weight..self.weight + dout * din], din, true);
         let gb = &mut grad[self.bias..self.bias + dout];
         for row in dy.chunks_exact(dout) {
-            gb.iter_mut().zip(row).for_each(|(g, &d)| *g = *g + d);
+            gb.iter_mut().zip(row).for_each(|(g, &d)| *g += d);
         }
         if let Some(dx) = dx {
             dx.resize(n * din, F::zero());

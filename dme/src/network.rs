@@ -594,6 +594,7 @@ fn chain_jvp<F: Scalar>(
 }
 
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn copy_block<F: Scalar>(src: &[F], src_stride: usize, src_col: usize, dst: &mut [F], dst_stride: usize, dst_col: usize, width: usize, rows: usize) {
     for r in 0..rows {
         dst[r * dst_stride + dst_col..r * dst_stride + dst_col + width]
@@ -903,7 +904,7 @@ impl<F: Scalar> SetNetwork<F> {
             if groups <= 1 { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
         let mut tiles_dx = Vec::new();
         for (acc, dxs) in results {
-            grad.iter_mut().zip(&acc).for_each(|(g, &a)| *g = *g + a);
+            grad.iter_mut().zip(&acc).for_each(|(g, &a)| *g += a);
             tiles_dx.extend(dxs);
         }
         Ok(input_grads.then(|| self.assemble_inputs(input, tiles_dx)))

@@ -101,11 +101,11 @@ impl Pooling {
                 Pooling::Mean | Pooling::Sum => {
                     o.fill(F::zero());
                     for row in hs.chunks_exact(d) {
-                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = *a + b);
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a += b);
                     }
                     if self == Pooling::Mean {
                         let inv = F::one() / F::cast_from(n as f64);
-                        o.iter_mut().for_each(|a| *a = *a * inv);
+                        o.iter_mut().for_each(|a| *a *= inv);
                     }
                 }
                 Pooling::Max => {
@@ -138,16 +138,16 @@ impl Pooling {
                     // o now holds the normalisers, then the pooled values
                     o.fill(F::zero());
                     for wr in ws.chunks_exact(d) {
-                        o.iter_mut().zip(wr).for_each(|(a, &w)| *a = *a + w);
+                        o.iter_mut().zip(wr).for_each(|(a, &w)| *a += w);
                     }
                     let inv: &mut [F] = o;
                     inv.iter_mut().for_each(|a| *a = F::one() / *a);
                     for wr in ws.chunks_exact_mut(d) {
-                        wr.iter_mut().zip(inv.iter()).for_each(|(w, &i)| *w = *w * i);
+                        wr.iter_mut().zip(inv.iter()).for_each(|(w, &i)| *w *= i);
                     }
                     o.fill(F::zero());
                     for (wr, hr) in ws.chunks_exact(d).zip(hs.chunks_exact(d)) {
-                        o.iter_mut().zip(wr).zip(hr).for_each(|((a, &w), &h)| *a = *a + w * h);
+                        o.iter_mut().zip(wr).zip(hr).for_each(|((a, &w), &h)| *a += w * h);
                     }
                 }
             }
@@ -182,7 +182,7 @@ impl Pooling {
                 Pooling::Mean | Pooling::Sum => {
                     let scale = if self == Pooling::Mean { F::one() / F::cast_from(n as f64) } else { F::one() };
                     for row in dhs.chunks_exact_mut(d) {
-                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a = *a + g * scale);
+                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a += g * scale);
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -190,10 +190,10 @@ impl Pooling {
                     // scratch = the cotangent share of each tied extremum
                     tie_shares(hs, m, d, scratch);
                     let share = &mut scratch[..d];
-                    share.iter_mut().zip(gs).for_each(|(c, &g)| *c = *c * g);
+                    share.iter_mut().zip(gs).for_each(|(c, &g)| *c *= g);
                     for (row, hr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
                         row.iter_mut().zip(hr).zip(m).zip(share.iter()).for_each(|(((r, &h), &m), &g)| {
-                            *r = *r + if h == m { g } else { F::zero() };
+                            *r += if h == m { g } else { F::zero() };
                         });
                     }
                 }
@@ -207,8 +207,8 @@ impl Pooling {
                             |((((((r, &h), &w), &m), &g), &b), db)| {
                                 let c = h - m;
                                 let gw = g * w;
-                                *r = *r + gw * (F::one() + b * c);
-                                *db = *db + gw * c * c;
+                                *r += gw * (F::one() + b * c);
+                                *db += gw * c * c;
                             },
                         );
                     }
@@ -245,11 +245,11 @@ impl Pooling {
             match self {
                 Pooling::Mean | Pooling::Sum => {
                     for row in dhs.chunks_exact(d) {
-                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = *a + b);
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a += b);
                     }
                     if self == Pooling::Mean {
                         let inv = F::one() / F::cast_from(n as f64);
-                        o.iter_mut().for_each(|a| *a = *a * inv);
+                        o.iter_mut().for_each(|a| *a *= inv);
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -258,7 +258,7 @@ impl Pooling {
                     let share = &scratch[..d];
                     for (dr, hr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)) {
                         o.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(|((((a, &t), &h), &m), &c)| {
-                            *a = *a + if h == m { t * c } else { F::zero() };
+                            *a += if h == m { t * c } else { F::zero() };
                         });
                     }
                 }
@@ -271,7 +271,7 @@ impl Pooling {
                         o.iter_mut().zip(dr).zip(hr).zip(wr).zip(m).zip(beta).zip(dbeta).for_each(
                             |((((((a, &t), &h), &w), &m), &b), &db)| {
                                 let c = h - m;
-                                *a = *a + w * (t * (F::one() + b * c) + db * c * c);
+                                *a += w * (t * (F::one() + b * c) + db * c * c);
                             },
                         );
                     }
@@ -288,7 +288,7 @@ fn tie_shares<F: Scalar>(hs: &[F], m: &[F], d: usize, scratch: &mut Vec<F>) {
     scratch.resize(d, F::zero());
     let counts = &mut scratch[..d];
     for hr in hs.chunks_exact(d) {
-        counts.iter_mut().zip(hr).zip(m).for_each(|((c, &h), &m)| *c = *c + if h == m { F::one() } else { F::zero() });
+        counts.iter_mut().zip(hr).zip(m).for_each(|((c, &h), &m)| *c += if h == m { F::one() } else { F::zero() });
     }
     counts.iter_mut().for_each(|c| *c = F::one() / *c);
 }

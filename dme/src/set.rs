@@ -185,6 +185,7 @@ impl<F: Scalar> SetBatch<F> {
 #[derive(Debug, Clone)]
 pub struct SetBatchBuilder<F> {
     dim: usize,
+    rows: usize,
     data: Vec<F>,
     offsets: Vec<usize>,
 }
@@ -192,11 +193,12 @@ pub struct SetBatchBuilder<F> {
 impl<F: Scalar> SetBatchBuilder<F> {
     /// An empty builder for rows of width `dim`.
     pub fn new(dim: usize) -> Self {
-        SetBatchBuilder { dim, data: Vec::new(), offsets: vec![0] }
+        SetBatchBuilder { dim, rows: 0, data: Vec::new(), offsets: vec![0] }
     }
     /// Clears all sets but keeps the allocation.
     pub fn clear(&mut self) {
         self.data.clear();
+        self.rows = 0;
         self.offsets.clear();
         self.offsets.push(0);
     }
@@ -206,21 +208,22 @@ impl<F: Scalar> SetBatchBuilder<F> {
             return Err(SetError::Width { expected: self.dim, found: row.len() }.into());
         }
         self.data.extend_from_slice(row);
+        self.rows += 1;
         Ok(())
     }
     /// Closes the current set (possibly empty) and starts the next one.
     pub fn finish_set(&mut self) {
-        self.offsets.push(if self.dim == 0 { *self.offsets.last().unwrap() } else { self.data.len() / self.dim });
+        self.offsets.push(self.rows);
     }
     /// Number of finished sets.
     pub fn n_sets(&self) -> usize {
         self.offsets.len() - 1
     }
-    /// Validates and returns the batch of the finished sets; rows pushed after the last
-    /// `finish_set` are an error.
+    /// Validates and returns the batch of the finished sets (rows pushed after the last
+    /// `finish_set` are left out).
     pub fn build(&self) -> Result<SetBatch<F>> {
-        let rows = if self.dim == 0 { *self.offsets.last().unwrap() } else { self.data.len() / self.dim };
-        let data = Array2::from_shape_vec((rows, self.dim), self.data.clone()).expect("whole rows");
+        let rows = *self.offsets.last().expect("offsets start with 0");
+        let data = Array2::from_shape_vec((rows, self.dim), self.data[..rows * self.dim].to_vec()).expect("whole rows");
         SetBatch::new(data, self.offsets.clone())
     }
 }
