@@ -14,14 +14,20 @@ fn main() {
     let cot = ndarray::Array2::<f32>::ones((input.batch_size(), net.output_dim()));
     let mut grad = vec![0.0f32; net.num_params()];
     let mut ws = dme::Workspace::new();
-    let t = std::time::Instant::now();
-    for _ in 0..iters {
-        if mode == "fwd" {
-            std::hint::black_box(net.forward_with(&input, &mut ws).unwrap()[[0, 0]]);
-        } else {
-            let tape = net.forward_tape(&input).unwrap();
-            net.vjp_accumulate(&tape, cot.view(), &mut grad, false).unwrap();
+    // 20 rounds; the fastest round is the figure least disturbed by other load on the machine
+    let per = iters.div_ceil(20);
+    let mut best = f64::MAX;
+    for _ in 0..20 {
+        let t = std::time::Instant::now();
+        for _ in 0..per {
+            if mode == "fwd" {
+                std::hint::black_box(net.forward_with(&input, &mut ws).unwrap()[[0, 0]]);
+            } else {
+                let tape = net.forward_tape(&input).unwrap();
+                net.vjp_accumulate(&tape, cot.view(), &mut grad, false).unwrap();
+            }
         }
+        best = best.min(t.elapsed().as_secs_f64() / per as f64);
     }
-    println!("{which} {kind} {mode}: {:.3} ms per iteration", t.elapsed().as_secs_f64() * 1e3 / iters as f64);
+    println!("{which} {kind} {mode}: {:.4} ms per iteration (best of 20 rounds of {per})", best * 1e3);
 }

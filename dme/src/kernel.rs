@@ -160,13 +160,24 @@ pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &
         }
     }
     if full_cols < n {
-        // the ragged right edge (narrow outputs such as a policy head): axpy form per row
+        // the narrow right edge (a policy or value head): one dot product per entry, with
+        // eight partial sums so that the additions do not wait on each other
         for i in 0..m {
-            let row = &mut c[i * n + full_cols..(i + 1) * n];
-            row.fill(F::zero());
-            for p in 0..k {
-                let av = a[i * k + p];
-                row.iter_mut().zip(&b[p * n + full_cols..(p + 1) * n]).for_each(|(x, &bv)| *x += av * bv);
+            let ar = &a[i * k..(i + 1) * k];
+            for jj in full_cols..n {
+                let mut part = [F::zero(); 8];
+                let chunks = k / 8;
+                for ch in 0..chunks {
+                    for (u, s) in part.iter_mut().enumerate() {
+                        let p = ch * 8 + u;
+                        *s += ar[p] * b[p * n + jj];
+                    }
+                }
+                let mut total = part.iter().fold(F::zero(), |x, &y| x + y);
+                for p in chunks * 8..k {
+                    total += ar[p] * b[p * n + jj];
+                }
+                c[i * n + jj] = total;
             }
         }
     }

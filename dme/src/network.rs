@@ -299,6 +299,8 @@ struct TileTape<F> {
     flat: Vec<Vec<F>>,
     concat: Vec<F>,
     head: Vec<Vec<F>>,
+    /// Softmax temporaries.
+    scratch: Vec<F>,
 }
 
 /// Per-thread temporaries of the backward and tangent passes.
@@ -708,11 +710,12 @@ impl<F: Scalar> SetNetwork<F> {
             let w = &mut tt.weights[bi];
             if b.beta.is_some() {
                 w.resize(h.len(), F::zero());
+                tt.scratch.resize(2 * b.d_phi, F::zero());
             }
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
-                pool.forward_tile(&io, &mut tt.concat, w);
+                pool.forward_tile(&io, &mut tt.concat, w, &mut tt.scratch, wt.is_none());
             }
         }
         if let Some(f) = &plan.flat {

@@ -84,9 +84,10 @@ impl<F: Scalar> PoolIo<'_, F> {
 
 impl Pooling {
     /// Forward: writes each set's pooled vector into `out`; for softmax, `w` (same size as
-    /// `h`) receives the weights.
+    /// `h`) receives the weights (normalised only with `keep_weights`, as the derivatives need
+    /// them; `scratch` must hold `2 d` values).
     #[inline(always)]
-    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F]) {
+    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F], scratch: &mut [F], keep_weights: bool) {
         let d = io.d;
         for s in 0..io.n_sets() {
             let (r0, r1) = io.rows(s);
@@ -122,8 +123,8 @@ impl Pooling {
                 }
                 Pooling::Softmax => {
                     let ws = &mut w[r0 * d..r1 * d];
-                    let beta = io.beta;
-                    // o temporarily holds max_i beta_j h_ij
+                    let beta = &io.beta[..d];
+                    // o holds max_i beta_j h_ij first (subtracted before exp: finite for any beta)
                     o.iter_mut().zip(beta).zip(&hs[..d]).for_each(|((a, &b), &h)| *a = b * h);
                     for row in hs.chunks_exact(d).skip(1) {
                         o.iter_mut().zip(beta).zip(row).for_each(|((a, &b), &h)| {
@@ -131,23 +132,24 @@ impl Pooling {
                             *a = if z > *a { z } else { *a }
                         });
                     }
+                    // one pass: unnormalised weights, their sum and the weighted sum (eq. 9)
+                    let (sum, num) = scratch.split_at_mut(d);
+                    sum.fill(F::zero());
+                    num.fill(F::zero());
                     for (wr, hr) in ws.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
                         wr.iter_mut().zip(hr).zip(beta).zip(o.iter()).for_each(|(((w, &h), &b), &z)| *w = b * h - z);
+                        F::exp_in_place(wr);
+                        sum.iter_mut().zip(num.iter_mut()).zip(wr.iter()).zip(hr).for_each(|(((s, n), &w), &h)| {
+                            *s += w;
+                            *n += w * h;
+                        });
                     }
-                    F::exp_in_place(ws);
-                    // o now holds the normalisers, then the pooled values
-                    o.fill(F::zero());
-                    for wr in ws.chunks_exact(d) {
-                        o.iter_mut().zip(wr).for_each(|(a, &w)| *a += w);
-                    }
-                    let inv: &mut [F] = o;
-                    inv.iter_mut().for_each(|a| *a = F::one() / *a);
-                    for wr in ws.chunks_exact_mut(d) {
-                        wr.iter_mut().zip(inv.iter()).for_each(|(w, &i)| *w *= i);
-                    }
-                    o.fill(F::zero());
-                    for (wr, hr) in ws.chunks_exact(d).zip(hs.chunks_exact(d)) {
-                        o.iter_mut().zip(wr).zip(hr).for_each(|((a, &w), &h)| *a += w * h);
+                    o.iter_mut().zip(num.iter()).zip(sum.iter()).for_each(|((a, &n), &s)| *a = n / s);
+                    if keep_weights {
+                        sum.iter_mut().for_each(|s| *s = F::one() / *s);
+                        for wr in ws.chunks_exact_mut(d) {
+                            wr.iter_mut().zip(sum.iter()).for_each(|(w, &i)| *w *= i);
+                        }
                     }
                 }
             }
@@ -333,7 +335,7 @@ pub fn forward<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<Ar
     let mut out = vec![F::zero(); x.n_sets() * k * x.dim()];
     let mut w = vec![F::zero(); x.as_slice().len()];
     for (i, p) in poolings.iter().enumerate() {
-        p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w);
+        p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
     }
     Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), out).expect("shape"))
 }
@@ -361,7 +363,7 @@ pub fn vjp<F: Scalar>(
     for (i, p) in poolings.iter().enumerate() {
         let io = io(x, &beta, k, i);
         let mut tmp = vec![F::zero(); out.len()];
-        p.forward_tile(&io, &mut tmp, &mut w);
+        p.forward_tile(&io, &mut tmp, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
         p.backward_tile(&io, out, &w, &g, &mut dx, &mut db, &mut scratch);
     }
     let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
@@ -396,7 +398,7 @@ pub fn jvp<F: Scalar>(
     for (i, p) in poolings.iter().enumerate() {
         let io = io(x, &beta, k, i);
         let mut tmp = vec![F::zero(); out.len()];
-        p.forward_tile(&io, &mut tmp, &mut w);
+        p.forward_tile(&io, &mut tmp, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
         p.jvp_tile(&io, out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
     }
     Ok(Array2::from_shape_vec(y.dim(), dout).expect("shape"))
