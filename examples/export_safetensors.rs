@@ -13,36 +13,11 @@
 use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
 use ndarray::Array2;
 use rand::{Rng, SeedableRng};
-use std::borrow::Cow;
+use dme::params::RawTensor;
 use std::collections::HashMap;
 
-struct Raw {
-    dtype: safetensors::Dtype,
-    shape: Vec<usize>,
-    bytes: Vec<u8>,
-}
-
-impl safetensors::View for Raw {
-    fn dtype(&self) -> safetensors::Dtype {
-        self.dtype
-    }
-    fn shape(&self) -> &[usize] {
-        &self.shape
-    }
-    fn data(&self) -> Cow<'_, [u8]> {
-        Cow::Borrowed(&self.bytes)
-    }
-    fn data_len(&self) -> usize {
-        self.bytes.len()
-    }
-}
-
-fn f32s(a: &Array2<f32>) -> Raw {
-    Raw { dtype: safetensors::Dtype::F32, shape: a.shape().to_vec(), bytes: a.iter().flat_map(|v| v.to_le_bytes()).collect() }
-}
-
-fn i64s(v: &[usize]) -> Raw {
-    Raw { dtype: safetensors::Dtype::I64, shape: vec![v.len()], bytes: v.iter().flat_map(|&o| (o as i64).to_le_bytes()).collect() }
+fn f32s(a: &Array2<f32>) -> RawTensor {
+    RawTensor::from_scalars(a.shape().to_vec(), &a.iter().copied().collect::<Vec<_>>())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -91,9 +66,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     net.save(out.join("model.safetensors"))?;
     let inputs = vec![
         ("agents.data".to_string(), f32s(&agents.data().to_owned())),
-        ("agents.offsets".to_string(), i64s(agents.offsets())),
+        ("agents.offsets".to_string(), RawTensor::from_indices(agents.offsets())),
         ("objects.data".to_string(), f32s(&objects.data().to_owned())),
-        ("objects.offsets".to_string(), i64s(objects.offsets())),
+        ("objects.offsets".to_string(), RawTensor::from_indices(objects.offsets())),
         ("flat".to_string(), f32s(&flat)),
     ];
     std::fs::write(out.join("inputs.safetensors"), safetensors::serialize(inputs, None::<HashMap<String, String>>)?)?;

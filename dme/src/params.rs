@@ -116,15 +116,8 @@ impl ParamLayout {
     /// Serialises a buffer in this layout as safetensors bytes with the given metadata.
     pub fn to_safetensors<F: Scalar>(&self, buf: &[F], metadata: HashMap<String, String>) -> Result<Vec<u8>> {
         self.check_len(buf.len())?;
-        let tensors: Vec<(String, Tensor)> = self
-            .entries
-            .iter()
-            .map(|e| {
-                let mut bytes = Vec::new();
-                F::write_le_bytes(&buf[e.range()], &mut bytes);
-                (e.name.clone(), Tensor { dtype: F::DTYPE, shape: e.shape.clone(), bytes })
-            })
-            .collect();
+        let tensors: Vec<(String, RawTensor)> =
+            self.entries.iter().map(|e| (e.name.clone(), RawTensor::from_scalars(e.shape.clone(), &buf[e.range()]))).collect();
         safetensors::serialize(tensors, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))
     }
 
@@ -173,13 +166,32 @@ pub(crate) fn safetensors_metadata(bytes: &[u8]) -> Result<HashMap<String, Strin
     Ok(meta.metadata().clone().unwrap_or_default())
 }
 
-struct Tensor {
-    dtype: safetensors::Dtype,
-    shape: Vec<usize>,
-    bytes: Vec<u8>,
+/// One tensor's dtype, shape and little-endian bytes: what `safetensors::serialize` takes. Use it
+/// to write companion files (inputs, outputs, offsets) next to a model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawTensor {
+    /// The element type.
+    pub dtype: safetensors::Dtype,
+    /// The shape.
+    pub shape: Vec<usize>,
+    /// The values, little-endian, row-major.
+    pub bytes: Vec<u8>,
 }
 
-impl safetensors::View for Tensor {
+impl RawTensor {
+    /// A tensor of dme scalars.
+    pub fn from_scalars<F: Scalar>(shape: Vec<usize>, values: &[F]) -> Self {
+        let mut bytes = Vec::new();
+        F::write_le_bytes(values, &mut bytes);
+        RawTensor { dtype: F::DTYPE, shape, bytes }
+    }
+    /// A 1-d `i64` tensor (offsets, lengths, indices).
+    pub fn from_indices(values: &[usize]) -> Self {
+        RawTensor { dtype: safetensors::Dtype::I64, shape: vec![values.len()], bytes: values.iter().flat_map(|&v| (v as i64).to_le_bytes()).collect() }
+    }
+}
+
+impl safetensors::View for RawTensor {
     fn dtype(&self) -> safetensors::Dtype {
         self.dtype
     }
