@@ -1,0 +1,37 @@
+"""Side-by-side timing of dme (criterion, `benches/dme_network.rs`) and PyTorch
+(`../shared/bench/torch_dme_bench.py`) on the same machine, in one sitting; prints the
+README's performance table.
+
+    python3 benches/compare_torch.py PYTHON_WITH_TORCH [ROUNDS]
+
+It runs the PyTorch script ROUNDS times (default 3) and keeps each case's fastest median,
+runs `cargo bench --bench dme_network` once and reads criterion's median estimates.
+"""
+import json
+import os
+import subprocess
+import sys
+
+py = sys.argv[1] if len(sys.argv) > 1 else "python3"
+rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+torch_script = os.path.join(root, "..", "shared", "bench", "torch_dme_bench.py")
+
+torch = {}
+for _ in range(rounds):
+    out = subprocess.run([py, torch_script], capture_output=True, text=True, check=True).stdout
+    for line in out.splitlines():
+        name, ms = line.split()
+        torch[name] = min(torch.get(name, float("inf")), float(ms))
+
+subprocess.run(["cargo", "bench", "--bench", "dme_network"], cwd=root, check=True, capture_output=True)
+ours = {}
+for name in torch:
+    est = os.path.join(root, "target", "criterion", name, "new", "estimates.json")
+    with open(est) as f:
+        ours[name] = json.load(f)["median"]["point_estimate"] / 1e6  # ns -> ms
+
+print("| case | dme (ms) | PyTorch (ms) | PyTorch / dme |")
+print("|---|---|---|---|")
+for name in torch:
+    print(f"| {name} | {ours[name]:.4f} | {torch[name]:.4f} | {torch[name] / ours[name]:.2f}x |")
