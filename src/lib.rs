@@ -1,4 +1,6 @@
 //! Umbrella package of the workspace: it owns the top-level `examples/`, `benches/` and
-//! `tests/`. This library holds only what several of them share.
+//! `tests/`. This library holds only what several of them share. The README's code examples
+//! are compiled and run as this crate's doc tests.
+#![doc = include_str!("../README.md")]
 
 pub mod bench_shapes;
