@@ -320,14 +320,15 @@ impl DenseSlot {
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn backward<F: Scalar>(&self, p: &[F], x: &[F], y: &[F], dy: &mut [F], n: usize, grad: &mut [F], dx: Option<&mut Vec<F>>) {
-        self.act.scale_by_derivative(y, dy);
         let (din, dout) = (self.din, self.dout);
+        // one pass: dpre = dy ⊙ act'(y), and its column sums are dL/db
+        let gb = &mut grad[self.bias..self.bias + dout];
+        for (row, yr) in dy.chunks_exact_mut(dout).zip(y.chunks_exact(dout)) {
+            self.act.scale_by_derivative(yr, row);
+            gb.iter_mut().zip(row.iter()).for_each(|(g, &d)| *g += d);
+        }
         // dW [out, in] += dpreᵀ [out, n] · x [n, in]
         matmul(dout, din, n, dy, Strides::transposed(dout), x, Strides::rows(din), &mut grad[self.weight..self.weight + dout * din], din, true);
-        let gb = &mut grad[self.bias..self.bias + dout];
-        for row in dy.chunks_exact(dout) {
-            gb.iter_mut().zip(row).for_each(|(g, &d)| *g += d);
-        }
         if let Some(dx) = dx {
             dx.resize(n * din, F::zero());
             matmul(n, din, dout, dy, Strides::rows(dout), self.weight(p), Strides::rows(din), dx, din, false);

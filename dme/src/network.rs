@@ -848,7 +848,8 @@ impl<F: Scalar> SetNetwork<F> {
             let n = r1 - r0;
             let xs = &x.as_slice()[r0 * b.din..r1 * b.din];
             let h: &[F] = tt.branch[bi].last().map_or(xs, |v| v.as_slice());
-            s.a.clear();
+            // every row belongs to a set with at least one element, so the first pooling
+            // writes all of s.a
             s.a.resize(n * b.d_phi, F::zero());
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
@@ -857,7 +858,7 @@ impl<F: Scalar> SetNetwork<F> {
                     Some(o) => &mut grad[o..o + b.d_phi],
                     None => &mut [][..],
                 };
-                pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, &mut s.a, dbeta, &mut s.small);
+                pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, &mut s.a, dbeta, &mut s.small, k == 0);
             }
             let want = dx.is_some();
             chain_backward(&b.layers, p, xs, &tt.branch[bi], n, grad, &mut s.a, &mut s.b, want);

@@ -169,8 +169,11 @@ impl Pooling {
         dh: &mut [F],
         dbeta: &mut [F],
         scratch: &mut Vec<F>,
+        overwrite: bool,
     ) {
         let d = io.d;
+        // with `overwrite` the first pooling of a list writes dh instead of adding to it, which
+        // saves clearing the buffer first
         for s in 0..io.n_sets() {
             let (r0, r1) = io.rows(s);
             let n = r1 - r0;
@@ -184,7 +187,7 @@ impl Pooling {
                 Pooling::Mean | Pooling::Sum => {
                     let scale = if self == Pooling::Mean { F::one() / F::cast_from(n as f64) } else { F::one() };
                     for row in dhs.chunks_exact_mut(d) {
-                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a += g * scale);
+                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a = if overwrite { g * scale } else { *a + g * scale });
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -195,7 +198,8 @@ impl Pooling {
                     share.iter_mut().zip(gs).for_each(|(c, &g)| *c *= g);
                     for (row, hr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
                         row.iter_mut().zip(hr).zip(m).zip(share.iter()).for_each(|(((r, &h), &m), &g)| {
-                            *r += if h == m { g } else { F::zero() };
+                            let v = if h == m { g } else { F::zero() };
+                            *r = if overwrite { v } else { *r + v };
                         });
                     }
                 }
@@ -209,7 +213,8 @@ impl Pooling {
                             |((((((r, &h), &w), &m), &g), &b), db)| {
                                 let c = h - m;
                                 let gw = g * w;
-                                *r += gw * (F::one() + b * c);
+                                let v = gw * (F::one() + b * c);
+                                *r = if overwrite { v } else { *r + v };
                                 *db += gw * c * c;
                             },
                         );
@@ -364,7 +369,7 @@ pub fn vjp<F: Scalar>(
         let io = io(x, &beta, k, i);
         let mut tmp = vec![F::zero(); out.len()];
         p.forward_tile(&io, &mut tmp, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
-        p.backward_tile(&io, out, &w, &g, &mut dx, &mut db, &mut scratch);
+        p.backward_tile(&io, out, &w, &g, &mut dx, &mut db, &mut scratch, false);
     }
     let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
     Ok((dx, poolings.contains(&Pooling::Softmax).then(|| Array1::from(db))))
