@@ -155,9 +155,10 @@ impl SetNetworkSpec {
         }
     }
 
-    /// Parses a TOML spec.
-    pub fn from_toml(text: &str) -> Result<Self> {
-        toml_like_parse(text)
+    /// Parses a JSON spec (the form stored in safetensors metadata). For TOML use
+    /// `toml::from_str`, as the examples do: the spec is plain serde.
+    pub fn from_json(text: &str) -> Result<Self> {
+        parse_json_spec(text)
     }
 
     /// Checks the spec; every problem is named.
@@ -213,9 +214,7 @@ impl SetNetworkSpec {
     }
 }
 
-fn toml_like_parse(text: &str) -> Result<SetNetworkSpec> {
-    // toml is not a dependency of the library; users parse TOML themselves. Accept JSON here so
-    // that specs stored in safetensors metadata round-trip without another parser.
+fn parse_json_spec(text: &str) -> Result<SetNetworkSpec> {
     serde_json::from_str(text).map_err(|e| Error::Spec(format!("cannot parse the spec: {e}")))
 }
 
@@ -1049,7 +1048,7 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
         let meta = safetensors_metadata(bytes)?;
         let spec_json = meta.get("dme.spec").ok_or_else(|| Error::Checkpoint("the file has no dme.spec metadata".into()))?;
-        let spec: SetNetworkSpec = toml_like_parse(spec_json)?;
+        let spec: SetNetworkSpec = parse_json_spec(spec_json)?;
         spec.validate()?;
         let (_, layout) = build_plan(&spec);
         let params = layout.from_safetensors(bytes)?;

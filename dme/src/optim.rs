@@ -103,3 +103,40 @@ impl Adam {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_steps_match_hand_computed_values() {
+        let c = AdamConfig { lr: 0.1, beta1: 0.9, beta2: 0.999, eps: 1e-8 };
+        let mut adam = Adam::new(c, 2).unwrap();
+        let mut p = vec![1.0f64, -2.0];
+        adam.step(&mut p, &[2.0, -0.5]).unwrap();
+        // step 1: m̂ = g, v̂ = g², so each parameter moves by lr * g / (|g| + eps)
+        assert!((p[0] - (1.0 - 0.1 * 2.0 / (2.0 + 1e-8))).abs() < 1e-15);
+        assert!((p[1] - (-2.0 + 0.1 * 0.5 / (0.5 + 1e-8))).abs() < 1e-15);
+        adam.step(&mut p, &[1.0, 0.0]).unwrap();
+        // step 2 by the textbook formula
+        let m = 0.9 * 0.1 * 2.0 + 0.1 * 1.0;
+        let v = 0.999 * 0.001 * 4.0 + 0.001 * 1.0;
+        let (mh, vh) = (m / (1.0 - 0.81), v / (1.0 - 0.999f64.powi(2)));
+        let want = 1.0 - 0.1 * 2.0 / (2.0 + 1e-8) - 0.1 * mh / (vh.sqrt() + 1e-8);
+        assert!((p[0] - want).abs() < 1e-12, "{} vs {want}", p[0]);
+        assert_eq!(adam.steps(), 2);
+    }
+
+    #[test]
+    fn bad_settings_and_gradients_are_rejected() {
+        let e = Adam::new(AdamConfig { lr: -1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
+        assert!(e.contains("invalid hyperparameter lr = -1: must be finite and > 0"), "{e}");
+        let e = Adam::new(AdamConfig { beta2: 1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
+        assert!(e.contains("beta2"), "{e}");
+        let mut adam = Adam::new(AdamConfig::default(), 2).unwrap();
+        let mut p = vec![0.0f32; 2];
+        assert!(adam.step(&mut p, &[f32::NAN, 0.0]).unwrap_err().to_string().contains("non-finite value NaN in gradient"));
+        assert!(adam.step(&mut p, &[1.0]).is_err());
+        assert_eq!((p, adam.steps()), (vec![0.0, 0.0], 0), "a rejected step changes nothing");
+    }
+}
