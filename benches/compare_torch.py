@@ -4,8 +4,9 @@ README's performance table.
 
     python3 benches/compare_torch.py PYTHON_WITH_TORCH [ROUNDS]
 
-It runs the PyTorch script ROUNDS times (default 3) and keeps each case's fastest median,
-runs `cargo bench --bench dme_network` once and reads criterion's median estimates.
+It alternates ROUNDS runs (default 3) of the PyTorch script and of `cargo bench --bench
+dme_network`, and keeps each case's fastest median on both sides (the machine is shared, so a
+single run can be slowed by other load; both sides get the same treatment).
 """
 import json
 import os
@@ -17,19 +18,18 @@ rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 3
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 torch_script = os.path.join(root, "..", "shared", "bench", "torch_dme_bench.py")
 
-torch = {}
+torch, ours = {}, {}
 for _ in range(rounds):
     out = subprocess.run([py, torch_script], capture_output=True, text=True, check=True).stdout
     for line in out.splitlines():
         name, ms = line.split()
         torch[name] = min(torch.get(name, float("inf")), float(ms))
-
-subprocess.run(["cargo", "bench", "--bench", "dme_network"], cwd=root, check=True, capture_output=True)
-ours = {}
-for name in torch:
-    est = os.path.join(root, "target", "criterion", name, "new", "estimates.json")
-    with open(est) as f:
-        ours[name] = json.load(f)["median"]["point_estimate"] / 1e6  # ns -> ms
+    subprocess.run(["cargo", "bench", "--bench", "dme_network"], cwd=root, check=True, capture_output=True)
+    for name in torch:
+        est = os.path.join(root, "target", "criterion", name, "new", "estimates.json")
+        with open(est) as f:
+            ms = json.load(f)["median"]["point_estimate"] / 1e6  # ns -> ms
+        ours[name] = min(ours.get(name, float("inf")), ms)
 
 print("| case | dme (ms) | PyTorch (ms) | PyTorch / dme |")
 print("|---|---|---|---|")
