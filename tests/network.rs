@@ -291,3 +291,13 @@ fn initial_betas_follow_the_spec() {
     let spec = EmbeddingSpec::new("s", 2, vec![8], vec![Pooling::Softmax]).with_beta_init(dme::BetaInit::Constant(1.5));
     assert!(MEmbedding::<f64>::new(spec, &mut rng(2)).unwrap().beta().unwrap().iter().all(|&v| v == 1.5));
 }
+
+#[test]
+fn networks_and_batches_can_be_shared_across_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<SetNetwork<f32>>();
+    send_sync::<SetBatch<f64>>();
+    send_sync::<NetworkInput<f32>>();
+    send_sync::<Workspace<f32>>();
+    send_sync::<dme::optim::Adam>();
+}
