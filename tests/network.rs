@@ -41,11 +41,6 @@ fn swarm_input(agents: SetBatch<f64>, objects: SetBatch<f64>, r: &mut impl Rng) 
     NetworkInput::new(vec![agents, objects], Some(random_flat(n, 4, r))).unwrap()
 }
 
-fn pairs_of(n: usize, ragged: impl Strategy<Value = SetBatch<f64>>) -> impl Strategy<Value = SetBatch<f64>> {
-    let _ = n;
-    ragged
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
@@ -81,7 +76,7 @@ proptest! {
     /// The tiled, parallel forward equals the single-tile result for every sample, and the
     /// fast path equals the tape path.
     #[test]
-    fn tiling_does_not_change_results(agents in pairs_of(0, ragged_batch(5, 100, 4)), seed in any::<u64>()) {
+    fn tiling_does_not_change_results(agents in ragged_batch(5, 200, 4), seed in any::<u64>()) {
         let mut r = rng(seed);
         let n = agents.n_sets();
         let lens: Vec<usize> = (0..n).map(|_| r.random_range(0..3)).collect();
