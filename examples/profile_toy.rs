@@ -1,5 +1,6 @@
 //! Runs one benchmark shape in a loop, for profilers: `cargo run --release --example
-//! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000`.
+//! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000 10 softmax`; modes
+//! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`) and `fwd_bwd`.
 use dme_suite::bench_shapes::{swarm_case, toy_case};
 
 fn main() {
@@ -13,14 +14,14 @@ fn main() {
     let (net, input) = if which == "toy" { toy_case(kind) } else { swarm_case(kind, kind2, batch) };
     let cot = ndarray::Array2::<f32>::ones((input.batch_size(), net.output_dim()));
     let mut grad = vec![0.0f32; net.num_params()];
-    let mut ws = dme::Workspace::new();
+    let mut ws = if mode == "fwd_free" { dme::Workspace::allocation_free() } else { dme::Workspace::new() };
     // 20 rounds; the fastest round is the figure least disturbed by other load on the machine
     let per = iters.div_ceil(20);
     let mut best = f64::MAX;
     for _ in 0..20 {
         let t = std::time::Instant::now();
         for _ in 0..per {
-            if mode == "fwd" {
+            if mode.starts_with("fwd") && mode != "fwd_bwd" {
                 std::hint::black_box(net.forward_with(&input, &mut ws).unwrap()[[0, 0]]);
             } else {
                 let tape = net.forward_tape(&input).unwrap();

@@ -272,6 +272,14 @@ impl From<Init> for String {
     }
 }
 
+/// The inference path's weights: every weight transposed (`[in, out]`, at the weights'
+/// offsets in the flat buffer), and the largest row count the allocation-free kernel takes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FastWeights<'a, F> {
+    pub wt: &'a [F],
+    pub max_rows: usize,
+}
+
 /// Where one dense layer's weight and bias sit in a flat parameter buffer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct DenseSlot {
@@ -290,15 +298,14 @@ impl DenseSlot {
         &p[self.bias..self.bias + self.dout]
     }
 
-    /// `y = act(x Wᵀ + b)` for `n` rows; `y` is resized (keeping its allocation). With `wt`
-    /// (a buffer holding every weight transposed, at the weights' offsets) products of up to
-    /// [`crate::kernel::ROWS_KERNEL_MAX_ROWS`] rows run in the allocation-free kernel; larger
-    /// ones, and all without `wt`, in `gemm`.
+    /// `y = act(x Wᵀ + b)` for `n` rows; `y` is resized (keeping its allocation). With `fast`,
+    /// products of up to `fast.max_rows` rows run in the allocation-free kernel; larger ones,
+    /// and all without `fast`, in `gemm`.
     #[inline(always)]
-    pub fn forward<F: Scalar>(&self, p: &[F], wt: Option<&[F]>, x: &[F], n: usize, y: &mut Vec<F>) {
+    pub fn forward<F: Scalar>(&self, p: &[F], fast: Option<FastWeights<'_, F>>, x: &[F], n: usize, y: &mut Vec<F>) {
         y.resize(n * self.dout, F::zero());
-        match wt {
-            Some(wt) if n <= crate::kernel::ROWS_KERNEL_MAX_ROWS => matmul_rows(n, self.dout, self.din, x, self.weight(wt), y),
+        match fast {
+            Some(f) if n <= f.max_rows => matmul_rows(n, self.dout, self.din, x, self.weight(f.wt), y),
             _ => matmul(n, self.dout, self.din, x, Strides::rows(self.din), self.weight(p), Strides::transposed(self.din), y, self.dout, false),
         }
         self.act.bias_apply(y, self.bias(p));

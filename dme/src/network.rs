@@ -37,7 +37,7 @@
 
 use crate::embedding::{default_init, EmbeddingSpec};
 use crate::error::{check_finite, Error, Result};
-use crate::layer::{Activation, DenseSlot, Init};
+use crate::layer::{Activation, DenseSlot, FastWeights, Init};
 use crate::params::{safetensors_metadata, ParamLayout};
 use crate::pool::{PoolIo, Pooling};
 use crate::set::SetBatch;
@@ -359,8 +359,13 @@ impl<F: Scalar> Tape<'_, F> {
 }
 
 /// A reusable buffer for [`SetNetwork::forward_with`]: after the first call with a given
-/// batch shape, later calls allocate nothing.
-#[derive(Clone, Debug, Default)]
+/// batch shape, later calls allocate nothing in dme.
+///
+/// [`Workspace::new`] runs products of up to 256 rows in dme's own kernel and larger ones in
+/// `gemm`, which is faster there but allocates its packing buffers on every call;
+/// [`Workspace::allocation_free`] uses dme's kernel at every size, so a warm call allocates
+/// nothing at all (case (a) of the benches: 1.74 instead of 1.45 ms for the forward pass).
+#[derive(Clone, Debug)]
 pub struct Workspace<F> {
     tapes: Vec<TileTape<F>>,
     out: Vec<F>,
@@ -368,12 +373,25 @@ pub struct Workspace<F> {
     wt: Vec<F>,
     /// Which parameters `wt` was made from.
     wt_stamp: u64,
+    /// Products with more rows go to `gemm`.
+    max_kernel_rows: usize,
 }
 
 impl<F> Workspace<F> {
-    /// An empty workspace.
+    /// An empty workspace: dme's kernel up to 256 rows per product, `gemm` above.
     pub fn new() -> Self {
-        Workspace { tapes: Vec::new(), out: Vec::new(), wt: Vec::new(), wt_stamp: 0 }
+        Workspace { tapes: Vec::new(), out: Vec::new(), wt: Vec::new(), wt_stamp: 0, max_kernel_rows: crate::kernel::ROWS_KERNEL_MAX_ROWS }
+    }
+    /// An empty workspace that never calls `gemm`, so warm calls allocate nothing at any batch
+    /// size.
+    pub fn allocation_free() -> Self {
+        Workspace { max_kernel_rows: usize::MAX, ..Self::new() }
+    }
+}
+
+impl<F> Default for Workspace<F> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -533,12 +551,12 @@ fn init_params<F: Scalar, R: Rng + ?Sized>(spec: &SetNetworkSpec, plan: &Plan, l
 
 /// Runs an MLP chain forward over `n` rows; `acts[l]` receives layer `l`'s output.
 #[inline(always)]
-fn chain_forward<F: Scalar>(layers: &[DenseSlot], p: &[F], wt: Option<&[F]>, x: &[F], n: usize, acts: &mut Vec<Vec<F>>) {
+fn chain_forward<F: Scalar>(layers: &[DenseSlot], p: &[F], fast: Option<FastWeights<'_, F>>, x: &[F], n: usize, acts: &mut Vec<Vec<F>>) {
     acts.resize_with(layers.len(), Vec::new);
     for (l, layer) in layers.iter().enumerate() {
         let (done, rest) = acts.split_at_mut(l);
         let input = if l == 0 { x } else { &done[l - 1] };
-        layer.forward(p, wt, input, n, &mut rest[0]);
+        layer.forward(p, fast, input, n, &mut rest[0]);
     }
 }
 
@@ -688,10 +706,10 @@ impl<F: Scalar> SetNetwork<F> {
     }
 
     // The forward pass of one tile (samples `s0..s1`) into `tt`.
-    isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, wt: Option<&[F]>));
+    isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, fast: Option<FastWeights<'_, F>>));
 
     #[inline(always)]
-    fn forward_tile_impl(&self, input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, wt: Option<&[F]>) {
+    fn forward_tile_impl(&self, input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, fast: Option<FastWeights<'_, F>>) {
         let p = &self.params;
         let plan = &self.plan;
         let t = s1 - s0;
@@ -704,7 +722,7 @@ impl<F: Scalar> SetNetwork<F> {
             let offs = &x.offsets()[s0..=s1];
             let (r0, r1) = (offs[0], offs[t]);
             let xs = &x.as_slice()[r0 * b.din..r1 * b.din];
-            chain_forward(&b.layers, p, wt, xs, r1 - r0, &mut tt.branch[bi]);
+            chain_forward(&b.layers, p, fast, xs, r1 - r0, &mut tt.branch[bi]);
             let h: &[F] = tt.branch[bi].last().map_or(xs, |v| v.as_slice());
             let w = &mut tt.weights[bi];
             if b.beta.is_some() {
@@ -714,16 +732,16 @@ impl<F: Scalar> SetNetwork<F> {
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
-                pool.forward_tile(&io, &mut tt.concat, w, &mut tt.scratch, wt.is_none());
+                pool.forward_tile(&io, &mut tt.concat, w, &mut tt.scratch, fast.is_none());
             }
         }
         if let Some(f) = &plan.flat {
             let xs = &input.flat_slice()[s0 * f.din..s1 * f.din];
-            chain_forward(&f.layers, p, wt, xs, t, &mut tt.flat);
+            chain_forward(&f.layers, p, fast, xs, t, &mut tt.flat);
             let out: &[F] = tt.flat.last().map_or(xs, |v| v.as_slice());
             copy_block(out, f.dout, 0, &mut tt.concat, plan.concat, f.col, f.dout, t);
         }
-        chain_forward(&plan.head, p, wt, &tt.concat, t, &mut tt.head);
+        chain_forward(&plan.head, p, fast, &tt.concat, t, &mut tt.head);
     }
 
     fn tile_output<'t>(&self, tt: &'t TileTape<F>) -> &'t [F] {
@@ -743,7 +761,7 @@ impl<F: Scalar> SetNetwork<F> {
         let batch = input.batch;
         let out_dim = self.plan.out;
         let n_tiles = Self::n_tiles(batch);
-        let groups = n_tiles.min(MAX_GROUPS);
+        let (groups, per) = group_plan(n_tiles);
         ws.out.resize(batch * out_dim, F::zero());
         if ws.wt_stamp != self.stamp || ws.wt.len() != self.params.len() {
             ws.wt.clear();
@@ -756,15 +774,16 @@ impl<F: Scalar> SetNetwork<F> {
             ws.wt_stamp = self.stamp;
         }
         let ws_wt = std::mem::take(&mut ws.wt);
+        let max_rows = ws.max_kernel_rows;
         if ws.tapes.len() < groups {
             ws.tapes.resize_with(groups, TileTape::default);
         }
         let run_group = |g: usize, tt: &mut TileTape<F>, out: &mut [F]| {
-            let (t0, t1) = group_range(g, groups, n_tiles);
+            let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
             let base = t0 * TILE_SETS;
             for tile in t0..t1 {
                 let (s0, s1) = (tile * TILE_SETS, ((tile + 1) * TILE_SETS).min(batch));
-                self.forward_tile(input, s0, s1, tt, Some(&ws_wt));
+                self.forward_tile(input, s0, s1, tt, Some(FastWeights { wt: &ws_wt, max_rows }));
                 out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
             }
         };
@@ -773,7 +792,7 @@ impl<F: Scalar> SetNetwork<F> {
                 run_group(0, &mut ws.tapes[0], &mut ws.out);
             }
         } else {
-            let chunks = split_by_groups(&mut ws.out, groups, n_tiles, batch, out_dim);
+            let chunks = ws.out.par_chunks_mut(per * TILE_SETS * out_dim);
             ws.tapes[..groups].par_iter_mut().zip(chunks).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
         }
         ws.wt = ws_wt;
@@ -889,10 +908,10 @@ impl<F: Scalar> SetNetwork<F> {
         check_finite("output cotangent", cot)?;
         let out_dim = self.plan.out;
         let n_tiles = tape.tiles.len();
-        let groups = n_tiles.min(MAX_GROUPS);
+        let (groups, per) = group_plan(n_tiles);
         let input = tape.input;
         let run = |g: usize| -> (Vec<F>, Vec<InputArrays<F>>) {
-            let (t0, t1) = group_range(g, groups, n_tiles);
+            let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
             let mut acc = vec![F::zero(); self.num_params()];
             let mut s = Scratch::default();
             let mut dxs = Vec::new();
@@ -998,9 +1017,9 @@ impl<F: Scalar> SetNetwork<F> {
         }
         let out_dim = self.plan.out;
         let n_tiles = tape.tiles.len();
-        let groups = n_tiles.min(MAX_GROUPS);
+        let (groups, per) = group_plan(n_tiles);
         let run = |g: usize| -> Vec<F> {
-            let (t0, t1) = group_range(g, groups, n_tiles);
+            let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
             let mut s = Scratch::default();
             let mut out = Vec::new();
             for tt in &tape.tiles[t0..t1] {
@@ -1076,21 +1095,13 @@ impl<F: Scalar> SetNetwork<F> {
     }
 }
 
-/// Tiles `t0..t1` of group `g` out of `groups` balanced contiguous groups.
-fn group_range(g: usize, groups: usize, n_tiles: usize) -> (usize, usize) {
-    (g * n_tiles / groups, (g + 1) * n_tiles / groups)
-}
-
-/// Splits the output buffer into the groups' row ranges.
-fn split_by_groups<F>(out: &mut [F], groups: usize, n_tiles: usize, batch: usize, out_dim: usize) -> Vec<&mut [F]> {
-    let mut rest = out;
-    let mut chunks = Vec::with_capacity(groups);
-    for g in 0..groups {
-        let (t0, t1) = group_range(g, groups, n_tiles);
-        let rows = (t1 * TILE_SETS).min(batch) - t0 * TILE_SETS;
-        let (head, tail) = rest.split_at_mut(rows * out_dim);
-        chunks.push(head);
-        rest = tail;
+/// How tiles are grouped for parallel work: `(groups, tiles per group)`; group `g` holds tiles
+/// `g * per .. min((g + 1) * per, n_tiles)`. It depends only on the number of tiles, never on the
+/// number of threads, so the order of every gradient sum is fixed.
+fn group_plan(n_tiles: usize) -> (usize, usize) {
+    if n_tiles == 0 {
+        return (0, 1);
     }
-    chunks
+    let per = n_tiles.div_ceil(MAX_GROUPS);
+    (n_tiles.div_ceil(per), per)
 }
