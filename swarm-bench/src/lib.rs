@@ -1,1 +1,7 @@
-//! swarm-bench: the Kilobot swarm world, tasks and TRPO trainer (issues 3 and 4; not built yet).
+//! swarm-bench: the Kilobot swarm world of the paper's experiments on rapier2d.
+//!
+//! Built so far (issue 3, first step): [`world`], the arena, kilobots and objects with the
+//! original simulator's dynamics, checked against its measured figures. Scenarios, tasks,
+//! observations, the vectorised env, the CLI and TRPO follow in later steps.
+
+pub mod world;
