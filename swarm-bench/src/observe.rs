@@ -1,0 +1,133 @@
+//! Per-agent observations as sets for dme (Section 4.1 and Fig. 3 of the paper; the layout of
+//! `../shared/REFERENCE.md`). For agent i, in its own frame:
+//! - one row per other agent j: `r_ij, sin a_ij, cos a_ij, sin(θj - θi), cos(θj - θi)`, plus
+//!   `v_j, w_j` for double integrators, where `a_ij` is the bearing of j seen from i;
+//! - one row per object k: the same five values, plus a one-hot type (2 values) when types
+//!   matter (segregation);
+//! - proprioception in world coordinates: `x, y, sin θi, cos θi` (+ `v, w`).
+//!
+//! No trigonometry per pair: the offset rotated into the agent's frame and divided by `r` is
+//! the bearing's cosine and sine, and angle differences follow from each body's sin and cos.
+
+use crate::world::{AgentState, ObjectState};
+use dme::{NetworkInput, SetBatchBuilder};
+use ndarray::Array2;
+
+/// What the observation holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct ObserveConfig {
+    /// Add the other agents' commanded `(v, w)` and one's own (double integrator).
+    pub velocities: bool,
+    /// Add a one-hot object type of 2 values (segregation).
+    pub object_types: bool,
+}
+
+impl ObserveConfig {
+    /// Width of an agent-set row.
+    pub fn agent_dim(&self) -> usize {
+        if self.velocities { 7 } else { 5 }
+    }
+    /// Width of an object-set row.
+    pub fn object_dim(&self) -> usize {
+        if self.object_types { 7 } else { 5 }
+    }
+    /// Width of the proprioception.
+    pub fn proprio_dim(&self) -> usize {
+        if self.velocities { 6 } else { 4 }
+    }
+}
+
+/// Reusable buffers for the observations of all agents of a world.
+#[derive(Clone, Debug)]
+pub struct Observer {
+    config: ObserveConfig,
+    agents: SetBatchBuilder<f32>,
+    objects: SetBatchBuilder<f32>,
+    proprio: Vec<f32>,
+    row: Vec<f32>,
+}
+
+/// Distance, bearing (cos, sin) seen from a body at `(x, y)` with heading `(c, s)`.
+fn polar(dx: f32, dy: f32, c: f32, s: f32) -> (f32, f32, f32) {
+    let (fx, fy) = (dx * c + dy * s, -dx * s + dy * c);
+    let r = (fx * fx + fy * fy).sqrt();
+    if r > 0.0 {
+        (r, fx / r, fy / r)
+    } else {
+        (0.0, 1.0, 0.0)
+    }
+}
+
+impl Observer {
+    /// Buffers for observations of this layout.
+    pub fn new(config: ObserveConfig) -> Self {
+        Observer {
+            config,
+            agents: SetBatchBuilder::new(config.agent_dim()),
+            objects: SetBatchBuilder::new(config.object_dim()),
+            proprio: Vec::new(),
+            row: Vec::new(),
+        }
+    }
+
+    /// The layout.
+    pub fn config(&self) -> ObserveConfig {
+        self.config
+    }
+
+    /// Observations of every agent: the network input with sets `[agents, objects]` and the
+    /// proprioception as the flat input; sample i is agent i.
+    pub fn observe(&mut self, agents: &[AgentState], objects: &[ObjectState]) -> dme::Result<NetworkInput<f32>> {
+        self.agents.clear();
+        self.objects.clear();
+        self.proprio.clear();
+        let cfg = self.config;
+        let trig: Vec<(f32, f32)> = agents.iter().map(|a| (a.pose.theta.cos(), a.pose.theta.sin())).collect();
+        let otrig: Vec<(f32, f32)> = objects.iter().map(|o| (o.pose.theta.cos(), o.pose.theta.sin())).collect();
+        for (i, a) in agents.iter().enumerate() {
+            let (c, s) = trig[i];
+            for (j, b) in agents.iter().enumerate() {
+                if j == i {
+                    continue;
+                }
+                let (r, ca, sa) = polar(b.pose.x - a.pose.x, b.pose.y - a.pose.y, c, s);
+                let (cj, sj) = trig[j];
+                self.row.clear();
+                self.row.extend_from_slice(&[r, sa, ca, sj * c - cj * s, cj * c + sj * s]);
+                if cfg.velocities {
+                    self.row.extend_from_slice(&[b.v, b.w]);
+                }
+                self.agents.push_row(&self.row)?;
+            }
+            self.agents.finish_set();
+            for (k, o) in objects.iter().enumerate() {
+                let (r, ca, sa) = polar(o.pose.x - a.pose.x, o.pose.y - a.pose.y, c, s);
+                let (ck, sk) = otrig[k];
+                self.row.clear();
+                self.row.extend_from_slice(&[r, sa, ca, sk * c - ck * s, ck * c + sk * s]);
+                if cfg.object_types {
+                    let t = (o.spec.kind % 2) as usize;
+                    self.row.extend_from_slice(if t == 0 { &[1.0, 0.0] } else { &[0.0, 1.0] });
+                }
+                self.objects.push_row(&self.row)?;
+            }
+            self.objects.finish_set();
+            self.proprio.extend_from_slice(&[a.pose.x, a.pose.y, s, c]);
+            if cfg.velocities {
+                self.proprio.extend_from_slice(&[a.v, a.w]);
+            }
+        }
+        let flat = Array2::from_shape_vec((agents.len(), cfg.proprio_dim()), self.proprio.clone()).expect("whole rows");
+        NetworkInput::new(vec![self.agents.build()?, self.objects.build()?], Some(flat))
+    }
+}
+
+/// The agent set of one observation, for tests and inspection.
+pub fn agent_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_, f32> {
+    input.sets()[0].set(i)
+}
+
+/// The object set of one observation.
+pub fn object_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_, f32> {
+    input.sets()[1].set(i)
+}
