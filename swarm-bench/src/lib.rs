@@ -6,4 +6,5 @@
 //! follow in later steps.
 
 pub mod observe;
+pub mod task;
 pub mod world;
