@@ -5,6 +5,8 @@
 //! agent's observation as dme sets. Scenarios, tasks, the vectorised env, the CLI and TRPO
 //! follow in later steps.
 
+pub mod env;
 pub mod observe;
+pub mod scenario;
 pub mod task;
 pub mod world;

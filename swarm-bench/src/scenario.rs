@@ -1,0 +1,273 @@
+//! The scenario file (TOML): agents, objects, placement, episode length, substeps, task, seed.
+//! Counts may be ranges, drawn anew for every episode (training on variable swarm sizes).
+//!
+//! ```
+//! let s = swarm_bench::scenario::Scenario::from_toml(r#"
+//!     task = "assemble"
+//!     episode_length = 512
+//!     [agents]
+//!     count = 10
+//!     [[objects]]
+//!     shape = "square"
+//!     size = 0.1
+//!     count = 4
+//! "#)?;
+//! use rand::SeedableRng;
+//! let mut rng = rand::rngs::StdRng::seed_from_u64(s.seed);
+//! let layout = s.sample(&mut rng);
+//! assert_eq!((layout.agents.len(), layout.objects.len()), (10, 4));
+//! # Ok::<(), swarm_bench::scenario::ScenarioError>(())
+//! ```
+
+use crate::task::Task;
+use crate::world::{AgentKind, ObjectShape, ObjectSpec, Pose, WorldConfig, ARENA_HALF};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// A bad scenario file.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    /// TOML that does not parse or has unknown keys; the message names the field.
+    #[error("scenario file: {0}")]
+    Parse(String),
+    /// A value out of range.
+    #[error("scenario field {field} = {value}: {allowed}")]
+    Invalid {
+        /// The field.
+        field: String,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
+
+/// A fixed count or an inclusive range `[low, high]` drawn per episode.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Count {
+    /// Always this many.
+    Fixed(usize),
+    /// Uniform in `[low, high]`.
+    Range([usize; 2]),
+}
+
+impl Count {
+    fn sample<R: Rng + ?Sized>(self, rng: &mut R) -> usize {
+        match self {
+            Count::Fixed(n) => n,
+            Count::Range([a, b]) => rng.random_range(a..=b),
+        }
+    }
+    fn max(self) -> usize {
+        match self {
+            Count::Fixed(n) => n,
+            Count::Range([_, b]) => b,
+        }
+    }
+}
+
+/// The agents' section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentsSpec {
+    /// How many.
+    pub count: Count,
+    /// `"velocity"` (single integrator, default) or `"acceleration"` (double integrator).
+    #[serde(default = "default_kind")]
+    pub kind: String,
+    /// Explicit poses `[x, y, theta]` instead of random placement (their number must match
+    /// a fixed count).
+    #[serde(default)]
+    pub poses: Vec<[f32; 3]>,
+}
+
+fn default_kind() -> String {
+    "velocity".into()
+}
+
+/// One group of objects.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectsSpec {
+    /// `"square"`, `"rect"` or `"circle"`.
+    pub shape: String,
+    /// Side of a square, or diameter of a circle (m).
+    #[serde(default)]
+    pub size: Option<f32>,
+    /// Width and height of a rectangle (m).
+    #[serde(default)]
+    pub w: Option<f32>,
+    /// Height of a rectangle (m).
+    #[serde(default)]
+    pub h: Option<f32>,
+    /// The type (colour) for segregation.
+    #[serde(default)]
+    pub kind: u8,
+    /// How many.
+    pub count: Count,
+    /// Explicit poses `[x, y, theta]`.
+    #[serde(default)]
+    pub poses: Vec<[f32; 3]>,
+}
+
+fn default_episode() -> usize {
+    512
+}
+fn default_substeps() -> usize {
+    10
+}
+
+/// A whole scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// The reward.
+    pub task: Task,
+    /// Env steps per episode (fixed length, no early termination).
+    #[serde(default = "default_episode")]
+    pub episode_length: usize,
+    /// Physics steps per env step (10 as the original code ran; the paper says 20).
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+    /// Seed of placements and counts.
+    #[serde(default)]
+    pub seed: u64,
+    /// The agents.
+    pub agents: AgentsSpec,
+    /// The objects, in groups.
+    #[serde(default)]
+    pub objects: Vec<ObjectsSpec>,
+}
+
+/// One episode's bodies.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// Agent poses.
+    pub agents: Vec<Pose>,
+    /// Objects and their poses.
+    pub objects: Vec<(ObjectSpec, Pose)>,
+}
+
+fn invalid(field: impl Into<String>, value: impl ToString, allowed: &'static str) -> ScenarioError {
+    ScenarioError::Invalid { field: field.into(), value: value.to_string(), allowed }
+}
+
+impl Scenario {
+    /// Parses and validates a scenario file.
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks every field; the error names it and the allowed values.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.episode_length == 0 {
+            return Err(invalid("episode_length", 0, "must be >= 1"));
+        }
+        if self.substeps == 0 {
+            return Err(invalid("substeps", 0, "must be >= 1"));
+        }
+        check_count("agents.count", self.agents.count, 1)?;
+        self.agent_kind()?;
+        check_poses("agents.poses", &self.agents.poses, self.agents.count)?;
+        for (i, o) in self.objects.iter().enumerate() {
+            check_count(&format!("objects[{i}].count"), o.count, 0)?;
+            self.object_shape(i)?;
+            check_poses(&format!("objects[{i}].poses"), &o.poses, o.count)?;
+        }
+        Ok(())
+    }
+
+    /// The agents' dynamics.
+    pub fn agent_kind(&self) -> Result<AgentKind, ScenarioError> {
+        match self.agents.kind.as_str() {
+            "velocity" => Ok(AgentKind::Velocity),
+            "acceleration" => Ok(AgentKind::Acceleration),
+            k => Err(invalid("agents.kind", format!("{k:?}"), "one of \"velocity\", \"acceleration\"")),
+        }
+    }
+
+    fn object_shape(&self, i: usize) -> Result<ObjectShape, ScenarioError> {
+        let o = &self.objects[i];
+        let pos = |name: &str, v: Option<f32>| match v {
+            Some(x) if x > 0.0 && x < 2.0 * ARENA_HALF => Ok(x),
+            Some(x) => Err(invalid(format!("objects[{i}].{name}"), x, "must be in (0, 1) metres")),
+            None => Err(invalid(format!("objects[{i}].{name}"), "missing", "required for this shape")),
+        };
+        match o.shape.as_str() {
+            "square" => {
+                let s = pos("size", o.size)?;
+                Ok(ObjectShape::Rect { w: s, h: s })
+            }
+            "rect" => Ok(ObjectShape::Rect { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            "circle" => Ok(ObjectShape::Circle { r: pos("size", o.size)? / 2.0 }),
+            s => Err(invalid(format!("objects[{i}].shape"), format!("{s:?}"), "one of \"square\", \"rect\", \"circle\"")),
+        }
+    }
+
+    /// The physics settings of this scenario.
+    pub fn world_config(&self) -> WorldConfig {
+        WorldConfig { substeps: self.substeps, agent: self.agent_kind().expect("validated"), ..WorldConfig::default() }
+    }
+
+    /// The largest number of agents and objects an episode can have (the MLP baseline pads
+    /// to these).
+    pub fn max_counts(&self) -> (usize, usize) {
+        (self.agents.count.max(), self.objects.iter().map(|o| o.count.max()).sum())
+    }
+
+    /// Draws one episode's bodies: objects first (uniform in `[-0.35, 0.35]²`, uniform
+    /// orientation, no overlap check: the engine pushes overlaps apart), then agents (uniform
+    /// over the arena, 0.02 m from the walls, uniform orientation), as the original did.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Layout {
+        use std::f32::consts::PI;
+        let mut objects = Vec::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            let spec = ObjectSpec { shape: self.object_shape(i).expect("validated"), kind: o.kind };
+            if !o.poses.is_empty() {
+                objects.extend(o.poses.iter().map(|p| (spec, Pose { x: p[0], y: p[1], theta: p[2] })));
+                continue;
+            }
+            for _ in 0..o.count.sample(rng) {
+                let pose = Pose { x: rng.random_range(-0.35..0.35), y: rng.random_range(-0.35..0.35), theta: rng.random_range(-PI..PI) };
+                objects.push((spec, pose));
+            }
+        }
+        let agents = if !self.agents.poses.is_empty() {
+            self.agents.poses.iter().map(|p| Pose { x: p[0], y: p[1], theta: p[2] }).collect()
+        } else {
+            let m = ARENA_HALF - 0.02;
+            (0..self.agents.count.sample(rng))
+                .map(|_| Pose { x: rng.random_range(-m..m), y: rng.random_range(-m..m), theta: rng.random_range(-PI..PI) })
+                .collect()
+        };
+        Layout { agents, objects }
+    }
+}
+
+fn check_count(field: &str, c: Count, min: usize) -> Result<(), ScenarioError> {
+    match c {
+        Count::Fixed(n) if n < min => Err(invalid(field, n, if min == 1 { "must be >= 1" } else { "must be >= 0" })),
+        Count::Range([a, b]) if a > b || a < min => Err(invalid(field, format!("[{a}, {b}]"), "a range [low, high] needs low <= high (and low >= 1 for agents)")),
+        _ => Ok(()),
+    }
+}
+
+fn check_poses(field: &str, poses: &[[f32; 3]], count: Count) -> Result<(), ScenarioError> {
+    if poses.is_empty() {
+        return Ok(());
+    }
+    if count != Count::Fixed(poses.len()) {
+        return Err(invalid(field, format!("{} poses", poses.len()), "explicit poses need a fixed count equal to their number"));
+    }
+    for p in poses {
+        let inside = p.iter().all(|v| v.is_finite()) && p[0].abs() < ARENA_HALF && p[1].abs() < ARENA_HALF;
+        if !inside {
+            return Err(invalid(field, format!("{p:?}"), "poses [x, y, theta] must be finite and inside the arena (-0.5, 0.5)"));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,89 @@
+//! Scenario files, episodes and the vectorised env.
+
+use swarm_bench::env::{Env, VecEnv};
+use swarm_bench::scenario::Scenario;
+
+const BASE: &str = r#"
+task = "assemble"
+episode_length = 5
+seed = 3
+[agents]
+count = 10
+[[objects]]
+shape = "square"
+size = 0.1
+count = 4
+"#;
+
+#[test]
+fn bad_files_name_the_field_and_the_allowed_values() {
+    let cases = [
+        (BASE.replace("size = 0.1", "sise = 0.1"), "unknown field `sise`"),
+        (BASE.replace("\"square\"", "\"hexagon\""), "objects[0].shape = \"hexagon\": one of \"square\", \"rect\", \"circle\""),
+        (BASE.replace("\"assemble\"", "\"dance\""), "unknown variant `dance`"),
+        (BASE.replace("count = 10", "count = 10\nkind = \"teleport\""), "agents.kind = \"teleport\": one of \"velocity\", \"acceleration\""),
+        (BASE.replace("count = 10", "count = [8, 5]"), "agents.count = [8, 5]"),
+        (BASE.replace("count = 10", "count = 0"), "agents.count = 0: must be >= 1"),
+        (BASE.replace("size = 0.1", "size = 3.0"), "objects[0].size = 3: must be in (0, 1) metres"),
+        (BASE.replace("episode_length = 5", "episode_length = 0"), "episode_length = 0"),
+        (BASE.replace("count = 4", "count = 4\nposes = [[0.0, 0.0, 0.0]]"), "objects[0].poses = 1 poses"),
+    ];
+    for (text, want) in cases {
+        let e = Scenario::from_toml(&text).unwrap_err().to_string();
+        assert!(e.contains(want), "{e:?} should contain {want:?}");
+    }
+}
+
+#[test]
+fn episodes_reset_at_their_length_and_draw_new_counts() {
+    let text = BASE.replace("count = 10", "count = [2, 12]");
+    let s = Scenario::from_toml(&text).unwrap();
+    let mut env = Env::new(&s, 1).unwrap();
+    let mut counts = std::collections::BTreeSet::new();
+    for step in 1..=60 {
+        counts.insert(env.world().agents().len());
+        let n = env.world().agents().len();
+        let out = env.step(&vec![[0.5, 0.1]; n]).unwrap();
+        assert_eq!(out.truncated, step % 5 == 0, "step {step}");
+        assert_eq!(env.time(), step % 5);
+    }
+    assert_eq!(env.episode(), 12);
+    assert!(counts.len() >= 4, "agent counts drawn per episode: {counts:?}");
+    assert!(counts.iter().all(|&c| (2..=12).contains(&c)));
+}
+
+#[test]
+fn explicit_poses_are_used() {
+    let text = BASE.replace("count = 10", "count = 1\nposes = [[0.1, -0.2, 1.0]]");
+    let env = Env::new(&Scenario::from_toml(&text).unwrap(), 0).unwrap();
+    let p = env.world().agents()[0].pose;
+    assert!((p.x - 0.1).abs() < 1e-6 && (p.y + 0.2).abs() < 1e-6 && (p.theta - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn vectorised_results_do_not_depend_on_the_thread_count() {
+    let s = Scenario::from_toml(BASE).unwrap();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut v = VecEnv::new(&s, 6, 11).unwrap();
+            let mut trace = Vec::new();
+            for t in 0..30 {
+                let actions: Vec<Vec<[f32; 2]>> =
+                    (0..6).map(|e| (0..10).map(|a| [((t * 7 + e * 3 + a) as f32 * 0.37).sin(), ((t + a) as f32 * 0.91).cos()]).collect()).collect();
+                for (e, o) in v.step(&actions).unwrap().into_iter().enumerate() {
+                    trace.push((e, o.reward.to_bits(), o.truncated));
+                }
+                for env in v.envs() {
+                    trace.extend(env.world().agents().iter().map(|a| (t, a.pose.x.to_bits(), false)));
+                }
+            }
+            trace
+        })
+    };
+    let one = run(1);
+    assert!(one == run(2) && one == run(3));
+    // different envs got different placements
+    let v = VecEnv::new(&s, 2, 11).unwrap();
+    assert_ne!(v.envs()[0].world().agents()[0].pose, v.envs()[1].world().agents()[0].pose);
+}
