@@ -203,19 +203,26 @@ impl World {
         }
         let mut params = IntegrationParameters { dt: config.dt, length_unit: 0.04, ..IntegrationParameters::default() };
         params.num_solver_iterations = config.solver_iterations;
+        // Kilobots move 1 mm per physics step against a 16.5 mm radius: nothing can tunnel,
+        // so continuous collision detection is pure cost.
+        params.max_ccd_substeps = 0;
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
-        // walls: one static closed polyline of zero thickness, as the original's chain shape
+        // walls: four zero-thickness segments, as the original's chain shape. (One closed
+        // polyline would be a single composite shape whose bounding box holds the whole arena,
+        // so every body would be paired with it at every step.)
         let walls = bodies.insert(RigidBodyBuilder::fixed());
         let a = ARENA_HALF;
-        let corners = vec![Vector::new(-a, -a), Vector::new(a, -a), Vector::new(a, a), Vector::new(-a, a)];
-        colliders.insert_with_parent(
-            ColliderBuilder::polyline(corners, Some(vec![[0, 1], [1, 2], [2, 3], [3, 0]]))
-                .friction(WALL_FRICTION)
-                .friction_combine_rule(CoefficientCombineRule::GeometricMean),
-            walls,
-            &mut bodies,
-        );
+        let corners = [Vector::new(-a, -a), Vector::new(a, -a), Vector::new(a, a), Vector::new(-a, a)];
+        for k in 0..4 {
+            colliders.insert_with_parent(
+                ColliderBuilder::segment(corners[k], corners[(k + 1) % 4])
+                    .friction(WALL_FRICTION)
+                    .friction_combine_rule(CoefficientCombineRule::GeometricMean),
+                walls,
+                &mut bodies,
+            );
+        }
         // objects before kilobots, as in the original
         let mut object_handles = Vec::with_capacity(objects.len());
         for (spec, p) in objects {
@@ -225,9 +232,15 @@ impl World {
                     .translation(Vector::new(p.x, p.y))
                     .rotation(p.theta)
                     .linear_damping(damping)
-                    .angular_damping(damping)
-                    .can_sleep(false),
+                    .angular_damping(damping),
             );
+            // Box2D's sleep tolerances (0.01 length units/s, 2 degrees/s, after 0.5 s): resting
+            // objects cost nothing, and pushed ones still coast as in the original (rapier's
+            // default thresholds stopped them after 0.0027 m instead of about 0.005 m)
+            let act = bodies[h].activation_mut();
+            act.normalized_linear_threshold = 0.01;
+            act.angular_threshold = 2f32.to_radians();
+            act.time_until_sleep = 0.5;
             let shape = match spec.shape {
                 ObjectShape::Rect { w, h } => ColliderBuilder::cuboid(w / 2.0, h / 2.0),
                 ObjectShape::Circle { r } => ColliderBuilder::ball(r),
@@ -264,7 +277,12 @@ impl World {
             params,
             pipeline: PhysicsPipeline::new(),
             islands: IslandManager::new(),
-            broad_phase: BroadPhaseBvh::new(),
+            broad_phase: {
+                // a few dozen slow bodies: re-optimising the BVH costs more than it saves
+                let mut bp = BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None);
+                bp.adaptive_change_detection_margin = true;
+                bp
+            },
             narrow_phase: NarrowPhase::new(),
             bodies,
             colliders,
@@ -325,9 +343,10 @@ impl World {
                     }
                 }
                 let body = &mut self.bodies[handle];
-                let theta = body.rotation().angle();
+                let rot = body.rotation();
+                let (c, s) = (rot.cos(), rot.sin());
                 let v = box2d_factor * st.v;
-                body.set_linvel(Vector::new(v * theta.cos(), v * theta.sin()), true);
+                body.set_linvel(Vector::new(v * c, v * s), true);
                 body.set_angvel((box2d_factor * st.w * hs).tan() / hs, true);
             }
             self.pipeline.step(
