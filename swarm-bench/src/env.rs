@@ -16,8 +16,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::observe::{ObserveConfig, Observer};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::task::TaskMetrics;
+use crate::task::{Task, TaskMetrics};
+use crate::world::AgentKind;
 use crate::world::{ObjectState, World, WorldError};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -70,6 +72,7 @@ pub struct Env {
     t: usize,
     episode: u64,
     before: Vec<ObjectState>,
+    observer: Observer,
 }
 
 impl Env {
@@ -79,7 +82,11 @@ impl Env {
         let mut rng = StdRng::seed_from_u64(seed);
         let layout = scenario.sample(&mut rng);
         let world = World::new(scenario.world_config(), &layout.agents, &layout.objects)?;
-        Ok(Env { scenario: scenario.clone(), world, rng, t: 0, episode: 0, before: Vec::new() })
+        let observe = ObserveConfig {
+            velocities: scenario.agent_kind()? == AgentKind::Acceleration,
+            object_types: scenario.task == Task::Segregate,
+        };
+        Ok(Env { scenario: scenario.clone(), world, rng, t: 0, episode: 0, before: Vec::new(), observer: Observer::new(observe) })
     }
 
     /// Starts a new episode with a fresh draw of counts and placements.
@@ -106,6 +113,13 @@ impl Env {
     /// The scenario.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
+    }
+
+    /// Every agent's observation (sets `[agents, objects]`, proprioception as the flat input;
+    /// sample i is agent i). Types are observed for segregation, velocities for double
+    /// integrators.
+    pub fn observe(&mut self) -> dme::Result<dme::NetworkInput<f32>> {
+        self.observer.observe(self.world.agents(), self.world.objects())
     }
 
     /// One env step: the world moves, the task scores it; at the episode's end the env resets.
@@ -139,6 +153,10 @@ impl VecEnv {
     /// The envs.
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+    /// The envs, mutably (to observe or step them in parallel yourself).
+    pub fn envs_mut(&mut self) -> &mut [Env] {
+        &mut self.envs
     }
     /// Steps every env with its agents' actions, in parallel. On an error no result is
     /// returned (envs before the failing one may have stepped).

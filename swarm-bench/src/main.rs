@@ -1,0 +1,183 @@
+//! The `swarm-bench` command line: scripted roll-outs and env benchmarks (training and
+//! rendering come with the TRPO issue).
+
+use clap::{Parser, Subcommand, ValueEnum};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+use swarm_bench::env::{Env, VecEnv};
+use swarm_bench::scenario::Scenario;
+
+const REFERENCE: &str = include_str!("../../configs/reference.toml");
+
+#[derive(Parser)]
+#[command(name = "swarm-bench", version, about = "Kilobot swarm world, tasks and benchmarks")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Policy {
+    /// Uniform random actions in [-1, 1]^2.
+    Random,
+    /// The same action for every agent at every step (see --action).
+    Constant,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs a scripted policy and writes a CSV trace: one row per body and env step with the
+    /// pose the step starts from and the reward it earns.
+    Rollout {
+        /// Scenario file (TOML); the reference scenario when omitted.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// The scripted policy.
+        #[arg(long, value_enum, default_value = "random")]
+        policy: Policy,
+        /// The constant policy's action, `a0,a1` in [-1, 1].
+        #[arg(long, default_value = "1,0", value_parser = parse_action)]
+        action: [f32; 2],
+        /// Env steps.
+        #[arg(long, default_value_t = 512)]
+        steps: usize,
+        /// Seed of the env and of the random policy (default: the scenario's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Measures env steps per second (random actions, observations and reward every step) for
+    /// one env on one core and for the vectorised env on all cores; prints JSON.
+    BenchEnv {
+        /// Scenario file; the reference case when omitted.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Env steps per env.
+        #[arg(long, default_value_t = 4096)]
+        steps: usize,
+        /// Envs of the vectorised run.
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Override the number of agents (fixed count).
+        #[arg(long)]
+        agents: Option<usize>,
+    },
+}
+
+fn parse_action(s: &str) -> Result<[f32; 2], String> {
+    let v: Vec<f32> = s.split(',').map(|x| x.trim().parse::<f32>().map_err(|_| format!("{x:?} is not a number"))).collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [a, b] if a.abs() <= 1.0 && b.abs() <= 1.0 => Ok([*a, *b]),
+        _ => Err("expected two numbers in [-1, 1], like 1,0".into()),
+    }
+}
+
+fn load(path: &Option<PathBuf>) -> Result<Scenario, Box<dyn std::error::Error>> {
+    let text = match path {
+        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?,
+        None => REFERENCE.to_string(),
+    };
+    Ok(Scenario::from_toml(&text)?)
+}
+
+fn random_actions(n: usize, rng: &mut impl Rng, out: &mut Vec<[f32; 2]>) {
+    out.clear();
+    out.extend((0..n).map(|_| [rng.random_range(-1.0f32..1.0), rng.random_range(-1.0f32..1.0)]));
+}
+
+fn rollout(scenario: Scenario, policy: Policy, action: [f32; 2], steps: usize, seed: Option<u64>, out: PathBuf) -> Result<(), Box<dyn std::error::Error>> {
+    let seed = seed.unwrap_or(scenario.seed);
+    let mut env = Env::new(&scenario, seed)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?);
+    writeln!(f, "step,episode,body,index,x,y,theta,reward")?;
+    let mut actions = Vec::new();
+    let mut total = 0.0f64;
+    for step in 0..steps {
+        let n = env.world().agents().len();
+        match policy {
+            Policy::Random => random_actions(n, &mut rng, &mut actions),
+            Policy::Constant => {
+                actions.clear();
+                actions.resize(n, action);
+            }
+        }
+        // each row is the state the step starts from, with the reward the step earns
+        let episode = env.episode();
+        let (agents, objects) = (env.world().agents().to_vec(), env.world().objects().to_vec());
+        let out = env.step(&actions)?;
+        total += out.reward as f64;
+        for (i, a) in agents.iter().enumerate() {
+            writeln!(f, "{step},{episode},agent,{i},{},{},{},{}", a.pose.x, a.pose.y, a.pose.theta, out.reward)?;
+        }
+        for (i, o) in objects.iter().enumerate() {
+            writeln!(f, "{step},{episode},object,{i},{},{},{},{}", o.pose.x, o.pose.y, o.pose.theta, out.reward)?;
+        }
+    }
+    f.flush()?;
+    eprintln!("wrote {steps} env steps to {} (return {total:.4})", out.display());
+    Ok(())
+}
+
+fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let agents = scenario.max_counts().0;
+    // one env, one core
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let single = one.install(|| -> Result<f64, Box<dyn std::error::Error + Send + Sync>> {
+        let mut env = Env::new(&scenario, 1).map_err(|e| e.to_string())?;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(2);
+        let mut actions = Vec::new();
+        let t = Instant::now();
+        for _ in 0..steps {
+            random_actions(env.world().agents().len(), &mut rng, &mut actions);
+            env.step(&actions).map_err(|e| e.to_string())?;
+            std::hint::black_box(env.observe().map_err(|e| e.to_string())?);
+        }
+        Ok(steps as f64 / t.elapsed().as_secs_f64())
+    }).map_err(|e| e.to_string())?;
+    // all cores
+    let mut venv = VecEnv::new(&scenario, n_envs, 3)?;
+    let mut rngs: Vec<rand::rngs::StdRng> = (0..n_envs).map(|i| rand::rngs::StdRng::seed_from_u64(100 + i as u64)).collect();
+    let vsteps = (steps / 4).max(1);
+    let t = Instant::now();
+    for _ in 0..vsteps {
+        venv.envs_mut().par_iter_mut().zip(rngs.par_iter_mut()).try_for_each(|(env, rng)| -> Result<(), String> {
+            let mut actions = Vec::new();
+            random_actions(env.world().agents().len(), rng, &mut actions);
+            env.step(&actions).map_err(|e| e.to_string())?;
+            std::hint::black_box(env.observe().map_err(|e| e.to_string())?);
+            Ok(())
+        })?;
+    }
+    let vec_rate = (vsteps * n_envs) as f64 / t.elapsed().as_secs_f64();
+    let json = serde_json::json!({
+        "scenario": { "agents": agents, "objects": scenario.max_counts().1, "substeps": scenario.substeps },
+        "single_env_one_core": { "env_steps_per_s": single, "agent_steps_per_s": single * agents as f64 },
+        "vectorised": { "envs": n_envs, "threads": rayon::current_num_threads(), "env_steps_per_s": vec_rate, "agent_steps_per_s": vec_rate * agents as f64 },
+    });
+    println!("{}", serde_json::to_string_pretty(&json)?);
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Rollout { scenario, policy, action, steps, seed, out } => load(&scenario).and_then(|s| rollout(s, policy, action, steps, seed, out)),
+        Command::BenchEnv { scenario, steps, envs, agents } => load(&scenario).and_then(|mut s| {
+            if let Some(n) = agents {
+                s.agents.count = swarm_bench::scenario::Count::Fixed(n);
+                s.validate()?;
+            }
+            bench(s, steps, envs)
+        }),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(2);
+    }
+}
