@@ -7,6 +7,7 @@
 
 pub mod env;
 pub mod observe;
+pub mod render;
 pub mod scenario;
 pub mod task;
 pub mod world;

@@ -51,6 +51,37 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Renders an episode of a scripted policy as an animated GIF (and PNG frames), in the
+    /// style of the paper's figures.
+    Render {
+        /// Scenario file (TOML); the reference scenario when omitted.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// The scripted policy.
+        #[arg(long, value_enum, default_value = "random")]
+        policy: Policy,
+        /// The constant policy's action, `a0,a1` in [-1, 1].
+        #[arg(long, default_value = "1,0.3", value_parser = parse_action)]
+        action: [f32; 2],
+        /// Env steps (default: one episode).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Draw a frame every this many env steps.
+        #[arg(long, default_value_t = 4)]
+        every: usize,
+        /// Image side in pixels.
+        #[arg(long, default_value_t = 400)]
+        size: usize,
+        /// Seed of the env and of the random policy (default: the scenario's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output GIF.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write numbered PNG frames into this folder.
+        #[arg(long)]
+        frames: Option<PathBuf>,
+    },
     /// Measures env steps per second (random actions, observations and reward every step) for
     /// one env on one core and for the vectorised env on all cores; prints JSON.
     BenchEnv {
@@ -124,6 +155,36 @@ fn rollout(scenario: Scenario, policy: Policy, action: [f32; 2], steps: usize, s
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
+fn render(
+    scenario: Scenario,
+    policy: Policy,
+    action: [f32; 2],
+    steps: Option<usize>,
+    every: usize,
+    size: usize,
+    seed: Option<u64>,
+    out: PathBuf,
+    frames: Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let seed = seed.unwrap_or(scenario.seed);
+    let steps = steps.unwrap_or(scenario.episode_length);
+    let mut env = Env::new(&scenario, seed)?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+    let mut hook = |e: &Env| -> Vec<[f32; 2]> {
+        let n = e.world().agents().len();
+        let mut a = Vec::new();
+        match policy {
+            Policy::Random => random_actions(n, &mut rng, &mut a),
+            Policy::Constant => a.resize(n, action),
+        }
+        a
+    };
+    let s = swarm_bench::render::render_episode(&mut env, &mut hook, steps, every, size, 8, &out, frames.as_deref())?;
+    eprintln!("wrote {} frames of {steps} env steps to {} (return {:.4})", s.frames, out.display(), s.total_reward);
+    Ok(())
+}
+
 fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn std::error::Error>> {
     let agents = scenario.max_counts().0;
     // one env, one core
@@ -168,6 +229,9 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Rollout { scenario, policy, action, steps, seed, out } => load(&scenario).and_then(|s| rollout(s, policy, action, steps, seed, out)),
+        Command::Render { scenario, policy, action, steps, every, size, seed, out, frames } => {
+            load(&scenario).and_then(|s| render(s, policy, action, steps, every, size, seed, out, frames))
+        }
         Command::BenchEnv { scenario, steps, envs, agents } => load(&scenario).and_then(|mut s| {
             if let Some(n) = agents {
                 s.agents.count = swarm_bench::scenario::Count::Fixed(n);

@@ -39,3 +39,28 @@ fn bad_input_is_a_clear_error() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected two numbers in [-1, 1]"));
 }
+
+#[test]
+fn render_writes_an_animated_gif_and_png_frames() {
+    let dir = std::env::temp_dir().join(format!("swarm-render-{}", std::process::id()));
+    let gif_path = dir.join("episode.gif");
+    std::fs::create_dir_all(&dir).unwrap();
+    let st = bin()
+        .args(["render", "--steps", "12", "--every", "4", "--size", "64", "--out"])
+        .arg(&gif_path)
+        .arg("--frames")
+        .arg(dir.join("frames"))
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut dec = gif::DecodeOptions::new().read_info(std::fs::File::open(&gif_path).unwrap()).unwrap();
+    let mut n = 0;
+    while let Some(f) = dec.read_next_frame().unwrap() {
+        assert_eq!((f.width, f.height), (64, 64));
+        n += 1;
+    }
+    assert_eq!(n, 4, "the start and every 4th of 12 steps");
+    let pngs = std::fs::read_dir(dir.join("frames")).unwrap().count();
+    assert_eq!(pngs, 4);
+    std::fs::remove_dir_all(dir).unwrap();
+}
