@@ -115,3 +115,24 @@ fn observations_feed_a_dme_policy() {
     assert_eq!(y.dim(), (10, 4));
     assert!(y.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn flat_padded_layout_matches_the_original_size_and_the_sets() {
+    use swarm_bench::observe::{flat_padded, flat_padded_dim};
+    let cfg = ObserveConfig::default();
+    assert_eq!(flat_padded_dim(cfg, 10, 4), 74, "the original's 74 values for 10 agents / 4 objects");
+    let (agents, objects) = random_state(5, 6, 3);
+    let obs = Observer::new(cfg).observe(&agents, &objects).unwrap();
+    let flat = flat_padded(&obs, cfg, 10, 4).unwrap();
+    assert_eq!(flat.dim(), (6, 74));
+    let row = flat.row(2);
+    assert_eq!(row.slice(ndarray::s![..25]).to_vec(), agent_set(&obs, 2).iter().copied().collect::<Vec<_>>());
+    assert!(row.slice(ndarray::s![25..45]).iter().all(|&v| v == 0.0), "absent agents are zeros");
+    assert_eq!(row.slice(ndarray::s![45..50]).to_vec(), object_set(&obs, 2).row(0).to_vec());
+    assert_eq!(row[50], 1.0, "valid flag");
+    assert!(row.slice(ndarray::s![63..69]).iter().all(|&v| v == 0.0), "the fourth object slot is empty");
+    assert_eq!(row.slice(ndarray::s![69..73]).to_vec(), obs.flat().unwrap().row(2).to_vec());
+    assert_eq!(row[73], 3.0, "the number of objects");
+    let e = flat_padded(&obs, cfg, 4, 4).unwrap_err().to_string();
+    assert!(e.contains("more than the padding"), "{e}");
+}

@@ -140,3 +140,30 @@ fn bad_actions_and_settings_are_rejected() {
     let e = World::new(WorldConfig { substeps: 0, ..WorldConfig::default() }, &[], &[]).err().unwrap().to_string();
     assert!(e.contains("invalid world setting substeps = 0"), "{e}");
 }
+
+#[test]
+fn every_shape_is_centred_on_its_centroid_with_the_original_densities() {
+    let shapes = [
+        ObjectShape::Rect { w: 0.1, h: 0.1 },
+        ObjectShape::Rect { w: 0.12, h: 0.05 },
+        ObjectShape::Circle { r: 0.05 },
+        ObjectShape::Triangle { w: 0.1, h: 0.08 },
+        ObjectShape::L { w: 0.1, h: 0.15 },
+        ObjectShape::T { w: 0.12, h: 0.09 },
+        ObjectShape::C { w: 0.08, h: 0.12 },
+    ];
+    let areas = [0.01, 0.006, PI * 0.0025, 0.004, 0.1 * 0.15 * (0.5 + 0.5 / 3.0), 0.12 * 0.09 * (1.0 / 3.0 + 2.0 / 9.0), 0.08 * 0.12 * (1.0 / 3.0 + 2.0 * (2.0 / 3.0) / 4.0)];
+    let objects: Vec<(ObjectSpec, Pose)> =
+        shapes.iter().enumerate().map(|(i, &shape)| (ObjectSpec { shape, kind: 0 }, Pose { x: -0.4 + 0.12 * i as f32, y: 0.0, theta: 0.0 })).collect();
+    let w = World::new(WorldConfig::default(), &[Pose { x: 0.0, y: 0.4, theta: 0.0 }], &objects).unwrap();
+    let kilobot_area = PI * AGENT_RADIUS * AGENT_RADIUS;
+    for (k, (shape, area)) in shapes.iter().zip(areas).enumerate() {
+        let (cx, cy) = w.object_center_of_mass_offset(k);
+        assert!(cx.abs() < 1e-6 && cy.abs() < 1e-6, "{shape:?}: centre of mass at ({cx}, {cy})");
+        let ratio = w.object_mass(k) / w.agent_mass(0);
+        assert!((ratio - area / kilobot_area).abs() < 1e-3 * ratio, "{shape:?}: mass ratio {ratio}, area ratio {}", area / kilobot_area);
+        assert!(shape.contains(0.0, 0.0) || matches!(shape, ObjectShape::C { .. }), "{shape:?} covers its centroid");
+    }
+    // the 0.1 m square is about 11.7 times as heavy as a kilobot (REFERENCE.md)
+    assert!((w.object_mass(0) / w.agent_mass(0) - 11.69).abs() < 0.01);
+}

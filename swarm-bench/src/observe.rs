@@ -6,6 +6,8 @@
 //!   matter (segregation);
 //! - proprioception in world coordinates: `x, y, sin θi, cos θi` (+ `v, w`).
 //!
+//! [`flat_padded`] gives the original's fixed-size layout for the MLP baseline.
+//!
 //! No trigonometry per pair: the offset rotated into the agent's frame and divided by `r` is
 //! the bearing's cosine and sine, and angle differences follow from each body's sin and cos.
 
@@ -130,4 +132,51 @@ pub fn agent_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_,
 /// The object set of one observation.
 pub fn object_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_, f32> {
     input.sets()[1].set(i)
+}
+
+/// Width of [`flat_padded`]'s rows for a layout padded to `max_agents` agents and
+/// `max_objects` objects (the original's: 74 for 10 agents, 4 objects, velocity agents).
+pub fn flat_padded_dim(config: ObserveConfig, max_agents: usize, max_objects: usize) -> usize {
+    config.agent_dim() * max_agents.saturating_sub(1) + (config.object_dim() + 1) * max_objects + config.proprio_dim() + 1
+}
+
+/// The original's flat per-agent layout for the MLP baseline, from the sets of `input` (as
+/// made by [`Observer::observe`]): the other agents' rows padded with zeros to `max_agents - 1`
+/// slots, the objects' rows each followed by a valid flag (1) and padded with zero slots to
+/// `max_objects`, the proprioception, and the number of objects. Fails when a set is larger
+/// than its padding.
+pub fn flat_padded(input: &NetworkInput<f32>, config: ObserveConfig, max_agents: usize, max_objects: usize) -> dme::Result<Array2<f32>> {
+    let n = input.batch_size();
+    let width = flat_padded_dim(config, max_agents, max_objects);
+    let (ad, od) = (config.agent_dim(), config.object_dim());
+    let mut out = Array2::zeros((n, width));
+    let flat = input.flat().ok_or_else(|| dme::Error::Input("observations need the proprioception".into()))?;
+    for i in 0..n {
+        let others = agent_set(input, i);
+        let objs = object_set(input, i);
+        if others.nrows() + 1 > max_agents.max(1) || objs.nrows() > max_objects {
+            return Err(dme::Error::Input(format!(
+                "sample {i} sees {} other agents and {} objects, more than the padding ({} agents, {max_objects} objects)",
+                others.nrows(),
+                objs.nrows(),
+                max_agents
+            )));
+        }
+        let mut row = out.row_mut(i);
+        let row = row.as_slice_mut().expect("standard layout");
+        for (j, r) in others.rows().into_iter().enumerate() {
+            row[j * ad..(j + 1) * ad].copy_from_slice(r.as_slice().expect("standard"));
+        }
+        let base = ad * max_agents.saturating_sub(1);
+        for (k, r) in objs.rows().into_iter().enumerate() {
+            let at = base + k * (od + 1);
+            row[at..at + od].copy_from_slice(r.as_slice().expect("standard"));
+            row[at + od] = 1.0;
+        }
+        let base = base + (od + 1) * max_objects;
+        let pd = config.proprio_dim();
+        row[base..base + pd].copy_from_slice(flat.row(i).as_slice().expect("standard"));
+        row[base + pd] = objs.nrows() as f32;
+    }
+    Ok(out)
 }

@@ -12,7 +12,7 @@
 //! ```
 
 use crate::env::{Env, EnvError};
-use crate::world::{ObjectShape, World, AGENT_RADIUS, ARENA_HALF};
+use crate::world::{World, AGENT_RADIUS, ARENA_HALF};
 use std::path::Path;
 use thiserror::Error;
 
@@ -97,14 +97,11 @@ pub fn draw(world: &World, size: usize) -> Vec<u8> {
         let (x0, y0, th) = (o.pose.x, o.pose.y, o.pose.theta);
         let (co, si) = (th.cos(), th.sin());
         let colour = object_colour(o.spec.kind);
-        match o.spec.shape {
-            ObjectShape::Rect { w, h } => c.fill(x0, y0, 0.5 * (w * w + h * h).sqrt(), colour, |x, y| {
-                let (dx, dy) = (x - x0, y - y0);
-                let (u, v) = (dx * co + dy * si, -dx * si + dy * co);
-                u.abs() <= w / 2.0 && v.abs() <= h / 2.0
-            }),
-            ObjectShape::Circle { r } => c.fill(x0, y0, r, colour, |x, y| (x - x0).powi(2) + (y - y0).powi(2) <= r * r),
-        }
+        let shape = o.spec.shape;
+        c.fill(x0, y0, shape.reach(), colour, |x, y| {
+            let (dx, dy) = (x - x0, y - y0);
+            shape.contains(dx * co + dy * si, -dx * si + dy * co)
+        });
     }
     for a in world.agents() {
         let (x0, y0, th) = (a.pose.x, a.pose.y, a.pose.theta);

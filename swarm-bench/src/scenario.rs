@@ -91,15 +91,15 @@ fn default_kind() -> String {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectsSpec {
-    /// `"square"`, `"rect"` or `"circle"`.
+    /// `"square"`, `"rect"`, `"circle"`, `"triangle"`, `"l"`, `"t"` or `"c"`.
     pub shape: String,
     /// Side of a square, or diameter of a circle (m).
     #[serde(default)]
     pub size: Option<f32>,
-    /// Width and height of a rectangle (m).
+    /// Width of a rectangle, triangle, L, T or C (m).
     #[serde(default)]
     pub w: Option<f32>,
-    /// Height of a rectangle (m).
+    /// Height of a rectangle, triangle, L, T or C (m).
     #[serde(default)]
     pub h: Option<f32>,
     /// The type (colour) for segregation.
@@ -204,7 +204,15 @@ impl Scenario {
             }
             "rect" => Ok(ObjectShape::Rect { w: pos("w", o.w)?, h: pos("h", o.h)? }),
             "circle" => Ok(ObjectShape::Circle { r: pos("size", o.size)? / 2.0 }),
-            s => Err(invalid(format!("objects[{i}].shape"), format!("{s:?}"), "one of \"square\", \"rect\", \"circle\"")),
+            "triangle" => Ok(ObjectShape::Triangle { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            "l" => Ok(ObjectShape::L { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            "t" => Ok(ObjectShape::T { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            "c" => Ok(ObjectShape::C { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            s => Err(invalid(
+                format!("objects[{i}].shape"),
+                format!("{s:?}"),
+                "one of \"square\", \"rect\", \"circle\", \"triangle\", \"l\", \"t\", \"c\"",
+            )),
         }
     }
 

@@ -133,6 +133,106 @@ pub enum ObjectShape {
         /// Radius (m).
         r: f32,
     },
+    /// A right triangle with legs `w` (along x) and `h` (along y).
+    Triangle {
+        /// Width (m).
+        w: f32,
+        /// Height (m).
+        h: f32,
+    },
+    /// An L in a `w x h` box: a vertical bar `w/2` wide on the left and a foot `h/3` high
+    /// on the bottom right (two boxes).
+    L {
+        /// Width (m).
+        w: f32,
+        /// Height (m).
+        h: f32,
+    },
+    /// A T in a `w x h` box: a bar `h/3` high across the top and a stem `w/3` wide below it
+    /// (two boxes).
+    T {
+        /// Width (m).
+        w: f32,
+        /// Height (m).
+        h: f32,
+    },
+    /// A C in a `w x h` box opening to the right: a back `w/3` wide and two arms `h/4` high
+    /// (three boxes; the original used a box and two trapezoids).
+    C {
+        /// Width (m).
+        w: f32,
+        /// Height (m).
+        h: f32,
+    },
+}
+
+impl ObjectShape {
+    /// The shape's convex pieces as axis-aligned boxes `(centre x, centre y, half w, half h)`
+    /// in the `[0, w] x [0, h]` box, for the compound forms.
+    fn boxes(self) -> Vec<[f32; 4]> {
+        match self {
+            ObjectShape::L { w, h } => vec![[w / 4.0, h / 2.0, w / 4.0, h / 2.0], [3.0 * w / 4.0, h / 6.0, w / 4.0, h / 6.0]],
+            ObjectShape::T { w, h } => vec![[w / 2.0, 5.0 * h / 6.0, w / 2.0, h / 6.0], [w / 2.0, h / 3.0, w / 6.0, h / 3.0]],
+            ObjectShape::C { w, h } => vec![
+                [w / 6.0, h / 2.0, w / 6.0, h / 2.0],
+                [2.0 * w / 3.0, h / 8.0, w / 3.0, h / 8.0],
+                [2.0 * w / 3.0, 7.0 * h / 8.0, w / 3.0, h / 8.0],
+            ],
+            _ => vec![],
+        }
+    }
+
+    /// The rapier collider, centred on the shape's centroid (the body's origin).
+    fn collider(self) -> ColliderBuilder {
+        match self {
+            ObjectShape::Rect { w, h } => ColliderBuilder::cuboid(w / 2.0, h / 2.0),
+            ObjectShape::Circle { r } => ColliderBuilder::ball(r),
+            ObjectShape::Triangle { w, h } => {
+                let pts = [Vector::new(-w / 3.0, -h / 3.0), Vector::new(2.0 * w / 3.0, -h / 3.0), Vector::new(-w / 3.0, 2.0 * h / 3.0)];
+                ColliderBuilder::convex_hull(&pts).expect("a non-degenerate triangle")
+            }
+            _ => {
+                let boxes = self.boxes();
+                // area-weighted centroid of the pieces
+                let area: f32 = boxes.iter().map(|b| b[2] * b[3]).sum();
+                let cx = boxes.iter().map(|b| b[0] * b[2] * b[3]).sum::<f32>() / area;
+                let cy = boxes.iter().map(|b| b[1] * b[2] * b[3]).sum::<f32>() / area;
+                let parts = boxes.iter().map(|b| (rapier2d::math::Pose::translation(b[0] - cx, b[1] - cy), SharedShape::cuboid(b[2], b[3]))).collect();
+                ColliderBuilder::compound(parts)
+            }
+        }
+    }
+
+    /// Whether the body-frame point `(u, v)` lies inside the shape (for drawing).
+    pub fn contains(self, u: f32, v: f32) -> bool {
+        match self {
+            ObjectShape::Rect { w, h } => u.abs() <= w / 2.0 && v.abs() <= h / 2.0,
+            ObjectShape::Circle { r } => u * u + v * v <= r * r,
+            ObjectShape::Triangle { w, h } => {
+                let (x, y) = (u + w / 3.0, v + h / 3.0);
+                x >= 0.0 && y >= 0.0 && x / w + y / h <= 1.0
+            }
+            _ => {
+                let boxes = self.boxes();
+                let area: f32 = boxes.iter().map(|b| b[2] * b[3]).sum();
+                let cx = boxes.iter().map(|b| b[0] * b[2] * b[3]).sum::<f32>() / area;
+                let cy = boxes.iter().map(|b| b[1] * b[2] * b[3]).sum::<f32>() / area;
+                boxes.iter().any(|b| (u + cx - b[0]).abs() <= b[2] && (v + cy - b[1]).abs() <= b[3])
+            }
+        }
+    }
+
+    /// Radius of a disc around the centroid that holds the shape.
+    pub fn reach(self) -> f32 {
+        match self {
+            ObjectShape::Circle { r } => r,
+            ObjectShape::Rect { w, h }
+            | ObjectShape::Triangle { w, h }
+            | ObjectShape::L { w, h }
+            | ObjectShape::T { w, h }
+            | ObjectShape::C { w, h } => (w * w + h * h).sqrt(),
+        }
+    }
 }
 
 /// An object to place: its shape and its type (colour) for segregation.
@@ -241,12 +341,9 @@ impl World {
             act.normalized_linear_threshold = 0.01;
             act.angular_threshold = 2f32.to_radians();
             act.time_until_sleep = 0.5;
-            let shape = match spec.shape {
-                ObjectShape::Rect { w, h } => ColliderBuilder::cuboid(w / 2.0, h / 2.0),
-                ObjectShape::Circle { r } => ColliderBuilder::ball(r),
-            };
             colliders.insert_with_parent(
-                shape
+                spec.shape
+                    .collider()
                     .density(DENSITY)
                     .friction(OBJECT_FRICTION)
                     .friction_combine_rule(CoefficientCombineRule::GeometricMean)
@@ -376,6 +473,21 @@ impl World {
         for (st, &h) in self.objects.iter_mut().zip(&self.object_handles) {
             st.pose = pose_of(&self.bodies[h]);
         }
+    }
+
+    /// Mass of object `k` in the engine's units (only ratios matter).
+    pub fn object_mass(&self, k: usize) -> f32 {
+        self.bodies[self.object_handles[k]].mass()
+    }
+    /// Mass of agent `i` in the engine's units.
+    pub fn agent_mass(&self, i: usize) -> f32 {
+        self.bodies[self.agent_handles[i]].mass()
+    }
+    /// Where object `k`'s centre of mass sits in its own frame (zero: shapes are centred on
+    /// their centroid).
+    pub fn object_center_of_mass_offset(&self, k: usize) -> (f32, f32) {
+        let c = self.bodies[self.object_handles[k]].local_center_of_mass();
+        (c.x, c.y)
     }
 
     /// The velocity (m/s) of object `k`, for tests and metrics.
