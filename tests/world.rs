@@ -167,3 +167,16 @@ fn every_shape_is_centred_on_its_centroid_with_the_original_densities() {
     // the 0.1 m square is about 11.7 times as heavy as a kilobot (REFERENCE.md)
     assert!((w.object_mass(0) / w.agent_mass(0) - 11.69).abs() < 0.01);
 }
+
+#[test]
+fn overlapping_placements_are_pushed_apart() {
+    // the original placed objects without an overlap check and let the engine separate them
+    let sq = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
+    let mut w = World::new(WorldConfig::default(), &[], &[(sq, Pose { x: 0.0, y: 0.0, theta: 0.0 }), (sq, Pose { x: 0.05, y: 0.01, theta: 0.0 })]).unwrap();
+    for _ in 0..10 {
+        w.step(&[]).unwrap();
+    }
+    let (a, b) = (w.objects()[0].pose, w.objects()[1].pose);
+    let gap = (b.x - a.x).abs().max((b.y - a.y).abs());
+    assert!(gap > 0.095, "still overlapping after 10 env steps: centres {gap} apart");
+}

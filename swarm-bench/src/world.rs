@@ -306,6 +306,10 @@ impl World {
         // Kilobots move 1 mm per physics step against a 16.5 mm radius: nothing can tunnel,
         // so continuous collision detection is pure cost.
         params.max_ccd_substeps = 0;
+        // The velocity solve's soft position correction already separates overlaps (tested:
+        // overlapping placements come apart within 10 env steps); the extra stabilisation
+        // pass cost 10 % of the step.
+        params.num_internal_stabilization_iterations = 0;
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         // walls: four zero-thickness segments, as the original's chain shape. (One closed
