@@ -1,9 +1,10 @@
 //! swarm-bench: the Kilobot swarm world of the paper's experiments on rapier2d.
 //!
-//! Built so far (issue 3, first steps): [`world`], the arena, kilobots and objects with the
-//! original simulator's dynamics, checked against its measured figures; [`observe`], each
-//! agent's observation as dme sets. Scenarios, tasks, the vectorised env, the CLI and TRPO
-//! follow in later steps.
+//! The data flow: a [`scenario`] file samples an episode's bodies; the [`world`] (the only user
+//! of rapier2d) steps them with the original simulator's dynamics; [`observe`] turns the state
+//! into each agent's dme sets; [`task`] scores each step from the objects before and after it;
+//! [`env`] ties these together per episode and vectorises them over cores; [`render`] draws
+//! states and episodes. The `swarm-bench` binary exposes roll-outs, rendering and benchmarks.
 
 pub mod env;
 pub mod observe;
