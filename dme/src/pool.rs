@@ -332,17 +332,32 @@ fn io<'a, F: Scalar>(x: &'a SetBatch<F>, beta: &'a [F], k: usize, i: usize) -> P
     PoolIo { h: x.as_slice(), d: x.dim(), offsets: x.offsets(), beta, stride: k * x.dim(), col: i * x.dim() }
 }
 
-/// Pools every set of `x`: output `[n_sets, poolings.len() * dim]`. `beta` (length `dim`) is
-/// required when the list holds [`Pooling::Softmax`].
-pub fn forward<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Array2<F>> {
+/// The checked temperatures, the pooled outputs and the softmax weights of one batch: what
+/// [`forward`], [`vjp`] and [`jvp`] all start from, computed once.
+struct Pooled<F> {
+    beta: Vec<F>,
+    out: Vec<F>,
+    w: Vec<F>,
+}
+
+fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Pooled<F>> {
     let beta = check_beta(poolings, x.dim(), beta)?;
     let k = poolings.len();
     let mut out = vec![F::zero(); x.n_sets() * k * x.dim()];
+    // at most one softmax per list (validated), so one weight buffer serves the list
     let mut w = vec![F::zero(); x.as_slice().len()];
+    let mut scratch = vec![F::zero(); 2 * x.dim()];
     for (i, p) in poolings.iter().enumerate() {
-        p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
+        p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w, &mut scratch, true);
     }
-    Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), out).expect("shape"))
+    Ok(Pooled { beta, out, w })
+}
+
+/// Pools every set of `x`: output `[n_sets, poolings.len() * dim]`. `beta` (length `dim`) is
+/// required when the list holds [`Pooling::Softmax`].
+pub fn forward<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Array2<F>> {
+    let out = pool_all(poolings, x, beta)?.out;
+    Ok(Array2::from_shape_vec((x.n_sets(), poolings.len() * x.dim()), out).expect("shape"))
 }
 
 /// Reverse mode: given the cotangent of [`forward`]'s output, returns dL/dx (shaped like the
@@ -353,23 +368,18 @@ pub fn vjp<F: Scalar>(
     beta: Option<ArrayView1<F>>,
     cotangent: ArrayView2<F>,
 ) -> Result<(Array2<F>, Option<Array1<F>>)> {
-    let y = forward(poolings, x, beta)?;
-    let beta = check_beta(poolings, x.dim(), beta)?;
-    if cotangent.dim() != y.dim() {
-        return Err(Error::Shape { what: "pooling cotangent".into(), expected: y.shape().to_vec(), found: cotangent.shape().to_vec() });
-    }
+    let Pooled { beta, out, w } = pool_all(poolings, x, beta)?;
     let k = poolings.len();
+    let shape = (x.n_sets(), k * x.dim());
+    if cotangent.dim() != shape {
+        return Err(Error::Shape { what: "pooling cotangent".into(), expected: vec![shape.0, shape.1], found: cotangent.shape().to_vec() });
+    }
     let g: Vec<F> = cotangent.iter().copied().collect();
-    let mut w = vec![F::zero(); x.as_slice().len()];
     let mut dx = vec![F::zero(); x.as_slice().len()];
     let mut db = vec![F::zero(); x.dim()];
     let mut scratch = Vec::new();
-    let out = y.as_slice().expect("standard");
     for (i, p) in poolings.iter().enumerate() {
-        let io = io(x, &beta, k, i);
-        let mut tmp = vec![F::zero(); out.len()];
-        p.forward_tile(&io, &mut tmp, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
-        p.backward_tile(&io, out, &w, &g, &mut dx, &mut db, &mut scratch, false);
+        p.backward_tile(&io(x, &beta, k, i), &out, &w, &g, &mut dx, &mut db, &mut scratch, false);
     }
     let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
     Ok((dx, poolings.contains(&Pooling::Softmax).then(|| Array1::from(db))))
@@ -384,8 +394,7 @@ pub fn jvp<F: Scalar>(
     dx: ArrayView2<F>,
     dbeta: Option<ArrayView1<F>>,
 ) -> Result<Array2<F>> {
-    let y = forward(poolings, x, beta)?;
-    let beta = check_beta(poolings, x.dim(), beta)?;
+    let Pooled { beta, out, w } = pool_all(poolings, x, beta)?;
     if dx.dim() != (x.n_rows(), x.dim()) {
         return Err(Error::Shape { what: "pooling input tangent".into(), expected: vec![x.n_rows(), x.dim()], found: dx.shape().to_vec() });
     }
@@ -396,17 +405,12 @@ pub fn jvp<F: Scalar>(
     };
     let k = poolings.len();
     let dxs: Vec<F> = dx.iter().copied().collect();
-    let mut w = vec![F::zero(); x.as_slice().len()];
-    let out = y.as_slice().expect("standard");
     let mut dout = vec![F::zero(); out.len()];
     let mut scratch = Vec::new();
     for (i, p) in poolings.iter().enumerate() {
-        let io = io(x, &beta, k, i);
-        let mut tmp = vec![F::zero(); out.len()];
-        p.forward_tile(&io, &mut tmp, &mut w, &mut vec![F::zero(); 2 * x.dim()], true);
-        p.jvp_tile(&io, out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
+        p.jvp_tile(&io(x, &beta, k, i), &out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
     }
-    Ok(Array2::from_shape_vec(y.dim(), dout).expect("shape"))
+    Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), dout).expect("shape"))
 }
 
 #[cfg(test)]
