@@ -167,19 +167,30 @@ pub enum ObjectShape {
 }
 
 impl ObjectShape {
-    /// The shape's convex pieces as axis-aligned boxes `(centre x, centre y, half w, half h)`
-    /// in the `[0, w] x [0, h]` box, for the compound forms.
-    fn boxes(self) -> Vec<[f32; 4]> {
-        match self {
-            ObjectShape::L { w, h } => vec![[w / 4.0, h / 2.0, w / 4.0, h / 2.0], [3.0 * w / 4.0, h / 6.0, w / 4.0, h / 6.0]],
-            ObjectShape::T { w, h } => vec![[w / 2.0, 5.0 * h / 6.0, w / 2.0, h / 6.0], [w / 2.0, h / 3.0, w / 6.0, h / 3.0]],
-            ObjectShape::C { w, h } => vec![
-                [w / 6.0, h / 2.0, w / 6.0, h / 2.0],
-                [2.0 * w / 3.0, h / 8.0, w / 3.0, h / 8.0],
-                [2.0 * w / 3.0, 7.0 * h / 8.0, w / 3.0, h / 8.0],
-            ],
-            _ => vec![],
+    /// The compound forms' convex pieces as axis-aligned boxes `(centre x, centre y, half w,
+    /// half h)`, relative to the area-weighted centroid of the pieces (the body's origin); the
+    /// first `n` of the array are used. No allocation: drawing asks per pixel.
+    fn centred_boxes(self) -> ([[f32; 4]; 3], usize) {
+        // laid out in the [0, w] x [0, h] box first
+        let (mut boxes, n) = match self {
+            ObjectShape::L { w, h } => ([[w / 4.0, h / 2.0, w / 4.0, h / 2.0], [3.0 * w / 4.0, h / 6.0, w / 4.0, h / 6.0], [0.0; 4]], 2),
+            ObjectShape::T { w, h } => ([[w / 2.0, 5.0 * h / 6.0, w / 2.0, h / 6.0], [w / 2.0, h / 3.0, w / 6.0, h / 3.0], [0.0; 4]], 2),
+            ObjectShape::C { w, h } => (
+                [[w / 6.0, h / 2.0, w / 6.0, h / 2.0], [2.0 * w / 3.0, h / 8.0, w / 3.0, h / 8.0], [2.0 * w / 3.0, 7.0 * h / 8.0, w / 3.0, h / 8.0]],
+                3,
+            ),
+            _ => ([[0.0; 4]; 3], 0),
+        };
+        let area: f32 = boxes[..n].iter().map(|b| b[2] * b[3]).sum();
+        if n > 0 {
+            let cx = boxes[..n].iter().map(|b| b[0] * b[2] * b[3]).sum::<f32>() / area;
+            let cy = boxes[..n].iter().map(|b| b[1] * b[2] * b[3]).sum::<f32>() / area;
+            for b in &mut boxes[..n] {
+                b[0] -= cx;
+                b[1] -= cy;
+            }
         }
+        (boxes, n)
     }
 
     /// The rapier collider, centred on the shape's centroid (the body's origin).
@@ -192,12 +203,8 @@ impl ObjectShape {
                 ColliderBuilder::convex_hull(&pts).expect("a non-degenerate triangle")
             }
             _ => {
-                let boxes = self.boxes();
-                // area-weighted centroid of the pieces
-                let area: f32 = boxes.iter().map(|b| b[2] * b[3]).sum();
-                let cx = boxes.iter().map(|b| b[0] * b[2] * b[3]).sum::<f32>() / area;
-                let cy = boxes.iter().map(|b| b[1] * b[2] * b[3]).sum::<f32>() / area;
-                let parts = boxes.iter().map(|b| (rapier2d::math::Pose::translation(b[0] - cx, b[1] - cy), SharedShape::cuboid(b[2], b[3]))).collect();
+                let (boxes, n) = self.centred_boxes();
+                let parts = boxes[..n].iter().map(|b| (rapier2d::math::Pose::translation(b[0], b[1]), SharedShape::cuboid(b[2], b[3]))).collect();
                 ColliderBuilder::compound(parts)
             }
         }
@@ -213,11 +220,8 @@ impl ObjectShape {
                 x >= 0.0 && y >= 0.0 && x / w + y / h <= 1.0
             }
             _ => {
-                let boxes = self.boxes();
-                let area: f32 = boxes.iter().map(|b| b[2] * b[3]).sum();
-                let cx = boxes.iter().map(|b| b[0] * b[2] * b[3]).sum::<f32>() / area;
-                let cy = boxes.iter().map(|b| b[1] * b[2] * b[3]).sum::<f32>() / area;
-                boxes.iter().any(|b| (u + cx - b[0]).abs() <= b[2] && (v + cy - b[1]).abs() <= b[3])
+                let (boxes, n) = self.centred_boxes();
+                boxes[..n].iter().any(|b| (u - b[0]).abs() <= b[2] && (v - b[1]).abs() <= b[3])
             }
         }
     }
