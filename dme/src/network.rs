@@ -326,9 +326,8 @@ impl<F> Drop for Tape<'_, F> {
     fn drop(&mut self) {
         // hand the tile buffers back, so the next forward pass reuses their allocations
         if let Ok(mut pool) = self.recycle.0.lock() {
-            if pool.len() < MAX_RECYCLED_TILES {
-                pool.append(&mut self.tiles);
-            }
+            self.tiles.truncate(MAX_RECYCLED_TILES.saturating_sub(pool.len()));
+            pool.append(&mut self.tiles);
         }
     }
 }
