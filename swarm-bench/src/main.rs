@@ -204,13 +204,13 @@ fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn 
     // all cores
     let mut venv = VecEnv::new(&scenario, n_envs, 3)?;
     let mut rngs: Vec<rand::rngs::StdRng> = (0..n_envs).map(|i| rand::rngs::StdRng::seed_from_u64(100 + i as u64)).collect();
+    let mut buffers: Vec<Vec<[f32; 2]>> = vec![Vec::new(); n_envs];
     let vsteps = (steps / 4).max(1);
     let t = Instant::now();
     for _ in 0..vsteps {
-        venv.envs_mut().par_iter_mut().zip(rngs.par_iter_mut()).try_for_each(|(env, rng)| -> Result<(), String> {
-            let mut actions = Vec::new();
-            random_actions(env.world().agents().len(), rng, &mut actions);
-            env.step(&actions).map_err(|e| e.to_string())?;
+        venv.envs_mut().par_iter_mut().zip(rngs.par_iter_mut()).zip(buffers.par_iter_mut()).try_for_each(|((env, rng), actions)| -> Result<(), String> {
+            random_actions(env.world().agents().len(), rng, actions);
+            env.step(actions).map_err(|e| e.to_string())?;
             std::hint::black_box(env.observe().map_err(|e| e.to_string())?);
             Ok(())
         })?;
