@@ -85,3 +85,24 @@ fn dense_rejects_mismatched_shapes() {
     let e = d.forward(Array2::zeros((4, 5)).view()).unwrap_err().to_string();
     assert!(e.contains("dense input: expected shape [4, 2], found [4, 5]"), "{e}");
 }
+
+#[test]
+fn tanh_matches_the_standard_library() {
+    // dme's tanh runs through its vectorised exp; it must agree with libm everywhere
+    let xs: Vec<f64> = (-4000..=4000).map(|i| i as f64 * 0.005).chain([1e-300, -1e-12, 0.0625, -0.0625, 30.0, -700.0, 1e6]).collect();
+    let mut y64 = xs.clone();
+    Activation::Tanh.apply(&mut y64);
+    for (x, y) in xs.iter().zip(&y64) {
+        let e = x.tanh();
+        assert!((y - e).abs() <= 16.0 * f64::EPSILON * e.abs(), "f64 tanh({x}) = {y}, libm {e}");
+    }
+    let mut y32: Vec<f32> = xs.iter().map(|&x| x as f32).collect();
+    Activation::Tanh.apply(&mut y32);
+    for (x, y) in xs.iter().zip(&y32) {
+        let e = (*x as f32).tanh();
+        assert!((y - e).abs() <= 8.0 * f32::EPSILON * e.abs(), "f32 tanh({x}) = {y}, libm {e}");
+    }
+    let mut nan = [f32::NAN, 1.0];
+    Activation::Tanh.apply(&mut nan);
+    assert!(nan[0].is_nan(), "NaN must stay NaN");
+}

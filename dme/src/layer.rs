@@ -72,7 +72,7 @@ impl Activation {
                 let s = F::cast_from(s);
                 xs.iter_mut().for_each(|v| *v = if *v > F::zero() { *v } else { *v * s });
             }
-            Activation::Tanh => xs.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Tanh => tanh_in_place(xs),
             Activation::Elu(a) => {
                 let a = F::cast_from(a);
                 xs.iter_mut().for_each(|v| *v = if *v > F::zero() { *v } else { a * v.exp_m1() });
@@ -170,6 +170,31 @@ impl TryFrom<String> for Activation {
 impl From<Activation> for String {
     fn from(a: Activation) -> String {
         a.to_string()
+    }
+}
+
+/// `tanh` through the vectorised exp: `(1 - e) / (1 + e)` with `e = exp(-2|x|)`, and below
+/// |x| = 1/16 (where that cancels) its Taylor series to x¹³ (within 16 ulp of libm in f64, 8 in f32). libm's
+/// scalar `tanhf` was half the time of a tanh MLP's training step.
+fn tanh_in_place<F: Scalar>(xs: &mut [F]) {
+    const CHUNK: usize = 64;
+    let c = |x: f64| F::cast_from(x);
+    let (small, limit, two, one) = (c(0.0625), c(20.0), c(2.0), F::one());
+    let (c3, c5, c7, c9, c11, c13) = (c(-1.0 / 3.0), c(2.0 / 15.0), c(-17.0 / 315.0), c(62.0 / 2835.0), c(-1382.0 / 155_925.0), c(21_844.0 / 6_081_075.0));
+    let mut e = [F::zero(); CHUNK];
+    for chunk in xs.chunks_mut(CHUNK) {
+        let e = &mut e[..chunk.len()];
+        for (ei, &x) in e.iter_mut().zip(chunk.iter()) {
+            *ei = -two * x.abs().min(limit);
+        }
+        F::exp_in_place(e);
+        for (x, &ei) in chunk.iter_mut().zip(e.iter()) {
+            let a = x.abs();
+            let a2 = a * a;
+            let series = a * (one + a2 * (c3 + a2 * (c5 + a2 * (c7 + a2 * (c9 + a2 * (c11 + a2 * c13))))));
+            let t = if a < small { series } else { (one - ei) / (one + ei) };
+            *x = if *x < F::zero() { -t } else if *x >= F::zero() { t } else { *x };
+        }
     }
 }
 

@@ -262,6 +262,49 @@ impl<F: Scalar> NetworkInput<F> {
     pub fn flat(&self) -> Option<ArrayView2<'_, F>> {
         self.flat.as_ref().map(|f| f.view())
     }
+    /// The samples of several inputs of the same layout, one after the other: the agents of
+    /// many environments as one batch.
+    ///
+    /// ```
+    /// use dme::{NetworkInput, SetBatch};
+    /// use ndarray::array;
+    /// let a = NetworkInput::new(vec![SetBatch::from_lengths(array![[1.0f32], [2.0]], &[2])?], None)?;
+    /// let b = NetworkInput::new(vec![SetBatch::from_lengths(array![[3.0f32]], &[0, 1])?], None)?;
+    /// let ab = NetworkInput::concat(&[&a, &b])?;
+    /// assert_eq!(ab.batch_size(), 3);
+    /// assert_eq!(ab.sets()[0].offsets(), &[0, 2, 2, 3]);
+    /// assert_eq!(ab.select(&[2, 0])?.sets()[0].offsets(), &[0, 1, 3]);
+    /// # Ok::<(), dme::Error>(())
+    /// ```
+    pub fn concat(parts: &[&NetworkInput<F>]) -> Result<Self> {
+        let first = parts.first().ok_or_else(|| Error::Input("concat needs at least one input".into()))?;
+        for (i, p) in parts.iter().enumerate() {
+            if p.sets.len() != first.sets.len() || p.flat.as_ref().map(|f| f.ncols()) != first.flat.as_ref().map(|f| f.ncols()) {
+                return Err(Error::Input(format!("input {i} of the concatenation has a different layout from input 0")));
+            }
+        }
+        let sets = (0..first.sets.len())
+            .map(|k| SetBatch::concat(&parts.iter().map(|p| &p.sets[k]).collect::<Vec<_>>()))
+            .collect::<Result<Vec<_>>>()?;
+        let flat = first.flat.as_ref().map(|f| {
+            let cols = f.ncols();
+            let data: Vec<F> = parts.iter().flat_map(|p| p.flat_slice().iter().copied()).collect();
+            Array2::from_shape_vec((data.len() / cols.max(1), cols), data).expect("whole rows")
+        });
+        let batch = parts.iter().map(|p| p.batch).sum();
+        Ok(NetworkInput { sets, flat, batch })
+    }
+
+    /// The samples at `indices` (in that order, repeats allowed): minibatches and sub-samples.
+    pub fn select(&self, indices: &[usize]) -> Result<Self> {
+        if let Some(&bad) = indices.iter().find(|&&i| i >= self.batch) {
+            return Err(Error::Input(format!("sample index {bad} out of range for a batch of {}", self.batch)));
+        }
+        let sets = self.sets.iter().map(|s| s.select(indices)).collect::<Result<Vec<_>>>()?;
+        let flat = self.flat.as_ref().map(|f| f.select(ndarray::Axis(0), indices));
+        Ok(NetworkInput { sets, flat, batch: indices.len() })
+    }
+
     fn flat_slice(&self) -> &[F] {
         self.flat.as_ref().map_or(&[], |f| f.as_slice().expect("standard"))
     }
@@ -786,9 +829,14 @@ impl<F: Scalar> SetNetwork<F> {
                 out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
             }
         };
-        if groups <= 1 {
-            if groups == 1 {
-                run_group(0, &mut ws.tapes[0], &mut ws.out);
+        if groups <= 1 || !self.worth_parallel(input) {
+            // the same groups in order: the result does not depend on this choice
+            let mut rest = &mut ws.out[..];
+            for (g, tt) in ws.tapes[..groups].iter_mut().enumerate() {
+                let len = (per * TILE_SETS * out_dim).min(rest.len());
+                let (head, tail) = rest.split_at_mut(len);
+                run_group(g, tt, head);
+                rest = tail;
             }
         } else {
             let chunks = ws.out.par_chunks_mut(per * TILE_SETS * out_dim);
@@ -811,7 +859,7 @@ impl<F: Scalar> SetNetwork<F> {
             t
         };
         let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * TILE_SETS, ((i + 1) * TILE_SETS).min(batch), tt, None);
-        if n_tiles <= 1 {
+        if n_tiles <= 1 || !self.worth_parallel(input) {
             tiles.iter_mut().enumerate().for_each(work);
         } else {
             tiles.par_iter_mut().enumerate().for_each(work);
@@ -825,6 +873,17 @@ impl<F: Scalar> SetNetwork<F> {
             }
         }
         Ok(Tape { stamp: self.stamp, recycle: self.recycle.clone(), input, tiles, output })
+    }
+
+    /// Whether a pass over `input` has enough work to pay for waking other threads (rayon's
+    /// hand-off costs tens of microseconds, a small network's whole minibatch less). Only the
+    /// schedule changes: groups and their summation order are the same either way.
+    fn worth_parallel(&self, input: &NetworkInput<F>) -> bool {
+        const MIN_PARALLEL_MACS: usize = 1 << 20;
+        let layer_params = |slots: &[DenseSlot]| slots.iter().map(|l| l.din * l.dout).sum::<usize>();
+        let rows: usize = self.plan.branches.iter().zip(&input.sets).map(|(b, s)| s.n_rows() * layer_params(&b.layers)).sum();
+        let per_sample = self.plan.flat.iter().map(|f| layer_params(&f.layers)).sum::<usize>() + layer_params(&self.plan.head);
+        rows + input.batch * per_sample >= MIN_PARALLEL_MACS
     }
 
     fn check_tape(&self, tape: &Tape<F>) -> Result<()> {
@@ -922,7 +981,7 @@ impl<F: Scalar> SetNetwork<F> {
             (acc, dxs)
         };
         let results: Vec<(Vec<F>, Vec<InputArrays<F>>)> =
-            if groups <= 1 { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
+            if groups <= 1 || !self.worth_parallel(input) { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
         let mut tiles_dx = Vec::new();
         for (acc, dxs) in results {
             grad.iter_mut().zip(&acc).for_each(|(g, &a)| *g += a);
@@ -1026,7 +1085,8 @@ impl<F: Scalar> SetNetwork<F> {
             }
             out
         };
-        let parts: Vec<Vec<F>> = if groups <= 1 { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
+        let parts: Vec<Vec<F>> =
+            if groups <= 1 || !self.worth_parallel(input) { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
         let data: Vec<F> = parts.into_iter().flatten().collect();
         Ok(Array2::from_shape_vec((input.batch, out_dim), data).expect("shape"))
     }
@@ -1055,7 +1115,17 @@ impl<F: Scalar> SetNetwork<F> {
     /// The model as safetensors bytes: tensors named as in the layout, the spec as JSON under
     /// the metadata key `dme.spec`, the dtype under `dme.dtype`.
     pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        let mut meta = HashMap::new();
+        self.to_safetensors_with_metadata(HashMap::new())
+    }
+
+    /// [`SetNetwork::to_safetensors`] with extra metadata entries (keys starting with `dme.` are
+    /// reserved); [`SetNetwork::from_safetensors`] ignores them, [`crate::params::read_metadata`]
+    /// reads them back.
+    pub fn to_safetensors_with_metadata(&self, extra: HashMap<String, String>) -> Result<Vec<u8>> {
+        if let Some(k) = extra.keys().find(|k| k.starts_with("dme.")) {
+            return Err(Error::Checkpoint(format!("metadata key {k:?} is reserved for dme")));
+        }
+        let mut meta = extra;
         meta.insert("dme.spec".to_string(), serde_json::to_string(&self.spec).expect("specs serialise"));
         meta.insert("dme.dtype".to_string(), F::NAME.to_string());
         meta.insert("dme.format".to_string(), "1".to_string());

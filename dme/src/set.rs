@@ -156,6 +156,49 @@ impl<F: Scalar> SetBatch<F> {
     pub fn into_parts(self) -> (Array2<F>, Vec<usize>) {
         (self.data, self.offsets)
     }
+    /// The sets of several batches of the same width, one after the other (for example the
+    /// observations of many environments as one batch).
+    pub fn concat(parts: &[&SetBatch<F>]) -> Result<Self> {
+        let dim = match parts.first() {
+            Some(p) => p.dim(),
+            None => return Err(crate::Error::Input("concat needs at least one set batch".into())),
+        };
+        if let Some(p) = parts.iter().find(|p| p.dim() != dim) {
+            return Err(SetError::Width { expected: dim, found: p.dim() }.into());
+        }
+        let rows: usize = parts.iter().map(|p| p.n_rows()).sum();
+        let mut data = Vec::with_capacity(rows * dim);
+        let mut offsets = Vec::with_capacity(parts.iter().map(|p| p.n_sets()).sum::<usize>() + 1);
+        offsets.push(0);
+        for p in parts {
+            let base = *offsets.last().expect("starts with 0");
+            data.extend_from_slice(p.as_slice());
+            offsets.extend(p.offsets[1..].iter().map(|o| o + base));
+        }
+        // every part already holds the invariants, so the result does too
+        Ok(SetBatch { data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"), offsets })
+    }
+
+    /// The sets at `indices` (in that order, repeats allowed).
+    pub fn select(&self, indices: &[usize]) -> Result<Self> {
+        if let Some(&bad) = indices.iter().find(|&&i| i >= self.n_sets()) {
+            return Err(crate::Error::Input(format!("set index {bad} out of range for a batch of {} sets", self.n_sets())));
+        }
+        let dim = self.dim();
+        let rows: usize = indices.iter().map(|&i| self.set_len(i)).sum();
+        let mut data = Vec::with_capacity(rows * dim);
+        let mut offsets = Vec::with_capacity(indices.len() + 1);
+        offsets.push(0);
+        let all = self.as_slice();
+        let mut acc = 0;
+        for &i in indices {
+            data.extend_from_slice(&all[self.offsets[i] * dim..self.offsets[i + 1] * dim]);
+            acc += self.set_len(i);
+            offsets.push(acc);
+        }
+        Ok(SetBatch { data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"), offsets })
+    }
+
     /// A new batch with the same offsets and other rows of the same shape (for example
     /// a perturbed copy in a finite-difference check).
     pub fn with_data(&self, data: Array2<F>) -> Result<Self> {

@@ -16,13 +16,13 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::observe::{ObserveConfig, Observer};
+use crate::observe::Observer;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::task::{Task, TaskMetrics};
-use crate::world::AgentKind;
+use crate::task::TaskMetrics;
 use crate::world::{ObjectState, World, WorldError};
-use rand::rngs::StdRng;
 use rand::SeedableRng;
+// EnvRng's algorithm (ChaCha12) under its own name, whose state serde can snapshot
+use rand_chacha::ChaCha12Rng as EnvRng;
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -35,6 +35,9 @@ pub enum EnvError {
     /// From the scenario.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// A snapshot could not be written or read.
+    #[error("env snapshot: {0}")]
+    Snapshot(String),
     /// The number of action lists differs from the number of envs.
     #[error("{found} action lists for {expected} envs")]
     EnvCount {
@@ -68,7 +71,7 @@ pub fn derive_seed(base: u64, index: u64) -> u64 {
 pub struct Env {
     scenario: Scenario,
     world: World,
-    rng: StdRng,
+    rng: EnvRng,
     t: usize,
     episode: u64,
     before: Vec<ObjectState>,
@@ -79,13 +82,10 @@ impl Env {
     /// A validated scenario's env, seeded by `seed`, at the start of its first episode.
     pub fn new(scenario: &Scenario, seed: u64) -> Result<Self, EnvError> {
         scenario.validate()?;
-        let mut rng = StdRng::seed_from_u64(seed);
+        let mut rng = EnvRng::seed_from_u64(seed);
         let layout = scenario.sample(&mut rng);
         let world = World::new(scenario.world_config(), &layout.agents, &layout.objects)?;
-        let observe = ObserveConfig {
-            velocities: scenario.agent_kind()? == AgentKind::Acceleration,
-            object_types: scenario.task == Task::Segregate,
-        };
+        let observe = scenario.observe_config()?;
         Ok(Env { scenario: scenario.clone(), world, rng, t: 0, episode: 0, before: Vec::new(), observer: Observer::new(observe) })
     }
 
@@ -124,6 +124,17 @@ impl Env {
 
     /// One env step: the world moves, the task scores it; at the episode's end the env resets.
     pub fn step(&mut self, actions: &[[f32; 2]]) -> Result<StepOutcome, EnvError> {
+        let out = self.advance(actions)?;
+        if out.truncated {
+            self.reset()?;
+        }
+        Ok(out)
+    }
+
+    /// Like [`Env::step`] but without the reset: when `truncated` is set the world still shows
+    /// the episode's last state (to observe it, for example to bootstrap a value) and the caller
+    /// calls [`Env::reset`].
+    pub fn advance(&mut self, actions: &[[f32; 2]]) -> Result<StepOutcome, EnvError> {
         self.before.clear();
         self.before.extend_from_slice(self.world.objects());
         self.world.step(actions)?;
@@ -132,11 +143,44 @@ impl Env {
         let metrics = TaskMetrics::of(after);
         self.t += 1;
         let truncated = self.t >= self.scenario.episode_length;
-        if truncated {
-            self.reset()?;
-        }
         Ok(StepOutcome { reward, truncated, metrics })
     }
+
+    /// The env's whole state (world, random stream, time, episode count) as bytes; an env of
+    /// the same scenario restored from them continues bit for bit.
+    pub fn snapshot(&self) -> Result<Vec<u8>, EnvError> {
+        let state = EnvStateRef { world: &self.world, rng: &self.rng, t: self.t, episode: self.episode };
+        postcard::to_stdvec(&state).map_err(|e| EnvError::Snapshot(e.to_string()))
+    }
+
+    /// Restores a [`Env::snapshot`].
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), EnvError> {
+        let state: EnvState = postcard::from_bytes(bytes).map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
+        if state.world.agents().len() > self.scenario.max_counts().0 || state.world.config() != &self.scenario.world_config() {
+            return Err(EnvError::Snapshot("the snapshot is of a different scenario".into()));
+        }
+        self.world = state.world;
+        self.rng = state.rng;
+        self.t = state.t;
+        self.episode = state.episode;
+        Ok(())
+    }
+}
+
+#[derive(serde::Serialize)]
+struct EnvStateRef<'a> {
+    world: &'a World,
+    rng: &'a EnvRng,
+    t: usize,
+    episode: u64,
+}
+
+#[derive(serde::Deserialize)]
+struct EnvState {
+    world: World,
+    rng: EnvRng,
+    t: usize,
+    episode: u64,
 }
 
 /// Many envs of one scenario stepped in parallel.

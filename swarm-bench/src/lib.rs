@@ -8,7 +8,12 @@
 
 pub mod env;
 pub mod observe;
+pub mod pendulum;
+pub mod policy;
 pub mod render;
+pub mod sampling;
 pub mod scenario;
 pub mod task;
+pub mod trainer;
+pub mod trpo;
 pub mod world;

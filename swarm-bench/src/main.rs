@@ -1,5 +1,5 @@
-//! The `swarm-bench` command line: scripted roll-outs and env benchmarks (training and
-//! rendering come with the TRPO issue).
+//! The `swarm-bench` command line: TRPO training, evaluation and rendering of trained
+//! policies, scripted roll-outs and env benchmarks.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use rand::{Rng, SeedableRng};
@@ -8,7 +8,9 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 use swarm_bench::env::{Env, VecEnv};
+use std::sync::atomic::{AtomicBool, Ordering};
 use swarm_bench::scenario::Scenario;
+use swarm_bench::trainer::{evaluate, load_run, run, with_counts, EvalPolicy, RunOptions, SwarmActor, TrainConfig, Trainer};
 
 const REFERENCE: &str = include_str!("../../configs/reference.toml");
 
@@ -29,6 +31,47 @@ enum Policy {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Trains a policy with TRPO: progress bar, `log.csv`, checkpoints and the final
+    /// `policy.safetensors` in the output folder. Ctrl-C checkpoints and stops cleanly.
+    Train {
+        /// Training config (TOML; see configs/).
+        #[arg(long, required_unless_present = "resume")]
+        config: Option<PathBuf>,
+        /// Override a config key, like `--set trpo.max_kl=0.02` or `--set iterations=10`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder (a new run).
+        #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder from its checkpoint, bit for bit.
+        #[arg(long, conflicts_with = "config")]
+        resume: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Evaluates a run's policy deterministically (its mean action); prints JSON with
+    /// `mean_return`.
+    Eval {
+        /// The run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// Agents per episode (swarm; DME policies take any count).
+        #[arg(long)]
+        agents: Option<usize>,
+        /// Objects per episode (swarm, one object group).
+        #[arg(long)]
+        objects: Option<usize>,
+        /// Episodes.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the evaluation episodes.
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// Uniform random actions instead of the policy (the baseline to beat).
+        #[arg(long)]
+        random: bool,
+    },
     /// Runs a scripted policy and writes a CSV trace: one row per body and env step with the
     /// pose the step starts from and the reward it earns.
     Rollout {
@@ -55,8 +98,11 @@ enum Command {
     /// style of the paper's figures.
     Render {
         /// Scenario file (TOML); the reference scenario when omitted.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "run")]
         scenario: Option<PathBuf>,
+        /// Render a trained run's policy (its mean action) in its scenario instead.
+        #[arg(long)]
+        run: Option<PathBuf>,
         /// The scripted policy.
         #[arg(long, value_enum, default_value = "random")]
         policy: Policy,
@@ -158,6 +204,7 @@ fn rollout(scenario: Scenario, policy: Policy, action: [f32; 2], steps: usize, s
 #[allow(clippy::too_many_arguments)]
 fn render(
     scenario: Scenario,
+    trained: Option<SwarmActor>,
     policy: Policy,
     action: [f32; 2],
     steps: Option<usize>,
@@ -171,16 +218,28 @@ fn render(
     let steps = steps.unwrap_or(scenario.episode_length);
     let mut env = Env::new(&scenario, seed)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+    let mut trained = trained;
+    let mut failure = None;
     let mut hook = |e: &Env| -> Vec<[f32; 2]> {
         let n = e.world().agents().len();
         let mut a = Vec::new();
-        match policy {
-            Policy::Random => random_actions(n, &mut rng, &mut a),
-            Policy::Constant => a.resize(n, action),
+        match (&mut trained, policy) {
+            (Some(actor), _) => match actor.act(e.world()) {
+                Ok(x) => a = x,
+                Err(err) => {
+                    failure.get_or_insert(err.to_string());
+                    a.resize(n, [0.0, 0.0]);
+                }
+            },
+            (None, Policy::Random) => random_actions(n, &mut rng, &mut a),
+            (None, Policy::Constant) => a.resize(n, action),
         }
         a
     };
     let s = swarm_bench::render::render_episode(&mut env, &mut hook, steps, every, size, 8, &out, frames.as_deref())?;
+    if let Some(f) = failure {
+        return Err(format!("the policy failed: {f}").into());
+    }
     eprintln!("wrote {} frames of {steps} env steps to {} (return {:.4})", s.frames, out.display(), s.total_reward);
     Ok(())
 }
@@ -225,13 +284,60 @@ fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn 
     Ok(())
 }
 
+static STOP: AtomicBool = AtomicBool::new(false);
+
+fn train(config: Option<PathBuf>, set: Vec<String>, out: Option<PathBuf>, resume: Option<PathBuf>, quiet: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let (trainer, dir) = match (resume, config, out) {
+        (Some(dir), _, _) => (Trainer::resume(&dir, &set)?, dir),
+        (None, Some(c), Some(out)) => {
+            let text = std::fs::read_to_string(&c).map_err(|e| format!("cannot read {}: {e}", c.display()))?;
+            if out.join("checkpoint").exists() {
+                return Err(format!("{} already holds a run: use --resume {} or another --out", out.display(), out.display()).into());
+            }
+            (Trainer::new(TrainConfig::from_toml(&text, &set)?)?, out)
+        }
+        _ => return Err("give --config FILE --out DIR, or --resume DIR".into()),
+    };
+    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))?;
+    let threads = rayon::current_num_threads();
+    eprintln!("training in {} ({} iterations, {} envs x {} steps, {threads} threads)", dir.display(), trainer.config().iterations, trainer.config().envs, trainer.config().steps_per_env);
+    let t = Instant::now();
+    let summary = run(trainer, &dir, RunOptions { progress: !quiet, stop: Some(&STOP) })?;
+    let last = summary.last.as_ref();
+    eprintln!(
+        "{} after {} iterations in {:.1} s: last mean return {}, checkpoint in {}",
+        if summary.interrupted { "stopped" } else { "done" },
+        summary.iterations,
+        t.elapsed().as_secs_f64(),
+        last.and_then(|l| l.return_mean).map_or("-".into(), |r| format!("{r:.4}")),
+        dir.join("checkpoint").display()
+    );
+    Ok(())
+}
+
+fn eval(run: PathBuf, agents: Option<usize>, objects: Option<usize>, episodes: usize, seed: u64, random: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let (config, policy) = load_run(&run)?;
+    let config = with_counts(&config, agents, objects)?;
+    let how = if random { EvalPolicy::Random } else { EvalPolicy::Deterministic(&policy) };
+    let report = evaluate(&config, how, episodes, seed)?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Rollout { scenario, policy, action, steps, seed, out } => load(&scenario).and_then(|s| rollout(s, policy, action, steps, seed, out)),
-        Command::Render { scenario, policy, action, steps, every, size, seed, out, frames } => {
-            load(&scenario).and_then(|s| render(s, policy, action, steps, every, size, seed, out, frames))
-        }
+        Command::Render { scenario, run, policy, action, steps, every, size, seed, out, frames } => match run {
+            Some(dir) => load_run(&dir).map_err(Into::into).and_then(|(config, p)| {
+                let s = config.env.scenario.clone().ok_or("render needs a swarm run")?;
+                let actor = SwarmActor::new(&config, p)?;
+                render(s, Some(actor), policy, action, steps, every, size, seed, out, frames)
+            }),
+            None => load(&scenario).and_then(|s| render(s, None, policy, action, steps, every, size, seed, out, frames)),
+        },
+        Command::Train { config, set, out, resume, quiet } => train(config, set, out, resume, quiet),
+        Command::Eval { run, agents, objects, episodes, seed, random } => eval(run, agents, objects, episodes, seed, random),
         Command::BenchEnv { scenario, steps, envs, agents } => load(&scenario).and_then(|mut s| {
             if let Some(n) = agents {
                 s.agents.count = swarm_bench::scenario::Count::Fixed(n);

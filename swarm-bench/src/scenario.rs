@@ -221,6 +221,15 @@ impl Scenario {
         WorldConfig { substeps: self.substeps, agent: self.agent_kind().expect("validated"), ..WorldConfig::default() }
     }
 
+    /// What an agent observes in this scenario: velocities for double integrators, object
+    /// types for segregation.
+    pub fn observe_config(&self) -> Result<crate::observe::ObserveConfig, ScenarioError> {
+        Ok(crate::observe::ObserveConfig {
+            velocities: self.agent_kind()? == crate::world::AgentKind::Acceleration,
+            object_types: self.task == crate::task::Task::Segregate,
+        })
+    }
+
     /// The largest number of agents and objects an episode can have (the MLP baseline pads
     /// to these).
     pub fn max_counts(&self) -> (usize, usize) {

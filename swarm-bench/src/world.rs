@@ -80,7 +80,7 @@ pub enum WorldError {
 }
 
 /// How actions drive an agent.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum AgentKind {
     /// Single integrator: the action is the linear and angular velocity.
     Velocity,
@@ -89,7 +89,7 @@ pub enum AgentKind {
 }
 
 /// The physics settings.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WorldConfig {
     /// Physics steps per env step (the original code: 10; the paper's text: 20).
     pub substeps: usize,
@@ -108,7 +108,7 @@ impl Default for WorldConfig {
 }
 
 /// A position and heading.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Pose {
     /// x (m).
     pub x: f32,
@@ -119,7 +119,7 @@ pub struct Pose {
 }
 
 /// An object's outline, centred on its centroid.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum ObjectShape {
     /// A `w x h` rectangle (a square when `w == h`).
     Rect {
@@ -240,7 +240,7 @@ impl ObjectShape {
 }
 
 /// An object to place: its shape and its type (colour) for segregation.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ObjectSpec {
     /// The outline.
     pub shape: ObjectShape,
@@ -249,7 +249,7 @@ pub struct ObjectSpec {
 }
 
 /// What the observation and reward code read of an agent.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct AgentState {
     /// Where it is.
     pub pose: Pose,
@@ -260,7 +260,7 @@ pub struct AgentState {
 }
 
 /// What the observation and reward code read of an object.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ObjectState {
     /// Where it is.
     pub pose: Pose,
@@ -269,9 +269,15 @@ pub struct ObjectState {
 }
 
 /// The simulated world: rapier's sets and pipeline, plus plain state for everything else.
+///
+/// It serialises with serde (rapier's `serde-serialize`): a restored world steps on bit for bit
+/// as the original would have, which is how training checkpoints keep episodes in progress.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct World {
     config: WorldConfig,
     params: IntegrationParameters,
+    // holds only scratch buffers (rapier does not serialise it): a fresh one steps identically
+    #[serde(skip)]
     pipeline: PhysicsPipeline,
     islands: IslandManager,
     broad_phase: BroadPhaseBvh,

@@ -1,0 +1,301 @@
+//! The diagonal Gaussian policy on a dme [`SetNetwork`], shared by every agent (Sections 2.1
+//! and 4.2 of the paper), with what TRPO needs of it: log-probabilities, the closed-form KL
+//! and entropy, the surrogate's gradient and exact Fisher-vector products `Jᵀ M J v`.
+//!
+//! The log-std is either part of the network's output (`[mean | log_std]`, the original's
+//! state-dependent variant) or a free parameter vector appended to the network's parameters.
+//!
+//! ```
+//! use dme::{Activation, SetNetwork, SetNetworkSpec};
+//! use swarm_bench::policy::{GaussianPolicy, LogStd};
+//! use rand::SeedableRng;
+//! let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+//! let net = SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![8], Activation::Tanh, 1), &mut rng)?;
+//! let policy = GaussianPolicy::new(net, 1, LogStd::Free, -0.5)?;
+//! let obs = dme::NetworkInput::new(vec![], Some(ndarray::array![[0.1, 0.2, 0.3]]))?;
+//! let dist = policy.dist(&obs)?;
+//! assert_eq!(dist.log_std[[0, 0]], -0.5);
+//! assert!(dist.kl(&dist)?.iter().all(|&k| k == 0.0));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use dme::{NetworkInput, Scalar, SetNetwork, Tape};
+use ndarray::{s, Array2, ArrayView2};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use thiserror::Error;
+
+/// Errors of the policy.
+#[derive(Debug, Error)]
+pub enum PolicyError {
+    /// From the network.
+    #[error(transparent)]
+    Network(#[from] dme::Error),
+    /// The network's output does not fit the action dimension and log-std variant.
+    #[error("a {mode:?} log-std policy with {act_dim} actions needs a network output of {expected}, the network has {found}")]
+    OutputDim {
+        /// The variant.
+        mode: LogStd,
+        /// Action dimension.
+        act_dim: usize,
+        /// Needed output width.
+        expected: usize,
+        /// The network's.
+        found: usize,
+    },
+    /// Arrays of the wrong shape.
+    #[error("{what}: expected {expected:?}, found {found:?}")]
+    Shape {
+        /// Which array.
+        what: &'static str,
+        /// Expected shape.
+        expected: Vec<usize>,
+        /// Given shape.
+        found: Vec<usize>,
+    },
+    /// A policy file without the policy's metadata, or with bad metadata.
+    #[error("policy file: {0}")]
+    File(String),
+}
+
+/// Where the log-std comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogStd {
+    /// From the network (its output is `[mean | log_std]`), as the original.
+    State,
+    /// A free parameter vector, one value per action dimension.
+    Free,
+}
+
+/// A batch of diagonal Gaussians, `[batch, act_dim]` each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DiagGaussian {
+    /// Means.
+    pub mean: Array2<f64>,
+    /// Log standard deviations.
+    pub log_std: Array2<f64>,
+}
+
+const HALF_LOG_2PI: f64 = 0.918_938_533_204_672_8;
+
+impl DiagGaussian {
+    fn check(&self, other: ArrayView2<f64>, what: &'static str) -> Result<(), PolicyError> {
+        if other.dim() != self.mean.dim() {
+            return Err(PolicyError::Shape { what, expected: self.mean.shape().to_vec(), found: other.shape().to_vec() });
+        }
+        Ok(())
+    }
+
+    /// Log-density of each row of `actions`, summed over action dimensions.
+    pub fn log_prob(&self, actions: ArrayView2<f64>) -> Result<Vec<f64>, PolicyError> {
+        self.check(actions, "actions")?;
+        Ok((0..self.mean.nrows())
+            .map(|i| {
+                let mut lp = 0.0;
+                for d in 0..self.mean.ncols() {
+                    let ls = self.log_std[[i, d]];
+                    let z = (actions[[i, d]] - self.mean[[i, d]]) * (-ls).exp();
+                    lp += -0.5 * z * z - ls - HALF_LOG_2PI;
+                }
+                lp
+            })
+            .collect())
+    }
+
+    /// Entropy of each distribution: `sum_d (log_std_d + ½ log(2πe))`.
+    pub fn entropy(&self) -> Vec<f64> {
+        self.log_std.rows().into_iter().map(|r| r.iter().map(|ls| ls + HALF_LOG_2PI + 0.5).sum()).collect()
+    }
+
+    /// `KL(self || other)` per sample:
+    /// `sum_d [log σ₂/σ₁ + (σ₁² + (μ₁ - μ₂)²) / (2 σ₂²) - ½]`.
+    pub fn kl(&self, other: &DiagGaussian) -> Result<Vec<f64>, PolicyError> {
+        self.check(other.mean.view(), "means of the other distribution")?;
+        self.check(other.log_std.view(), "log-stds of the other distribution")?;
+        Ok((0..self.mean.nrows())
+            .map(|i| {
+                let mut kl = 0.0;
+                for d in 0..self.mean.ncols() {
+                    let (l1, l2) = (self.log_std[[i, d]], other.log_std[[i, d]]);
+                    let dm = self.mean[[i, d]] - other.mean[[i, d]];
+                    kl += l2 - l1 + ((2.0 * l1).exp() + dm * dm) * (-2.0 * l2).exp() * 0.5 - 0.5;
+                }
+                kl
+            })
+            .collect())
+    }
+}
+
+/// Gradients of a scalar with respect to the distribution's parameters, `[batch, act_dim]` each.
+#[derive(Clone, Debug)]
+pub struct DistGrad {
+    /// d/d mean.
+    pub mean: Array2<f64>,
+    /// d/d log_std.
+    pub log_std: Array2<f64>,
+}
+
+/// The shared Gaussian policy.
+#[derive(Clone, Debug)]
+pub struct GaussianPolicy<F> {
+    net: SetNetwork<F>,
+    act_dim: usize,
+    mode: LogStd,
+    /// The free log-std (empty for [`LogStd::State`]).
+    log_std: Vec<F>,
+}
+
+impl<F: Scalar> GaussianPolicy<F> {
+    /// Wraps a network whose output is `2 * act_dim` wide ([`LogStd::State`]) or `act_dim`
+    /// ([`LogStd::Free`], then every log-std starts at `init_log_std`).
+    pub fn new(net: SetNetwork<F>, act_dim: usize, mode: LogStd, init_log_std: f64) -> Result<Self, PolicyError> {
+        let expected = match mode {
+            LogStd::State => 2 * act_dim,
+            LogStd::Free => act_dim,
+        };
+        if net.output_dim() != expected || act_dim == 0 {
+            return Err(PolicyError::OutputDim { mode, act_dim, expected, found: net.output_dim() });
+        }
+        let log_std = match mode {
+            LogStd::State => vec![],
+            LogStd::Free => vec![F::cast_from(init_log_std); act_dim],
+        };
+        Ok(GaussianPolicy { net, act_dim, mode, log_std })
+    }
+
+    /// The network.
+    pub fn net(&self) -> &SetNetwork<F> {
+        &self.net
+    }
+    /// Action dimension.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    /// The log-std variant.
+    pub fn mode(&self) -> LogStd {
+        self.mode
+    }
+    /// Number of trained parameters: the network's, then the free log-std.
+    pub fn num_params(&self) -> usize {
+        self.net.num_params() + self.log_std.len()
+    }
+    /// All parameters in one vector (the network's layout, then the free log-std).
+    pub fn params(&self) -> Vec<F> {
+        let mut p = self.net.params().to_vec();
+        p.extend_from_slice(&self.log_std);
+        p
+    }
+    /// Sets all parameters (the layout of [`GaussianPolicy::params`]).
+    pub fn set_params(&mut self, params: &[F]) -> Result<(), PolicyError> {
+        if params.len() != self.num_params() {
+            return Err(PolicyError::Shape { what: "policy parameters", expected: vec![self.num_params()], found: vec![params.len()] });
+        }
+        let n = self.net.num_params();
+        self.net.set_params(&params[..n])?;
+        self.log_std.copy_from_slice(&params[n..]);
+        Ok(())
+    }
+
+    /// The distributions given the network's output rows.
+    pub fn dist_from_output(&self, out: ArrayView2<F>) -> DiagGaussian {
+        let d = self.act_dim;
+        let mean = out.slice(s![.., ..d]).mapv(|x| x.as_f64());
+        let log_std = match self.mode {
+            LogStd::State => out.slice(s![.., d..2 * d]).mapv(|x| x.as_f64()),
+            LogStd::Free => {
+                let ls: Vec<f64> = self.log_std.iter().map(|x| x.as_f64()).collect();
+                Array2::from_shape_fn((out.nrows(), d), |(_, j)| ls[j])
+            }
+        };
+        DiagGaussian { mean, log_std }
+    }
+
+    /// The distributions of a batch of observations.
+    pub fn dist(&self, obs: &NetworkInput<F>) -> Result<DiagGaussian, PolicyError> {
+        Ok(self.dist_from_output(self.net.forward(obs)?.view()))
+    }
+
+    /// Back-propagates a gradient with respect to the distributions (recorded in `tape`) to the
+    /// parameters, in the layout of [`GaussianPolicy::params`].
+    pub fn vjp(&self, tape: &Tape<F>, g: &DistGrad) -> Result<Vec<f64>, PolicyError> {
+        let (n, d) = (tape.output().nrows(), self.act_dim);
+        if g.mean.dim() != (n, d) || g.log_std.dim() != (n, d) {
+            return Err(PolicyError::Shape { what: "distribution gradient", expected: vec![n, d], found: g.mean.shape().to_vec() });
+        }
+        let cot = match self.mode {
+            LogStd::State => Array2::from_shape_fn((n, 2 * d), |(i, j)| F::cast_from(if j < d { g.mean[[i, j]] } else { g.log_std[[i, j - d]] })),
+            LogStd::Free => g.mean.mapv(F::cast_from),
+        };
+        let mut grad = vec![F::zero(); self.net.num_params()];
+        self.net.vjp_accumulate(tape, cot.view(), &mut grad, false)?;
+        let mut out: Vec<f64> = grad.iter().map(|x| x.as_f64()).collect();
+        if self.mode == LogStd::Free {
+            out.extend(g.log_std.columns().into_iter().map(|c| c.sum()));
+        }
+        Ok(out)
+    }
+
+    /// The directional derivative of the distributions along a parameter tangent `v` (layout of
+    /// [`GaussianPolicy::params`]), at the parameters `tape` was recorded with.
+    pub fn jvp(&self, tape: &Tape<F>, v: &[f64]) -> Result<DistGrad, PolicyError> {
+        if v.len() != self.num_params() {
+            return Err(PolicyError::Shape { what: "parameter tangent", expected: vec![self.num_params()], found: vec![v.len()] });
+        }
+        let n_net = self.net.num_params();
+        let tv: Vec<F> = v[..n_net].iter().map(|&x| F::cast_from(x)).collect();
+        let jv = self.net.jvp(tape, &tv, None)?;
+        let d = self.act_dim;
+        let mean = jv.slice(s![.., ..d]).mapv(|x| x.as_f64());
+        let log_std = match self.mode {
+            LogStd::State => jv.slice(s![.., d..2 * d]).mapv(|x| x.as_f64()),
+            LogStd::Free => Array2::from_shape_fn((jv.nrows(), d), |(_, j)| v[n_net + j]),
+        };
+        Ok(DistGrad { mean, log_std })
+    }
+
+    /// The Fisher-vector product `(1/n) Σ Jᵢᵀ Mᵢ Jᵢ v`, exactly: `M` is the Gaussian's Fisher in
+    /// (mean, log-std), `diag(1/σ², 2)`, and `J` the network's Jacobian at the parameters of
+    /// `tape` (whose distributions are `dist`). It is the Hessian of the mean
+    /// `KL(π_old || π_θ)` at `θ = θ_old` (eq. 2 of the paper, TRPO's constraint).
+    pub fn fisher_vector_product(&self, tape: &Tape<F>, dist: &DiagGaussian, v: &[f64]) -> Result<Vec<f64>, PolicyError> {
+        let jv = self.jvp(tape, v)?;
+        let n = jv.mean.nrows().max(1) as f64;
+        let inv_var = dist.log_std.mapv(|ls| (-2.0 * ls).exp());
+        let g = DistGrad { mean: &jv.mean * &inv_var / n, log_std: jv.log_std * (2.0 / n) };
+        self.vjp(tape, &g)
+    }
+
+    /// The policy as safetensors bytes: the network's file (loadable by
+    /// [`SetNetwork::from_safetensors`]) with the action dimension, the variant and a free log-std
+    /// under the metadata key `swarm_bench.policy`.
+    pub fn to_safetensors(&self) -> Result<Vec<u8>, PolicyError> {
+        let meta = PolicyMeta { act_dim: self.act_dim, log_std_mode: self.mode, log_std: self.log_std.iter().map(|x| x.as_f64()).collect() };
+        let mut extra = HashMap::new();
+        extra.insert(POLICY_META_KEY.to_string(), serde_json::to_string(&meta).expect("plain data"));
+        Ok(self.net.to_safetensors_with_metadata(extra)?)
+    }
+
+    /// Reads [`GaussianPolicy::to_safetensors`] bytes.
+    pub fn from_safetensors(bytes: &[u8]) -> Result<Self, PolicyError> {
+        let net = SetNetwork::from_safetensors(bytes)?;
+        let meta = dme::params::read_metadata(bytes)?;
+        let text = meta.get(POLICY_META_KEY).ok_or_else(|| PolicyError::File(format!("no {POLICY_META_KEY} metadata: not a policy file")))?;
+        let m: PolicyMeta = serde_json::from_str(text).map_err(|e| PolicyError::File(format!("bad {POLICY_META_KEY} metadata: {e}")))?;
+        let mut p = GaussianPolicy::new(net, m.act_dim, m.log_std_mode, 0.0)?;
+        if m.log_std.len() != p.log_std.len() || m.log_std.iter().any(|x| !x.is_finite()) {
+            return Err(PolicyError::File(format!("the free log-std has {} values, {} needed", m.log_std.len(), p.log_std.len())));
+        }
+        p.log_std = m.log_std.iter().map(|&x| F::cast_from(x)).collect();
+        Ok(p)
+    }
+}
+
+const POLICY_META_KEY: &str = "swarm_bench.policy";
+
+#[derive(Serialize, Deserialize)]
+struct PolicyMeta {
+    act_dim: usize,
+    log_std_mode: LogStd,
+    log_std: Vec<f64>,
+}

@@ -1,0 +1,379 @@
+//! Collecting a batch: many environments stepped in parallel, the agents of all of them
+//! observed as one dme batch (one sample per agent) for a single policy forward pass, and the
+//! recorded agents' samples linked into per-agent trajectories for GAE.
+//!
+//! [`TrainEnv`] is what the trainer needs of an environment; [`SwarmTrainEnv`] (the Kilobot
+//! worlds, set or flat observations) and [`PendulumTrainEnv`] implement it.
+
+use crate::env::{Env, EnvError};
+use crate::observe::{flat_padded, flat_padded_dim, ObserveConfig};
+use crate::pendulum::Pendulum;
+use crate::policy::GaussianPolicy;
+use crate::scenario::Scenario;
+use crate::trpo::{Next, TimeLimit};
+use dme::{NetworkInput, Workspace};
+use ndarray::Array2;
+use rand::Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Errors while sampling.
+#[derive(Debug, Error)]
+pub enum SampleError {
+    /// From an env.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// From a network.
+    #[error(transparent)]
+    Network(#[from] dme::Error),
+    /// A snapshot could not be read.
+    #[error("env snapshot: {0}")]
+    Snapshot(String),
+}
+
+/// The trainer's view of an environment: every agent acts with the shared policy and all get
+/// the same reward.
+pub trait TrainEnv: Send {
+    /// Agents in the current episode.
+    fn n_agents(&self) -> usize;
+    /// Width of one agent's action.
+    fn act_dim(&self) -> usize;
+    /// Every agent's observation (sample i is agent i).
+    fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError>;
+    /// One step with `act_dim` values per agent (row-major): the reward and whether the time
+    /// limit ended the episode (then the state still shows the episode's end; the caller resets).
+    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError>;
+    /// Starts the next episode.
+    fn reset(&mut self) -> Result<(), SampleError>;
+    /// The whole state as bytes.
+    fn snapshot(&self) -> Result<Vec<u8>, SampleError>;
+    /// Restores [`TrainEnv::snapshot`] bytes.
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError>;
+    /// Whether a step costs enough to be worth a thread hand-off (microseconds, as a physics
+    /// world does); cheap envs are stepped in order on one thread. Results are the same.
+    fn heavy(&self) -> bool {
+        true
+    }
+}
+
+/// What one step reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Feedback {
+    /// The shared reward.
+    pub reward: f64,
+    /// The episode ended (time limit).
+    pub episode_over: bool,
+    /// Mean pairwise object distance after the step (swarm tasks with objects).
+    pub pair_distance: Option<f64>,
+}
+
+/// How a swarm agent's observation is laid out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SwarmObservation {
+    /// The agent and object sets plus proprioception, for DME policies (any counts).
+    Sets,
+    /// The original's flat padded vector, for the MLP baseline (counts up to the scenario's
+    /// maxima).
+    FlatPadded,
+}
+
+/// A Kilobot env for training.
+pub struct SwarmTrainEnv {
+    env: Env,
+    layout: SwarmObservation,
+    observe: ObserveConfig,
+    max: (usize, usize),
+    buf: Vec<[f32; 2]>,
+}
+
+impl SwarmTrainEnv {
+    /// The env of `scenario` seeded by `seed`.
+    pub fn new(scenario: &Scenario, seed: u64, layout: SwarmObservation) -> Result<Self, SampleError> {
+        let env = Env::new(scenario, seed)?;
+        let observe = scenario.observe_config().map_err(EnvError::from)?;
+        Ok(SwarmTrainEnv { env, layout, observe, max: scenario.max_counts(), buf: Vec::new() })
+    }
+    /// The wrapped env.
+    pub fn env(&self) -> &Env {
+        &self.env
+    }
+    /// Width of the flat padded observation of this scenario.
+    pub fn flat_dim(scenario: &Scenario) -> Result<usize, SampleError> {
+        let observe = scenario.observe_config().map_err(EnvError::from)?;
+        let (a, o) = scenario.max_counts();
+        Ok(flat_padded_dim(observe, a, o))
+    }
+}
+
+impl TrainEnv for SwarmTrainEnv {
+    fn n_agents(&self) -> usize {
+        self.env.world().agents().len()
+    }
+    fn act_dim(&self) -> usize {
+        2
+    }
+    fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        let sets = self.env.observe()?;
+        Ok(match self.layout {
+            SwarmObservation::Sets => sets,
+            SwarmObservation::FlatPadded => NetworkInput::new(vec![], Some(flat_padded(&sets, self.observe, self.max.0, self.max.1)?))?,
+        })
+    }
+    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
+        self.buf.clear();
+        self.buf.extend(actions.chunks_exact(2).map(|a| [a[0], a[1]]));
+        let out = self.env.advance(&self.buf)?;
+        let pair_distance = (self.env.world().objects().len() >= 2).then_some(out.metrics.mean_pairwise_distance as f64);
+        Ok(Feedback { reward: out.reward as f64, episode_over: out.truncated, pair_distance })
+    }
+    fn reset(&mut self) -> Result<(), SampleError> {
+        Ok(self.env.reset()?)
+    }
+    fn snapshot(&self) -> Result<Vec<u8>, SampleError> {
+        Ok(self.env.snapshot()?)
+    }
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError> {
+        Ok(self.env.restore(bytes)?)
+    }
+}
+
+/// Pendulum-v1 for training: one agent, flat observation `(cos θ, sin θ, θ̇)`.
+pub struct PendulumTrainEnv(pub Pendulum);
+
+impl TrainEnv for PendulumTrainEnv {
+    fn n_agents(&self) -> usize {
+        1
+    }
+    fn act_dim(&self) -> usize {
+        1
+    }
+    fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        let o = self.0.observation().map(|x| x as f32);
+        Ok(NetworkInput::new(vec![], Some(Array2::from_shape_vec((1, 3), o.to_vec()).expect("3 values")))?)
+    }
+    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
+        let (reward, episode_over) = self.0.step(actions[0] as f64);
+        Ok(Feedback { reward, episode_over, pair_distance: None })
+    }
+    fn reset(&mut self) -> Result<(), SampleError> {
+        self.0.reset();
+        Ok(())
+    }
+    fn snapshot(&self) -> Result<Vec<u8>, SampleError> {
+        postcard::to_stdvec(&self.0).map_err(|e| SampleError::Snapshot(e.to_string()))
+    }
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError> {
+        self.0 = postcard::from_bytes(bytes).map_err(|e| SampleError::Snapshot(e.to_string()))?;
+        Ok(())
+    }
+    fn heavy(&self) -> bool {
+        false
+    }
+}
+
+/// One environment with the bookkeeping that survives across batches (and checkpoints).
+pub struct Slot {
+    /// The env.
+    pub env: Box<dyn TrainEnv>,
+    /// The state below.
+    pub state: SlotState,
+}
+
+/// Per-env bookkeeping between batches.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SlotState {
+    /// The agents recorded for training in this episode.
+    pub recorded: Vec<usize>,
+    /// Reward summed so far in this episode.
+    pub episode_return: f64,
+    /// Steps so far in this episode.
+    pub episode_length: usize,
+}
+
+/// Draws the `k` agents (of `n`) recorded in an episode; all of them when `n <= k`.
+pub fn choose_recorded<R: Rng + ?Sized>(n: usize, k: usize, rng: &mut R) -> Vec<usize> {
+    if n <= k {
+        return (0..n).collect();
+    }
+    let mut idx: Vec<usize> = (0..n).collect();
+    for i in 0..k {
+        idx.swap(i, rng.random_range(i..n));
+    }
+    let mut out = idx[..k].to_vec();
+    out.sort_unstable();
+    out
+}
+
+/// A collected batch: the recorded agents' samples in time order.
+pub struct Batch {
+    /// Observations (one sample per recorded agent and step).
+    pub obs: NetworkInput<f32>,
+    /// Actions taken, `[n, act_dim]`.
+    pub actions: Array2<f64>,
+    /// Rewards.
+    pub rewards: Vec<f64>,
+    /// Trajectory links; `Bootstrap` carries an index into `bootstrap_obs` here.
+    pub links: Vec<Link>,
+    /// Observations whose values bootstrap cut trajectories.
+    pub bootstrap_obs: Option<NetworkInput<f32>>,
+    /// Returns of the episodes that ended during the batch.
+    pub episode_returns: Vec<f64>,
+    /// Their lengths.
+    pub episode_lengths: Vec<usize>,
+    /// Mean pairwise object distance at their ends (swarm tasks with objects).
+    pub final_pair_distances: Vec<f64>,
+    /// Env steps taken.
+    pub env_steps: usize,
+}
+
+/// A sample's successor before values are known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Link {
+    /// The next sample of the same agent.
+    Sample(usize),
+    /// Cut: bootstrap from the value of `bootstrap_obs` sample `i`.
+    Bootstrap(usize),
+    /// The episode ended.
+    Terminal,
+}
+
+impl Batch {
+    /// The links with bootstrap values filled in.
+    pub fn resolve(&self, bootstrap_values: &[f64]) -> Vec<Next> {
+        self.links
+            .iter()
+            .map(|l| match *l {
+                Link::Sample(j) => Next::Sample(j),
+                Link::Bootstrap(i) => Next::Bootstrap(bootstrap_values[i]),
+                Link::Terminal => Next::Terminal,
+            })
+            .collect()
+    }
+}
+
+/// Steps every slot `steps` times with actions sampled from `policy` (noise from `rng`, drawn
+/// in sample order, so results do not depend on the thread count), recording at most
+/// `record` agents per episode.
+pub fn collect(
+    slots: &mut [Slot],
+    policy: &GaussianPolicy<f32>,
+    steps: usize,
+    record: usize,
+    time_limit: TimeLimit,
+    rng: &mut impl Rng,
+) -> Result<Batch, SampleError> {
+    let act_dim = policy.act_dim();
+    let mut parts: Vec<NetworkInput<f32>> = Vec::with_capacity(steps * slots.len());
+    let mut boot_parts: Vec<NetworkInput<f32>> = Vec::new();
+    let mut n_boot = 0usize;
+    let (mut actions, mut rewards, mut links) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last: Vec<Vec<Option<usize>>> = slots.iter().map(|s| vec![None; s.state.recorded.len()]).collect();
+    let (mut episode_returns, mut episode_lengths, mut final_pair_distances) = (Vec::new(), Vec::new(), Vec::new());
+    let mut ws = Workspace::new();
+    let mut env_actions: Vec<Vec<f32>> = vec![Vec::new(); slots.len()];
+    let parallel = slots.len() > 1 && slots.iter().any(|s| s.env.heavy());
+
+    // cuts every recorded trajectory of slot e at its last sample
+    let cut = |e: usize, last: &mut [Vec<Option<usize>>], links: &mut Vec<Link>, boot: Option<&NetworkInput<f32>>, n_boot: &mut usize| {
+        for (k, l) in last[e].iter_mut().enumerate() {
+            if let Some(i) = l.take() {
+                links[i] = match boot {
+                    Some(_) => Link::Bootstrap(*n_boot + k),
+                    None => Link::Terminal,
+                };
+            }
+        }
+        if let Some(b) = boot {
+            *n_boot += b.batch_size();
+        }
+    };
+
+    for _ in 0..steps {
+        let obs: Vec<NetworkInput<f32>> = if parallel {
+            slots.par_iter_mut().map(|s| s.env.observe()).collect::<Result<_, _>>()?
+        } else {
+            slots.iter_mut().map(|s| s.env.observe()).collect::<Result<_, _>>()?
+        };
+        let all = NetworkInput::concat(&obs.iter().collect::<Vec<_>>())?;
+        let dist = policy.dist_from_output(policy.net().forward_with(&all, &mut ws)?);
+        let mut row = 0;
+        for (e, slot) in slots.iter().enumerate() {
+            let n = obs[e].batch_size();
+            let a = &mut env_actions[e];
+            a.clear();
+            for i in 0..n {
+                for d in 0..act_dim {
+                    let eps: f64 = rng.sample(StandardNormal);
+                    a.push((dist.mean[[row + i, d]] + dist.log_std[[row + i, d]].exp() * eps) as f32);
+                }
+            }
+            for (k, &agent) in slot.state.recorded.iter().enumerate() {
+                let idx = rewards.len();
+                if let Some(prev) = last[e][k].replace(idx) {
+                    links[prev] = Link::Sample(idx);
+                }
+                actions.extend(a[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
+                rewards.push(0.0);
+                links.push(Link::Terminal);
+            }
+            parts.push(obs[e].select(&slot.state.recorded)?);
+            row += n;
+        }
+        let feedback: Vec<Feedback> = if parallel {
+            slots.par_iter_mut().zip(&env_actions).map(|(s, a)| s.env.step(a)).collect::<Result<_, _>>()?
+        } else {
+            slots.iter_mut().zip(&env_actions).map(|(s, a)| s.env.step(a)).collect::<Result<_, _>>()?
+        };
+        let step_base = rewards.len() - slots.iter().map(|s| s.state.recorded.len()).sum::<usize>();
+        let mut r0 = step_base;
+        for (e, fb) in feedback.iter().enumerate() {
+            let k = slots[e].state.recorded.len();
+            rewards[r0..r0 + k].iter_mut().for_each(|r| *r = fb.reward);
+            r0 += k;
+            let st = &mut slots[e].state;
+            st.episode_return += fb.reward;
+            st.episode_length += 1;
+            if fb.episode_over {
+                episode_returns.push(st.episode_return);
+                episode_lengths.push(st.episode_length);
+                if let Some(d) = fb.pair_distance {
+                    final_pair_distances.push(d);
+                }
+                let boot = match time_limit {
+                    TimeLimit::Bootstrap => Some(slots[e].env.observe()?.select(&slots[e].state.recorded)?),
+                    TimeLimit::Terminal => None,
+                };
+                cut(e, &mut last, &mut links, boot.as_ref(), &mut n_boot);
+                boot_parts.extend(boot);
+                slots[e].env.reset()?;
+                let n = slots[e].env.n_agents();
+                slots[e].state = SlotState { recorded: choose_recorded(n, record, rng), episode_return: 0.0, episode_length: 0 };
+                last[e] = vec![None; slots[e].state.recorded.len()];
+            }
+        }
+    }
+    // the batch ends mid-episode: bootstrap every open trajectory from its current state
+    for e in 0..slots.len() {
+        if last[e].iter().any(|l| l.is_some()) {
+            let boot = slots[e].env.observe()?.select(&slots[e].state.recorded)?;
+            cut(e, &mut last, &mut links, Some(&boot), &mut n_boot);
+            boot_parts.push(boot);
+        }
+    }
+    let obs = NetworkInput::concat(&parts.iter().collect::<Vec<_>>())?;
+    let n = rewards.len();
+    let bootstrap_obs = if boot_parts.is_empty() { None } else { Some(NetworkInput::concat(&boot_parts.iter().collect::<Vec<_>>())?) };
+    Ok(Batch {
+        obs,
+        actions: Array2::from_shape_vec((n, act_dim), actions).expect("act_dim per sample"),
+        rewards,
+        links,
+        bootstrap_obs,
+        episode_returns,
+        episode_lengths,
+        final_pair_distances,
+        env_steps: steps * slots.len(),
+    })
+}

@@ -1,0 +1,483 @@
+//! Trust-region policy optimisation (Schulman et al. 2015) with GAE(λ) advantages, as the paper
+//! trains its swarm policies (Section 2.1, eq. 1-2): every hyperparameter is in [`TrpoConfig`]
+//! with the original's default, and one update reads top to bottom in [`policy_step`]:
+//!
+//! 1. surrogate gradient `g` at `θ_old` (advantages standardised);
+//! 2. conjugate gradient on `F x = g` with exact Fisher-vector products on every
+//!    `fvp_every`-th sample, damped by `cg_damping`;
+//! 3. step `x` scaled so that `½ xᵀ F x = max_kl`;
+//! 4. backtracking line search: accept the first of `1, ½, ¼, …` of the step whose mean KL is
+//!    at most `accept_kl_factor · max_kl` and whose surrogate improved; else keep `θ_old`.
+//!
+//! The value function is fitted by Adam on the GAE(λ) returns ([`fit_value`]).
+//!
+//! ```
+//! use swarm_bench::trpo::{gae, Next};
+//! // two steps of one trajectory, then the time limit: bootstrapped from V = 1.0
+//! let (adv, ret) = gae(&[1.0, 1.0], &[0.5, 0.5], &[Next::Sample(1), Next::Bootstrap(1.0)], 0.9, 0.5)?;
+//! let d1 = 1.0 + 0.9 * 1.0 - 0.5;
+//! let d0 = 1.0 + 0.9 * 0.5 - 0.5;
+//! assert!((adv[1] - d1).abs() < 1e-12 && (adv[0] - (d0 + 0.45 * d1)).abs() < 1e-12);
+//! assert!((ret[0] - (adv[0] + 0.5)).abs() < 1e-12);
+//! # Ok::<(), swarm_bench::trpo::TrpoError>(())
+//! ```
+
+use crate::policy::{DiagGaussian, DistGrad, GaussianPolicy, PolicyError};
+use dme::optim::Adam;
+use dme::{NetworkInput, Scalar, SetNetwork, Workspace};
+use ndarray::{Array2, ArrayView2};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Errors of the algorithm.
+#[derive(Debug, Error)]
+pub enum TrpoError {
+    /// From the policy.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+    /// From a network or the optimiser.
+    #[error(transparent)]
+    Network(#[from] dme::Error),
+    /// A hyperparameter out of range.
+    #[error("trpo.{name} = {value}: {reason}")]
+    Hyperparameter {
+        /// The key.
+        name: &'static str,
+        /// Its value.
+        value: String,
+        /// What is allowed.
+        reason: &'static str,
+    },
+    /// Inconsistent batch arrays.
+    #[error("batch: {0}")]
+    Batch(String),
+}
+
+/// How an episode cut by its time limit is treated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeLimit {
+    /// Bootstrap from the value of the last state: the limit is not part of the task.
+    Bootstrap,
+    /// Treat the last step as terminal (value 0), as the original code did.
+    Terminal,
+}
+
+/// Every TRPO, GAE and value-fit hyperparameter; defaults are the paper's (`REFERENCE.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrpoConfig {
+    /// Trust region: mean KL(π_old || π_new) the full step is scaled to.
+    pub max_kl: f64,
+    /// Conjugate-gradient iterations.
+    pub cg_iters: usize,
+    /// Added to the Fisher-vector product: `(F + damping I) v`.
+    pub cg_damping: f64,
+    /// Fisher-vector products use every `fvp_every`-th sample.
+    pub fvp_every: usize,
+    /// Halvings of the step tried by the line search.
+    pub line_search_steps: usize,
+    /// A step is accepted when its KL is at most this times `max_kl`.
+    pub accept_kl_factor: f64,
+    /// Weight of the mean entropy in the surrogate.
+    pub entropy_coef: f64,
+    /// Standardise the advantages of each batch.
+    pub normalize_advantages: bool,
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE λ.
+    pub lambda: f64,
+    /// Time-limit handling: `"bootstrap"` or `"terminal"`.
+    pub time_limit: TimeLimit,
+    /// Adam step size of the value fit.
+    pub value_lr: f64,
+    /// Passes over the batch per value fit.
+    pub value_epochs: usize,
+    /// Minibatch size of the value fit.
+    pub value_minibatch: usize,
+}
+
+impl Default for TrpoConfig {
+    fn default() -> Self {
+        TrpoConfig {
+            max_kl: 0.01,
+            cg_iters: 10,
+            cg_damping: 0.01,
+            fvp_every: 5,
+            line_search_steps: 10,
+            accept_kl_factor: 1.5,
+            entropy_coef: 0.0,
+            normalize_advantages: true,
+            gamma: 0.99,
+            lambda: 0.95,
+            time_limit: TimeLimit::Bootstrap,
+            value_lr: 1e-3,
+            value_epochs: 5,
+            value_minibatch: 64,
+        }
+    }
+}
+
+impl TrpoConfig {
+    /// Checks every range; the error names the key.
+    pub fn validate(&self) -> Result<(), TrpoError> {
+        let bad = |name, value: String, reason| Err(TrpoError::Hyperparameter { name, value, reason });
+        let pos = |x: f64| x > 0.0 && x.is_finite();
+        if !pos(self.max_kl) {
+            return bad("max_kl", self.max_kl.to_string(), "must be finite and > 0");
+        }
+        if self.cg_iters == 0 {
+            return bad("cg_iters", "0".into(), "must be >= 1");
+        }
+        if !(self.cg_damping >= 0.0 && self.cg_damping.is_finite()) {
+            return bad("cg_damping", self.cg_damping.to_string(), "must be finite and >= 0");
+        }
+        if self.fvp_every == 0 {
+            return bad("fvp_every", "0".into(), "must be >= 1");
+        }
+        if self.line_search_steps == 0 {
+            return bad("line_search_steps", "0".into(), "must be >= 1");
+        }
+        if !(self.accept_kl_factor >= 1.0 && self.accept_kl_factor.is_finite()) {
+            return bad("accept_kl_factor", self.accept_kl_factor.to_string(), "must be finite and >= 1");
+        }
+        if !self.entropy_coef.is_finite() {
+            return bad("entropy_coef", self.entropy_coef.to_string(), "must be finite");
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad("gamma", self.gamma.to_string(), "must be in (0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.lambda) {
+            return bad("lambda", self.lambda.to_string(), "must be in [0, 1]");
+        }
+        if !pos(self.value_lr) {
+            return bad("value_lr", self.value_lr.to_string(), "must be finite and > 0");
+        }
+        if self.value_epochs == 0 {
+            return bad("value_epochs", "0".into(), "must be >= 1");
+        }
+        if self.value_minibatch == 0 {
+            return bad("value_minibatch", "0".into(), "must be >= 1");
+        }
+        Ok(())
+    }
+}
+
+/// What follows a sample in its agent's trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Next {
+    /// The same agent's next sample (a later index).
+    Sample(usize),
+    /// The trajectory is cut here (time limit or end of the batch): the value of the state
+    /// after it.
+    Bootstrap(f64),
+    /// The episode ended here.
+    Terminal,
+}
+
+/// GAE(λ) per trajectory (Schulman et al. 2016, eq. 16): `δᵢ = rᵢ + γ V(next) - V(sᵢ)`,
+/// `Aᵢ = δᵢ + γλ A(next)` along [`Next::Sample`] links. Returns advantages and the λ-returns
+/// `A + V` (the value targets).
+pub fn gae(rewards: &[f64], values: &[f64], next: &[Next], gamma: f64, lambda: f64) -> Result<(Vec<f64>, Vec<f64>), TrpoError> {
+    let n = rewards.len();
+    if values.len() != n || next.len() != n {
+        return Err(TrpoError::Batch(format!("{n} rewards, {} values, {} links", values.len(), next.len())));
+    }
+    let mut adv = vec![0.0; n];
+    for i in (0..n).rev() {
+        adv[i] = match next[i] {
+            Next::Sample(j) if j > i && j < n => rewards[i] + gamma * values[j] - values[i] + gamma * lambda * adv[j],
+            Next::Sample(j) => return Err(TrpoError::Batch(format!("sample {i} links to {j}: links must point to later samples of the batch"))),
+            Next::Bootstrap(v) => rewards[i] + gamma * v - values[i],
+            Next::Terminal => rewards[i] - values[i],
+        };
+    }
+    let ret = adv.iter().zip(values).map(|(a, v)| a + v).collect();
+    Ok((adv, ret))
+}
+
+/// `1 - Var(y - ŷ) / Var(y)`: 1 is a perfect value function, 0 no better than a constant.
+pub fn explained_variance(pred: &[f64], target: &[f64]) -> f64 {
+    let var = |x: &mut dyn Iterator<Item = f64>, n: f64| {
+        let v: Vec<f64> = x.collect();
+        let m = v.iter().sum::<f64>() / n;
+        v.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n
+    };
+    let n = target.len() as f64;
+    let vt = var(&mut target.iter().copied(), n);
+    if !(vt > 0.0) {
+        return f64::NAN;
+    }
+    1.0 - var(&mut target.iter().zip(pred).map(|(t, p)| t - p), n) / vt
+}
+
+/// Solves `A x = b` for symmetric positive-definite `A`, given only products `A v`, in at most
+/// `iters` steps (stopping early when `|r|² < tol`).
+pub fn conjugate_gradient<E>(mut a: impl FnMut(&[f64]) -> Result<Vec<f64>, E>, b: &[f64], iters: usize, tol: f64) -> Result<Vec<f64>, E> {
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![0.0; b.len()];
+    let mut r = b.to_vec();
+    let mut p = b.to_vec();
+    let mut rr = dot(&r, &r);
+    for _ in 0..iters {
+        if rr < tol {
+            break;
+        }
+        let z = a(&p)?;
+        let alpha = rr / dot(&p, &z);
+        for i in 0..x.len() {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * z[i];
+        }
+        let rr_new = dot(&r, &r);
+        let mu = rr_new / rr;
+        for i in 0..p.len() {
+            p[i] = r[i] + mu * p[i];
+        }
+        rr = rr_new;
+    }
+    Ok(x)
+}
+
+/// Why an update left the policy unchanged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Rejection {
+    /// The surrogate gradient had NaN or infinite entries.
+    NonFiniteGradient,
+    /// The natural-gradient step could not be formed (`xᵀ F x` not finite and positive).
+    BadCurvature,
+    /// No step of the line search improved the surrogate within the KL bound (or all gave
+    /// non-finite values).
+    LineSearch,
+}
+
+/// What one policy update did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// Surrogate after minus before (0 when rejected).
+    pub surrogate_gain: f64,
+    /// Mean KL(π_old || π_new) of the accepted step (0 when rejected).
+    pub kl: f64,
+    /// Mean entropy of π_old.
+    pub entropy: f64,
+    /// Line-search steps tried (1 = the full step was accepted).
+    pub line_search_steps: usize,
+    /// `None` when a step was taken.
+    pub rejected: Option<Rejection>,
+}
+
+/// The surrogate `mean(exp(log π_θ(a) - log π_old(a)) A) + c · mean entropy` and the mean KL
+/// from `old`, at the policy's current parameters.
+fn surrogate_and_kl<F: Scalar>(
+    policy: &GaussianPolicy<F>,
+    obs: &NetworkInput<F>,
+    ws: &mut Workspace<F>,
+    actions: ArrayView2<f64>,
+    adv: &[f64],
+    old: &DiagGaussian,
+    logp_old: &[f64],
+    entropy_coef: f64,
+) -> Result<(f64, f64), TrpoError> {
+    let out = policy.net().forward_with(obs, ws)?;
+    let new = policy.dist_from_output(out);
+    let logp = new.log_prob(actions)?;
+    let n = adv.len() as f64;
+    let surr = logp.iter().zip(logp_old).zip(adv).map(|((l, lo), a)| (l - lo).exp() * a).sum::<f64>() / n;
+    let ent = new.entropy().iter().sum::<f64>() / n;
+    let kl = old.kl(&new)?.iter().sum::<f64>() / n;
+    Ok((surr + entropy_coef * ent, kl))
+}
+
+/// The line search of step 4: tries `θ_old + 2⁻ᵏ full_step` for `k = 0..line_search_steps`;
+/// on failure the parameters are restored to `θ_old` exactly. Returns the report (entropy
+/// left 0 for the caller).
+#[allow(clippy::too_many_arguments)]
+pub fn line_search<F: Scalar>(
+    policy: &mut GaussianPolicy<F>,
+    obs: &NetworkInput<F>,
+    actions: ArrayView2<f64>,
+    adv: &[f64],
+    old: &DiagGaussian,
+    logp_old: &[f64],
+    full_step: &[f64],
+    cfg: &TrpoConfig,
+) -> Result<StepReport, TrpoError> {
+    let theta_old = policy.params();
+    if full_step.len() != theta_old.len() {
+        return Err(TrpoError::Batch(format!("a step of {} values for {} parameters", full_step.len(), theta_old.len())));
+    }
+    let n = adv.len() as f64;
+    let surr_old = adv.iter().sum::<f64>() / n + cfg.entropy_coef * old.entropy().iter().sum::<f64>() / n;
+    let mut ws = Workspace::new();
+    let mut theta = theta_old.clone();
+    let mut frac = 1.0;
+    for k in 0..cfg.line_search_steps {
+        for (t, (o, s)) in theta.iter_mut().zip(theta_old.iter().zip(full_step)) {
+            *t = F::cast_from(o.as_f64() + frac * s);
+        }
+        // a step to non-finite parameters is simply not accepted
+        if theta.iter().all(|t| t.is_finite()) {
+            policy.set_params(&theta)?;
+            let (surr, kl) = surrogate_and_kl(policy, obs, &mut ws, actions, adv, old, logp_old, cfg.entropy_coef)?;
+            let gain = surr - surr_old;
+            if gain.is_finite() && kl.is_finite() && kl <= cfg.accept_kl_factor * cfg.max_kl && gain > 0.0 {
+                return Ok(StepReport { surrogate_gain: gain, kl, entropy: 0.0, line_search_steps: k + 1, rejected: None });
+            }
+        }
+        frac *= 0.5;
+    }
+    policy.set_params(&theta_old)?;
+    Ok(StepReport { surrogate_gain: 0.0, kl: 0.0, entropy: 0.0, line_search_steps: cfg.line_search_steps, rejected: Some(Rejection::LineSearch) })
+}
+
+/// One TRPO update of `policy` on a batch: observations, the actions taken (`[n, act_dim]`)
+/// and their advantages (standardised here when the config says so).
+pub fn policy_step<F: Scalar>(
+    policy: &mut GaussianPolicy<F>,
+    obs: &NetworkInput<F>,
+    actions: ArrayView2<f64>,
+    advantages: &[f64],
+    cfg: &TrpoConfig,
+) -> Result<(StepReport, StepTimes), TrpoError> {
+    let n = obs.batch_size();
+    if actions.nrows() != n || advantages.len() != n || actions.ncols() != policy.act_dim() {
+        return Err(TrpoError::Batch(format!(
+            "{n} observations, {} x {} actions, {} advantages (act_dim {})",
+            actions.nrows(),
+            actions.ncols(),
+            advantages.len(),
+            policy.act_dim()
+        )));
+    }
+    let mut times = StepTimes::default();
+    let t0 = std::time::Instant::now();
+    let adv = if cfg.normalize_advantages { standardize(advantages) } else { advantages.to_vec() };
+
+    // 1. the surrogate's gradient at θ_old, where the probability ratio is 1
+    let (old, logp_old, g) = {
+        let tape = policy.net().forward_tape(obs)?;
+        let old = policy.dist_from_output(tape.output());
+        let logp_old = old.log_prob(actions)?;
+        let inv_n = 1.0 / n as f64;
+        let mut gm = Array2::zeros(old.mean.dim());
+        let mut gl = Array2::zeros(old.mean.dim());
+        for i in 0..n {
+            for d in 0..policy.act_dim() {
+                let inv_std = (-old.log_std[[i, d]]).exp();
+                let z = (actions[[i, d]] - old.mean[[i, d]]) * inv_std;
+                gm[[i, d]] = adv[i] * z * inv_std * inv_n;
+                gl[[i, d]] = (adv[i] * (z * z - 1.0) + cfg.entropy_coef) * inv_n;
+            }
+        }
+        // NaN advantages or actions make the cotangent non-finite: a rejected step, not an error
+        let g = if gm.iter().chain(gl.iter()).all(|x| x.is_finite()) { Some(policy.vjp(&tape, &DistGrad { mean: gm, log_std: gl })?) } else { None };
+        (old, logp_old, g)
+    };
+    let entropy = old.entropy().iter().sum::<f64>() / n as f64;
+    let rejected = |r| StepReport { surrogate_gain: 0.0, kl: 0.0, entropy, line_search_steps: 0, rejected: Some(r) };
+    let g = match g {
+        Some(g) if g.iter().all(|x| x.is_finite()) => g,
+        _ => return Ok((rejected(Rejection::NonFiniteGradient), times)),
+    };
+    times.gradient = t0.elapsed().as_secs_f64();
+
+    // 2. x ≈ F⁻¹ g, Fisher-vector products on a sub-sample
+    let t1 = std::time::Instant::now();
+    let idx: Vec<usize> = (0..n).step_by(cfg.fvp_every).collect();
+    let sub = obs.select(&idx)?;
+    let (x, xfx) = {
+        let tape = policy.net().forward_tape(&sub)?;
+        let dist = policy.dist_from_output(tape.output());
+        let mut fvp = |v: &[f64]| -> Result<Vec<f64>, TrpoError> {
+            let mut r = policy.fisher_vector_product(&tape, &dist, v)?;
+            for (ri, vi) in r.iter_mut().zip(v) {
+                *ri += cfg.cg_damping * vi;
+            }
+            Ok(r)
+        };
+        let x = conjugate_gradient(&mut fvp, &g, cfg.cg_iters, 1e-10)?;
+        let fx = fvp(&x)?;
+        (x.clone(), x.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>())
+    };
+    times.fvp_cg = t1.elapsed().as_secs_f64();
+    // 3. scale so that the quadratic model of the KL, ½ xᵀFx, equals max_kl
+    if !(xfx > 0.0 && xfx.is_finite()) {
+        return Ok((rejected(Rejection::BadCurvature), times));
+    }
+    let scale = (2.0 * cfg.max_kl / xfx).sqrt();
+    let full_step: Vec<f64> = x.iter().map(|v| v * scale).collect();
+
+    // 4. backtracking line search
+    let t2 = std::time::Instant::now();
+    let mut report = line_search(policy, obs, actions, &adv, &old, &logp_old, &full_step, cfg)?;
+    report.entropy = entropy;
+    times.line_search = t2.elapsed().as_secs_f64();
+    Ok((report, times))
+}
+
+/// Seconds spent in the parts of [`policy_step`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepTimes {
+    /// Forward pass and surrogate gradient.
+    pub gradient: f64,
+    /// Fisher-vector products and conjugate gradient.
+    pub fvp_cg: f64,
+    /// Line search.
+    pub line_search: f64,
+}
+
+/// `(x - mean) / (std + 1e-8)`.
+pub fn standardize(x: &[f64]) -> Vec<f64> {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let sd = (x.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n).sqrt();
+    x.iter().map(|a| (a - m) / (sd + 1e-8)).collect()
+}
+
+/// Fits the value network to `targets` by Adam: `value_epochs` passes over shuffled minibatches
+/// of `value_minibatch` samples, minimising the mean squared error. Returns the mean minibatch
+/// loss. An error (for example a non-finite gradient) leaves the network and `adam` as the
+/// last completed minibatch left them: the caller restores them.
+pub fn fit_value<F: Scalar, R: Rng + ?Sized>(
+    value: &mut SetNetwork<F>,
+    adam: &mut Adam,
+    obs: &NetworkInput<F>,
+    targets: &[f64],
+    cfg: &TrpoConfig,
+    rng: &mut R,
+) -> Result<f64, TrpoError> {
+    let n = obs.batch_size();
+    if targets.len() != n || value.output_dim() != 1 {
+        return Err(TrpoError::Batch(format!("{n} observations, {} targets, value output {}", targets.len(), value.output_dim())));
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut grad = vec![F::zero(); value.num_params()];
+    let (mut loss_sum, mut batches) = (0.0, 0usize);
+    for _ in 0..cfg.value_epochs {
+        // Fisher-Yates with the trainer's stream: the same seed gives the same minibatches
+        for i in (1..n).rev() {
+            order.swap(i, rng.random_range(0..=i));
+        }
+        for chunk in order.chunks(cfg.value_minibatch) {
+            let mb = obs.select(chunk)?;
+            let tape = value.forward_tape(&mb)?;
+            let out = tape.output();
+            let m = chunk.len() as f64;
+            let mut cot = Array2::<F>::zeros((chunk.len(), 1));
+            let mut loss = 0.0;
+            for (r, &i) in chunk.iter().enumerate() {
+                let d = out[[r, 0]].as_f64() - targets[i];
+                loss += d * d / m;
+                cot[[r, 0]] = F::cast_from(2.0 * d / m);
+            }
+            grad.iter_mut().for_each(|g| *g = F::zero());
+            value.vjp_accumulate(&tape, cot.view(), &mut grad, false)?;
+            drop(tape);
+            adam.step(value.params_mut(), &grad)?;
+            loss_sum += loss;
+            batches += 1;
+        }
+    }
+    Ok(loss_sum / batches.max(1) as f64)
+}
