@@ -70,7 +70,9 @@ impl Activation {
             Activation::Relu => xs.iter_mut().for_each(|v| *v = v.max(F::zero())),
             Activation::LeakyRelu(s) => {
                 let s = F::cast_from(s);
-                xs.iter_mut().for_each(|v| *v = if *v > F::zero() { *v } else { *v * s });
+                // arithmetic, not a branch: LLVM turns the branch into masked stores, which
+                // are microcoded and slow on AMD cores
+                xs.iter_mut().for_each(|v| *v = v.max(F::zero()) + s * v.min(F::zero()));
             }
             Activation::Tanh => tanh_in_place(xs),
             Activation::Elu(a) => {
@@ -86,10 +88,10 @@ impl Activation {
         debug_assert_eq!(y.len(), d.len());
         match self {
             Activation::Identity => {}
-            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { F::zero() }),
+            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * step(y, F::one(), F::zero())),
             Activation::LeakyRelu(s) => {
                 let s = F::cast_from(s);
-                d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * s });
+                d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * step(y, F::one(), s));
             }
             Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= F::one() - y * y),
             Activation::Elu(a) => {
@@ -170,6 +172,16 @@ impl TryFrom<String> for Activation {
 impl From<Activation> for String {
     fn from(a: Activation) -> String {
         a.to_string()
+    }
+}
+
+/// `hi` where `y > 0`, else `lo`, as a select of values rather than a conditional store.
+#[inline(always)]
+fn step<F: Scalar>(y: F, hi: F, lo: F) -> F {
+    if y > F::zero() {
+        hi
+    } else {
+        lo
     }
 }
 

@@ -112,7 +112,7 @@ impl Pooling {
                 Pooling::Max => {
                     o.copy_from_slice(&hs[..d]);
                     for row in hs.chunks_exact(d).skip(1) {
-                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = if b > *a { b } else { *a });
+                        o.iter_mut().zip(row).for_each(|(a, &b)| *a = a.max(b));
                     }
                 }
                 Pooling::Min => {
@@ -127,10 +127,7 @@ impl Pooling {
                     // o holds max_i beta_j h_ij first (subtracted before exp: finite for any beta)
                     o.iter_mut().zip(beta).zip(&hs[..d]).for_each(|((a, &b), &h)| *a = b * h);
                     for row in hs.chunks_exact(d).skip(1) {
-                        o.iter_mut().zip(beta).zip(row).for_each(|((a, &b), &h)| {
-                            let z = b * h;
-                            *a = if z > *a { z } else { *a }
-                        });
+                        o.iter_mut().zip(beta).zip(row).for_each(|((a, &b), &h)| *a = a.max(b * h));
                     }
                     // one pass: unnormalised weights, their sum and the weighted sum (eq. 9)
                     let (sum, num) = scratch.split_at_mut(d);

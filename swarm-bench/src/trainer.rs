@@ -403,7 +403,8 @@ pub struct IterationLog {
     pub value_loss: f64,
     /// Per softmax embedding: `(column prefix, min, median, max)` of its temperatures.
     pub betas: Vec<(String, f64, f64, f64)>,
-    /// Seconds: sampling, values + GAE, gradient, FVP + CG, line search, value fit.
+    /// Seconds: sampling, values + GAE, gradient, FVP + CG, line search, value fit (the value
+    /// fit runs beside the gradient, FVP/CG and line search, so the parts overlap).
     pub times: [f64; 6],
     /// Seconds of training so far (across resumes).
     pub wall_time: f64,
@@ -603,12 +604,26 @@ impl Trainer {
 
         let finite = adv.iter().chain(&ret).all(|x| x.is_finite());
         let mut report = None;
+        let mut value_loss = f64::NAN;
         if !finite {
             fault = Some("non-finite advantages (rewards or values)".into());
         } else if batch.rewards.is_empty() {
             fault = Some("no samples were recorded".into());
         } else {
-            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg)?;
+            // The policy step and the value fit are independent (both start from the values
+            // before the fit): they run side by side, the sequential minibatch loop of the fit
+            // on one core, the policy step's batched passes on the other.
+            let (policy, value, adam, rng) = (&mut self.policy, &mut self.value, &mut self.adam, &mut self.rng);
+            let (step, fit) = rayon::join(
+                || policy_step(policy, &batch.obs, batch.actions.view(), &adv, &cfg),
+                || {
+                    let t = Instant::now();
+                    let saved = (value.params().to_vec(), adam.clone());
+                    let fit = fit_value(value, adam, &batch.obs, &ret, &cfg, rng);
+                    (fit, saved, t.elapsed().as_secs_f64())
+                },
+            );
+            let (r, st) = step?;
             times[2] = st.gradient;
             times[3] = st.fvp_cg;
             times[4] = st.line_search;
@@ -616,13 +631,8 @@ impl Trainer {
                 fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
             }
             report = Some(r);
-        }
-
-        let t = Instant::now();
-        let mut value_loss = f64::NAN;
-        if finite && !batch.rewards.is_empty() {
-            let (saved_params, saved_adam) = (self.value.params().to_vec(), self.adam.clone());
-            let fit = fit_value(&mut self.value, &mut self.adam, &batch.obs, &ret, &cfg, &mut self.rng);
+            let (fit, (saved_params, saved_adam), t_fit) = fit;
+            times[5] = t_fit;
             match fit {
                 Ok(l) if l.is_finite() && self.value.params().iter().all(|p| p.is_finite()) => value_loss = l,
                 other => {
@@ -636,7 +646,6 @@ impl Trainer {
                 }
             }
         }
-        times[5] = t.elapsed().as_secs_f64();
 
         self.iteration += 1;
         let elapsed = start.elapsed().as_secs_f64();
