@@ -1,5 +1,6 @@
 //! Scenario files, episodes and the vectorised env.
 
+use rand::{Rng, SeedableRng};
 use swarm_bench::env::{Env, VecEnv};
 use swarm_bench::scenario::Scenario;
 
@@ -86,4 +87,28 @@ fn vectorised_results_do_not_depend_on_the_thread_count() {
     // different envs got different placements
     let v = VecEnv::new(&s, 2, 11).unwrap();
     assert_ne!(v.envs()[0].world().agents()[0].pose, v.envs()[1].world().agents()[0].pose);
+}
+
+#[test]
+fn a_restored_snapshot_continues_bit_for_bit() {
+    let s = Scenario::from_toml("task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 6\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 3\n").unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+    let actions: Vec<Vec<[f32; 2]>> = (0..80).map(|_| (0..6).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect()).collect();
+    let mut a = swarm_bench::env::Env::new(&s, 9).unwrap();
+    for act in &actions[..45] {
+        a.step(act).unwrap();
+    }
+    let snap = a.snapshot().unwrap();
+    let mut b = swarm_bench::env::Env::new(&s, 123).unwrap();
+    b.restore(&snap).unwrap();
+    for act in &actions[45..] {
+        let (ra, rb) = (a.step(act).unwrap(), b.step(act).unwrap());
+        assert_eq!(ra.reward.to_bits(), rb.reward.to_bits());
+        assert_eq!(a.world().agents(), b.world().agents());
+        assert_eq!(a.world().objects(), b.world().objects());
+    }
+    assert_eq!((a.episode(), a.time()), (b.episode(), b.time()));
+    // another scenario's snapshot is refused
+    let other = Scenario::from_toml("task = \"push\"\n[agents]\ncount = 2\n").unwrap();
+    assert!(swarm_bench::env::Env::new(&other, 1).unwrap().restore(&snap).is_err());
 }

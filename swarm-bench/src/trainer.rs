@@ -755,6 +755,16 @@ impl Trainer {
     /// Continues a run from its checkpoint. `overrides` may change only `iterations`,
     /// `checkpoint_every` and `max_failures` (anything else would change the run).
     pub fn resume(run: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+        Self::resume_impl(run, overrides, None)
+    }
+
+    /// [`Trainer::resume`] for a run on envs of your own ([`Trainer::with_envs`]); their states
+    /// are restored from the checkpoint.
+    pub fn resume_with_envs(run: &Path, overrides: &[String], envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
+        Self::resume_impl(run, overrides, Some(envs))
+    }
+
+    fn resume_impl(run: &Path, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
         let dir = Self::checkpoint_dir(run)?;
         let p = dir.join("state.bin");
         let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
@@ -769,7 +779,10 @@ impl Trainer {
             }
         }
         let config = TrainConfig::from_toml(&state.config_toml, overrides)?;
-        let mut t = Trainer::new(config)?;
+        let mut t = match envs {
+            Some(envs) => Trainer::with_envs(config, envs)?,
+            None => Trainer::new(config)?,
+        };
         let read = |name: &str| {
             let p = dir.join(name);
             std::fs::read(&p).map_err(|e| io_err(&p, e))

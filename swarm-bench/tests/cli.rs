@@ -64,3 +64,69 @@ fn render_writes_an_animated_gif_and_png_frames() {
     assert_eq!(pngs, 4);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+const TINY_SWARM: &str = r#"
+iterations = 2
+envs = 2
+steps_per_env = 16
+checkpoint_every = 1
+[env]
+kind = "swarm"
+[env.scenario]
+task = "assemble"
+episode_length = 12
+[env.scenario.agents]
+count = 3
+[[env.scenario.objects]]
+shape = "square"
+size = 0.1
+count = 2
+[network]
+phi = [8]
+proprio = [8]
+head = [8]
+"#;
+
+#[test]
+fn train_eval_render_and_resume_a_run() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY_SWARM).unwrap();
+    let run = dir.join("run");
+    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["config.toml", "log.csv", "policy.safetensors", "value.safetensors", "checkpoint/state.bin", "checkpoint/policy.safetensors"] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 3);
+    assert!(log.starts_with("iteration,env_steps,return_mean,return_std,return_min,return_max,episodes,episode_length"));
+    // a second train into the same folder is refused; --resume continues it
+    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run"));
+    let o = bin().args(["train", "--quiet", "--set", "iterations=3", "--resume"]).arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(run.join("log.csv")).unwrap().lines().count(), 4);
+    // evaluation: JSON with mean_return, with other counts for a DME policy
+    let o = bin().args(["eval", "--episodes", "2", "--agents", "5", "--objects", "3", "--run"]).arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["mean_return"].as_f64().unwrap().is_finite());
+    assert_eq!(v["agents"], 5);
+    assert_eq!(v["returns"].as_array().unwrap().len(), 2);
+    let o = bin().args(["eval", "--episodes", "2", "--random", "--run"]).arg(&run).output().unwrap();
+    assert!(o.status.success());
+    // the trained policy as a GIF
+    let gif = dir.join("run.gif");
+    let o = bin().args(["render", "--steps", "8", "--size", "64", "--run"]).arg(&run).arg("--out").arg(&gif).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::metadata(&gif).unwrap().len() > 100);
+    // bad configs are clear errors
+    let o = bin().args(["train", "--quiet", "--set", "trpo.max_kl=-1", "--config"]).arg(&cfg).arg("--out").arg(dir.join("bad")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("trpo.max_kl = -1"), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(dir).unwrap();
+}

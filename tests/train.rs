@@ -1,0 +1,271 @@
+//! The trainer: configs and their errors, the sampler's trajectory links, exact resume from a
+//! checkpoint (episodes in progress included), fault handling, thread-count independence, and
+//! the Pendulum port.
+
+use dme::{NetworkInput, SetNetwork};
+use swarm_bench::policy::GaussianPolicy;
+use ndarray::Array2;
+use rand::SeedableRng;
+use swarm_bench::pendulum::{angle_normalize, Pendulum};
+use swarm_bench::sampling::{collect, Feedback, Link, SampleError, Slot, SlotState, TrainEnv};
+use swarm_bench::trainer::{run, RunOptions, TrainConfig, TrainError, Trainer};
+use swarm_bench::trpo::TimeLimit;
+
+const SMALL_SWARM: &str = r#"
+seed = 7
+iterations = 4
+envs = 2
+steps_per_env = 24
+record_agents = 2
+checkpoint_every = 2
+
+[env]
+kind = "swarm"
+[env.scenario]
+task = "assemble"
+episode_length = 20
+[env.scenario.agents]
+count = 3
+[[env.scenario.objects]]
+shape = "square"
+size = 0.1
+count = 2
+
+[network]
+agents_pooling = "mean"
+objects_pooling = "softmax"
+phi = [8]
+proprio = [8]
+head = [8]
+
+[trpo]
+value_minibatch = 16
+value_epochs = 2
+"#;
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn quiet() -> RunOptions<'static> {
+    RunOptions { progress: false, stop: None }
+}
+
+/// The log without its timing columns (which differ from run to run).
+fn log_without_times(dir: &std::path::Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(dir.join("log.csv")).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let keep: Vec<usize> = (0..header.len()).filter(|&i| !(header[i].starts_with("t_") || ["wall_time", "steps_per_s"].contains(&header[i].as_str()))).collect();
+    let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        rows.push(keep.iter().map(|&i| rec[i].to_string()).collect());
+    }
+    rows
+}
+
+#[test]
+fn four_iterations_equal_two_then_resume_then_two() {
+    let straight = tmp("straight");
+    let config = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    run(Trainer::new(config.clone()).unwrap(), &straight, quiet()).unwrap();
+
+    let split = tmp("split");
+    let half = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into()]).unwrap();
+    run(Trainer::new(half).unwrap(), &split, quiet()).unwrap();
+    // episodes are 20 steps, iterations 24: the checkpoint holds worlds in mid-episode
+    let resumed = Trainer::resume(&split, &["iterations=4".into()]).unwrap();
+    assert_eq!(resumed.iteration(), 2);
+    run(resumed, &split, quiet()).unwrap();
+
+    // (the files' metadata order may differ: safetensors keeps it in a HashMap)
+    let policy = |d: &std::path::Path| GaussianPolicy::<f32>::from_safetensors(&std::fs::read(d.join("policy.safetensors")).unwrap()).unwrap().params();
+    let value = |d: &std::path::Path| SetNetwork::<f32>::load(d.join("value.safetensors")).unwrap().params().to_vec();
+    let bits = |v: Vec<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert!(bits(policy(&straight)) == bits(policy(&split)), "policies differ after resume");
+    assert!(bits(value(&straight)) == bits(value(&split)), "value networks differ after resume");
+    let (la, lb) = (log_without_times(&straight), log_without_times(&split));
+    assert_eq!(la.len(), 5, "header + 4 iterations");
+    assert_eq!(la, lb);
+    // the softmax embedding's temperatures are logged for both networks
+    assert!(la[0].iter().any(|h| h == "policy.objects.beta_median") && la[0].iter().any(|h| h == "value.objects.beta_max"));
+    // and both final checkpoints (envs in mid-episode, random streams, Adam) continue alike
+    let next = |d: &std::path::Path| {
+        let mut t = Trainer::resume(d, &["iterations=5".into()]).unwrap();
+        let log = t.iterate().unwrap();
+        (bits(t.policy().params()), bits(t.value().params().to_vec()), log.return_mean, log.kl)
+    };
+    assert!(next(&straight) == next(&split), "the checkpoints continue differently");
+    for d in [straight, split] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into()]).unwrap();
+    let params = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut t = Trainer::new(config.clone()).unwrap();
+            t.iterate().unwrap();
+            t.iterate().unwrap();
+            (t.policy().params(), t.value().params().to_vec())
+        })
+    };
+    let one = params(1);
+    assert_eq!(one, params(2));
+    assert_eq!(one, params(3));
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let e = TrainConfig::from_toml(SMALL_SWARM, &["trpo.max_kll=0.1".into()]).unwrap_err().to_string();
+    assert!(e.contains("unknown field `max_kll`"), "{e}");
+    let e = TrainConfig::from_toml(SMALL_SWARM, &["trpo.gamma=1.5".into()]).unwrap_err().to_string();
+    assert!(e.contains("trpo.gamma = 1.5") && e.contains("(0, 1]"), "{e}");
+    let e = TrainConfig::from_toml(SMALL_SWARM, &["envs=0".into()]).unwrap_err().to_string();
+    assert!(e.contains("envs = 0"), "{e}");
+    let e = TrainConfig::from_toml(SMALL_SWARM, &["network.agents_pooling=median".into()]).unwrap_err().to_string();
+    assert!(e.contains("agents_pooling"), "{e}");
+    let e = TrainConfig::from_toml("[env]\nkind = \"pendulum\"\n", &[]).unwrap_err().to_string();
+    assert!(e.contains("architecture = \"mlp\""), "{e}");
+    let e = TrainConfig::from_toml(SMALL_SWARM, &["seed".into()]).unwrap_err().to_string();
+    assert!(e.contains("expected key=value"), "{e}");
+    // overrides reach nested tables and typed values
+    let c = TrainConfig::from_toml(SMALL_SWARM, &["trpo.time_limit=terminal".into(), "network.log_std=free".into(), "env.scenario.agents.count=5".into()]).unwrap();
+    assert_eq!(c.trpo.time_limit, TimeLimit::Terminal);
+    assert_eq!(c.env.scenario.unwrap().max_counts().0, 5);
+    // a resumed run may not change what would make it a different run
+    let dir = tmp("resume-keys");
+    run(Trainer::new(TrainConfig::from_toml(SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap()).unwrap(), &dir, quiet()).unwrap();
+    let e = Trainer::resume(&dir, &["trpo.max_kl=0.1".into()]).err().unwrap().to_string();
+    assert!(e.contains("only iterations, checkpoint_every and max_failures"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// One agent whose observation is the time; reward 1 per step, NaN from step `nan_from` on.
+struct Counter {
+    t: usize,
+    total: usize,
+    length: usize,
+    nan_from: usize,
+}
+
+impl TrainEnv for Counter {
+    fn n_agents(&self) -> usize {
+        1
+    }
+    fn act_dim(&self) -> usize {
+        1
+    }
+    fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        Ok(NetworkInput::new(vec![], Some(Array2::from_elem((1, 3), self.t as f32))).unwrap())
+    }
+    fn step(&mut self, _: &[f32]) -> Result<Feedback, SampleError> {
+        self.t += 1;
+        self.total += 1;
+        let reward = if self.total >= self.nan_from { f64::NAN } else { 1.0 };
+        Ok(Feedback { reward, episode_over: self.t == self.length, pair_distance: None })
+    }
+    fn reset(&mut self) -> Result<(), SampleError> {
+        self.t = 0;
+        Ok(())
+    }
+    fn snapshot(&self) -> Result<Vec<u8>, SampleError> {
+        Ok(vec![])
+    }
+    fn restore(&mut self, _: &[u8]) -> Result<(), SampleError> {
+        Ok(())
+    }
+}
+
+const PENDULUM: &str = include_str!("../configs/pendulum.toml");
+
+#[test]
+fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
+    let config = TrainConfig::from_toml(PENDULUM, &[]).unwrap();
+    let trainer = Trainer::new(config).unwrap();
+    let mut slots: Vec<Slot> = (0..2)
+        .map(|_| Slot { env: Box::new(Counter { t: 0, total: 0, length: 3, nan_from: usize::MAX }), state: SlotState { recorded: vec![0], ..Default::default() } })
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let b = collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, &mut rng).unwrap();
+    // samples in time order, env 0 then env 1: t0 [0, 1], t1 [2, 3], ... t4 [8, 9]
+    assert_eq!(b.rewards, vec![1.0; 10]);
+    assert_eq!(b.links[0], Link::Sample(2));
+    assert_eq!(b.links[2], Link::Sample(4));
+    // the episode ends after its third step: cut and bootstrapped from the final state (t = 3)
+    assert_eq!(b.links[4], Link::Bootstrap(0));
+    assert_eq!(b.links[5], Link::Bootstrap(1));
+    assert_eq!(b.links[6], Link::Sample(8));
+    // the batch ends mid-episode: bootstrapped from the state after the last step (t = 2)
+    assert_eq!((b.links[8], b.links[9]), (Link::Bootstrap(2), Link::Bootstrap(3)));
+    let boot = b.bootstrap_obs.as_ref().unwrap();
+    let flat = boot.flat().unwrap();
+    assert_eq!(flat.column(0).to_vec(), vec![3.0, 3.0, 2.0, 2.0]);
+    assert_eq!(b.obs.flat().unwrap().column(0).to_vec(), vec![0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0]);
+    assert_eq!(b.episode_returns, vec![3.0, 3.0]);
+    // the original's treatment: the time limit is terminal, nothing bootstraps there
+    let b = collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, &mut rng).unwrap();
+    // both envs were at t = 2: their first step ends the episode
+    assert_eq!((b.links[0], b.links[1], b.links[2]), (Link::Terminal, Link::Terminal, Link::Sample(4)));
+    assert!(b.links.iter().filter(|l| matches!(l, Link::Bootstrap(_))).count() == 2, "{:?}", b.links);
+}
+
+#[test]
+fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() {
+    let config = TrainConfig::from_toml(PENDULUM, &["iterations=10".into(), "checkpoint_every=1".into(), "steps_per_env=16".into(), "max_failures=2".into()]).unwrap();
+    // rewards turn NaN in the third iteration (steps 32..)
+    let envs: Vec<Box<dyn TrainEnv>> = (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
+    let trainer = Trainer::with_envs(config, envs).unwrap();
+    let dir = tmp("faults");
+    let err = run(trainer, &dir, quiet()).unwrap_err();
+    assert!(matches!(err, TrainError::Diverged { count: 2, .. }), "{err}");
+    assert!(err.to_string().contains("last good checkpoint is intact"), "{err}");
+    let log = log_without_times(&dir);
+    let rej = log[0].iter().position(|h| h == "rejected").unwrap();
+    assert_eq!(log.len(), 1 + 3, "two good iterations and one logged fault before the stop");
+    assert!(log[1][rej].is_empty() && log[2][rej].is_empty());
+    assert!(log[3][rej].contains("non-finite"), "{:?}", log[3]);
+    // the checkpoint after the faulty (rejected, restored) iteration is still a good one
+    let envs: Vec<Box<dyn TrainEnv>> = (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
+    let resumed = Trainer::resume_with_envs(&dir, &[], envs).unwrap();
+    assert_eq!(resumed.iteration(), 3);
+    assert!(resumed.policy().params().iter().all(|p| p.is_finite()));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_stop_request_checkpoints_and_ends_cleanly() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=50".into()]).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(true);
+    let dir = tmp("stop");
+    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop) }).unwrap();
+    assert!(s.interrupted);
+    assert_eq!(Trainer::resume(&dir, &[]).unwrap().iteration(), 0);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn pendulum_steps_like_gymnasium() {
+    let mut p = Pendulum::new(0);
+    p.theta = 0.5;
+    p.theta_dot = 0.1;
+    let (r, over) = p.step(1.0);
+    assert!((r + (0.25 + 0.1 * 0.01 + 0.001)).abs() < 1e-12);
+    let dot = 0.1 + (15.0 * 0.5f64.sin() + 3.0) * 0.05;
+    assert!((p.theta_dot - dot).abs() < 1e-12 && (p.theta - (0.5 + dot * 0.05)).abs() < 1e-12 && !over);
+    // torque clipped to 2, speed to 8, angle cost normalised
+    p.theta = 3.0 * std::f64::consts::PI;
+    p.theta_dot = 7.9;
+    let (r, _) = p.step(5.0);
+    assert!((r + (std::f64::consts::PI.powi(2) + 0.1 * 7.9 * 7.9 + 0.004)).abs() < 1e-9, "{r}");
+    assert_eq!(p.theta_dot, 8.0);
+    assert!((angle_normalize(-std::f64::consts::PI) + std::f64::consts::PI).abs() < 1e-15);
+    let mut q = Pendulum::new(1);
+    let ends: Vec<bool> = (0..200).map(|_| q.step(0.0).1).collect();
+    assert!(ends[..199].iter().all(|e| !e) && ends[199]);
+}
