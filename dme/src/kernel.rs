@@ -138,25 +138,42 @@ pub(crate) fn isa() -> Isa {
 /// packing buffers it allocates per product.
 pub(crate) const ROWS_KERNEL_MAX_ROWS: usize = 256;
 
-/// Rows and columns of one register block of [`matmul_rows`]: 4 x 32 keeps eight AVX-512
-/// accumulators of f32 in flight, enough to hide the FMA latency.
-const MR: usize = 4;
-const NR: usize = 32;
-
 /// `c[m×n] = a[m×k] · b[k×n]`, all row-major and contiguous: a register-blocked product with no
 /// packing and no allocation, for the inference path (small batches, where `gemm`'s packing
-/// and buffers cost more than the arithmetic). Inlined into the caller's instruction set.
+/// and buffers cost more than the arithmetic). Inlined into the caller's instruction set; the
+/// block is 4 x 32 with AVX-512 (eight zmm accumulators of f32) and 4 x 16 with AVX2 (eight
+/// ymm: a 4 x 32 block needs sixteen and spills to the stack), multiply-adds fused where the
+/// CPU has FMA.
 #[inline(always)]
 pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
+    match isa() {
+        Isa::V4 => rows_kernel::<F, 4, 32, true>(m, n, k, a, b, c),
+        Isa::V3 => rows_kernel::<F, 4, 16, true>(m, n, k, a, b, c),
+        Isa::Base => rows_kernel::<F, 4, 16, false>(m, n, k, a, b, c),
+    }
+}
+
+#[inline(always)]
+fn madd<F: Scalar, const FMA: bool>(acc: F, x: F, y: F) -> F {
+    // mul_add is one instruction with FMA and a slow libm call without
+    if FMA {
+        x.mul_add(y, acc)
+    } else {
+        acc + x * y
+    }
+}
+
+#[inline(always)]
+fn rows_kernel<F: Scalar, const MR: usize, const NR: usize, const FMA: bool>(m: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
     let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
     let full_rows = m - m % MR;
     let full_cols = n - n % NR;
     for j in (0..full_cols).step_by(NR) {
         for i in (0..full_rows).step_by(MR) {
-            block::<F, MR>(i, j, n, k, a, b, c);
+            block::<F, MR, NR, FMA>(i, j, n, k, a, b, c);
         }
         for i in full_rows..m {
-            block::<F, 1>(i, j, n, k, a, b, c);
+            block::<F, 1, NR, FMA>(i, j, n, k, a, b, c);
         }
     }
     if full_cols < n {
@@ -170,12 +187,12 @@ pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &
                 for ch in 0..chunks {
                     for (u, s) in part.iter_mut().enumerate() {
                         let p = ch * 8 + u;
-                        *s += ar[p] * b[p * n + jj];
+                        *s = madd::<F, FMA>(*s, ar[p], b[p * n + jj]);
                     }
                 }
                 let mut total = part.iter().fold(F::zero(), |x, &y| x + y);
                 for p in chunks * 8..k {
-                    total += ar[p] * b[p * n + jj];
+                    total = madd::<F, FMA>(total, ar[p], b[p * n + jj]);
                 }
                 c[i * n + jj] = total;
             }
@@ -185,14 +202,14 @@ pub(crate) fn matmul_rows<F: Scalar>(m: usize, n: usize, k: usize, a: &[F], b: &
 
 /// One `R x NR` block of `c` at row `i`, column `j`.
 #[inline(always)]
-fn block<F: Scalar, const R: usize>(i: usize, j: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
+fn block<F: Scalar, const R: usize, const NR: usize, const FMA: bool>(i: usize, j: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
     let mut acc = [[F::zero(); NR]; R];
     for p in 0..k {
         let bv: [F; NR] = b[p * n + j..p * n + j + NR].try_into().expect("NR values");
         for (r, accr) in acc.iter_mut().enumerate() {
             let av = a[(i + r) * k + p];
             for q in 0..NR {
-                accr[q] += av * bv[q];
+                accr[q] = madd::<F, FMA>(accr[q], av, bv[q]);
             }
         }
     }
