@@ -269,3 +269,23 @@ fn pendulum_steps_like_gymnasium() {
     let ends: Vec<bool> = (0..200).map(|_| q.step(0.0).1).collect();
     assert!(ends[..199].iter().all(|e| !e) && ends[199]);
 }
+
+#[test]
+fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
+    use swarm_bench::trainer::{evaluate, with_counts, EvalPolicy};
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["network.architecture=mlp".into(), "network.mlp_hidden=[16, 8]".into(), "network.log_std=free".into()]).unwrap();
+    // 3 agents, 2 objects, velocity agents: 2 x 5 + 2 x 6 + 4 + 1 = 27 padded values
+    assert_eq!(config.policy_spec().unwrap().flat.unwrap().input_dim, swarm_bench::observe::flat_padded_dim(Default::default(), 3, 2));
+    let mut t = Trainer::new(config.clone()).unwrap();
+    let log = t.iterate().unwrap();
+    assert!(log.kl.is_finite() && log.samples == 2 * 24 * 2);
+    let r = evaluate(&config, EvalPolicy::Deterministic(t.policy()), 2, 5).unwrap();
+    assert!(r.mean_return.is_finite());
+    let e = with_counts(&config, Some(4), None).unwrap_err().to_string();
+    assert!(e.contains("MLP policy takes at most 3 agents"), "{e}");
+    // a DME policy takes any count
+    let dme = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let t = Trainer::new(dme.clone()).unwrap();
+    let bigger = with_counts(&dme, Some(7), Some(1)).unwrap();
+    assert!(evaluate(&bigger, EvalPolicy::Deterministic(t.policy()), 1, 5).unwrap().mean_return.is_finite());
+}

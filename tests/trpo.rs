@@ -70,9 +70,9 @@ fn check_fvp_against_fd_hessian(mode: LogStd) {
     };
     let mut worst: f64 = 0.0;
     let scale = fvp.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    for i in 0..theta0.len() {
+    for (i, f) in fvp.iter().enumerate() {
         let hv = (kl_at(h, i, h) - kl_at(h, i, -h) - kl_at(-h, i, h) + kl_at(-h, i, -h)) / (4.0 * h * h);
-        worst = worst.max((hv - fvp[i]).abs());
+        worst = worst.max((hv - f).abs());
     }
     assert!(scale > 1e-3, "a degenerate test: the FVP is ~0");
     assert!(worst < 1e-6 * scale.max(1.0), "{mode:?}: FVP differs from the FD Hessian of the KL by {worst:e} (scale {scale:e})");

@@ -88,10 +88,10 @@ impl Activation {
         debug_assert_eq!(y.len(), d.len());
         match self {
             Activation::Identity => {}
-            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * step(y, F::one(), F::zero())),
+            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= step(y, F::one(), F::zero())),
             Activation::LeakyRelu(s) => {
                 let s = F::cast_from(s);
-                d.iter_mut().zip(y).for_each(|(d, &y)| *d = *d * step(y, F::one(), s));
+                d.iter_mut().zip(y).for_each(|(d, &y)| *d *= step(y, F::one(), s));
             }
             Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= F::one() - y * y),
             Activation::Elu(a) => {

@@ -50,6 +50,27 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Draws one column of runs' logs against the iteration as an SVG (learning curves).
+    Plot {
+        /// Run folders (one line each, labelled by the folder's name).
+        #[arg(long = "run", required = true)]
+        runs: Vec<PathBuf>,
+        /// The log column.
+        #[arg(long, default_value = "return_mean")]
+        column: String,
+        /// A horizontal reference line at this value (for example a random policy's).
+        #[arg(long, allow_negative_numbers = true)]
+        baseline: Option<f64>,
+        /// Its legend.
+        #[arg(long, default_value = "random policy")]
+        baseline_label: String,
+        /// Title.
+        #[arg(long, default_value = "")]
+        title: String,
+        /// Output SVG.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluates a run's policy deterministically (its mean action); prints JSON with
     /// `mean_return`.
     Eval {
@@ -336,6 +357,9 @@ fn main() {
             }),
             None => load(&scenario).and_then(|s| render(s, None, policy, action, steps, every, size, seed, out, frames)),
         },
+        Command::Plot { runs, column, baseline, baseline_label, title, out } => {
+            swarm_bench::plot::plot_runs(&runs, &column, baseline.map(|b| (b, baseline_label.as_str())), &title, &out).map_err(Into::into).map(|()| eprintln!("wrote {}", out.display()))
+        }
         Command::Train { config, set, out, resume, quiet } => train(config, set, out, resume, quiet),
         Command::Eval { run, agents, objects, episodes, seed, random } => eval(run, agents, objects, episodes, seed, random),
         Command::BenchEnv { scenario, steps, envs, agents } => load(&scenario).and_then(|mut s| {

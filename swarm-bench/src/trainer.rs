@@ -905,7 +905,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
             log.steps_per_second,
             if log.rejected.is_empty() { String::new() } else { format!(" [{}]", log.rejected) }
         ));
-        if log.iteration % trainer.config.checkpoint_every == 0 {
+        if log.iteration.is_multiple_of(trainer.config.checkpoint_every) {
             trainer.save_checkpoint(out)?;
             bar.suspend(|| {
                 eprintln!(
@@ -919,7 +919,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         }
         last = Some(log);
     }
-    if interrupted || trainer.iteration % trainer.config.checkpoint_every != 0 {
+    if interrupted || !trainer.iteration.is_multiple_of(trainer.config.checkpoint_every) {
         trainer.save_checkpoint(out)?;
     }
     for (name, bytes) in [("policy.safetensors", trainer.policy.to_safetensors()?), ("value.safetensors", trainer.value.to_safetensors()?)] {

@@ -206,7 +206,7 @@ pub fn explained_variance(pred: &[f64], target: &[f64]) -> f64 {
     };
     let n = target.len() as f64;
     let vt = var(&mut target.iter().copied(), n);
-    if !(vt > 0.0) {
+    if vt.is_nan() || vt <= 0.0 {
         return f64::NAN;
     }
     1.0 - var(&mut target.iter().zip(pred).map(|(t, p)| t - p), n) / vt
@@ -269,6 +269,7 @@ pub struct StepReport {
 
 /// The surrogate `mean(exp(log π_θ(a) - log π_old(a)) A) + c · mean entropy` and the mean KL
 /// from `old`, at the policy's current parameters.
+#[allow(clippy::too_many_arguments)]
 fn surrogate_and_kl<F: Scalar>(
     policy: &GaussianPolicy<F>,
     obs: &NetworkInput<F>,

@@ -130,3 +130,27 @@ fn train_eval_render_and_resume_a_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("trpo.max_kl = -1"), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn sigint_checkpoints_and_exits_cleanly() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-sigint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY_SWARM.replace("iterations = 2", "iterations = 100000").replace("checkpoint_every = 1", "checkpoint_every = 100000")).unwrap();
+    let run = dir.join("run");
+    let child = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // wait until it is training, then interrupt it as Ctrl-C would
+    let t = std::time::Instant::now();
+    while !run.join("log.csv").exists() && t.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let st = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("stopped after"), "{err}");
+    assert!(run.join("checkpoint/state.bin").exists() && run.join("policy.safetensors").exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,93 @@
+//! Learning curves: one column of several runs' `log.csv` against the iteration, as an SVG
+//! (plotters), optionally with a horizontal baseline (a random policy's value). The README's
+//! figures are made by `swarm-bench plot`.
+
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors of a plot.
+#[derive(Debug, Error)]
+pub enum PlotError {
+    /// A log could not be read.
+    #[error("{path}: {message}")]
+    Log {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Drawing failed.
+    #[error("drawing {0}")]
+    Draw(String),
+}
+
+/// `(iteration, value)` of `column` in a run's log (rows with an empty value are skipped).
+pub fn read_column(run: &Path, column: &str) -> Result<Vec<(f64, f64)>, PlotError> {
+    let path = run.join("log.csv");
+    let err = |m: String| PlotError::Log { path: path.display().to_string(), message: m };
+    let mut r = csv::Reader::from_path(&path).map_err(|e| err(e.to_string()))?;
+    let header = r.headers().map_err(|e| err(e.to_string()))?.clone();
+    let col = header.iter().position(|h| h == column).ok_or_else(|| err(format!("no column {column:?}; the columns are {}", header.iter().collect::<Vec<_>>().join(", "))))?;
+    let mut out = Vec::new();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        let (Some(i), Some(v)) = (rec.get(0).and_then(|s| s.parse::<f64>().ok()), rec.get(col).and_then(|s| s.parse::<f64>().ok())) else {
+            continue;
+        };
+        out.push((i, v));
+    }
+    Ok(out)
+}
+
+/// Draws `column` of every run (labelled by its folder name) into an SVG at `out`.
+pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, title: &str, out: &Path) -> Result<(), PlotError> {
+    let series: Vec<(String, Vec<(f64, f64)>)> = runs
+        .iter()
+        .map(|r| Ok((r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned()), read_column(r, column)?)))
+        .collect::<Result<_, PlotError>>()?;
+    let points = series.iter().flat_map(|(_, s)| s.iter());
+    let (mut x1, mut y0, mut y1) = (1.0f64, f64::MAX, f64::MIN);
+    for &(x, y) in points {
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if let Some((b, _)) = baseline {
+        y0 = y0.min(b);
+        y1 = y1.max(b);
+    }
+    if y0 > y1 {
+        return Err(PlotError::Draw(format!("no values in column {column:?}")));
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-9);
+    let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
+    let root = SVGBackend::new(out, (720, 400)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| draw(&e))?;
+    chart.configure_mesh().x_desc("iteration").y_desc(column).draw().map_err(|e| draw(&e))?;
+    for (k, (name, s)) in series.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| draw(&e))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+    }
+    if let Some((b, label)) = baseline {
+        chart
+            .draw_series(LineSeries::new([(0.0, b), (x1, b)], BLACK.stroke_width(1)))
+            .map_err(|e| draw(&e))?
+            .label(label)
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw(&e))?;
+    root.present().map_err(|e| draw(&e))?;
+    Ok(())
+}
