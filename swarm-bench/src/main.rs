@@ -319,7 +319,14 @@ fn train(config: Option<PathBuf>, set: Vec<String>, out: Option<PathBuf>, resume
         }
         _ => return Err("give --config FILE --out DIR, or --resume DIR".into()),
     };
-    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))?;
+    ctrlc::set_handler(|| {
+        // (ctrlc calls this on its own thread, not in the signal handler: printing is safe)
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: aborting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort)");
+    })?;
     let threads = rayon::current_num_threads();
     eprintln!("training in {} ({} iterations, {} envs x {} steps, {threads} threads)", dir.display(), trainer.config().iterations, trainer.config().envs, trainer.config().steps_per_env);
     let t = Instant::now();
