@@ -38,7 +38,7 @@
 use crate::embedding::{default_init, EmbeddingSpec};
 use crate::error::{check_finite, Error, Result};
 use crate::layer::{Activation, DenseSlot, FastWeights, Init};
-use crate::params::{safetensors_metadata, ParamLayout};
+use crate::params::{read_metadata, ParamLayout};
 use crate::pool::{PoolIo, Pooling};
 use crate::set::SetBatch;
 use crate::Scalar;
@@ -829,18 +829,12 @@ impl<F: Scalar> SetNetwork<F> {
                 out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
             }
         };
-        if groups <= 1 || !self.worth_parallel(input) {
-            // the same groups in order: the result does not depend on this choice
-            let mut rest = &mut ws.out[..];
-            for (g, tt) in ws.tapes[..groups].iter_mut().enumerate() {
-                let len = (per * TILE_SETS * out_dim).min(rest.len());
-                let (head, tail) = rest.split_at_mut(len);
-                run_group(g, tt, head);
-                rest = tail;
-            }
+        let chunk = per * TILE_SETS * out_dim;
+        if self.parallel(groups, input) {
+            ws.tapes[..groups].par_iter_mut().zip(ws.out.par_chunks_mut(chunk)).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
         } else {
-            let chunks = ws.out.par_chunks_mut(per * TILE_SETS * out_dim);
-            ws.tapes[..groups].par_iter_mut().zip(chunks).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
+            // the same groups in order: the result does not depend on this choice
+            ws.tapes[..groups].iter_mut().zip(ws.out.chunks_mut(chunk)).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
         }
         ws.wt = ws_wt;
         Ok(ArrayView2::from_shape((batch, out_dim), &ws.out[..]).expect("shape"))
@@ -859,10 +853,10 @@ impl<F: Scalar> SetNetwork<F> {
             t
         };
         let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * TILE_SETS, ((i + 1) * TILE_SETS).min(batch), tt, None);
-        if n_tiles <= 1 || !self.worth_parallel(input) {
-            tiles.iter_mut().enumerate().for_each(work);
-        } else {
+        if self.parallel(n_tiles, input) {
             tiles.par_iter_mut().enumerate().for_each(work);
+        } else {
+            tiles.iter_mut().enumerate().for_each(work);
         }
         let out_dim = self.plan.out;
         let mut output = Array2::zeros((batch, out_dim));
@@ -875,11 +869,15 @@ impl<F: Scalar> SetNetwork<F> {
         Ok(Tape { stamp: self.stamp, recycle: self.recycle.clone(), input, tiles, output })
     }
 
-    /// Whether a pass over `input` has enough work to pay for waking other threads (rayon's
-    /// hand-off costs tens of microseconds, a small network's whole minibatch less). Only the
-    /// schedule changes: groups and their summation order are the same either way.
-    fn worth_parallel(&self, input: &NetworkInput<F>) -> bool {
+    /// Whether a pass over `input` in `units` parallel pieces (groups or tiles) should use other
+    /// threads: more than one piece, and enough work to pay for waking them (rayon's hand-off
+    /// costs tens of microseconds, a small network's whole minibatch less). Only the schedule
+    /// changes: groups and their summation order are the same either way.
+    fn parallel(&self, units: usize, input: &NetworkInput<F>) -> bool {
         const MIN_PARALLEL_MACS: usize = 1 << 20;
+        if units <= 1 {
+            return false;
+        }
         let layer_params = |slots: &[DenseSlot]| slots.iter().map(|l| l.din * l.dout).sum::<usize>();
         let rows: usize = self.plan.branches.iter().zip(&input.sets).map(|(b, s)| s.n_rows() * layer_params(&b.layers)).sum();
         let per_sample = self.plan.flat.iter().map(|f| layer_params(&f.layers)).sum::<usize>() + layer_params(&self.plan.head);
@@ -981,7 +979,7 @@ impl<F: Scalar> SetNetwork<F> {
             (acc, dxs)
         };
         let results: Vec<(Vec<F>, Vec<InputArrays<F>>)> =
-            if groups <= 1 || !self.worth_parallel(input) { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
+            if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
         let mut tiles_dx = Vec::new();
         for (acc, dxs) in results {
             grad.iter_mut().zip(&acc).for_each(|(g, &a)| *g += a);
@@ -1086,7 +1084,7 @@ impl<F: Scalar> SetNetwork<F> {
             out
         };
         let parts: Vec<Vec<F>> =
-            if groups <= 1 || !self.worth_parallel(input) { (0..groups).map(run).collect() } else { (0..groups).into_par_iter().map(run).collect() };
+            if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
         let data: Vec<F> = parts.into_iter().flatten().collect();
         Ok(Array2::from_shape_vec((input.batch, out_dim), data).expect("shape"))
     }
@@ -1134,7 +1132,7 @@ impl<F: Scalar> SetNetwork<F> {
 
     /// Rebuilds a network from [`SetNetwork::to_safetensors`] bytes.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
-        let meta = safetensors_metadata(bytes)?;
+        let meta = read_metadata(bytes)?;
         let spec_json = meta.get("dme.spec").ok_or_else(|| Error::Checkpoint("the file has no dme.spec metadata".into()))?;
         let spec: SetNetworkSpec = parse_json_spec(spec_json)?;
         spec.validate()?;

@@ -162,11 +162,6 @@ impl ParamLayout {
 
 /// Reads the metadata of safetensors bytes (all of it, dme's `dme.*` keys included).
 pub fn read_metadata(bytes: &[u8]) -> Result<HashMap<String, String>> {
-    safetensors_metadata(bytes)
-}
-
-/// Reads the metadata of safetensors bytes.
-pub(crate) fn safetensors_metadata(bytes: &[u8]) -> Result<HashMap<String, String>> {
     let (_, meta) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| Error::Checkpoint(e.to_string()))?;
     Ok(meta.metadata().clone().unwrap_or_default())
 }

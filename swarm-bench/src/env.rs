@@ -21,7 +21,7 @@ use crate::scenario::{Scenario, ScenarioError};
 use crate::task::TaskMetrics;
 use crate::world::{ObjectState, World, WorldError};
 use rand::SeedableRng;
-// EnvRng's algorithm (ChaCha12) under its own name, whose state serde can snapshot
+// StdRng's algorithm (ChaCha12) under its own name, whose state serde can snapshot
 use rand_chacha::ChaCha12Rng as EnvRng;
 use rayon::prelude::*;
 use thiserror::Error;

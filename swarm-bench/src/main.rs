@@ -225,7 +225,7 @@ fn rollout(scenario: Scenario, policy: Policy, action: [f32; 2], steps: usize, s
 #[allow(clippy::too_many_arguments)]
 fn render(
     scenario: Scenario,
-    trained: Option<SwarmActor>,
+    mut trained: Option<SwarmActor>,
     policy: Policy,
     action: [f32; 2],
     steps: Option<usize>,
@@ -239,7 +239,6 @@ fn render(
     let steps = steps.unwrap_or(scenario.episode_length);
     let mut env = Env::new(&scenario, seed)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
-    let mut trained = trained;
     let mut failure = None;
     let mut hook = |e: &Env| -> Vec<[f32; 2]> {
         let n = e.world().agents().len();

@@ -79,6 +79,17 @@ pub enum SwarmObservation {
     FlatPadded,
 }
 
+impl SwarmObservation {
+    /// Lays out the observations of a world's agents (the sets `Observer::observe` gives) for a
+    /// policy of this kind; `max` are the agent and object counts the flat layout pads to.
+    pub fn arrange(self, sets: NetworkInput<f32>, observe: ObserveConfig, max: (usize, usize)) -> dme::Result<NetworkInput<f32>> {
+        match self {
+            SwarmObservation::Sets => Ok(sets),
+            SwarmObservation::FlatPadded => NetworkInput::new(vec![], Some(flat_padded(&sets, observe, max.0, max.1)?)),
+        }
+    }
+}
+
 /// A Kilobot env for training.
 pub struct SwarmTrainEnv {
     env: Env,
@@ -116,10 +127,7 @@ impl TrainEnv for SwarmTrainEnv {
     }
     fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
         let sets = self.env.observe()?;
-        Ok(match self.layout {
-            SwarmObservation::Sets => sets,
-            SwarmObservation::FlatPadded => NetworkInput::new(vec![], Some(flat_padded(&sets, self.observe, self.max.0, self.max.1)?))?,
-        })
+        Ok(self.layout.arrange(sets, self.observe, self.max)?)
     }
     fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
         self.buf.clear();

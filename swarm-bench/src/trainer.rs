@@ -500,10 +500,8 @@ fn mean_std_min_max(x: &[f64]) -> (Option<f64>, Option<f64>, Option<f64>, Option
     if x.is_empty() {
         return (None, None, None, None);
     }
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let sd = (x.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n).sqrt();
-    (Some(m), Some(sd), x.iter().copied().reduce(f64::min), x.iter().copied().reduce(f64::max))
+    let (m, var) = crate::trpo::mean_var(x);
+    (Some(m), Some(var.sqrt()), x.iter().copied().reduce(f64::min), x.iter().copied().reduce(f64::max))
 }
 
 /// The trainer's state in a checkpoint (beside the two safetensors files).
@@ -1079,12 +1077,7 @@ impl SwarmActor {
     /// Every agent's mean action.
     pub fn act(&mut self, world: &crate::world::World) -> Result<Vec<[f32; 2]>, TrainError> {
         let sets = self.observer.observe(world.agents(), world.objects())?;
-        let obs = match self.layout {
-            SwarmObservation::Sets => sets,
-            SwarmObservation::FlatPadded => {
-                NetworkInput::new(vec![], Some(crate::observe::flat_padded(&sets, self.observer.config(), self.max.0, self.max.1)?))?
-            }
-        };
+        let obs = self.layout.arrange(sets, self.observer.config(), self.max)?;
         let d = self.policy.dist_from_output(self.policy.net().forward_with(&obs, &mut self.ws)?);
         Ok(d.mean.rows().into_iter().map(|r| [r[0] as f32, r[1] as f32]).collect())
     }

@@ -199,17 +199,19 @@ pub fn gae(rewards: &[f64], values: &[f64], next: &[Next], gamma: f64, lambda: f
 
 /// `1 - Var(y - ŷ) / Var(y)`: 1 is a perfect value function, 0 no better than a constant.
 pub fn explained_variance(pred: &[f64], target: &[f64]) -> f64 {
-    let var = |x: &mut dyn Iterator<Item = f64>, n: f64| {
-        let v: Vec<f64> = x.collect();
-        let m = v.iter().sum::<f64>() / n;
-        v.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n
-    };
-    let n = target.len() as f64;
-    let vt = var(&mut target.iter().copied(), n);
+    let (_, vt) = mean_var(target);
     if vt.is_nan() || vt <= 0.0 {
         return f64::NAN;
     }
-    1.0 - var(&mut target.iter().zip(pred).map(|(t, p)| t - p), n) / vt
+    let residual: Vec<f64> = target.iter().zip(pred).map(|(t, p)| t - p).collect();
+    1.0 - mean_var(&residual).1 / vt
+}
+
+/// Mean and (population) variance; `(0, 0)` for no values.
+pub(crate) fn mean_var(x: &[f64]) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().sum::<f64>() / n;
+    (m, x.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n)
 }
 
 /// Solves `A x = b` for symmetric positive-definite `A`, given only products `A v`, in at most
@@ -399,7 +401,8 @@ pub fn policy_step<F: Scalar>(
         };
         let x = conjugate_gradient(&mut fvp, &g, cfg.cg_iters, 1e-10)?;
         let fx = fvp(&x)?;
-        (x.clone(), x.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>())
+        let xfx = x.iter().zip(&fx).map(|(a, b)| a * b).sum::<f64>();
+        (x, xfx)
     };
     times.fvp_cg = t1.elapsed().as_secs_f64();
     // 3. scale so that the quadratic model of the KL, ½ xᵀFx, equals max_kl
@@ -430,9 +433,8 @@ pub struct StepTimes {
 
 /// `(x - mean) / (std + 1e-8)`.
 pub fn standardize(x: &[f64]) -> Vec<f64> {
-    let n = x.len().max(1) as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let sd = (x.iter().map(|a| (a - m) * (a - m)).sum::<f64>() / n).sqrt();
+    let (m, var) = mean_var(x);
+    let sd = var.sqrt();
     x.iter().map(|a| (a - m) / (sd + 1e-8)).collect()
 }
 
