@@ -1,9 +1,13 @@
 //! The Kilobot world against figures measured in the original gym-kilobots simulator:
-//! free drive, turning, pushing, staying inside the arena, determinism, bad actions.
+//! free drive, turning, pushing, coasting, settling overlapping placements, staying inside the
+//! arena, determinism, bad actions.
 
 use rand::{Rng, SeedableRng};
 use std::f32::consts::PI;
-use swarm_bench::sim::world::{AgentKind, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF};
+use swarm_bench::sim::world::{
+    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_TOLERANCE,
+    SETTLE_STEPS,
+};
 
 fn one_agent(pose: Pose) -> World {
     World::new(WorldConfig::default(), &[pose], &[]).unwrap()
@@ -73,14 +77,14 @@ fn pushing_a_square_head_on() {
     assert!(total > 0.05, "the square is pushed: {total}");
     assert!(late > 0.0 && late < 0.0092, "slower than the free agent: {late}");
     assert!(w.objects()[0].pose.y.abs() < 1e-3, "a head-on push keeps it on the line");
-    // agent stops: the square coasts a little, then rests
+    // agent stops: the square coasts on as far as in the original (5.15 mm), then rests
     let at_stop = w.objects()[0].pose.x;
     for _ in 0..30 {
         w.step(&[[-1.0, 0.0]]).unwrap();
     }
     let coast = w.objects()[0].pose.x - at_stop;
-    println!("coasted {coast:.5} m after the agent stopped");
-    assert!((0.0..0.01).contains(&coast), "coasts a little: {coast}");
+    println!("coasted {coast:.5} m after the agent stopped (original: 0.00515)");
+    assert!((coast - 0.00515).abs() <= 0.05 * 0.00515, "coasts within 5 % of the original's 5.15 mm: {coast}");
     assert!(w.object_speed(0) < 1e-5, "and comes to rest: {}", w.object_speed(0));
 }
 
@@ -178,6 +182,67 @@ fn every_shape_is_centred_on_its_centroid_with_the_original_densities() {
     }
     // the 0.1 m square is about 11.7 times as heavy as a kilobot (as in the original)
     assert!((w.object_mass(0) / w.agent_mass(0) - 11.69).abs() < 0.01);
+}
+
+/// The original's reset step separated two 0.1 m squares placed 3 cm into each other by
+/// 1.55 cm each, leaving them at rest; so does the settle stage, before the first observation.
+#[test]
+fn overlapping_placements_are_separated_at_rest_before_the_first_observation() {
+    let sq = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
+    let w = World::new(
+        WorldConfig::default(),
+        &[],
+        &[(sq, Pose { x: -0.035, y: 0.0, theta: 0.0 }), (sq, Pose { x: 0.035, y: 0.0, theta: 0.0 })],
+    )
+    .unwrap();
+    let (a, b) = (w.objects()[0].pose, w.objects()[1].pose);
+    let moved = [-0.035 - a.x, b.x - 0.035];
+    println!("settled in {} steps; each square moved {moved:?} m (original: 0.0155)", w.settle_steps());
+    for m in moved {
+        assert!((m - 0.0155).abs() <= 0.002, "within 2 mm of the original's 1.55 cm: {m}");
+    }
+    assert!(a.y.abs() < 1e-4 && b.y.abs() < 1e-4 && a.theta.abs() < 1e-4 && b.theta.abs() < 1e-4, "pushed straight apart: {a:?} {b:?}");
+    assert_eq!((w.object_speed(0), w.object_speed(1)), (0.0, 0.0), "at rest, no momentum from the push");
+    assert!(w.deepest_overlap().is_none());
+    // and the first env step moves nothing that nobody pushed
+    let mut w = w;
+    w.step(&[]).unwrap();
+    let drift = [(w.objects()[0].pose.x - a.x).abs(), (w.objects()[1].pose.x - b.x).abs()];
+    println!("first env step moved them {drift:?} m");
+    assert!(drift.iter().all(|&d| d < 1e-4), "{drift:?}");
+}
+
+/// Placements without overlaps take no settle steps and are kept exactly.
+#[test]
+fn placements_without_overlaps_are_kept() {
+    let sq = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
+    let agent = Pose { x: 0.3, y: -0.2, theta: 1.0 };
+    let object = Pose { x: -0.1, y: 0.1, theta: 0.3 };
+    let w = World::new(WorldConfig::default(), &[agent], &[(sq, object)]).unwrap();
+    assert_eq!(w.settle_steps(), 0);
+    for (got, placed) in [(w.agents()[0].pose, agent), (w.objects()[0].pose, object)] {
+        // exact up to the f32 round trip of an angle through rapier's rotation
+        assert!(got.x == placed.x && got.y == placed.y && (got.theta - placed.theta).abs() < 1e-6, "{got:?} vs {placed:?}");
+    }
+}
+
+/// A placement that cannot come apart (a bar longer than the arena is wide) is an error naming
+/// the bodies, not a world that starts inside a wall.
+#[test]
+fn a_placement_that_cannot_be_separated_is_an_error() {
+    let bar = ObjectSpec { shape: ObjectShape::Rect { w: 1.2, h: 0.05 }, kind: 0 };
+    let err = World::new(WorldConfig::default(), &[], &[(bar, Pose::default())]).err().expect("refused");
+    match err {
+        WorldError::Overlap { a, b, depth, steps } => {
+            assert!(a == Body::Wall || b == Body::Wall, "{a} / {b}");
+            assert!(a == Body::Object(0) || b == Body::Object(0), "{a} / {b}");
+            assert!(depth > OVERLAP_TOLERANCE);
+            assert_eq!(steps, SETTLE_STEPS);
+        }
+        other => panic!("expected an overlap error, got {other:?}"),
+    }
+    let msg = World::new(WorldConfig::default(), &[], &[(bar, Pose::default())]).err().unwrap().to_string();
+    assert!(msg.contains("object 0") && msg.contains("wall") && msg.contains("does not fit"), "{msg}");
 }
 
 #[test]

@@ -314,8 +314,8 @@ fn checkpoints_of_another_state_format_are_refused() {
     run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop) }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
-    assert_eq!(bytes[0], 2, "format 2 as one varint byte");
-    for (version, word) in [(1u8, "an older"), (3, "a newer")] {
+    assert_eq!(bytes[0], 3, "format 3 as one varint byte");
+    for (version, word) in [(1u8, "an older"), (2, "an older"), (4, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();

@@ -10,9 +10,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The version of `state.bin`'s layout. Version 1 (swarm-bench 0.1) is refused: its config
-/// and env states follow the 0.1 layout, and a run resumed from it would not continue exactly.
-pub const STATE_FORMAT: u32 = 2;
+/// The version of `state.bin`'s layout. Older versions are refused: version 1 (swarm-bench
+/// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage, and
+/// a run resumed from either would not continue as it started.
+pub const STATE_FORMAT: u32 = 3;
 
 /// The trainer's state in a checkpoint (beside the two safetensors files). `format` comes
 /// first, so any version's file can be told apart before the rest is read.

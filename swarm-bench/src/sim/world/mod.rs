@@ -27,6 +27,9 @@
 use rapier2d::prelude::*;
 use thiserror::Error;
 
+mod settle;
+pub use settle::{Body, Overlap, OVERLAP_TOLERANCE, SETTLE_STEPS};
+
 /// Kilobot disc radius (m).
 pub const AGENT_RADIUS: f32 = 0.0165;
 /// Density of kilobots and objects (only mass ratios matter).
@@ -76,6 +79,18 @@ pub enum WorldError {
         value: String,
         /// The allowed range.
         reason: &'static str,
+    },
+    /// A placement whose bodies still interpenetrate after the settle steps.
+    #[error("{a} and {b} still overlap by {depth} m after {steps} settle steps: the placement does not fit")]
+    Overlap {
+        /// One body.
+        a: Body,
+        /// The other.
+        b: Body,
+        /// How deep (m).
+        depth: f32,
+        /// Settle steps taken.
+        steps: usize,
     },
 }
 
@@ -298,6 +313,7 @@ pub struct World {
     object_handles: Vec<RigidBodyHandle>,
     agents: Vec<AgentState>,
     objects: Vec<ObjectState>,
+    settle_steps: usize,
 }
 
 fn pose_of(b: &RigidBody) -> Pose {
@@ -306,7 +322,10 @@ fn pose_of(b: &RigidBody) -> Pose {
 }
 
 impl World {
-    /// Builds the arena with agents and objects at the given poses.
+    /// Builds the arena with agents and objects at the given poses, then settles it: overlapping
+    /// bodies are pushed apart by up to [`SETTLE_STEPS`] unrewarded physics steps that leave
+    /// every body at rest (see [`settle`]); a placement that still overlaps is
+    /// [`WorldError::Overlap`].
     pub fn new(config: WorldConfig, agents: &[Pose], objects: &[(ObjectSpec, Pose)]) -> Result<Self, WorldError> {
         if config.substeps == 0 {
             return Err(WorldError::Config { name: "substeps", value: "0".into(), reason: "must be >= 1" });
@@ -354,11 +373,13 @@ impl World {
                     .linear_damping(damping)
                     .angular_damping(damping),
             );
-            // Box2D's sleep tolerances (0.01 length units/s, 2 degrees/s, after 0.5 s): resting
-            // objects cost nothing, and pushed ones still coast as in the original (rapier's
-            // default thresholds stopped them after 0.0027 m instead of about 0.005 m)
+            // Box2D's sleep tolerances (0.01 length units/s, 2 degrees/s, after 0.5 s) with the
+            // linear one halved: rapier compares half the per-step drift of the body's farthest
+            // point with it, which is twice as loose, and at 0.01 a coasting square stopped 5 %
+            // short of the original's 5.15 mm (rapier's defaults: 2.7 mm). Resting objects still
+            // cost nothing.
             let act = bodies[h].activation_mut();
-            act.normalized_linear_threshold = 0.01;
+            act.normalized_linear_threshold = 0.005;
             act.angular_threshold = 2f32.to_radians();
             act.time_until_sleep = 0.5;
             colliders.insert_with_parent(
@@ -409,9 +430,16 @@ impl World {
             object_handles,
             agents: agents.iter().map(|&pose| AgentState { pose, v: 0.0, w: 0.0 }).collect(),
             objects: objects.iter().map(|&(spec, pose)| ObjectState { pose, spec }).collect(),
+            settle_steps: 0,
         };
+        world.settle_steps = world.settle()?;
         world.read_state();
         Ok(world)
+    }
+
+    /// How many settle steps [`World::new`] took to separate overlapping placements.
+    pub fn settle_steps(&self) -> usize {
+        self.settle_steps
     }
 
     /// The settings.
@@ -464,24 +492,28 @@ impl World {
                 body.set_linvel(Vector::new(v * c, v * s), true);
                 body.set_angvel((box2d_factor * st.w * hs).tan() / hs, true);
             }
-            self.pipeline.step(
-                Vector::ZERO,
-                &self.params,
-                &mut self.islands,
-                &mut self.broad_phase,
-                &mut self.narrow_phase,
-                &mut self.bodies,
-                &mut self.colliders,
-                &mut self.impulse_joints,
-                &mut self.multibody_joints,
-                &mut self.soft_bodies,
-                &mut self.ccd,
-                &(),
-                &(),
-            );
+            self.physics_step();
         }
         self.read_state();
         Ok(())
+    }
+
+    fn physics_step(&mut self) {
+        self.pipeline.step(
+            Vector::ZERO,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
     }
 
     fn read_state(&mut self) {
