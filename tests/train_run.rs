@@ -51,7 +51,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 }
 
 fn quiet() -> RunOptions<'static> {
-    RunOptions { progress: false, stop: None }
+    RunOptions { progress: false, stop: None, label: None, quiet: true }
 }
 
 /// The log without its timing columns (which differ from run to run).
@@ -298,7 +298,7 @@ fn a_stop_request_checkpoints_and_ends_cleanly() {
     let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("stop");
-    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop) }).unwrap();
+    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
     assert!(s.interrupted);
     assert_eq!(Trainer::resume(&dir, &[]).unwrap().iteration(), 0);
     std::fs::remove_dir_all(dir).unwrap();
@@ -311,7 +311,7 @@ fn checkpoints_of_another_state_format_are_refused() {
     let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("format");
-    run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop) }).unwrap();
+    run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
     assert_eq!(bytes[0], 3, "format 3 as one varint byte");

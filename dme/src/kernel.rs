@@ -133,6 +133,21 @@ pub(crate) fn isa() -> Isa {
     })
 }
 
+/// The instruction set dme's own loops use on this CPU: `"x86-64-v4"` (AVX-512),
+/// `"x86-64-v3"` (AVX2 + FMA) or `"baseline"`. Results in f32 can differ in the last bits
+/// between levels, so experiments record it.
+///
+/// ```
+/// assert!(["x86-64-v4", "x86-64-v3", "baseline"].contains(&dme::instruction_set()));
+/// ```
+pub fn instruction_set() -> &'static str {
+    match isa() {
+        Isa::V4 => "x86-64-v4",
+        Isa::V3 => "x86-64-v3",
+        Isa::Base => "baseline",
+    }
+}
+
 /// Products with at most this many rows use [`matmul_rows`] on the inference path; above it
 /// `gemm`'s packed kernels are faster (measured: 1.5x at 640 x 64 x 64), at the price of the
 /// packing buffers it allocates per product.

@@ -54,6 +54,7 @@ pub mod testing;
 
 pub use embedding::MEmbedding;
 pub use error::{Error, Result, SetError};
+pub use kernel::instruction_set;
 pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, SetNetworkSpec, Tape, Workspace};
 pub use scalar::Scalar;
 pub use set::{SetBatch, SetBatchBuilder};

@@ -5,13 +5,16 @@
 //! - [`sim`]: scenario → world → observations and task rewards → env (episodes, many in parallel);
 //! - [`rl`]: policy, rollouts, the TRPO update with GAE and the value fit, Pendulum as a sanity env;
 //! - [`train`]: a run — config, networks, loop, log, checkpoints, evaluation;
+//! - [`experiment`]: many runs (policies x seeds) from one file, sharded, resumable, reported;
 //! - [`viz`]: rendering of states and episodes, and learning-curve plots.
 //!
 //! The `swarm-bench` binary exposes training, evaluation, roll-outs, rendering, plots and
 //! benchmarks.
 
+pub mod experiment;
 pub mod rl;
 pub mod sim;
+pub mod store;
 pub mod train;
 #[cfg(feature = "viz")]
 pub mod viz;

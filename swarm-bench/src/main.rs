@@ -150,6 +150,9 @@ enum Command {
         #[arg(long)]
         frames: Option<PathBuf>,
     },
+    /// Experiments: policies x seeds from one TOML file, sharded, resumable, reported.
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
     /// Measures env steps per second (random actions, observations and reward every step) for
     /// one env on one core and for the vectorised env on all cores; prints JSON.
     BenchEnv {
@@ -166,6 +169,106 @@ enum Command {
         #[arg(long)]
         agents: Option<usize>,
     },
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Runs the experiment's runs (or one shard of them): finished runs are skipped, interrupted
+    /// ones resume from their checkpoint. Ctrl-C checkpoints the runs in progress and stops.
+    Run {
+        /// The experiment file (TOML; see experiments/).
+        file: PathBuf,
+        /// Only shard I of N (0-based): the runs whose index is I modulo N.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Runs at once; the threads are shared among them. Results do not depend on it.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// A line per checkpoint of every run, not only per run.
+        #[arg(long)]
+        verbose: bool,
+    },
+    /// Shows where every run stands.
+    Status {
+        /// The experiment file.
+        file: PathBuf,
+    },
+    /// Gathers the run folders into results.csv, summary.md and learning curves (SVG).
+    Report {
+        /// The experiment file.
+        file: PathBuf,
+    },
+    /// Writes a SLURM job-array script: one array task per shard.
+    Slurm {
+        /// The experiment file.
+        file: PathBuf,
+        /// Array tasks (shards); default one per run.
+        #[arg(long)]
+        shards: Option<usize>,
+        /// CPUs per task (rayon's threads).
+        #[arg(long, default_value_t = 2)]
+        cpus_per_task: usize,
+        /// Time limit of each task.
+        #[arg(long, default_value = "04:00:00")]
+        time: String,
+        /// The script to write (default: <experiment name>.slurm).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn experiment(cmd: ExperimentCommand) -> Result<Outcome, Box<dyn std::error::Error>> {
+    use swarm_bench::experiment::{self as exp, Experiment, ExperimentOptions, Shard};
+    match cmd {
+        ExperimentCommand::Run { file, shard, jobs, verbose } => {
+            let e = Experiment::load(&file)?;
+            let shard = shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
+            set_stop_handler()?;
+            let s = exp::run_experiment(&e, ExperimentOptions { shard, jobs, stop: Some(&STOP), verbose })?;
+            eprintln!(
+                "shard {}/{}: {} runs, {} finished now, {} before{}",
+                shard.index,
+                shard.count,
+                s.runs,
+                s.finished,
+                s.skipped,
+                if s.interrupted { "; stopped, checkpoints written" } else { "" }
+            );
+            Ok(if s.interrupted { Outcome::Interrupted } else { Outcome::Done })
+        }
+        ExperimentCommand::Status { file } => {
+            print_out(&exp::status(&Experiment::load(&file)?)?)?;
+            Ok(Outcome::Done)
+        }
+        ExperimentCommand::Report { file } => {
+            let (files, summary) = exp::report(&Experiment::load(&file)?)?;
+            print_out(&summary)?;
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+            Ok(Outcome::Done)
+        }
+        ExperimentCommand::Slurm { file, shards, cpus_per_task, time, out } => {
+            let e = Experiment::load(&file)?;
+            let shards = shards.unwrap_or(e.runs.len());
+            if shards == 0 || cpus_per_task == 0 {
+                return Err(Usage("--shards and --cpus-per-task must be at least 1".into()).into());
+            }
+            let abs = |p: &std::path::Path| std::path::absolute(p).map(|p| p.display().to_string());
+            let o = exp::SlurmOptions {
+                shards,
+                cpus_per_task,
+                time,
+                binary: abs(&std::env::current_exe()?)?,
+                workdir: abs(std::path::Path::new("."))?.trim_end_matches("/.").to_string(),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.slurm", e.params.name)));
+            swarm_bench::store::write_atomic(&out, exp::slurm_script(&e, &file, &o).as_bytes())
+                .map_err(|err| format!("cannot write {}: {err}", out.display()))?;
+            eprintln!("wrote {} ({} runs in {shards} array tasks); submit it with: sbatch {}", out.display(), e.runs.len(), out.display());
+            Ok(Outcome::Done)
+        }
+    }
 }
 
 fn parse_action(s: &str) -> Result<[f32; 2], String> {
@@ -271,6 +374,18 @@ fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn 
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// Ctrl-C and SIGTERM set [`STOP`]: runs finish their iteration and checkpoint; a second one aborts.
+fn set_stop_handler() -> Result<(), ctrlc::Error> {
+    ctrlc::set_handler(|| {
+        // (ctrlc calls this on its own thread, not in the signal handler: printing is safe)
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: aborting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort)");
+    })
+}
+
 fn train(
     config: Option<PathBuf>,
     set: Vec<String>,
@@ -289,14 +404,7 @@ fn train(
         }
         _ => return Err(Usage("give --config FILE --out DIR, or --resume DIR".into()).into()),
     };
-    ctrlc::set_handler(|| {
-        // (ctrlc calls this on its own thread, not in the signal handler: printing is safe)
-        if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("\nsecond interrupt: aborting without a checkpoint");
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort)");
-    })?;
+    set_stop_handler()?;
     let threads = rayon::current_num_threads();
     eprintln!(
         "training in {} ({} iterations, {} envs x {} steps, {threads} threads)",
@@ -306,7 +414,7 @@ fn train(
         trainer.config().steps_per_env
     );
     let t = Instant::now();
-    let summary = run(trainer, &dir, RunOptions { progress: !quiet, stop: Some(&STOP) })?;
+    let summary = run(trainer, &dir, RunOptions { progress: !quiet, stop: Some(&STOP), label: None, quiet: false })?;
     let last = summary.last.as_ref();
     eprintln!(
         "{} after {} iterations in {:.1} s: last mean return {}, checkpoint in {}",
@@ -386,6 +494,7 @@ fn main() -> std::process::ExitCode {
         ),
         Command::Train { config, set, out, resume, quiet } => train(config, set, out, resume, quiet),
         Command::Eval { run, agents, objects, episodes, seed, random } => done(eval(run, agents, objects, episodes, seed, random)),
+        Command::Experiment(cmd) => experiment(cmd),
         Command::BenchEnv { scenario, steps, envs, agents } => done(load(&scenario).and_then(|mut s| {
             if let Some(n) = agents {
                 s.agents.count = swarm_bench::sim::scenario::Count::Fixed(n);

@@ -192,3 +192,50 @@ fn sigint_checkpoints_and_exits_cleanly() {
     assert!(run.join("checkpoint/state.bin").exists() && run.join("policy.safetensors").exists());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// `experiment slurm` writes a job-array script; its per-task command, run by hand with
+/// `SLURM_ARRAY_TASK_ID` = 0..N-1, runs every run of the experiment exactly once.
+#[test]
+fn the_slurm_script_runs_every_run_once() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-slurm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("base.toml"),
+        "iterations = 1\nenvs = 1\nsteps_per_env = 16\nrecord_agents = 2\n[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\nepisode_length = 16\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2\n[network]\nphi = [4]\nproprio = [4]\nhead = [4]\n[trpo]\nvalue_minibatch = 8\nvalue_epochs = 1\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("tiny.toml"),
+        "name = \"tiny\"\nbase = \"base.toml\"\nout = \"runs\"\nseeds = [1, 2, 3]\n[eval]\nepisodes = 1\n[[policies]]\nname = \"mean/max\"\n[[policies]]\nname = \"max/max\"\n",
+    )
+    .unwrap();
+    let o = bin()
+        .current_dir(&dir)
+        .args(["experiment", "slurm", "tiny.toml", "--shards", "4", "--cpus-per-task", "1", "--out", "tiny.slurm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = std::fs::read_to_string(dir.join("tiny.slurm")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-3") && script.contains("#SBATCH --cpus-per-task=1"), "{script}");
+    // without a task id the script says how to run it
+    let o = Command::new("bash").arg(dir.join("tiny.slurm")).env_remove("SLURM_ARRAY_TASK_ID").output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("SLURM_ARRAY_TASK_ID"));
+    let mut started = Vec::new();
+    for task in 0..4 {
+        let o = Command::new("bash").arg(dir.join("tiny.slurm")).env("SLURM_ARRAY_TASK_ID", task.to_string()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "task {task}: {err}");
+        started.extend(err.lines().filter(|l| l.contains(": starting")).map(String::from));
+    }
+    started.sort();
+    assert_eq!(started.len(), 6, "six runs, each started once: {started:?}");
+    started.dedup();
+    assert_eq!(started.len(), 6, "{started:?}");
+    let o = bin().current_dir(&dir).args(["experiment", "status", "tiny.toml"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("6 of 6 runs done"), "{}", String::from_utf8_lossy(&o.stdout));
+    let o = bin().current_dir(&dir).args(["experiment", "run", "tiny.toml", "--shard", "4/4"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard 4/4: shards are 0-based"));
+    std::fs::remove_dir_all(dir).unwrap();
+}

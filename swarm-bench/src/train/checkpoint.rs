@@ -99,20 +99,14 @@ impl Trainer {
         Self::resume_impl(run, overrides, Some(envs))
     }
 
+    /// The iteration a run's checkpoint was written after (read without building the run).
+    pub fn checkpoint_iteration(run: &Path) -> Result<usize, TrainError> {
+        Ok(read_state(&Self::checkpoint_dir(run)?)?.iteration)
+    }
+
     fn resume_impl(run: &Path, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
         let dir = Self::checkpoint_dir(run)?;
-        let p = dir.join("state.bin");
-        let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-        let unreadable = |e: postcard::Error| io_err(&p, format!("cannot read the trainer state: {e}"));
-        let format: u32 = postcard::take_from_bytes(&bytes).map(|(f, _)| f).map_err(unreadable)?;
-        if format != STATE_FORMAT {
-            let what = if format < STATE_FORMAT { "an older" } else { "a newer" };
-            return Err(io_err(
-                &p,
-                format!("the checkpoint was written by {what} swarm-bench (state format {format}; this one reads {STATE_FORMAT}): resume it with that version"),
-            ));
-        }
-        let state: TrainerState = postcard::from_bytes(&bytes).map_err(unreadable)?;
+        let state = read_state(&dir)?;
         for o in overrides {
             let key = o.split('=').next().unwrap_or("").trim();
             if !["iterations", "checkpoint_every", "max_failures"].contains(&key) {
@@ -134,7 +128,7 @@ impl Trainer {
         t.policy.set_params(&policy.params())?;
         t.value.load_params_safetensors(&read("value.safetensors")?)?;
         if state.slots.len() != t.slots.len() {
-            return Err(io_err(&p, format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
+            return Err(io_err(&dir.join("state.bin"), format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
         }
         for (slot, (bytes, st)) in t.slots.iter_mut().zip(state.slots) {
             slot.env.restore(&bytes)?;
@@ -148,4 +142,20 @@ impl Trainer {
         t.wall = state.wall;
         Ok(t)
     }
+}
+
+/// `state.bin` of a checkpoint folder, its format checked first.
+fn read_state(dir: &Path) -> Result<TrainerState, TrainError> {
+    let p = dir.join("state.bin");
+    let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+    let unreadable = |e: postcard::Error| io_err(&p, format!("cannot read the trainer state: {e}"));
+    let format: u32 = postcard::take_from_bytes(&bytes).map(|(f, _)| f).map_err(unreadable)?;
+    if format != STATE_FORMAT {
+        let what = if format < STATE_FORMAT { "an older" } else { "a newer" };
+        return Err(io_err(
+            &p,
+            format!("the checkpoint was written by {what} swarm-bench (state format {format}; this one reads {STATE_FORMAT}): resume it with that version"),
+        ));
+    }
+    postcard::from_bytes(&bytes).map_err(unreadable)
 }

@@ -12,11 +12,19 @@ use dme::{NetworkInput, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// A run *learns* when its final mean pair distance is at most this fraction of the random
+/// policy's on the same episodes.
+pub const LEARNED_RATIO: f64 = 0.7;
+
+/// A run *assembles* when its final mean pair distance is at most this (m): about what four
+/// 0.1 m squares touching in a cluster give (a 2 x 2 block: 0.11).
+pub const ASSEMBLED_DISTANCE: f64 = 0.16;
+
 /// What [`evaluate`] measured.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
     /// Mean episode return.
     pub mean_return: f64,
@@ -127,6 +135,72 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
             EvalPolicy::Deterministic(_) => "deterministic".into(),
             EvalPolicy::Random => "random".into(),
         },
+    })
+}
+
+/// The trained policy against the random one on the same episodes (a run's `eval.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The policy's mean action.
+    pub trained: EvalReport,
+    /// Uniform random actions, on the same episodes.
+    pub random: EvalReport,
+    /// Trained minus random mean return.
+    pub return_difference: f64,
+    /// Trained over random final mean pair distance (tasks with objects).
+    pub distance_ratio: Option<f64>,
+    /// `distance_ratio <= LEARNED_RATIO`.
+    pub learned: Option<bool>,
+    /// Trained final pair distance `<= ASSEMBLED_DISTANCE`.
+    pub assembled: Option<bool>,
+    /// Episodes of each.
+    pub episodes: usize,
+    /// Seed of the episodes.
+    pub seed: u64,
+}
+
+impl Comparison {
+    /// One line for people: both returns and their difference, both distances and their ratio.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "mean return {:.3} (random policy {:.3}, difference {:+.3})",
+            self.trained.mean_return, self.random.mean_return, self.return_difference
+        );
+        if let (Some(t), Some(r), Some(q)) =
+            (self.trained.mean_final_pair_distance, self.random.mean_final_pair_distance, self.distance_ratio)
+        {
+            s += &format!(
+                "; final pair distance {t:.3} (random {r:.3}, ratio {q:.2}: {})",
+                if self.assembled == Some(true) {
+                    "assembled"
+                } else if self.learned == Some(true) {
+                    "learned"
+                } else {
+                    "not learned"
+                }
+            );
+        }
+        s
+    }
+}
+
+/// Evaluates `policy` and the random policy on the same `episodes` episodes.
+pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usize, seed: u64) -> Result<Comparison, TrainError> {
+    let trained = evaluate(config, EvalPolicy::Deterministic(policy), episodes, seed)?;
+    let random = evaluate(config, EvalPolicy::Random, episodes, seed)?;
+    let distance_ratio = match (trained.mean_final_pair_distance, random.mean_final_pair_distance) {
+        (Some(t), Some(r)) if r > 0.0 => Some(t / r),
+        _ => None,
+    };
+    Ok(Comparison {
+        return_difference: trained.mean_return - random.mean_return,
+        learned: distance_ratio.map(|q| q <= LEARNED_RATIO),
+        assembled: trained.mean_final_pair_distance.map(|d| d <= ASSEMBLED_DISTANCE),
+        distance_ratio,
+        trained,
+        random,
+        episodes,
+        seed,
     })
 }
 

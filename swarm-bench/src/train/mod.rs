@@ -22,7 +22,9 @@ mod run;
 mod trainer;
 
 pub use config::{Architecture, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams};
-pub use eval::{evaluate, load_run, with_counts, EvalPolicy, EvalReport, SwarmActor};
+pub use eval::{
+    compare, evaluate, load_run, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, LEARNED_RATIO,
+};
 pub use log::IterationLog;
 pub use run::{run, RunOptions, RunSummary};
 pub use trainer::Trainer;

@@ -12,6 +12,10 @@ pub struct RunOptions<'a> {
     pub progress: bool,
     /// Set (for example by a SIGINT handler) to checkpoint after the current iteration and stop.
     pub stop: Option<&'a AtomicBool>,
+    /// Put before every line printed (which run it is, when several print at once).
+    pub label: Option<&'a str>,
+    /// No line per checkpoint.
+    pub quiet: bool,
 }
 
 /// How a run ended.
@@ -64,8 +68,12 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         if log.iteration.is_multiple_of(trainer.config.checkpoint_every) {
             trainer.save_checkpoint(out)?;
             bar.suspend(|| {
+                if options.quiet {
+                    return;
+                }
                 eprintln!(
-                    "iteration {}: return {} kl {:.4} {:.0} env steps/s, checkpoint written",
+                    "{}iteration {}: return {} kl {:.4} {:.0} env steps/s, checkpoint written",
+                    options.label.map_or(String::new(), |l| format!("{l}: ")),
                     log.iteration,
                     log.return_mean.map_or("-".into(), |r| format!("{r:.4}")),
                     log.kl,

@@ -83,6 +83,78 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
             .label(name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
     }
+    finish(chart, baseline, x1)?;
+    root.present().map_err(|e| draw(&e))?;
+    Ok(())
+}
+
+/// One policy's curve over seeds: `(iteration, env_steps, mean, std, seeds)` per iteration.
+pub struct Band {
+    /// Legend.
+    pub label: String,
+    /// The points.
+    pub points: Vec<(usize, u64, f64, f64, usize)>,
+}
+
+/// Draws each band's mean as a line and mean ± 2 std as a shaded area, against iterations or
+/// (`by_env_steps`) env steps, into an SVG at `out`.
+pub fn plot_bands(
+    bands: &[Band],
+    by_env_steps: bool,
+    x_desc: &str,
+    y_desc: &str,
+    baseline: Option<(f64, &str)>,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    let x_of = |p: &(usize, u64, f64, f64, usize)| if by_env_steps { p.1 as f64 } else { p.0 as f64 };
+    let (mut x1, mut y0, mut y1) = (1.0f64, f64::MAX, f64::MIN);
+    for p in bands.iter().flat_map(|b| &b.points) {
+        x1 = x1.max(x_of(p));
+        y0 = y0.min(p.2 - 2.0 * p.3);
+        y1 = y1.max(p.2 + 2.0 * p.3);
+    }
+    if let Some((b, _)) = baseline {
+        y0 = y0.min(b);
+        y1 = y1.max(b);
+    }
+    if y0 > y1 {
+        return Err(PlotError::Draw("no points".into()));
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-9);
+    let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
+    let root = SVGBackend::new(out, (760, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| draw(&e))?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(|e| draw(&e))?;
+    for (k, b) in bands.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let upper = b.points.iter().map(|p| (x_of(p), p.2 + 2.0 * p.3));
+        let lower = b.points.iter().rev().map(|p| (x_of(p), p.2 - 2.0 * p.3));
+        chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.15)))).map_err(|e| draw(&e))?;
+        chart
+            .draw_series(LineSeries::new(b.points.iter().map(|p| (x_of(p), p.2)), color.stroke_width(2)))
+            .map_err(|e| draw(&e))?
+            .label(b.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+    }
+    finish(chart, baseline, x1)?;
+    root.present().map_err(|e| draw(&e))?;
+    Ok(())
+}
+
+type Chart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// The horizontal baseline over `[0, x1]` and the legend.
+fn finish<'a>(mut chart: Chart<'a, 'a>, baseline: Option<(f64, &'a str)>, x1: f64) -> Result<(), PlotError> {
+    let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
     if let Some((b, label)) = baseline {
         chart
             .draw_series(LineSeries::new([(0.0, b), (x1, b)], BLACK.stroke_width(1)))
@@ -91,6 +163,5 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw(&e))?;
-    root.present().map_err(|e| draw(&e))?;
     Ok(())
 }

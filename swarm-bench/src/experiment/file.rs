@@ -1,0 +1,228 @@
+//! The experiment file: a base training config, the policies to compare, the seeds, scale
+//! overrides and the evaluation; checked into an [`Experiment`] whose runs are policy x seed.
+//!
+//! ```toml
+//! name = "assembly-quick"
+//! base = "configs/assembly-quick.toml"   # a training config; paths are relative to the working folder
+//! out = "runs/assembly-quick"            # default: runs/<name>
+//! seeds = [1, 2, 3, 4, 5]
+//! iterations = 100                       # default: the base config's
+//! set = ["envs=8"]                       # overrides of every run
+//!
+//! [eval]
+//! episodes = 20                          # default 20
+//! seed = 1000                            # default 1000
+//!
+//! [[policies]]
+//! name = "mean/max"                      # a known policy: its overrides follow from the name
+//!
+//! [[policies]]
+//! name = "free-std"                      # any name, with its own overrides
+//! set = ["network.log_std=free"]
+//! ```
+
+use super::ExperimentError;
+use crate::train::TrainConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The experiment file as written (unchecked).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentParams {
+    /// Name (in every run's metadata: a run folder of another experiment is refused).
+    pub name: String,
+    /// The training config every run starts from.
+    pub base: PathBuf,
+    /// Folder of the run folders. Default `runs/<name>`.
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+    /// Training seeds; each policy runs once per seed.
+    pub seeds: Vec<u64>,
+    /// Iterations of every run. Default: the base config's.
+    #[serde(default)]
+    pub iterations: Option<usize>,
+    /// `key=value` overrides of every run (as `train --set`), before the policy's own.
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// The evaluation at the end of each run.
+    #[serde(default)]
+    pub eval: EvalParams,
+    /// The policies to compare.
+    pub policies: Vec<PolicyParams>,
+}
+
+/// `[eval]`: the trained policy and the random one on the same episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalParams {
+    /// Deterministic episodes. Default 20.
+    pub episodes: usize,
+    /// Seed of the episodes (the same for every run). Default 1000.
+    pub seed: u64,
+}
+
+impl Default for EvalParams {
+    fn default() -> Self {
+        EvalParams { episodes: 20, seed: 1000 }
+    }
+}
+
+/// `[[policies]]`: one policy to compare.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyParams {
+    /// Name: a known policy ([`KNOWN_POLICIES`]) or any name with `set`.
+    pub name: String,
+    /// Overrides of this policy's runs. When omitted the name must be a known policy.
+    #[serde(default)]
+    pub set: Option<Vec<String>>,
+}
+
+/// Policies an experiment names without overrides: `agents/objects` poolings of a DME policy
+/// (`mean`, `max`, `softmax`, `sum` each), and `mlp` (the flat baseline).
+pub const KNOWN_POLICIES: &str = "mean/max, max/max, softmax/max, softmax/softmax, ... (any two of mean, max, softmax, sum), mlp";
+
+/// The overrides a known policy name stands for.
+fn known_policy(name: &str) -> Option<Vec<String>> {
+    if name == "mlp" {
+        return Some(vec!["network.architecture=mlp".into()]);
+    }
+    let (a, o) = name.split_once('/')?;
+    let ok = |p: &str| ["mean", "max", "softmax", "sum"].contains(&p);
+    (ok(a) && ok(o))
+        .then(|| vec!["network.architecture=dme".into(), format!("network.agents_pooling={a}"), format!("network.objects_pooling={o}")])
+}
+
+/// One run of an experiment: a policy with a seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    /// Position in the experiment's run list (policies in file order, then seeds).
+    pub index: usize,
+    /// The policy's name.
+    pub policy: String,
+    /// The training seed.
+    pub seed: u64,
+    /// The run folder.
+    pub dir: PathBuf,
+    /// The checked config.
+    pub config: TrainConfig,
+}
+
+/// A shard `I/N` of an experiment's runs: those whose index is `I` modulo `N` (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0..count`.
+    pub index: usize,
+    /// Shards in all.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Every run.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N`.
+    pub fn parse(s: &str) -> Result<Shard, ExperimentError> {
+        let bad = |reason: &str| ExperimentError::Shard { value: s.to_string(), reason: reason.to_string() };
+        let (i, n) = s.split_once('/').ok_or_else(|| bad("expected I/N, like 0/4"))?;
+        let (index, count): (usize, usize) =
+            (i.trim().parse().map_err(|_| bad("I is not a number"))?, n.trim().parse().map_err(|_| bad("N is not a number"))?);
+        if count == 0 {
+            return Err(bad("N must be at least 1"));
+        }
+        if index >= count {
+            return Err(bad("shards are 0-based: I must be less than N"));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Whether run `index` belongs to this shard.
+    pub fn contains(self, index: usize) -> bool {
+        index % self.count == self.index
+    }
+}
+
+/// A checked experiment: every run's config parses and checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Experiment {
+    /// The file as written.
+    pub params: ExperimentParams,
+    /// The folder of the run folders.
+    pub out: PathBuf,
+    /// Every run, policies in file order, then seeds.
+    pub runs: Vec<RunSpec>,
+}
+
+impl Experiment {
+    /// Reads and checks an experiment file.
+    pub fn load(path: &Path) -> Result<Experiment, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+        ExperimentParams::from_toml(&text).map_err(|e| e.in_file(path))?.check()
+    }
+}
+
+impl ExperimentParams {
+    /// Parses an experiment file (unknown keys are errors naming the key).
+    pub fn from_toml(text: &str) -> Result<ExperimentParams, ExperimentError> {
+        toml::from_str(text).map_err(|e| ExperimentError::File(e.to_string()))
+    }
+
+    /// Checks names, seeds and policies, and every run's config (reading the base config).
+    pub fn check(self) -> Result<Experiment, ExperimentError> {
+        let bad = |key: &str, reason: String| ExperimentError::Invalid { key: key.to_string(), reason };
+        let name_ok = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c)) && !s.contains("..");
+        if !name_ok(&self.name) || self.name.contains('/') {
+            return Err(bad("name", format!("{:?}: use letters, digits, '-', '_' and '.'", self.name)));
+        }
+        if self.seeds.is_empty() {
+            return Err(bad("seeds", "at least one seed".into()));
+        }
+        if let Some(s) = self.seeds.iter().enumerate().find_map(|(k, s)| self.seeds[..k].contains(s).then_some(s)) {
+            return Err(bad("seeds", format!("seed {s} appears twice")));
+        }
+        if self.policies.is_empty() {
+            return Err(bad("policies", "at least one [[policies]] entry".into()));
+        }
+        if self.iterations == Some(0) {
+            return Err(bad("iterations", "must be at least 1".into()));
+        }
+        if self.eval.episodes == 0 {
+            return Err(bad("eval.episodes", "must be at least 1".into()));
+        }
+        let base = std::fs::read_to_string(&self.base).map_err(|e| ExperimentError::io(&self.base, e))?;
+        let out = self.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&self.name));
+        let mut runs = Vec::new();
+        for (k, p) in self.policies.iter().enumerate() {
+            if !name_ok(&p.name) {
+                return Err(bad(&format!("policies[{k}].name"), format!("{:?}: use letters, digits, '-', '_', '.' and '/'", p.name)));
+            }
+            if self.policies[..k].iter().any(|q| q.name.replace('/', "-") == p.name.replace('/', "-")) {
+                return Err(bad(
+                    &format!("policies[{k}].name"),
+                    format!("{:?} appears twice (its folder name is {:?})", p.name, p.name.replace('/', "-")),
+                ));
+            }
+            let policy_set = match (&p.set, known_policy(&p.name)) {
+                (Some(set), _) => set.clone(),
+                (None, Some(set)) => set,
+                (None, None) => {
+                    return Err(ExperimentError::UnknownPolicy { name: p.name.clone(), known: KNOWN_POLICIES });
+                }
+            };
+            for &seed in &self.seeds {
+                let mut overrides = self.set.clone();
+                overrides.extend(policy_set.iter().cloned());
+                overrides.push(format!("seed={seed}"));
+                if let Some(n) = self.iterations {
+                    overrides.push(format!("iterations={n}"));
+                }
+                let config = TrainConfig::from_toml(&base, &overrides)
+                    .map_err(|e| bad(&format!("policies[{k}] ({}), seed {seed}", p.name), e.to_string()))?;
+                let dir = out.join(p.name.replace('/', "-")).join(format!("seed-{seed}"));
+                runs.push(RunSpec { index: runs.len(), policy: p.name.clone(), seed, dir, config });
+            }
+        }
+        Ok(Experiment { params: self, out, runs })
+    }
+}

@@ -1,0 +1,306 @@
+//! Gathering an experiment's run folders: `results.csv` (one row per run, missing ones marked),
+//! `summary.md` (final metrics per policy over seeds) and, with the `viz` feature, learning
+//! curves with the mean and two standard deviations over seeds per policy, against iterations
+//! and against env steps.
+
+use super::file::Experiment;
+use super::runner::{inspect, Metadata, RunState};
+use super::ExperimentError;
+use crate::store::write_atomic;
+use serde::Serialize;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// One row of `results.csv`. Every column but `wall_time_s` is the same however the runs were
+/// sharded or how many ran at once.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResultRow {
+    /// The policy's name.
+    pub policy: String,
+    /// The training seed.
+    pub seed: u64,
+    /// `done`, `trained` (not evaluated), `partial` or `missing`.
+    pub status: &'static str,
+    /// Iterations logged.
+    pub iterations: usize,
+    /// Env steps at the last logged iteration.
+    pub env_steps: u64,
+    /// Mean return of the trained policy's mean action (`eval.json`).
+    pub eval_return: Option<f64>,
+    /// Its final mean pair distance.
+    pub eval_pair_distance: Option<f64>,
+    /// The random policy's mean return on the same episodes.
+    pub random_return: Option<f64>,
+    /// The random policy's final mean pair distance.
+    pub random_pair_distance: Option<f64>,
+    /// Trained minus random return.
+    pub return_difference: Option<f64>,
+    /// Trained over random pair distance.
+    pub distance_ratio: Option<f64>,
+    /// The distance ratio is at most [`crate::train::LEARNED_RATIO`].
+    pub learned: Option<bool>,
+    /// The final pair distance is at most [`crate::train::ASSEMBLED_DISTANCE`].
+    pub assembled: Option<bool>,
+    /// Env steps until the training episodes first ended at most `LEARNED_RATIO` times the
+    /// random policy's distance (empty: never).
+    pub take_off_env_steps: Option<u64>,
+    /// Instruction sets of the sessions that ran it (`+`-joined when they differ).
+    pub instruction_set: String,
+    /// Commits of those sessions (`+`-joined when they differ).
+    pub commit: String,
+    /// Seconds of training (across resumes).
+    pub wall_time_s: Option<f64>,
+}
+
+/// The log columns of one iteration that the report uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LogRow {
+    /// 1-based iteration.
+    pub iteration: usize,
+    /// Env steps so far.
+    pub env_steps: u64,
+    /// Mean return of the episodes that ended in it.
+    pub return_mean: Option<f64>,
+    /// Their final mean pair distance.
+    pub final_pair_distance: Option<f64>,
+}
+
+/// One run's log rows.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunCurve {
+    /// Per logged iteration.
+    pub rows: Vec<LogRow>,
+    /// The last row's wall time.
+    pub wall_time: Option<f64>,
+}
+
+fn read_curve(dir: &Path) -> Result<RunCurve, ExperimentError> {
+    let path = dir.join("log.csv");
+    if !path.exists() {
+        return Ok(RunCurve::default());
+    }
+    let err = |e: &dyn std::fmt::Display| ExperimentError::io(&path, e);
+    let mut r = csv::Reader::from_path(&path).map_err(|e| err(&e))?;
+    let header = r.headers().map_err(|e| err(&e))?.clone();
+    let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| err(&format!("no column {name}")));
+    let (ci, cs, cr, cd, cw) = (col("iteration")?, col("env_steps")?, col("return_mean")?, col("final_pair_distance")?, col("wall_time")?);
+    let mut curve = RunCurve::default();
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| err(&e))?;
+        let num = |c: usize| rec.get(c).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>());
+        let bad = |c: usize| err(&format!("row {}: column {} is not a number", line + 2, &header[c]));
+        let it = rec.get(ci).and_then(|s| s.parse::<usize>().ok()).ok_or_else(|| bad(ci))?;
+        let steps = rec.get(cs).and_then(|s| s.parse::<u64>().ok()).ok_or_else(|| bad(cs))?;
+        let ret = num(cr).transpose().map_err(|_| bad(cr))?;
+        let dist = num(cd).transpose().map_err(|_| bad(cd))?;
+        curve.wall_time = num(cw).transpose().map_err(|_| bad(cw))?;
+        curve.rows.push(LogRow { iteration: it, env_steps: steps, return_mean: ret, final_pair_distance: dist });
+    }
+    Ok(curve)
+}
+
+fn joined(values: impl Iterator<Item = String>) -> String {
+    let set: BTreeSet<String> = values.collect();
+    if set.is_empty() {
+        String::new()
+    } else {
+        set.into_iter().collect::<Vec<_>>().join("+")
+    }
+}
+
+/// Every run's row and curve, in the experiment's run order.
+pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, ExperimentError> {
+    experiment
+        .runs
+        .iter()
+        .map(|spec| {
+            let state = inspect(experiment, spec)?;
+            let curve = read_curve(&spec.dir)?;
+            let meta: Option<Metadata> = std::fs::read(spec.dir.join("metadata.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+            let sessions = meta.map(|m| m.sessions).unwrap_or_default();
+            let eval = match &state {
+                RunState::Done(c) => Some(c.as_ref()),
+                _ => None,
+            };
+            let random_distance = eval.and_then(|c| c.random.mean_final_pair_distance);
+            let take_off = random_distance.and_then(|r| {
+                curve
+                    .rows
+                    .iter()
+                    .find(|row| row.final_pair_distance.is_some_and(|d| d <= crate::train::LEARNED_RATIO * r))
+                    .map(|row| row.env_steps)
+            });
+            let last = curve.rows.last();
+            let row = ResultRow {
+                policy: spec.policy.clone(),
+                seed: spec.seed,
+                status: match state {
+                    RunState::NotStarted => "missing",
+                    RunState::Partial(_) => "partial",
+                    RunState::Trained => "trained",
+                    RunState::Done(_) => "done",
+                },
+                iterations: last.map_or(0, |r| r.iteration),
+                env_steps: last.map_or(0, |r| r.env_steps),
+                eval_return: eval.map(|c| c.trained.mean_return),
+                eval_pair_distance: eval.and_then(|c| c.trained.mean_final_pair_distance),
+                random_return: eval.map(|c| c.random.mean_return),
+                random_pair_distance: random_distance,
+                return_difference: eval.map(|c| c.return_difference),
+                distance_ratio: eval.and_then(|c| c.distance_ratio),
+                learned: eval.and_then(|c| c.learned),
+                assembled: eval.and_then(|c| c.assembled),
+                take_off_env_steps: take_off,
+                instruction_set: joined(sessions.iter().map(|s| s.instruction_set.clone())),
+                commit: joined(sessions.iter().map(|s| s.commit.clone())),
+                wall_time_s: curve.wall_time,
+            };
+            Ok((row, curve))
+        })
+        .collect()
+}
+
+fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 { v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    Some((m, var.sqrt()))
+}
+
+/// `summary.md`: per policy, runs done, learned, assembled, final pair distance and return
+/// (mean ± standard deviation over seeds, and the range), the random policy's distance and the
+/// median take-off; a warning when runs used different instruction sets.
+pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
+    let mut s = format!(
+        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). A run *learns* when its final mean pair distance is at most {} x the random policy's; it *assembles* at most {} m.\n\n",
+        experiment.params.name,
+        experiment.params.eval.episodes,
+        experiment.params.eval.seed,
+        crate::train::LEARNED_RATIO,
+        crate::train::ASSEMBLED_DISTANCE
+    );
+    s += "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    let fmt = |v: Option<(f64, f64)>, p: usize| v.map_or("-".into(), |(m, sd)| format!("{m:.p$} ± {sd:.p$}"));
+    for p in &experiment.params.policies {
+        let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
+        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == "done").collect();
+        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
+        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
+        let rdist: Vec<f64> = done.iter().filter_map(|r| r.random_pair_distance).collect();
+        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
+        let mut take: Vec<u64> = done.iter().filter_map(|r| r.take_off_env_steps).collect();
+        take.sort_unstable();
+        let range = if dist.is_empty() {
+            "-".into()
+        } else {
+            format!("{:.3}-{:.3}", dist.iter().cloned().fold(f64::MAX, f64::min), dist.iter().cloned().fold(f64::MIN, f64::max))
+        };
+        s += &format!(
+            "| {} | {}/{} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} |\n",
+            p.name,
+            done.len(),
+            mine.len(),
+            done.iter().filter(|r| r.learned == Some(true)).count(),
+            done.len(),
+            done.iter().filter(|r| r.assembled == Some(true)).count(),
+            done.len(),
+            fmt(mean_std(&dist), 3),
+            range,
+            fmt(mean_std(&ret), 3),
+            mean_std(&rdist).map_or("-".into(), |(m, _)| format!("{m:.3}")),
+            mean_std(&rret).map_or("-".into(), |(m, _)| format!("{m:.3}")),
+            if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
+        );
+    }
+    let missing: Vec<String> =
+        rows.iter().filter(|r| r.status != "done").map(|r| format!("{} seed {} ({})", r.policy, r.seed, r.status)).collect();
+    if !missing.is_empty() {
+        s += &format!("\nNot finished: {}.\n", missing.join(", "));
+    }
+    let isas: BTreeSet<&str> = rows.iter().flat_map(|r| r.instruction_set.split('+')).filter(|s| !s.is_empty()).collect();
+    if isas.len() > 1 {
+        s += &format!(
+            "\n**Mixed instruction sets** ({}): f32 results can differ in the last bits between them.\n",
+            isas.into_iter().collect::<Vec<_>>().join(", ")
+        );
+    }
+    s
+}
+
+/// Mean and standard deviation over seeds of one log column, per iteration: `(iteration,
+/// env_steps, mean, std, seeds)` at every iteration that some run logged a value for.
+pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>) -> Vec<(usize, u64, f64, f64, usize)> {
+    let last = curves.iter().filter_map(|c| c.rows.last().map(|r| r.iteration)).max().unwrap_or(0);
+    (1..=last)
+        .filter_map(|it| {
+            let at: Vec<&LogRow> = curves.iter().filter_map(|c| c.rows.iter().find(|r| r.iteration == it)).collect();
+            let values: Vec<f64> = at.iter().filter_map(|r| column(r)).collect();
+            let (m, sd) = mean_std(&values)?;
+            Some((it, at[0].env_steps, m, sd, values.len()))
+        })
+        .collect()
+}
+
+/// Writes `results.csv`, `summary.md` and (with `viz`) the curves into the experiment's folder;
+/// returns the files written.
+pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+    let gathered = gather(experiment)?;
+    std::fs::create_dir_all(&experiment.out).map_err(|e| ExperimentError::io(&experiment.out, e))?;
+    let mut written = Vec::new();
+    let csv_path = experiment.out.join("results.csv");
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for (row, _) in &gathered {
+        w.serialize(row).map_err(|e| ExperimentError::io(&csv_path, e))?;
+    }
+    let bytes = w.into_inner().map_err(|e| ExperimentError::io(&csv_path, e))?;
+    write_atomic(&csv_path, &bytes).map_err(|e| ExperimentError::io(&csv_path, e))?;
+    written.push(csv_path);
+    let rows: Vec<ResultRow> = gathered.iter().map(|(r, _)| r.clone()).collect();
+    let summary = summary_markdown(experiment, &rows);
+    let md = experiment.out.join("summary.md");
+    write_atomic(&md, summary.as_bytes()).map_err(|e| ExperimentError::io(&md, e))?;
+    written.push(md);
+    #[cfg(feature = "viz")]
+    written.extend(curves(experiment, &gathered)?);
+    Ok((written, summary))
+}
+
+#[cfg(feature = "viz")]
+fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
+    use crate::viz::plot::{plot_bands, Band};
+    let random = mean_std(&gathered.iter().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
+    let mut written = Vec::new();
+    type Column = fn(&LogRow) -> Option<f64>;
+    let columns: [(&str, &str, Column, Option<f64>); 2] = [
+        ("return", "mean episode return", |r| r.return_mean, None),
+        ("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random),
+    ];
+    for (file, y_desc, column, baseline) in columns {
+        let bands: Vec<Band> = experiment
+            .params
+            .policies
+            .iter()
+            .map(|p| {
+                let mine: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == p.name).map(|(_, c)| c).collect();
+                let seeds = mine.iter().filter(|c| !c.rows.is_empty()).count();
+                Band { label: format!("{} ({seeds} seeds)", p.name), points: band(&mine, column) }
+            })
+            .filter(|b| !b.points.is_empty())
+            .collect();
+        if bands.is_empty() {
+            continue;
+        }
+        for (x, x_desc) in [("iterations", "iteration"), ("env-steps", "env steps")] {
+            let out = experiment.out.join(format!("{file}-vs-{x}.svg"));
+            let title = format!("{}: {y_desc}, mean ± 2 std over seeds", experiment.params.name);
+            let by_steps = x == "env-steps";
+            let baseline = baseline.map(|b| (b, "random policy (eval)"));
+            plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::io(&out, e))?;
+            written.push(out);
+        }
+    }
+    Ok(written)
+}

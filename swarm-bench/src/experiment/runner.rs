@@ -1,0 +1,316 @@
+//! Running an experiment's runs: each in its own folder with a lock and its metadata, finished
+//! ones skipped, interrupted ones resumed from their checkpoint, several at once with `jobs`.
+//!
+//! A run folder holds, besides the training files of [`crate::train::run`], `metadata.json`
+//! (the experiment, the run, its config and every session that worked on it: crate version,
+//! commit, instruction set, threads) and, once the run is finished, `eval.json` (the trained
+//! policy against the random one on the same episodes). Results do not depend on `jobs`: each
+//! run is deterministic whatever its thread count.
+
+use super::file::{Experiment, RunSpec, Shard};
+use super::ExperimentError;
+use crate::store::write_atomic;
+use crate::train::{compare, run, Comparison, RunOptions, Trainer};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// One process's work on a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Session {
+    /// swarm-bench's version.
+    pub crate_version: String,
+    /// The git commit it was built from (`unknown` outside a checkout).
+    pub commit: String,
+    /// The instruction set dme's kernels use on this CPU.
+    pub instruction_set: String,
+    /// rayon threads of the run.
+    pub threads: usize,
+    /// Start, seconds since the Unix epoch.
+    pub started: u64,
+}
+
+impl Session {
+    fn now(threads: usize) -> Session {
+        Session {
+            crate_version: env!("CARGO_PKG_VERSION").into(),
+            commit: env!("SWARM_BENCH_COMMIT").into(),
+            instruction_set: dme::instruction_set().into(),
+            threads,
+            started: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+        }
+    }
+}
+
+/// A run folder's `metadata.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    /// The experiment's name.
+    pub experiment: String,
+    /// The policy's name.
+    pub policy: String,
+    /// The training seed.
+    pub seed: u64,
+    /// The run's config (TOML), as the experiment made it.
+    pub config: String,
+    /// Every process that worked on the run, in order.
+    pub sessions: Vec<Session>,
+}
+
+/// Where a run stands.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunState {
+    /// No folder yet.
+    NotStarted,
+    /// Trained for this many iterations (0: started, no checkpoint yet).
+    Partial(usize),
+    /// Trained to the end, not yet evaluated.
+    Trained,
+    /// Finished and evaluated.
+    Done(Box<Comparison>),
+}
+
+/// Files that mean a folder holds a run.
+const RUN_FILES: [&str; 6] = ["config.toml", "log.csv", "checkpoint", "checkpoint.old", "checkpoint.tmp", "policy.safetensors"];
+
+fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
+    let p = dir.join("metadata.json");
+    match std::fs::read(&p) {
+        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|e| ExperimentError::io(&p, format!("damaged: {e}"))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(ExperimentError::io(&p, e)),
+    }
+}
+
+/// Checks that `spec.dir` is this experiment's run (or empty) and says where it stands.
+pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, ExperimentError> {
+    let dir = &spec.dir;
+    let foreign = |reason: String| ExperimentError::ForeignRun { path: dir.display().to_string(), reason };
+    let Some(meta) = read_metadata(dir)? else {
+        if let Some(f) = RUN_FILES.iter().find(|f| dir.join(f).exists()) {
+            return Err(foreign(format!("it holds {f} but no metadata.json: not a run of an experiment")));
+        }
+        return Ok(RunState::NotStarted);
+    };
+    if meta.experiment != experiment.params.name || meta.policy != spec.policy || meta.seed != spec.seed {
+        return Err(foreign(format!(
+            "it is run {} seed {} of experiment {:?}, not {} seed {} of {:?}",
+            meta.policy, meta.seed, meta.experiment, spec.policy, spec.seed, experiment.params.name
+        )));
+    }
+    if meta.config != spec.config.to_toml() {
+        return Err(foreign(
+            "its config differs from what the experiment file now gives this run (delete the folder to start it anew)".into(),
+        ));
+    }
+    let eval = dir.join("eval.json");
+    if eval.exists() {
+        let bytes = std::fs::read(&eval).map_err(|e| ExperimentError::io(&eval, e))?;
+        let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::io(&eval, format!("damaged: {e}")))?;
+        return Ok(RunState::Done(Box::new(c)));
+    }
+    // (a stopped run writes policy.safetensors too: only its checkpoint says how far it got)
+    let done = match Trainer::checkpoint_dir(dir) {
+        Ok(_) => Trainer::checkpoint_iteration(dir)?,
+        Err(_) => 0,
+    };
+    if done >= spec.config.iterations && dir.join("policy.safetensors").exists() {
+        return Ok(RunState::Trained);
+    }
+    Ok(RunState::Partial(done))
+}
+
+/// Options of [`run_experiment`].
+pub struct ExperimentOptions<'a> {
+    /// The runs to do.
+    pub shard: Shard,
+    /// Runs at once (the threads are shared among them).
+    pub jobs: usize,
+    /// Set (for example by a SIGINT handler) to checkpoint the runs in progress and stop.
+    pub stop: Option<&'a AtomicBool>,
+    /// Print a line per checkpoint as well as per run.
+    pub verbose: bool,
+}
+
+/// What [`run_experiment`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExperimentSummary {
+    /// Runs of the shard.
+    pub runs: usize,
+    /// Already finished before.
+    pub skipped: usize,
+    /// Finished now.
+    pub finished: usize,
+    /// Stopped by the stop flag.
+    pub interrupted: bool,
+}
+
+/// Runs (or resumes) every run of the shard that is not finished, `jobs` at a time.
+pub fn run_experiment(experiment: &Experiment, options: ExperimentOptions<'_>) -> Result<ExperimentSummary, ExperimentError> {
+    if options.jobs == 0 {
+        return Err(ExperimentError::Invalid { key: "--jobs".into(), reason: "must be at least 1".into() });
+    }
+    let mine: Vec<&RunSpec> = experiment.runs.iter().filter(|r| options.shard.contains(r.index)).collect();
+    // every folder is checked before any work starts: a foreign one stops the whole shard
+    let mut todo = Vec::new();
+    let mut summary = ExperimentSummary { runs: mine.len(), ..Default::default() };
+    for spec in &mine {
+        match inspect(experiment, spec)? {
+            RunState::Done(_) => summary.skipped += 1,
+            _ => todo.push(*spec),
+        }
+    }
+    eprintln!(
+        "experiment {}: shard {}/{} has {} runs, {} finished, {} to do ({} at a time)",
+        experiment.params.name,
+        options.shard.index,
+        options.shard.count,
+        summary.runs,
+        summary.skipped,
+        todo.len(),
+        options.jobs
+    );
+    let threads = (rayon::current_num_threads() / options.jobs).max(1);
+    let queue = Mutex::new(todo.into_iter());
+    let outcome = Mutex::new((0usize, false, None::<ExperimentError>));
+    let total = summary.runs;
+    std::thread::scope(|scope| {
+        for _ in 0..options.jobs.min(summary.runs - summary.skipped) {
+            scope.spawn(|| {
+                let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                    Ok(p) => p,
+                    Err(e) => {
+                        outcome.lock().expect("no panics hold it").2.get_or_insert(ExperimentError::Threads(e.to_string()));
+                        return;
+                    }
+                };
+                loop {
+                    let failed = outcome.lock().expect("no panics hold it").2.is_some();
+                    let stopped = options.stop.is_some_and(|s| s.load(Ordering::SeqCst));
+                    let next = if failed || stopped { None } else { queue.lock().expect("no panics hold it").next() };
+                    let Some(spec) = next else { break };
+                    let result = pool.install(|| run_one(experiment, spec, threads, &options, total));
+                    let mut o = outcome.lock().expect("no panics hold it");
+                    match result {
+                        Ok(true) => o.0 += 1,
+                        Ok(false) => o.1 = true,
+                        Err(e) => {
+                            o.2.get_or_insert(e);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    let (finished, interrupted, error) = outcome.into_inner().expect("no panics hold it");
+    if let Some(e) = error {
+        return Err(e);
+    }
+    summary.finished = finished;
+    summary.interrupted = interrupted || options.stop.is_some_and(|s| s.load(Ordering::SeqCst));
+    Ok(summary)
+}
+
+/// Trains (or resumes) and evaluates one run under its lock; false when stopped early.
+fn run_one(
+    experiment: &Experiment,
+    spec: &RunSpec,
+    threads: usize,
+    options: &ExperimentOptions<'_>,
+    total: usize,
+) -> Result<bool, ExperimentError> {
+    let dir = &spec.dir;
+    std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    let lock_path = dir.join("run.lock");
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| ExperimentError::io(&lock_path, e))?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => return Err(ExperimentError::Locked { path: dir.display().to_string() }),
+        Err(std::fs::TryLockError::Error(e)) => return Err(ExperimentError::io(&lock_path, e)),
+    }
+    // inspected again under the lock: another process may have moved it on
+    let state = inspect(experiment, spec)?;
+    let label = format!("[{}/{}] {} seed {}", spec.index + 1, total, spec.policy, spec.seed);
+    if let RunState::Done(_) = state {
+        return Ok(true);
+    }
+    let mut meta = read_metadata(dir)?.unwrap_or_else(|| Metadata {
+        experiment: experiment.params.name.clone(),
+        policy: spec.policy.clone(),
+        seed: spec.seed,
+        config: spec.config.to_toml(),
+        sessions: Vec::new(),
+    });
+    meta.sessions.push(Session::now(threads));
+    let meta_path = dir.join("metadata.json");
+    write_atomic(&meta_path, serde_json::to_string_pretty(&meta).expect("metadata serialises").as_bytes())
+        .map_err(|e| ExperimentError::io(&meta_path, e))?;
+    let t = Instant::now();
+    if !matches!(state, RunState::Trained) {
+        let trainer = match state {
+            RunState::Partial(done) if Trainer::checkpoint_dir(dir).is_ok() => {
+                eprintln!("{label}: resuming at iteration {done} of {}", spec.config.iterations);
+                Trainer::resume(dir, &[])?
+            }
+            _ => {
+                eprintln!("{label}: starting ({} iterations)", spec.config.iterations);
+                Trainer::new(spec.config.clone())?
+            }
+        };
+        let s = run(trainer, dir, RunOptions { progress: false, stop: options.stop, label: Some(&label), quiet: !options.verbose })?;
+        if s.interrupted {
+            eprintln!("{label}: stopped at iteration {}, checkpoint written", s.iterations);
+            return Ok(false);
+        }
+    }
+    let (config, policy) = crate::train::load_run(dir)?;
+    let c = compare(&config, &policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
+    let eval_path = dir.join("eval.json");
+    write_atomic(&eval_path, serde_json::to_string_pretty(&c).expect("reports serialise").as_bytes())
+        .map_err(|e| ExperimentError::io(&eval_path, e))?;
+    eprintln!("{label}: done in {:.0} s: {}", t.elapsed().as_secs_f64(), c.summary());
+    Ok(true)
+}
+
+/// Whether another process holds the run's lock now.
+pub fn is_running(spec: &RunSpec) -> bool {
+    let Ok(f) = std::fs::File::open(spec.dir.join("run.lock")) else { return false };
+    matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock))
+}
+
+/// One line per run for `experiment status`: where it stands, and the counts.
+pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
+    let mut lines = Vec::new();
+    let (mut done, mut running) = (0, 0);
+    for spec in &experiment.runs {
+        let state = inspect(experiment, spec)?;
+        let what = match &state {
+            RunState::NotStarted => "not started".to_string(),
+            RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations),
+            RunState::Trained => "trained, not evaluated".into(),
+            RunState::Done(c) => {
+                done += 1;
+                format!("done: {}", c.summary())
+            }
+        };
+        let live = !matches!(state, RunState::Done(_)) && is_running(spec);
+        running += usize::from(live);
+        lines.push(format!(
+            "{:>4}  {:<20} seed {:<5} {}{}",
+            spec.index,
+            spec.policy,
+            spec.seed,
+            what,
+            if live { " (running)" } else { "" }
+        ));
+    }
+    lines.push(format!("{done} of {} runs done, {running} running; runs go into {}", experiment.runs.len(), experiment.out.display()));
+    Ok(lines.join("\n"))
+}

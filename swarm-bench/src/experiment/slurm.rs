@@ -1,0 +1,59 @@
+//! A SLURM job-array script for an experiment: one array task per shard, each running
+//! `experiment run FILE --shard $SLURM_ARRAY_TASK_ID/N` with rayon on the task's CPUs. Finished
+//! runs are skipped and interrupted ones resume, so the array can simply be submitted again
+//! after a time limit.
+
+use super::file::Experiment;
+use std::path::Path;
+
+/// Settings of the generated script.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlurmOptions {
+    /// Array tasks (shards). Default: one per run.
+    pub shards: usize,
+    /// `--cpus-per-task`, used as rayon's thread count. Default 2.
+    pub cpus_per_task: usize,
+    /// `--time` of each task, like `04:00:00`.
+    pub time: String,
+    /// The swarm-bench binary the tasks run (absolute).
+    pub binary: String,
+    /// The folder the tasks run in (absolute; the experiment's paths are relative to it).
+    pub workdir: String,
+}
+
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+/// The script's text.
+pub fn slurm_script(experiment: &Experiment, file: &Path, o: &SlurmOptions) -> String {
+    let name = &experiment.params.name;
+    let file_plain = file.display().to_string();
+    let file = quote(&file_plain);
+    let script_name = format!("{name}.slurm");
+    format!(
+        r#"#!/bin/bash
+# SLURM job array for experiment {name}: {runs} runs in {n} shards.
+#   sbatch {script_name}            submit (again after a time limit: finished runs are skipped)
+#   swarm-bench experiment status {file_plain}
+#   swarm-bench experiment report {file_plain}
+#SBATCH --job-name={name}
+#SBATCH --array=0-{last}
+#SBATCH --cpus-per-task={cpus}
+#SBATCH --time={time}
+#SBATCH --output=slurm-{name}-%a.out
+set -euo pipefail
+: "${{SLURM_ARRAY_TASK_ID:?run this script with sbatch, or set SLURM_ARRAY_TASK_ID to 0..{last}}}"
+cd {workdir}
+export RAYON_NUM_THREADS="${{SLURM_CPUS_PER_TASK:-{cpus}}}"
+exec "${{SWARM_BENCH:-{binary}}}" experiment run {file} --shard "$SLURM_ARRAY_TASK_ID/{n}"
+"#,
+        runs = experiment.runs.len(),
+        n = o.shards,
+        last = o.shards - 1,
+        cpus = o.cpus_per_task,
+        time = o.time,
+        workdir = quote(&o.workdir),
+        binary = o.binary.replace('"', "\\\""),
+    )
+}

@@ -1,0 +1,189 @@
+//! The experiment runner on a tiny experiment (2 policies x 2 seeds of a few seconds): shards
+//! and jobs give the same results as one plain run, finished runs are skipped, stopped ones
+//! resume, and bad files, shards and foreign or locked run folders are refused.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use swarm_bench::experiment::{report, run_experiment, status, Experiment, ExperimentError, ExperimentOptions, ExperimentParams, Shard};
+
+const BASE: &str = r#"
+seed = 1
+iterations = 2
+envs = 2
+steps_per_env = 24
+record_agents = 2
+checkpoint_every = 1
+[env]
+kind = "swarm"
+[env.scenario]
+task = "assemble"
+episode_length = 20
+[env.scenario.agents]
+count = 3
+[[env.scenario.objects]]
+shape = "square"
+size = 0.1
+count = 2
+[network]
+phi = [8]
+proprio = [8]
+head = [8]
+[trpo]
+value_minibatch = 16
+value_epochs = 2
+"#;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-experiment-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// An experiment file in `dir` whose runs go to `dir/<out>`.
+fn experiment(dir: &Path, name: &str, out: &str, extra: &str) -> PathBuf {
+    std::fs::write(dir.join("base.toml"), BASE).unwrap();
+    let text = format!(
+        "name = \"{name}\"\nbase = \"{}\"\nout = \"{}\"\nseeds = [1, 2]\n{extra}\n[eval]\nepisodes = 2\n\n[[policies]]\nname = \"mean/max\"\n\n[[policies]]\nname = \"free-std\"\nset = [\"network.log_std=free\"]\n",
+        dir.join("base.toml").display(),
+        dir.join(out).display()
+    );
+    let file = dir.join(format!("{name}-{out}.toml"));
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+fn options(shard: Shard, jobs: usize) -> ExperimentOptions<'static> {
+    ExperimentOptions { shard, jobs, stop: None, verbose: false }
+}
+
+/// results.csv without its timing column.
+fn results_without_timing(out: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(out.join("results.csv")).unwrap();
+    let header = r.headers().unwrap().clone();
+    let t = header.iter().position(|h| h == "wall_time_s").expect("a timing column");
+    let mut rows = vec![header.iter().filter(|&h| h != "wall_time_s").map(String::from).collect::<Vec<_>>()];
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        rows.push(rec.iter().enumerate().filter(|&(k, _)| k != t).map(|(_, v)| v.to_string()).collect());
+    }
+    rows
+}
+
+#[test]
+fn shards_and_jobs_give_the_results_of_one_plain_run() {
+    let dir = tmp("shards");
+    let sharded = Experiment::load(&experiment(&dir, "tiny", "sharded", "")).unwrap();
+    assert_eq!(sharded.runs.len(), 4);
+    for i in 0..3 {
+        let s = run_experiment(&sharded, options(Shard { index: i, count: 3 }, 1)).unwrap();
+        assert_eq!(s.finished, [2, 1, 1][i], "shard {i} of 3 runs indices {i}, {i}+3, ...");
+    }
+    report(&sharded).unwrap();
+    let plain = Experiment::load(&experiment(&dir, "tiny", "plain", "")).unwrap();
+    let s = run_experiment(&plain, options(Shard::ALL, 2)).unwrap();
+    assert_eq!((s.runs, s.finished, s.skipped), (4, 4, 0));
+    let (files, summary) = report(&plain).unwrap();
+    assert!(files.iter().any(|f| f.ends_with("summary.md")) && summary.contains("| mean/max | 2/2 |"), "{summary}");
+    assert!(files.iter().any(|f| f.ends_with("return-vs-env-steps.svg")), "{files:?}");
+    let (a, b) = (results_without_timing(&dir.join("sharded")), results_without_timing(&dir.join("plain")));
+    assert_eq!(a.len(), 5, "a header and four runs");
+    assert!(a[1].iter().any(|v| v == "done"));
+    assert_eq!(a, b, "sharded and with 2 jobs: the same results in every column but timing");
+    // finished runs are skipped
+    let again = run_experiment(&plain, options(Shard::ALL, 1)).unwrap();
+    assert_eq!((again.finished, again.skipped), (0, 4));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_stopped_experiment_resumes_and_ends_as_an_uninterrupted_one() {
+    let dir = tmp("resume");
+    let e = Experiment::load(&experiment(&dir, "tiny", "stopped", "iterations = 3")).unwrap();
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            // stop once the first run has written its first checkpoint
+            while !e.runs[0].dir.join("checkpoint/state.bin").exists() {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+        let r = run_experiment(&e, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: Some(&stop), verbose: false }).unwrap();
+        assert!(r.interrupted && r.finished == 0, "{r:?}");
+    });
+    let st = status(&e).unwrap();
+    assert!(st.contains("iteration") && st.contains("0 of 4 runs done"), "{st}");
+    let done = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+    assert!(!done.interrupted && done.finished == 4, "{done:?}");
+    let reference = Experiment::load(&experiment(&dir, "tiny", "straight", "iterations = 3")).unwrap();
+    run_experiment(&reference, options(Shard::ALL, 1)).unwrap();
+    report(&e).unwrap();
+    report(&reference).unwrap();
+    assert_eq!(results_without_timing(&dir.join("stopped")), results_without_timing(&dir.join("straight")));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_experiment_files_name_the_key() {
+    let dir = tmp("bad");
+    std::fs::write(dir.join("base.toml"), BASE).unwrap();
+    let base = dir.join("base.toml").display().to_string();
+    let parse = |extra: &str, policies: &str| {
+        let text = format!("name = \"x\"\nbase = \"{base}\"\nseeds = [1]\n{extra}\n{policies}");
+        ExperimentParams::from_toml(&text).and_then(|p| p.check()).expect_err("refused").to_string()
+    };
+    let mean_max = "[[policies]]\nname = \"mean/max\"\n";
+    let e = parse("colour = 3", mean_max);
+    assert!(e.contains("unknown field `colour`"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"mean/max\"\nsett = []\n");
+    assert!(e.contains("unknown field `sett`"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"median/max\"\n");
+    assert!(e.contains("unknown policy \"median/max\""), "{e}");
+    let e = parse("set = [\"trpo.max_kll=0.1\"]", mean_max);
+    assert!(e.contains("max_kll"), "{e}");
+    let e = parse("iterations = 0", mean_max);
+    assert!(e.contains("iterations: must be at least 1"), "{e}");
+    let e = parse("", "");
+    assert!(e.contains("policies"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"mean/max\"\n[[policies]]\nname = \"mean-max\"\nset = []\n");
+    assert!(e.contains("appears twice"), "{e}");
+    for (shard, why) in [("2/2", "0-based"), ("0/0", "at least 1"), ("1", "I/N"), ("a/2", "not a number")] {
+        let e = Shard::parse(shard).expect_err("refused").to_string();
+        assert!(e.contains(why), "{shard}: {e}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn run_folders_of_another_experiment_and_locked_runs_are_refused() {
+    let dir = tmp("foreign");
+    let first = Experiment::load(&experiment(&dir, "first", "shared", "")).unwrap();
+    run_experiment(&first, options(Shard { index: 0, count: 4 }, 1)).unwrap();
+    let log = std::fs::read(first.runs[0].dir.join("log.csv")).unwrap();
+    let second = Experiment::load(&experiment(&dir, "second", "shared", "")).unwrap();
+    let err = run_experiment(&second, options(Shard::ALL, 1)).expect_err("refused").to_string();
+    assert!(err.contains("of experiment \"first\""), "{err}");
+    assert_eq!(std::fs::read(first.runs[0].dir.join("log.csv")).unwrap(), log, "left untouched");
+    // the same experiment with another config for its runs
+    let changed = Experiment::load(&experiment(&dir, "first", "shared", "iterations = 5")).unwrap();
+    let err = run_experiment(&changed, options(Shard::ALL, 1)).expect_err("refused").to_string();
+    assert!(err.contains("config differs"), "{err}");
+    // two writers: the lock is held by someone else
+    let spec = &first.runs[1];
+    std::fs::create_dir_all(&spec.dir).unwrap();
+    let held = std::fs::File::create(spec.dir.join("run.lock")).unwrap();
+    held.lock().unwrap();
+    let err = run_experiment(&first, options(Shard { index: 1, count: 4 }, 1)).expect_err("refused");
+    assert!(matches!(err, ExperimentError::Locked { .. }), "{err}");
+    assert!(status(&first).unwrap().contains("(running)"));
+    drop(held);
+    // a folder holding a run that no experiment made
+    let other = &first.runs[2];
+    std::fs::create_dir_all(&other.dir).unwrap();
+    std::fs::write(other.dir.join("log.csv"), "iteration\n").unwrap();
+    let err = run_experiment(&first, options(Shard { index: 2, count: 4 }, 1)).expect_err("refused").to_string();
+    assert!(err.contains("no metadata.json"), "{err}");
+    assert_eq!(std::fs::read_to_string(other.dir.join("log.csv")).unwrap(), "iteration\n");
+    std::fs::remove_dir_all(dir).unwrap();
+}
