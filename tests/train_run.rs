@@ -71,12 +71,21 @@ fn log_without_times(dir: &std::path::Path) -> Vec<Vec<String>> {
 
 #[test]
 fn four_iterations_equal_two_then_resume_then_two() {
-    let straight = tmp("straight");
-    let config = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    four_iterations_resumed_after_two(&[], "local");
+}
+
+#[test]
+fn four_iterations_equal_two_then_resume_then_two_with_a_centralised_critic() {
+    four_iterations_resumed_after_two(&["network.critic=central".into()], "central");
+}
+
+fn four_iterations_resumed_after_two(overrides: &[String], name: &str) {
+    let straight = tmp(&format!("straight-{name}"));
+    let config = TrainConfig::from_toml(SMALL_SWARM, overrides).unwrap();
     run(Trainer::new(config.clone()).unwrap(), &straight, quiet()).unwrap();
 
-    let split = tmp("split");
-    let half = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into()]).unwrap();
+    let split = tmp(&format!("split-{name}"));
+    let half = TrainConfig::from_toml(SMALL_SWARM, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
     run(Trainer::new(half).unwrap(), &split, quiet()).unwrap();
     // episodes are 20 steps, iterations 24: the checkpoint holds worlds in mid-episode
     let resumed = Trainer::resume(&split, &["iterations=4".into()]).unwrap();
@@ -241,7 +250,7 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
         })
         .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let b = collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, &mut rng).unwrap();
+    let b = collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, false, &mut rng).unwrap();
     // samples in time order, env 0 then env 1: t0 [0, 1], t1 [2, 3], ... t4 [8, 9]
     assert_eq!(b.rewards, vec![1.0; 10]);
     assert_eq!(b.links[0], Next::Sample(2));
@@ -258,10 +267,41 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
     assert_eq!(b.obs.flat().unwrap().column(0).to_vec(), vec![0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0]);
     assert_eq!(b.episode_returns, vec![3.0, 3.0]);
     // the original's treatment: the time limit is terminal, nothing bootstraps there
-    let b = collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, &mut rng).unwrap();
+    let b = collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, false, &mut rng).unwrap();
     // both envs were at t = 2: their first step ends the episode
     assert_eq!((b.links[0], b.links[1], b.links[2]), (Next::Terminal, Next::Terminal, Next::Sample(4)));
     assert!(b.links.iter().filter(|l| matches!(l, Next::Bootstrap(_))).count() == 2, "{:?}", b.links);
+}
+
+/// A centralised critic values the global state of every env step once (all agents and objects
+/// in the world frame); the recorded agents of a step share it, and it bootstraps every cut
+/// trajectory of its env.
+#[test]
+fn a_centralised_critic_sees_one_global_state_per_env_step() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["network.critic=central".into()]).unwrap();
+    let spec = config.value_spec().unwrap();
+    assert_eq!(spec.sets.iter().map(|s| s.input_dim).collect::<Vec<_>>(), vec![4, 4], "x, y, sin, cos in the world frame");
+    assert!(spec.flat.is_none());
+    let mut trainer = Trainer::new(config.clone()).unwrap();
+    let mut slots: Vec<Slot> = (0..2)
+        .map(|i| Slot { env: config.make_env(i).unwrap(), state: SlotState { recorded: vec![0, 2], ..Default::default() } })
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    // 25 steps of 20-step episodes: one cut by the time limit, one at the batch's end
+    let b = collect(&mut slots, trainer.policy(), 25, 2, TimeLimit::Bootstrap, true, &mut rng).unwrap();
+    let (states, state_of) = b.states.as_ref().expect("global states");
+    assert_eq!(states.batch_size(), 25 * 2, "one state per env step");
+    assert_eq!(state_of.len(), b.rewards.len());
+    // step t: env 0's two agents, then env 1's, all of one env sharing its state
+    assert_eq!(&state_of[..8], &[0, 0, 1, 1, 2, 2, 3, 3]);
+    assert_eq!((states.sets()[0].set_len(0), states.sets()[1].set_len(0)), (3, 2), "every agent and object");
+    // both agents of env 0 bootstrap from one state at the time limit and one at the end
+    let boot = b.bootstrap_obs.as_ref().unwrap();
+    assert_eq!(boot.batch_size(), 4, "two envs x (time limit + batch end)");
+    assert_eq!(b.links[19 * 4], b.links[19 * 4 + 1], "agents of a step share the bootstrap state");
+    assert!(matches!(b.links[19 * 4], Next::Bootstrap(0)));
+    let log = trainer.iterate().unwrap();
+    assert!(log.value_loss.is_finite() && log.explained_variance.is_finite(), "{log:?}");
 }
 
 #[test]

@@ -31,6 +31,9 @@ pub enum SampleError {
     /// A snapshot could not be read.
     #[error("env snapshot: {0}")]
     Snapshot(String),
+    /// A centralised critic on an env that has no global state.
+    #[error("this env has no global state for a centralised critic")]
+    NoGlobalState,
 }
 
 /// The trainer's view of an environment: every agent acts with the shared policy and all get
@@ -51,6 +54,10 @@ pub trait TrainEnv: Send {
     fn snapshot(&self) -> Result<Vec<u8>, SampleError>;
     /// Restores [`TrainEnv::snapshot`] bytes.
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError>;
+    /// The whole state as one sample, for a centralised critic. Envs without one say so.
+    fn global_state(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        Err(SampleError::NoGlobalState)
+    }
     /// Whether a step costs enough to be worth a thread hand-off (microseconds, as a physics
     /// world does); cheap envs are stepped in order on one thread. Results are the same.
     fn heavy(&self) -> bool {
@@ -139,6 +146,10 @@ impl TrainEnv for SwarmTrainEnv {
     fn reset(&mut self) -> Result<(), SampleError> {
         Ok(self.env.reset()?)
     }
+    fn global_state(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        let w = self.env.world();
+        Ok(crate::sim::observe::global_state(w.agents(), w.objects(), self.observe)?)
+    }
     fn snapshot(&self) -> Result<Vec<u8>, SampleError> {
         Ok(self.env.snapshot()?)
     }
@@ -179,6 +190,10 @@ impl TrainEnv for PendulumTrainEnv {
     fn heavy(&self) -> bool {
         false
     }
+    fn global_state(&mut self) -> Result<NetworkInput<f32>, SampleError> {
+        // one agent: its observation is the whole state
+        self.observe()
+    }
 }
 
 /// One environment with the bookkeeping that survives across batches (and checkpoints).
@@ -218,13 +233,17 @@ pub fn choose_recorded<R: Rng + ?Sized>(n: usize, k: usize, rng: &mut R) -> Vec<
 pub struct Batch {
     /// Observations (one sample per recorded agent and step).
     pub obs: NetworkInput<f32>,
+    /// With a centralised critic: the global state of every env step (one sample each), and
+    /// for every sample the index of its step's state.
+    pub states: Option<(NetworkInput<f32>, Vec<usize>)>,
     /// Actions taken, `[n, act_dim]`.
     pub actions: Array2<f64>,
     /// Rewards.
     pub rewards: Vec<f64>,
     /// Trajectory links; `Bootstrap` carries an index into `bootstrap_obs` here.
     pub links: Vec<Next<usize>>,
-    /// Observations whose values bootstrap cut trajectories.
+    /// Observations (global states with a centralised critic) whose values bootstrap cut
+    /// trajectories.
     pub bootstrap_obs: Option<NetworkInput<f32>>,
     /// Returns of the episodes that ended during the batch.
     pub episode_returns: Vec<f64>,
@@ -252,18 +271,20 @@ impl Batch {
 
 /// Steps every slot `steps` times with actions sampled from `policy` (noise from `rng`, drawn
 /// in sample order, so results do not depend on the thread count), recording at most
-/// `record` agents per episode.
+/// `record` agents per episode; with `central`, also every step's global state.
 pub fn collect(
     slots: &mut [Slot],
     policy: &GaussianPolicy<f32>,
     steps: usize,
     record: usize,
     time_limit: TimeLimit,
+    central: bool,
     rng: &mut impl Rng,
 ) -> Result<Batch, SampleError> {
     let act_dim = policy.act_dim();
     let mut parts: Vec<NetworkInput<f32>> = Vec::with_capacity(steps * slots.len());
     let mut boot_parts: Vec<NetworkInput<f32>> = Vec::new();
+    let (mut states, mut state_of): (Vec<NetworkInput<f32>>, Vec<usize>) = (Vec::new(), Vec::new());
     let mut n_boot = 0usize;
     let (mut actions, mut rewards, mut links) = (Vec::new(), Vec::new(), Vec::new());
     let mut last: Vec<Vec<Option<usize>>> = slots.iter().map(|s| vec![None; s.state.recorded.len()]).collect();
@@ -272,13 +293,14 @@ pub fn collect(
     let mut env_actions: Vec<Vec<f32>> = vec![Vec::new(); slots.len()];
     let parallel = slots.iter().any(|s| s.env.heavy());
 
-    // cuts every recorded trajectory of slot e at its last sample
+    // cuts every recorded trajectory of slot e at its last sample (a centralised critic's one
+    // bootstrap state serves every agent)
     let cut =
         |e: usize, last: &mut [Vec<Option<usize>>], links: &mut Vec<Next<usize>>, boot: Option<&NetworkInput<f32>>, n_boot: &mut usize| {
             for (k, l) in last[e].iter_mut().enumerate() {
                 if let Some(i) = l.take() {
                     links[i] = match boot {
-                        Some(_) => Next::Bootstrap(*n_boot + k),
+                        Some(_) => Next::Bootstrap(*n_boot + if central { 0 } else { k }),
                         None => Next::Terminal,
                     };
                 }
@@ -290,6 +312,12 @@ pub fn collect(
 
     for _ in 0..steps {
         let obs: Vec<NetworkInput<f32>> = step_all(slots, parallel, |_, s| s.env.observe())?;
+        if central {
+            for slot in slots.iter_mut() {
+                state_of.extend(std::iter::repeat_n(states.len(), slot.state.recorded.len()));
+                states.push(slot.env.global_state()?);
+            }
+        }
         let all = NetworkInput::concat(&obs.iter().collect::<Vec<_>>())?;
         let dist = policy.dist_from_output(policy.net().forward_with(&all, &mut ws)?);
         let mut row = 0;
@@ -332,7 +360,7 @@ pub fn collect(
                     final_pair_distances.push(d);
                 }
                 let boot = match time_limit {
-                    TimeLimit::Bootstrap => Some(slots[e].env.observe()?.select(&slots[e].state.recorded)?),
+                    TimeLimit::Bootstrap => Some(bootstrap_input(slots[e].env.as_mut(), &slots[e].state.recorded, central)?),
                     TimeLimit::Terminal => None,
                 };
                 cut(e, &mut last, &mut links, boot.as_ref(), &mut n_boot);
@@ -347,7 +375,7 @@ pub fn collect(
     // the batch ends mid-episode: bootstrap every open trajectory from its current state
     for e in 0..slots.len() {
         if last[e].iter().any(|l| l.is_some()) {
-            let boot = slots[e].env.observe()?.select(&slots[e].state.recorded)?;
+            let boot = bootstrap_input(slots[e].env.as_mut(), &slots[e].state.recorded, central)?;
             cut(e, &mut last, &mut links, Some(&boot), &mut n_boot);
             boot_parts.push(boot);
         }
@@ -355,8 +383,10 @@ pub fn collect(
     let obs = NetworkInput::concat(&parts.iter().collect::<Vec<_>>())?;
     let n = rewards.len();
     let bootstrap_obs = if boot_parts.is_empty() { None } else { Some(NetworkInput::concat(&boot_parts.iter().collect::<Vec<_>>())?) };
+    let states = if central { Some((NetworkInput::concat(&states.iter().collect::<Vec<_>>())?, state_of)) } else { None };
     Ok(Batch {
         obs,
+        states,
         actions: Array2::from_shape_vec((n, act_dim), actions).expect("act_dim per sample"),
         rewards,
         links,
@@ -366,4 +396,14 @@ pub fn collect(
         final_pair_distances,
         env_steps: steps * slots.len(),
     })
+}
+
+/// What a cut trajectory bootstraps from: the recorded agents' observations, or the env's
+/// global state for a centralised critic.
+fn bootstrap_input(env: &mut dyn TrainEnv, recorded: &[usize], central: bool) -> Result<NetworkInput<f32>, SampleError> {
+    if central {
+        env.global_state()
+    } else {
+        Ok(env.observe()?.select(recorded)?)
+    }
 }

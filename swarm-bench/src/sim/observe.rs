@@ -6,7 +6,8 @@
 //!   matter (segregation);
 //! - proprioception in world coordinates: `x, y, sin θi, cos θi` (+ `v, w`).
 //!
-//! [`flat_padded`] gives the original's fixed-size layout for the MLP baseline.
+//! [`flat_padded`] gives the original's fixed-size layout for the MLP baseline, and
+//! [`global_state`] the whole world in its own frame for a centralised critic.
 //!
 //! No trigonometry per pair: the offset rotated into the agent's frame and divided by `r` is
 //! the bearing's cosine and sine, and angle differences follow from each body's sin and cos.
@@ -39,6 +40,18 @@ impl ObserveConfig {
             7
         } else {
             5
+        }
+    }
+    /// Width of an agent row of the global state: `x, y, sin θ, cos θ` (+ `v, w`).
+    pub fn global_agent_dim(&self) -> usize {
+        self.proprio_dim()
+    }
+    /// Width of an object row of the global state: `x, y, sin θ, cos θ` (+ the one-hot type).
+    pub fn global_object_dim(&self) -> usize {
+        if self.object_types {
+            6
+        } else {
+            4
         }
     }
     /// Width of the proprioception.
@@ -134,6 +147,40 @@ impl Observer {
         let flat = Array2::from_shape_vec((agents.len(), cfg.proprio_dim()), self.proprio.clone()).expect("whole rows");
         NetworkInput::new(vec![("agents", self.agents.build()?), ("objects", self.objects.build()?)], Some(flat))
     }
+}
+
+/// The whole state as one sample for a centralised critic: the set of all agents and the set
+/// of all objects, each row `x, y, sin θ, cos θ` in the world frame (agents add `v, w` for
+/// double integrators, objects the one-hot type when types are observed).
+///
+/// ```
+/// use swarm_bench::sim::observe::{global_state, ObserveConfig};
+/// use swarm_bench::sim::world::{AgentState, Pose};
+/// let agents = [AgentState { pose: Pose { x: 0.1, y: -0.2, theta: 0.0 }, v: 0.0, w: 0.0 }; 3];
+/// let s = global_state(&agents, &[], ObserveConfig::default())?;
+/// assert_eq!((s.batch_size(), s.sets()[0].n_rows(), s.sets()[1].n_rows()), (1, 3, 0));
+/// assert_eq!(s.sets()[0].set(0).row(0).to_vec(), vec![0.1, -0.2, 0.0, 1.0]);
+/// # Ok::<(), dme::Error>(())
+/// ```
+pub fn global_state(agents: &[AgentState], objects: &[ObjectState], config: ObserveConfig) -> dme::Result<NetworkInput<f32>> {
+    let mut a = Vec::with_capacity(agents.len() * config.global_agent_dim());
+    for st in agents {
+        a.extend_from_slice(&[st.pose.x, st.pose.y, st.pose.theta.sin(), st.pose.theta.cos()]);
+        if config.velocities {
+            a.extend_from_slice(&[st.v, st.w]);
+        }
+    }
+    let mut o = Vec::with_capacity(objects.len() * config.global_object_dim());
+    for ob in objects {
+        o.extend_from_slice(&[ob.pose.x, ob.pose.y, ob.pose.theta.sin(), ob.pose.theta.cos()]);
+        if config.object_types {
+            o.extend_from_slice(if ob.spec.kind % 2 == 0 { &[1.0, 0.0] } else { &[0.0, 1.0] });
+        }
+    }
+    let rows = |data: Vec<f32>, dim: usize| Array2::from_shape_vec((data.len() / dim, dim), data).expect("whole rows");
+    let agents_set = dme::SetBatch::new(rows(a, config.global_agent_dim()), vec![0, agents.len()])?;
+    let objects_set = dme::SetBatch::new(rows(o, config.global_object_dim()), vec![0, objects.len()])?;
+    NetworkInput::new(vec![("agents", agents_set), ("objects", objects_set)], None)
 }
 
 /// The agent set of one observation, for tests and inspection.

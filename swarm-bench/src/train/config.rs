@@ -42,6 +42,18 @@ pub enum Architecture {
     Mlp,
 }
 
+/// What the value function sees.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Critic {
+    /// The agent's own observation, through the policy's architecture (the original code).
+    Local,
+    /// The global state: all agents and all objects as two sets in the world frame through
+    /// their own M-embeddings, one value per env step (the paper's text). Every agent gets the
+    /// global reward, so a value of the whole state can explain it.
+    Central,
+}
+
 /// `[network]`: policy and value networks (the same architecture, separate weights).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -71,6 +83,9 @@ pub struct NetworkConfig {
     pub init_log_std: f64,
     /// Initial softmax temperatures: `"uniform(0, 10)"`.
     pub beta_init: BetaInit,
+    /// The value function's input: `"local"` (the agent's observation, the original code) or
+    /// `"central"` (the global state). Default `"local"`.
+    pub critic: Critic,
 }
 
 impl Default for NetworkConfig {
@@ -87,6 +102,7 @@ impl Default for NetworkConfig {
             log_std: LogStd::State,
             init_log_std: 0.0,
             beta_init: BetaInit::default(),
+            critic: Critic::Local,
         }
     }
 }

@@ -21,7 +21,7 @@ mod models;
 mod run;
 mod trainer;
 
-pub use config::{Architecture, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams};
+pub use config::{Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams};
 pub use eval::{
     compare, evaluate, load_run, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, LEARNED_RATIO,
 };

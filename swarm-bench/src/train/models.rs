@@ -2,15 +2,32 @@
 //! sets plus proprioception for DME policies, or the flat padded observation through an MLP;
 //! the policy's `[mean | log_std]` head and the value function's single output.
 
-use super::{Architecture, TrainError, TrainParams};
+use super::{Architecture, Critic, TrainError, TrainParams};
 use crate::rl::policy::LogStd;
 use crate::rl::rollout::SwarmTrainEnv;
 use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, SetNetworkSpec};
 
 impl TrainParams {
-    fn spec(&self, output_dim: usize, output_init: Init) -> Result<SetNetworkSpec, TrainError> {
+    fn spec(&self, output_dim: usize, output_init: Init, is_value: bool) -> Result<SetNetworkSpec, TrainError> {
         let n = &self.network;
+        // mean and softmax features use leaky ReLU (slope 0.2), max uses ReLU
+        let embedding = |name: &str, dim: usize, pooling: Vec<Pooling>| {
+            let act = if pooling.iter().all(|p| *p == Pooling::Max) { Activation::Relu } else { Activation::LEAKY_RELU };
+            EmbeddingSpec::new(name, dim, n.phi.clone(), pooling).with_activation(act).with_beta_init(n.beta_init)
+        };
         let mut spec = match (self.network.architecture, &self.env.scenario) {
+            (_, Some(s)) if is_value && n.critic == Critic::Central => {
+                // the global state: agents and objects in the world frame, no proprioception
+                let observe = s.observe_config()?;
+                SetNetworkSpec {
+                    sets: vec![
+                        embedding("agents", observe.global_agent_dim(), n.agents_pooling.clone()),
+                        embedding("objects", observe.global_object_dim(), n.objects_pooling.clone()),
+                    ],
+                    flat: None,
+                    head: Some(HeadSpec { activation: Activation::LEAKY_RELU, ..HeadSpec::new(n.head.clone(), 1) }),
+                }
+            }
             (Architecture::Mlp, scenario) => {
                 let input = match scenario {
                     Some(s) => SwarmTrainEnv::flat_dim(s)?,
@@ -25,11 +42,6 @@ impl TrainParams {
             }
             (Architecture::Dme, Some(s)) => {
                 let observe = s.observe_config()?;
-                // mean and softmax features use leaky ReLU (slope 0.2), max uses ReLU
-                let embedding = |name: &str, dim: usize, pooling: Vec<Pooling>| {
-                    let act = if pooling.iter().all(|p| *p == Pooling::Max) { Activation::Relu } else { Activation::LEAKY_RELU };
-                    EmbeddingSpec::new(name, dim, n.phi.clone(), pooling).with_activation(act).with_beta_init(n.beta_init)
-                };
                 SetNetworkSpec {
                     sets: vec![
                         embedding("agents", observe.agent_dim(), n.agents_pooling.clone()),
@@ -53,11 +65,13 @@ impl TrainParams {
             LogStd::State => 2 * self.act_dim(),
             LogStd::Free => self.act_dim(),
         };
-        self.spec(out, Init::NormalizedColumns(0.01))
+        self.spec(out, Init::NormalizedColumns(0.01), false)
     }
 
-    /// The value network's spec: the same architecture with one output, last layer scaled 0.1.
+    /// The value network's spec: the same architecture with one output, last layer scaled 0.1;
+    /// with `critic = "central"` on a swarm, M-embeddings of the global state's two sets
+    /// (Pendulum's one agent sees the whole state already).
     pub fn value_spec(&self) -> Result<SetNetworkSpec, TrainError> {
-        self.spec(1, Init::NormalizedColumns(0.1))
+        self.spec(1, Init::NormalizedColumns(0.1), true)
     }
 }

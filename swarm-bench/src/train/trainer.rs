@@ -3,7 +3,7 @@
 //! value fit, then the log row.
 
 use super::log::{beta_summary, mean_std_min_max};
-use super::{IterationLog, TrainConfig, TrainError};
+use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::gae::{explained_variance, gae};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
@@ -82,20 +82,46 @@ impl Trainer {
         let mut times = [0.0; 6];
         let mut fault: Option<String> = None;
 
-        let batch =
-            collect(&mut self.slots, &self.policy, self.config.steps_per_env, self.config.record_agents, cfg.time_limit, &mut self.rng)?;
+        let central = self.config.network.critic == Critic::Central;
+        let (steps, record) = (self.config.steps_per_env, self.config.record_agents);
+        let batch = collect(&mut self.slots, &self.policy, steps, record, cfg.time_limit, central, &mut self.rng)?;
         times[0] = start.elapsed().as_secs_f64();
         self.env_steps += batch.env_steps as u64;
 
         let t = Instant::now();
         let mut ws = Workspace::new();
-        let values: Vec<f64> = self.value.forward_with(&batch.obs, &mut ws)?.iter().map(|v| *v as f64).collect();
+        // a centralised critic values each env step's global state once; its agents share it
+        let (value_input, state_of) = match &batch.states {
+            Some((states, of)) => (states, Some(of)),
+            None => (&batch.obs, None),
+        };
+        let input_values: Vec<f64> = self.value.forward_with(value_input, &mut ws)?.iter().map(|v| *v as f64).collect();
+        let values: Vec<f64> = match state_of {
+            Some(of) => of.iter().map(|&k| input_values[k]).collect(),
+            None => input_values,
+        };
         let boot: Vec<f64> = match &batch.bootstrap_obs {
             Some(b) => self.value.forward_with(b, &mut ws)?.iter().map(|v| *v as f64).collect(),
             None => vec![],
         };
         let (adv, ret) = gae(&batch.rewards, &values, &batch.resolve(&boot), cfg.gamma, cfg.lambda)?;
         let ev = explained_variance(&values, &ret);
+        let (fit_input, fit_targets) = match state_of {
+            // the agents of one step share rewards, values and cuts, so their λ-returns agree
+            Some(of) => {
+                let mut targets = vec![f64::NAN; value_input.batch_size()];
+                for (&k, &r) in of.iter().zip(&ret) {
+                    targets[k] = r;
+                }
+                let kept: Vec<usize> = (0..targets.len()).filter(|&k| !targets[k].is_nan()).collect();
+                if kept.len() == targets.len() {
+                    (std::borrow::Cow::Borrowed(value_input), targets)
+                } else {
+                    (std::borrow::Cow::Owned(value_input.select(&kept)?), kept.iter().map(|&k| targets[k]).collect())
+                }
+            }
+            None => (std::borrow::Cow::Borrowed(&batch.obs), ret.clone()),
+        };
         times[1] = t.elapsed().as_secs_f64();
 
         let finite = adv.iter().chain(&ret).all(|x| x.is_finite());
@@ -115,7 +141,7 @@ impl Trainer {
                 || {
                     let t = Instant::now();
                     let saved = (value.params().to_vec(), adam.clone());
-                    let fit = fit_value(value, adam, &batch.obs, &ret, &cfg, rng);
+                    let fit = fit_value(value, adam, &fit_input, &fit_targets, &cfg, rng);
                     (fit, saved, t.elapsed().as_secs_f64())
                 },
             );
