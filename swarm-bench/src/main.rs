@@ -11,7 +11,7 @@ use swarm_bench::sim::bench::random_actions;
 use swarm_bench::sim::env::Env;
 use swarm_bench::sim::scenario::Scenario;
 use swarm_bench::sim::trace::write_rollout;
-use swarm_bench::train::{evaluate, load_run, run, with_counts, EvalPolicy, RunOptions, SwarmActor, TrainConfig, Trainer};
+use swarm_bench::train::{compare, evaluate, load_run, run, with_counts, EvalPolicy, RunOptions, SwarmActor, TrainConfig, Trainer};
 
 const REFERENCE: &str = include_str!("../../configs/reference.toml");
 
@@ -50,6 +50,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Episodes of the final evaluation against the random policy (0: none).
+        #[arg(long, default_value_t = 20)]
+        eval_episodes: usize,
     },
     /// Draws one column of runs' logs against the iteration as an SVG (learning curves).
     Plot {
@@ -392,6 +395,7 @@ fn train(
     out: Option<PathBuf>,
     resume: Option<PathBuf>,
     quiet: bool,
+    eval_episodes: usize,
 ) -> Result<Outcome, Box<dyn std::error::Error>> {
     let (trainer, dir) = match (resume, config, out) {
         (Some(dir), _, _) => (Trainer::resume(&dir, &set)?, dir),
@@ -424,7 +428,43 @@ fn train(
         last.and_then(|l| l.return_mean).map_or("-".into(), |r| format!("{r:.4}")),
         dir.join("checkpoint").display()
     );
-    Ok(if summary.interrupted { Outcome::Interrupted } else { Outcome::Done })
+    if summary.interrupted {
+        return Ok(Outcome::Interrupted);
+    }
+    if eval_episodes > 0 {
+        show_what_it_learned(&dir, eval_episodes)?;
+    }
+    Ok(Outcome::Done)
+}
+
+/// The end of a finished run: the trained policy and the random one on the same episodes
+/// (printed and written as `eval.json`), the learning curve (`curve.svg`) and, for swarms, an
+/// episode of the trained policy (`episode.gif`).
+fn show_what_it_learned(dir: &std::path::Path, episodes: usize) -> Result<(), Box<dyn std::error::Error>> {
+    const EVAL_SEED: u64 = 1000;
+    let (config, policy) = load_run(dir)?;
+    let t = Instant::now();
+    let c = compare(&config, &policy, episodes, EVAL_SEED)?;
+    let eval_path = dir.join("eval.json");
+    swarm_bench::store::write_atomic(&eval_path, serde_json::to_string_pretty(&c)?.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", eval_path.display()))?;
+    eprintln!("evaluated on {episodes} episodes (seed {EVAL_SEED}) in {:.1} s: {}", t.elapsed().as_secs_f64(), c.summary());
+    let (column, baseline) = match c.random.mean_final_pair_distance {
+        Some(d) => ("final_pair_distance", d),
+        None => ("return_mean", c.random.mean_return),
+    };
+    let curve = dir.join("curve.svg");
+    let title = format!("{column} of the training episodes");
+    swarm_bench::viz::plot::plot_runs(&[dir.to_path_buf()], column, Some((baseline, "random policy (eval)")), &title, &curve)?;
+    let mut wrote = vec![eval_path, curve];
+    if let Some(s) = config.env.scenario.clone() {
+        let gif = dir.join("episode.gif");
+        let actor = SwarmActor::new(&config, policy)?;
+        render(s, Some(actor), Policy::Random, [0.0, 0.0], None, 4, 300, Some(EVAL_SEED), gif.clone(), None)?;
+        wrote.push(gif);
+    }
+    eprintln!("wrote {}", wrote.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+    Ok(())
 }
 
 fn eval(
@@ -492,7 +532,7 @@ fn main() -> std::process::ExitCode {
                 .map_err(Into::into)
                 .map(|()| eprintln!("wrote {}", out.display())),
         ),
-        Command::Train { config, set, out, resume, quiet } => train(config, set, out, resume, quiet),
+        Command::Train { config, set, out, resume, quiet, eval_episodes } => train(config, set, out, resume, quiet, eval_episodes),
         Command::Eval { run, agents, objects, episodes, seed, random } => done(eval(run, agents, objects, episodes, seed, random)),
         Command::Experiment(cmd) => experiment(cmd),
         Command::BenchEnv { scenario, steps, envs, agents } => done(load(&scenario).and_then(|mut s| {

@@ -289,8 +289,6 @@ pub fn collect(
     let (mut actions, mut rewards, mut links) = (Vec::new(), Vec::new(), Vec::new());
     let mut last: Vec<Vec<Option<usize>>> = slots.iter().map(|s| vec![None; s.state.recorded.len()]).collect();
     let (mut episode_returns, mut episode_lengths, mut final_pair_distances) = (Vec::new(), Vec::new(), Vec::new());
-    let mut ws = Workspace::new();
-    let mut env_actions: Vec<Vec<f32>> = vec![Vec::new(); slots.len()];
     let parallel = slots.iter().any(|s| s.env.heavy());
 
     // cuts every recorded trajectory of slot e at its last sample (a centralised critic's one
@@ -310,40 +308,53 @@ pub fn collect(
             }
         };
 
+    let workspaces: Vec<std::sync::Mutex<Workspace<f32>>> = slots.iter().map(|_| std::sync::Mutex::new(Workspace::new())).collect();
+    let mut noise: Vec<f64> = Vec::new();
+    let mut noise_at: Vec<usize> = Vec::with_capacity(slots.len() + 1);
     for _ in 0..steps {
-        let obs: Vec<NetworkInput<f32>> = step_all(slots, parallel, |_, s| s.env.observe())?;
-        if central {
-            for slot in slots.iter_mut() {
-                state_of.extend(std::iter::repeat_n(states.len(), slot.state.recorded.len()));
-                states.push(slot.env.global_state()?);
-            }
+        // the action noise of every agent, drawn in sample order before the parallel stage, so
+        // that results do not depend on the thread count
+        noise.clear();
+        noise_at.clear();
+        for slot in slots.iter() {
+            noise_at.push(noise.len());
+            noise.extend((0..slot.env.n_agents() * act_dim).map(|_| rng.sample::<f64, _>(StandardNormal)));
         }
-        let all = NetworkInput::concat(&obs.iter().collect::<Vec<_>>())?;
-        let dist = policy.dist_from_output(policy.net().forward_with(&all, &mut ws)?);
-        let mut row = 0;
-        for (e, slot) in slots.iter().enumerate() {
-            let n = obs[e].batch_size();
-            let a = &mut env_actions[e];
-            a.clear();
-            for i in 0..n {
-                for d in 0..act_dim {
-                    let eps: f64 = rng.sample(StandardNormal);
-                    a.push((dist.mean[[row + i, d]] + dist.log_std[[row + i, d]].exp() * eps) as f32);
-                }
-            }
+        noise_at.push(noise.len());
+        // each env observes, acts with the policy and steps in one task: one hand-off per step
+        let stepped: Vec<Stepped> = step_all(slots, parallel, |e, s| -> Result<Stepped, SampleError> {
+            let obs = s.env.observe()?;
+            let state = if central { Some(s.env.global_state()?) } else { None };
+            let mut ws = workspaces[e].lock().expect("one task per env");
+            let dist = policy.dist_from_output(policy.net().forward_with(&obs, &mut ws)?);
+            let eps = &noise[noise_at[e]..noise_at[e + 1]];
+            let actions: Vec<f32> = (0..obs.batch_size() * act_dim)
+                .map(|k| {
+                    let (i, d) = (k / act_dim, k % act_dim);
+                    (dist.mean[[i, d]] + dist.log_std[[i, d]].exp() * eps[k]) as f32
+                })
+                .collect();
+            let feedback = s.env.step(&actions)?;
+            Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
+        })?;
+        let feedback: Vec<Feedback> = stepped.iter().map(|st| st.feedback).collect();
+        for (e, st) in stepped.into_iter().enumerate() {
+            let slot = &slots[e];
             for (k, &agent) in slot.state.recorded.iter().enumerate() {
                 let idx = rewards.len();
                 if let Some(prev) = last[e][k].replace(idx) {
                     links[prev] = Next::Sample(idx);
                 }
-                actions.extend(a[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
+                actions.extend(st.actions[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
                 rewards.push(0.0);
                 links.push(Next::Terminal);
             }
-            parts.push(obs[e].select(&slot.state.recorded)?);
-            row += n;
+            if let Some(g) = st.state {
+                state_of.extend(std::iter::repeat_n(states.len(), slot.state.recorded.len()));
+                states.push(g);
+            }
+            parts.push(st.recorded);
         }
-        let feedback: Vec<Feedback> = step_all(slots, parallel, |e, s| s.env.step(&env_actions[e]))?;
         let step_base = rewards.len() - slots.iter().map(|s| s.state.recorded.len()).sum::<usize>();
         let mut r0 = step_base;
         for (e, fb) in feedback.iter().enumerate() {
@@ -396,6 +407,15 @@ pub fn collect(
         final_pair_distances,
         env_steps: steps * slots.len(),
     })
+}
+
+/// What one env's step in [`collect`] gives back: the recorded agents' observations, the global
+/// state (centralised critic), every agent's action and the env's feedback.
+struct Stepped {
+    recorded: NetworkInput<f32>,
+    state: Option<NetworkInput<f32>>,
+    actions: Vec<f32>,
+    feedback: Feedback,
 }
 
 /// What a cut trajectory bootstraps from: the recorded agents' observations, or the env's
