@@ -300,6 +300,8 @@ fn a_centralised_critic_sees_one_global_state_per_env_step() {
     assert_eq!(boot.batch_size(), 4, "two envs x (time limit + batch end)");
     assert_eq!(b.links[19 * 4], b.links[19 * 4 + 1], "agents of a step share the bootstrap state");
     assert!(matches!(b.links[19 * 4], Next::Bootstrap(0)));
+    let first = trainer.iterate().unwrap();
+    assert!(first.value_loss.is_nan(), "the first batch's value fit finishes in the next iteration");
     let log = trainer.iterate().unwrap();
     assert!(log.value_loss.is_finite() && log.explained_variance.is_finite(), "{log:?}");
 }
@@ -354,8 +356,8 @@ fn checkpoints_of_another_state_format_are_refused() {
     run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
-    assert_eq!(bytes[0], 3, "format 3 as one varint byte");
-    for (version, word) in [(1u8, "an older"), (2, "an older"), (4, "a newer")] {
+    assert_eq!(bytes[0], 4, "format 4 as one varint byte");
+    for (version, word) in [(1u8, "an older"), (3, "an older"), (5, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();
@@ -407,4 +409,26 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     let t = Trainer::new(dme.clone()).unwrap();
     let bigger = with_counts(&dme, Some(7), Some(1)).unwrap();
     assert!(evaluate(&bigger, EvalPolicy::Deterministic(t.policy()), 1, 5).unwrap().mean_return.is_finite());
+}
+
+/// The value fit runs on its own thread beside the policy step and the next sampling; when it
+/// is waited for changes nothing: waiting right after every iteration (as a checkpoint does)
+/// gives the parameters and logs of letting it finish during the next sampling.
+#[test]
+fn when_the_value_fit_is_waited_for_changes_no_result() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let (mut eager, mut overlapped) = (Trainer::new(config.clone()).unwrap(), Trainer::new(config).unwrap());
+    let mut logs = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        let l = eager.iterate().unwrap();
+        eager.finish_value_fit().unwrap();
+        logs.0.push((l.return_mean, l.kl, l.value_loss.to_bits(), l.explained_variance.to_bits()));
+        let l = overlapped.iterate().unwrap();
+        logs.1.push((l.return_mean, l.kl, l.value_loss.to_bits(), l.explained_variance.to_bits()));
+    }
+    overlapped.finish_value_fit().unwrap();
+    assert_eq!(logs.0, logs.1);
+    let bits = |t: &Trainer| t.value().params().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&eager), bits(&overlapped));
+    assert_eq!(eager.policy().params(), overlapped.policy().params());
 }

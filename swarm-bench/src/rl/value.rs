@@ -18,18 +18,41 @@ pub fn fit_value<F: Scalar, R: Rng + ?Sized>(
     cfg: &TrpoConfig,
     rng: &mut R,
 ) -> Result<f64, TrpoError> {
+    let orders = shuffled_orders(obs.batch_size(), cfg.value_epochs, rng);
+    fit_value_in_order(value, adam, obs, targets, cfg, &orders)
+}
+
+/// The sample order of every epoch of a value fit: Fisher-Yates with the trainer's stream, each
+/// epoch shuffling the previous one's order (the same seed gives the same minibatches). Drawn
+/// before the fit, so that the fit can run beside other work that draws from the stream.
+pub fn shuffled_orders<R: Rng + ?Sized>(n: usize, epochs: usize, rng: &mut R) -> Vec<Vec<usize>> {
+    let mut order: Vec<usize> = (0..n).collect();
+    (0..epochs)
+        .map(|_| {
+            for i in (1..n).rev() {
+                order.swap(i, rng.random_range(0..=i));
+            }
+            order.clone()
+        })
+        .collect()
+}
+
+/// [`fit_value`] with the epochs' sample orders given ([`shuffled_orders`]).
+pub fn fit_value_in_order<F: Scalar>(
+    value: &mut SetNetwork<F>,
+    adam: &mut Adam,
+    obs: &NetworkInput<F>,
+    targets: &[f64],
+    cfg: &TrpoConfig,
+    orders: &[Vec<usize>],
+) -> Result<f64, TrpoError> {
     let n = obs.batch_size();
-    if targets.len() != n || value.output_dim() != 1 {
+    if targets.len() != n || value.output_dim() != 1 || orders.iter().any(|o| o.len() != n) {
         return Err(TrpoError::Batch(format!("{n} observations, {} targets, value output {}", targets.len(), value.output_dim())));
     }
-    let mut order: Vec<usize> = (0..n).collect();
     let mut grad = vec![F::zero(); value.num_params()];
     let (mut loss_sum, mut batches) = (0.0, 0usize);
-    for _ in 0..cfg.value_epochs {
-        // Fisher-Yates with the trainer's stream: the same seed gives the same minibatches
-        for i in (1..n).rev() {
-            order.swap(i, rng.random_range(0..=i));
-        }
+    for order in orders {
         for chunk in order.chunks(cfg.value_minibatch) {
             let mb = obs.select(chunk)?;
             let tape = value.forward_tape(&mb)?;

@@ -11,9 +11,10 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The version of `state.bin`'s layout. Older versions are refused: version 1 (swarm-bench
-/// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage, and
-/// a run resumed from either would not continue as it started.
-pub const STATE_FORMAT: u32 = 3;
+/// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage,
+/// version 3 no record of the value fit that runs beside the next sampling; a run resumed from
+/// any of them would not continue as it started.
+pub const STATE_FORMAT: u32 = 4;
 
 /// The trainer's state in a checkpoint (beside the two safetensors files). `format` comes
 /// first, so any version's file can be told apart before the rest is read.
@@ -28,13 +29,16 @@ pub(super) struct TrainerState {
     rng: ChaCha8Rng,
     adam: Adam,
     slots: Vec<(Vec<u8>, SlotState)>,
+    fit_report: Option<super::trainer::FitReport>,
 }
 
 impl Trainer {
     /// Writes a checkpoint into `dir/checkpoint/` (policy.safetensors, value.safetensors,
     /// state.bin) atomically: the files go into a fresh folder that then replaces the old one,
     /// so a crash leaves the previous checkpoint whole (as `checkpoint/` or `checkpoint.old/`).
-    pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+    /// The running value fit is waited for first.
+    pub fn save_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
+        self.finish_value_fit()?;
         let tmp = dir.join("checkpoint.tmp");
         let cur = dir.join("checkpoint");
         let old = dir.join("checkpoint.old");
@@ -53,6 +57,7 @@ impl Trainer {
             rng: self.rng.clone(),
             adam: self.adam.clone(),
             slots,
+            fit_report: self.fit_report.clone(),
         };
         let files: [(&str, Vec<u8>); 3] = [
             ("policy.safetensors", self.policy.to_safetensors()?),
@@ -140,6 +145,7 @@ impl Trainer {
         t.env_steps = state.env_steps;
         t.failures = state.failures;
         t.wall = state.wall;
+        t.fit_report = state.fit_report;
         Ok(t)
     }
 }

@@ -40,12 +40,14 @@ pub struct IterationLog {
     pub line_search_steps: usize,
     /// Why the step was rejected (empty when accepted).
     pub rejected: String,
-    /// Mean minibatch loss of the value fit.
+    /// Mean minibatch loss of the value fit that finished in this iteration (the previous
+    /// batch's: it runs beside this iteration's sampling); NaN when none did.
     pub value_loss: f64,
     /// Per softmax embedding: `(column prefix, min, median, max)` of its temperatures.
     pub betas: Vec<(String, f64, f64, f64)>,
-    /// Seconds: sampling, values + GAE, gradient, FVP + CG, line search, value fit (the value
-    /// fit runs beside the gradient, FVP/CG and line search, so the parts overlap).
+    /// Seconds: sampling, values + GAE, gradient, FVP + CG, line search, and the value fit that
+    /// finished in this iteration (it runs on its own thread beside the previous policy step and
+    /// this sampling, so the parts overlap).
     pub times: [f64; 6],
     /// Seconds of training so far (across resumes).
     pub wall_time: f64,

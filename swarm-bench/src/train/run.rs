@@ -86,6 +86,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
     if interrupted || !trainer.iteration.is_multiple_of(trainer.config.checkpoint_every) {
         trainer.save_checkpoint(out)?;
     }
+    trainer.finish_value_fit()?;
     for (name, bytes) in [("policy.safetensors", trainer.policy.to_safetensors()?), ("value.safetensors", trainer.value.to_safetensors()?)]
     {
         let p = out.join(name);

@@ -1,6 +1,8 @@
-//! One TRPO iteration, top to bottom: sample a batch from every env, values and GAE, the
-//! policy step (gradient, conjugate gradient on Fisher-vector products, line search) beside the
-//! value fit, then the log row.
+//! One TRPO iteration, top to bottom: sample a batch from every env (while the previous batch's
+//! value fit finishes on its own thread), values and GAE, the value fit started on its thread,
+//! the policy step (gradient, conjugate gradient on Fisher-vector products, line search), then
+//! the log row. Running the fit beside the policy step and the next sampling changes no result:
+//! it starts from the same values and draws its minibatches where it would have in line.
 
 use super::log::{beta_summary, mean_std_min_max};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
@@ -8,7 +10,7 @@ use crate::rl::gae::{explained_variance, gae};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
 use crate::rl::trpo::{policy_step, Rejection, TrpoError};
-use crate::rl::value::fit_value;
+use crate::rl::value::{fit_value_in_order, shuffled_orders};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
 use dme::{SetNetwork, Workspace};
@@ -28,6 +30,24 @@ pub struct Trainer {
     pub(super) env_steps: u64,
     pub(super) failures: usize,
     pub(super) wall: f64,
+    /// The value fit of the last batch, running on its own thread.
+    pending_fit: Option<std::thread::JoinHandle<FitOutcome>>,
+    /// The last finished value fit, for the next log row.
+    pub(super) fit_report: Option<FitReport>,
+}
+
+/// What the value-fit thread hands back: the fitted network, Adam, the mean loss, seconds.
+type FitOutcome = (SetNetwork<f32>, Adam, Result<f64, TrpoError>, f64);
+
+/// A finished value fit, logged in the row of the iteration it finished in (the next one).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(super) struct FitReport {
+    /// Mean minibatch loss (`None`: the fit was rejected and undone).
+    pub loss: Option<f64>,
+    /// Why it was rejected.
+    pub fault: Option<String>,
+    /// Its duration.
+    pub seconds: f64,
 }
 
 impl Trainer {
@@ -53,7 +73,20 @@ impl Trainer {
                 Slot { env, state: SlotState { recorded, ..SlotState::default() } }
             })
             .collect();
-        Ok(Trainer { config, policy, value, adam, rng, slots, iteration: 0, env_steps: 0, failures: 0, wall: 0.0 })
+        Ok(Trainer {
+            config,
+            policy,
+            value,
+            adam,
+            rng,
+            slots,
+            iteration: 0,
+            env_steps: 0,
+            failures: 0,
+            wall: 0.0,
+            pending_fit: None,
+            fit_report: None,
+        })
     }
 
     /// The config.
@@ -64,9 +97,34 @@ impl Trainer {
     pub fn policy(&self) -> &GaussianPolicy<f32> {
         &self.policy
     }
-    /// The value network.
+    /// The value network, as of the last value fit that finished: [`Trainer::iterate`] leaves
+    /// the fit on its batch running (it ends during the next iteration's sampling), and
+    /// [`Trainer::finish_value_fit`] waits for it.
     pub fn value(&self) -> &SetNetwork<f32> {
         &self.value
+    }
+
+    /// Waits for the running value fit, if any, and takes its result: the fitted network and
+    /// Adam state, or (when its loss or parameters are not finite) the ones before it, the fault
+    /// going into the next log row.
+    pub fn finish_value_fit(&mut self) -> Result<(), TrainError> {
+        let Some(handle) = self.pending_fit.take() else { return Ok(()) };
+        let (net, adam, loss, seconds) = handle.join().map_err(|_| TrainError::Config("the value fit thread panicked".into()))?;
+        self.fit_report = Some(match loss {
+            Ok(l) if l.is_finite() && net.params().iter().all(|p| p.is_finite()) => {
+                self.value = net;
+                self.adam = adam;
+                FitReport { loss: Some(l), fault: None, seconds }
+            }
+            other => {
+                let why = match other {
+                    Err(e) => e.to_string(),
+                    Ok(_) => "non-finite loss".into(),
+                };
+                FitReport { loss: None, fault: Some(format!("value fit: {why}")), seconds }
+            }
+        });
+        Ok(())
     }
     /// Iterations done.
     pub fn iteration(&self) -> usize {
@@ -88,6 +146,9 @@ impl Trainer {
         times[0] = start.elapsed().as_secs_f64();
         self.env_steps += batch.env_steps as u64;
 
+        // the previous batch's value fit ran beside this sampling; the values need it now
+        self.finish_value_fit()?;
+        let previous_fit = self.fit_report.take();
         let t = Instant::now();
         let mut ws = Workspace::new();
         // a centralised critic values each env step's global state once; its agents share it
@@ -126,26 +187,24 @@ impl Trainer {
 
         let finite = adv.iter().chain(&ret).all(|x| x.is_finite());
         let mut report = None;
-        let mut value_loss = f64::NAN;
         if !finite {
             fault = Some("non-finite advantages (rewards or values)".into());
         } else if batch.rewards.is_empty() {
             fault = Some("no samples were recorded".into());
         } else {
-            // The policy step and the value fit are independent (both start from the values
-            // before the fit): they run side by side, the sequential minibatch loop of the fit
-            // on one core, the policy step's batched passes on the other.
-            let (policy, value, adam, rng) = (&mut self.policy, &mut self.value, &mut self.adam, &mut self.rng);
-            let (step, fit) = rayon::join(
-                || policy_step(policy, &batch.obs, batch.actions.view(), &adv, &cfg),
-                || {
-                    let t = Instant::now();
-                    let saved = (value.params().to_vec(), adam.clone());
-                    let fit = fit_value(value, adam, &fit_input, &fit_targets, &cfg, rng);
-                    (fit, saved, t.elapsed().as_secs_f64())
-                },
-            );
-            let (r, st) = step?;
+            // The value fit starts from the values before it, like the policy step, and the
+            // next batch's sampling does not need it: it runs on its own thread beside the policy
+            // step and the next sampling, and the next iteration collects it before its GAE.
+            // Its minibatch orders are drawn here, where a fit in line would have drawn them.
+            let orders = shuffled_orders(fit_input.batch_size(), cfg.value_epochs, &mut self.rng);
+            let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
+            let (input, targets, fit_cfg) = (fit_input.into_owned(), fit_targets, cfg.clone());
+            self.pending_fit = Some(std::thread::spawn(move || {
+                let t = Instant::now();
+                let loss = fit_value_in_order(&mut net, &mut adam, &input, &targets, &fit_cfg, &orders);
+                (net, adam, loss, t.elapsed().as_secs_f64())
+            }));
+            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg)?;
             times[2] = st.gradient;
             times[3] = st.fvp_cg;
             times[4] = st.line_search;
@@ -153,21 +212,17 @@ impl Trainer {
                 fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
             }
             report = Some(r);
-            let (fit, (saved_params, saved_adam), t_fit) = fit;
-            times[5] = t_fit;
-            match fit {
-                Ok(l) if l.is_finite() && self.value.params().iter().all(|p| p.is_finite()) => value_loss = l,
-                other => {
-                    self.value.set_params(&saved_params)?;
-                    self.adam = saved_adam;
-                    let why = match other {
-                        Err(e) => e.to_string(),
-                        Ok(_) => "non-finite loss".into(),
-                    };
-                    fault.get_or_insert(format!("value fit: {why}"));
-                }
-            }
         }
+        let (value_loss, t_fit) = match &previous_fit {
+            Some(f) => {
+                if let Some(why) = &f.fault {
+                    fault.get_or_insert(why.clone());
+                }
+                (f.loss.unwrap_or(f64::NAN), f.seconds)
+            }
+            None => (f64::NAN, 0.0),
+        };
+        times[5] = t_fit;
 
         self.iteration += 1;
         let elapsed = start.elapsed().as_secs_f64();
