@@ -93,6 +93,22 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     // finished runs are skipped
     let again = run_experiment(&plain, options(Shard::ALL, 1)).unwrap();
     assert_eq!((again.finished, again.skipped), (0, 4));
+    // a run resumed on a machine with another instruction set is flagged in the report
+    let meta_path = plain.runs[1].dir.join("metadata.json");
+    let mut meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&meta_path).unwrap()).unwrap();
+    let mut other = meta["sessions"][0].clone();
+    other["instruction_set"] = "elsewhere".into();
+    meta["sessions"].as_array_mut().unwrap().push(other);
+    std::fs::write(&meta_path, serde_json::to_vec(&meta).unwrap()).unwrap();
+    let (_, summary) = report(&plain).unwrap();
+    assert!(summary.contains("Mixed instruction sets"), "{summary}");
+    let rows = results_without_timing(&dir.join("plain"));
+    let isa = rows[0].iter().position(|h| h == "instruction_set").unwrap();
+    assert!(rows[2][isa].contains("elsewhere+") || rows[2][isa].contains("+elsewhere"), "{:?}", rows[2]);
+    // a run that was never started is marked missing
+    std::fs::remove_dir_all(&plain.runs[3].dir).unwrap();
+    let (_, summary) = report(&plain).unwrap();
+    assert!(summary.contains("Not finished: free-std seed 2 (missing)"), "{summary}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

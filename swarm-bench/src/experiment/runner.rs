@@ -290,7 +290,14 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
     let mut lines = Vec::new();
     let (mut done, mut running) = (0, 0);
     for spec in &experiment.runs {
-        let state = inspect(experiment, spec)?;
+        // one unreadable run folder is reported on its line, not instead of the table
+        let state = match inspect(experiment, spec) {
+            Ok(s) => s,
+            Err(e) => {
+                lines.push(format!("{:>4}  {:<20} seed {:<5} {e}", spec.index, spec.policy, spec.seed));
+                continue;
+            }
+        };
         let what = match &state {
             RunState::NotStarted => "not started".to_string(),
             RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations),
