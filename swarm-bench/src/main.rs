@@ -13,6 +13,11 @@ use swarm_bench::sim::scenario::Scenario;
 use swarm_bench::sim::trace::write_rollout;
 use swarm_bench::train::{compare, evaluate, load_run, run, with_counts, EvalPolicy, RunOptions, SwarmActor, TrainConfig, Trainer};
 
+// Training allocates and frees batch-sized buffers every iteration; glibc hands large ones back
+// to the OS and then pays for fresh zeroed pages (about 10 % of an iteration in a profile).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const REFERENCE: &str = include_str!("../../configs/reference.toml");
 
 #[derive(Parser)]
