@@ -2,11 +2,11 @@
 //! as a SLURM job array, resumed after any interruption, and gathered into a results table and
 //! learning curves.
 //!
-//! - [`file`]: the experiment file, checked into an [`Experiment`] of [`RunSpec`]s, and shards;
-//! - [`runner`]: each run in its folder under a lock, with metadata; finished ones skipped,
+//! - [`mod@file`]: the experiment file, checked into an [`Experiment`] of [`RunSpec`]s, and shards;
+//! - [`mod@runner`]: each run in its folder under a lock, with metadata; finished ones skipped,
 //!   interrupted ones resumed; several at once;
-//! - [`report`]: `results.csv`, `summary.md` and the curves;
-//! - [`slurm`]: the job-array script.
+//! - [`mod@report`]: `results.csv`, `summary.md` and the curves;
+//! - [`mod@slurm`]: the job-array script.
 //!
 //! ```no_run
 //! use swarm_bench::experiment::{report, run_experiment, Experiment, ExperimentOptions, Shard};

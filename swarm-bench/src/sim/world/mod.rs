@@ -27,7 +27,7 @@
 use rapier2d::prelude::*;
 use thiserror::Error;
 
-mod settle;
+pub mod settle;
 pub use settle::{Body, Overlap, OVERLAP_TOLERANCE, SETTLE_STEPS};
 
 /// Kilobot disc radius (m).
