@@ -140,3 +140,17 @@ fn the_first_push_reward_after_a_reset_is_what_the_agents_caused() {
     assert!(settled > 0, "the case is exercised");
     assert!(mean <= 0.005, "{mean}");
 }
+
+/// Squares pressed together by a third can rest a few tenths of a millimetre deep in rapier's
+/// contacts however long they settle (2 of 40,000 reference placements; this is one, which
+/// stopped a training run before the limit existed): such a placement is kept after the settle
+/// steps, since only overlaps deeper than `OVERLAP_LIMIT` are errors.
+#[test]
+fn a_placement_resting_slightly_overlapped_is_kept() {
+    use swarm_bench::sim::world::{OVERLAP_LIMIT, SETTLE_STEPS};
+    let s = Scenario::from_toml(include_str!("../configs/reference.toml")).unwrap();
+    let env = Env::new(&s, 7251).expect("kept");
+    assert_eq!(env.world().settle_steps(), SETTLE_STEPS);
+    let o = env.world().deepest_overlap().expect("still a little overlapped");
+    assert!(o.depth < OVERLAP_LIMIT, "{o:?}");
+}

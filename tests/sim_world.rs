@@ -5,7 +5,7 @@
 use rand::{Rng, SeedableRng};
 use std::f32::consts::PI;
 use swarm_bench::sim::world::{
-    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_TOLERANCE,
+    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_LIMIT,
     SETTLE_STEPS,
 };
 
@@ -236,7 +236,7 @@ fn a_placement_that_cannot_be_separated_is_an_error() {
         WorldError::Overlap { a, b, depth, steps } => {
             assert!(a == Body::Wall || b == Body::Wall, "{a} / {b}");
             assert!(a == Body::Object(0) || b == Body::Object(0), "{a} / {b}");
-            assert!(depth > OVERLAP_TOLERANCE);
+            assert!(depth > OVERLAP_LIMIT);
             assert_eq!(steps, SETTLE_STEPS);
         }
         other => panic!("expected an overlap error, got {other:?}"),

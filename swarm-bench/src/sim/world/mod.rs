@@ -28,7 +28,7 @@ use rapier2d::prelude::*;
 use thiserror::Error;
 
 pub mod settle;
-pub use settle::{Body, Overlap, OVERLAP_TOLERANCE, SETTLE_STEPS};
+pub use settle::{Body, Overlap, OVERLAP_LIMIT, OVERLAP_TOLERANCE, SETTLE_STEPS};
 
 /// Kilobot disc radius (m).
 pub const AGENT_RADIUS: f32 = 0.0165;

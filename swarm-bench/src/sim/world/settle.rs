@@ -24,13 +24,17 @@ use rapier2d::parry::query;
 use rapier2d::prelude::*;
 
 /// Most unrewarded physics steps a reset spends separating overlapping bodies. A 3 cm overlap of
-/// two squares takes 9; a placement still overlapping after 32 is an error
-/// ([`WorldError::Overlap`]).
+/// two squares takes 9; of 40,000 placements of the reference scenario none took more than 17.
 pub const SETTLE_STEPS: usize = 32;
 
-/// How deep (m) two bodies may still interpenetrate after settling: 0.1 mm, a few times what rapier's
-/// soft contacts leave between bodies resting against each other.
+/// Settling stops once no two bodies interpenetrate by more than this (m): 0.1 mm.
 pub const OVERLAP_TOLERANCE: f32 = 1e-4;
+
+/// The deepest overlap (m) a placement may keep after [`SETTLE_STEPS`] steps: 1 mm. Squares
+/// pressed together by a third body can rest a few tenths of a millimetre deep in rapier's soft
+/// contacts (2 of 40,000 reference placements: 0.3 mm, unchanged after 400 steps), as Box2D's
+/// slop lets its contacts rest; anything deeper is [`WorldError::Overlap`].
+pub const OVERLAP_LIMIT: f32 = 1e-3;
 
 /// A body of the world, as an overlap names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -65,13 +69,16 @@ pub struct Overlap {
 }
 
 impl World {
-    /// Runs settle steps until no two bodies overlap by more than [`OVERLAP_TOLERANCE`];
-    /// returns how many it took (0 when nothing overlapped).
+    /// Runs settle steps until no two bodies overlap by more than [`OVERLAP_TOLERANCE`], at most
+    /// [`SETTLE_STEPS`]; returns how many it took (0 when nothing overlapped).
     pub(super) fn settle(&mut self) -> Result<usize, WorldError> {
         let mut steps = 0;
         while let Some(overlap) = self.deepest_overlap() {
             if steps == SETTLE_STEPS {
-                return Err(WorldError::Overlap { a: overlap.a, b: overlap.b, depth: overlap.depth, steps });
+                if overlap.depth > OVERLAP_LIMIT {
+                    return Err(WorldError::Overlap { a: overlap.a, b: overlap.b, depth: overlap.depth, steps });
+                }
+                break;
             }
             self.zero_velocities();
             self.physics_step();
