@@ -5,8 +5,7 @@
 use rand::{Rng, SeedableRng};
 use std::f32::consts::PI;
 use swarm_bench::sim::world::{
-    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_LIMIT,
-    SETTLE_STEPS,
+    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_LIMIT, SETTLE_STEPS,
 };
 
 fn one_agent(pose: Pose) -> World {
