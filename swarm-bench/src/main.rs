@@ -318,13 +318,14 @@ fn rollout(
     let seed = seed.unwrap_or(scenario.seed);
     let mut env = Env::new(&scenario, seed)?;
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?);
+    let mut f = swarm_bench::store::AtomicFile::create(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let total = write_rollout(
         &mut env,
         steps,
         |env, actions| scripted_actions(policy, action, env.world().agents().len(), &mut rng, actions),
         &mut f,
     )?;
+    f.commit().map_err(|e| format!("cannot write {}: {e}", out.display()))?;
     eprintln!("wrote {steps} env steps to {} (return {total:.4})", out.display());
     Ok(())
 }
@@ -406,8 +407,8 @@ fn train(
         (Some(dir), _, _) => (Trainer::resume(&dir, &set)?, dir),
         (None, Some(c), Some(out)) => {
             let text = std::fs::read_to_string(&c).map_err(|e| format!("cannot read {}: {e}", c.display()))?;
-            if out.join("checkpoint").exists() {
-                return Err(format!("{} already holds a run: use --resume {} or another --out", out.display(), out.display()).into());
+            if let Some(f) = swarm_bench::train::run_file_in(&out) {
+                return Err(format!("{} already holds a run ({f}): use --resume {} or another --out", out.display(), out.display()).into());
             }
             (Trainer::new(TrainConfig::from_toml(&text, &set)?)?, out)
         }
@@ -450,9 +451,7 @@ fn show_what_it_learned(dir: &std::path::Path, episodes: usize) -> Result<(), Bo
     let (config, policy) = load_run(dir)?;
     let t = Instant::now();
     let c = compare(&config, &policy, episodes, EVAL_SEED)?;
-    let eval_path = dir.join("eval.json");
-    swarm_bench::store::write_atomic(&eval_path, serde_json::to_string_pretty(&c)?.as_bytes())
-        .map_err(|e| format!("cannot write {}: {e}", eval_path.display()))?;
+    let eval_path = c.write(dir)?;
     eprintln!("evaluated on {episodes} episodes (seed {EVAL_SEED}) in {:.1} s: {}", t.elapsed().as_secs_f64(), c.summary());
     let (column, baseline) = match c.random.mean_final_pair_distance {
         Some(d) => ("final_pair_distance", d),

@@ -10,24 +10,59 @@
 //! # Ok::<(), std::io::Error>(())
 //! ```
 
+use atomic_write_file::AtomicWriteFile;
 use std::io::Write;
 use std::path::Path;
 
-/// Writes `bytes` to a temporary file beside `path`, flushes it to disk and renames it over
-/// `path` (a rename within one folder replaces the file in one step).
+/// Writes `bytes` to a temporary file beside `path`, flushes it to disk, renames it over `path`
+/// (a rename within one folder replaces the file in one step) and flushes the folder, so that
+/// the rename itself survives a power loss (the `atomic-write-file` crate does each step).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"))?;
-    let mut tmp_name = name.to_os_string();
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    let mut f = AtomicWriteFile::open(path)?;
+    f.write_all(bytes)?;
+    f.commit()
+}
+
+/// Streams a file into place atomically: [`write_atomic`] for output too large to hold twice
+/// (a GIF, a trace). Dropped without [`AtomicFile::commit`], it leaves `path` as it was.
+pub struct AtomicFile(std::io::BufWriter<AtomicWriteFile>);
+
+impl AtomicFile {
+    /// Starts writing `path`'s replacement.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        Ok(AtomicFile(std::io::BufWriter::new(AtomicWriteFile::open(path)?)))
     }
-    result
+
+    /// Puts the written file in place.
+    pub fn commit(self) -> std::io::Result<()> {
+        self.0.into_inner().map_err(|e| e.into_error())?.commit()
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+/// Flushes the folder holding `path` to disk (its entries: a rename or a new file in it), as
+/// [`write_atomic`] does for its own rename; for the checkpoint folder's swap. Only Unix can
+/// open a folder for that; elsewhere a rename is as durable as the platform makes it.
+pub fn sync_dir(path: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        std::fs::File::open(dir)?.sync_all()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = path;
+        Ok(())
+    }
 }

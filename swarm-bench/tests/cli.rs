@@ -109,6 +109,13 @@ fn train_eval_render_and_resume_a_run() {
     let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run"));
+    // also when a crash between the checkpoint swap's renames left only checkpoint.old
+    let crashed = dir.join("crashed");
+    std::fs::create_dir_all(crashed.join("checkpoint.old")).unwrap();
+    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&crashed).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run (checkpoint.old)"));
+    assert!(crashed.join("checkpoint.old").exists() && !crashed.join("log.csv").exists());
     let o = bin().args(["train", "--quiet", "--set", "iterations=3", "--resume"]).arg(&run).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_to_string(run.join("log.csv")).unwrap().lines().count(), 4);

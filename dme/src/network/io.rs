@@ -48,10 +48,17 @@ impl<F: Scalar> SetNetwork<F> {
         self.set_params(&params)
     }
 
-    /// Writes [`SetNetwork::to_safetensors`] to a file.
+    /// Writes [`SetNetwork::to_safetensors`] to a file, atomically: a temporary file beside it,
+    /// flushed to disk, then renamed over `path`, so a crash leaves the old file or the new one.
     pub fn save(&self, path: impl AsRef<std::path::Path>) -> Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_safetensors()?).map_err(|source| Error::Io { path: path.display().to_string(), source })
+        let bytes = self.to_safetensors()?;
+        let write = || -> std::io::Result<()> {
+            let mut f = atomic_write_file::AtomicWriteFile::open(path)?;
+            std::io::Write::write_all(&mut f, &bytes)?;
+            f.commit()
+        };
+        write().map_err(|source| Error::Io { path: path.display().to_string(), source })
     }
 
     /// Reads a file written by [`SetNetwork::save`].

@@ -79,24 +79,21 @@ fn read_curve(dir: &Path) -> Result<RunCurve, ExperimentError> {
     if !path.exists() {
         return Ok(RunCurve::default());
     }
-    let err = |e: &dyn std::fmt::Display| ExperimentError::io(&path, e);
-    let mut r = csv::Reader::from_path(&path).map_err(|e| err(&e))?;
-    let header = r.headers().map_err(|e| err(&e))?.clone();
-    let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| err(&format!("no column {name}")));
-    let (ci, cs, cr, cd, cw) = (col("iteration")?, col("env_steps")?, col("return_mean")?, col("final_pair_distance")?, col("wall_time")?);
-    let mut curve = RunCurve::default();
-    for (line, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| err(&e))?;
-        let num = |c: usize| rec.get(c).filter(|s| !s.is_empty()).map(|s| s.parse::<f64>());
-        let bad = |c: usize| err(&format!("row {}: column {} is not a number", line + 2, &header[c]));
-        let it = rec.get(ci).and_then(|s| s.parse::<usize>().ok()).ok_or_else(|| bad(ci))?;
-        let steps = rec.get(cs).and_then(|s| s.parse::<u64>().ok()).ok_or_else(|| bad(cs))?;
-        let ret = num(cr).transpose().map_err(|_| bad(cr))?;
-        let dist = num(cd).transpose().map_err(|_| bad(cd))?;
-        curve.wall_time = num(cw).transpose().map_err(|_| bad(cw))?;
-        curve.rows.push(LogRow { iteration: it, env_steps: steps, return_mean: ret, final_pair_distance: dist });
-    }
-    Ok(curve)
+    let log = crate::train::RunLog::read(&path)?;
+    let steps = log.parsed::<u64>("env_steps")?;
+    let [ret, dist, wall] = ["return_mean", "final_pair_distance", "wall_time"].map(|c| log.column(c));
+    let (ret, dist, wall) = (ret?, dist?, wall?);
+    let rows = steps
+        .iter()
+        .zip(&ret)
+        .zip(&dist)
+        .map(|((&(iteration, env_steps), &(_, return_mean)), &(_, final_pair_distance))| {
+            let env_steps =
+                env_steps.ok_or_else(|| ExperimentError::io(&path, format!("iteration {iteration}: no env_steps: the log is damaged")))?;
+            Ok(LogRow { iteration, env_steps, return_mean, final_pair_distance })
+        })
+        .collect::<Result<_, ExperimentError>>()?;
+    Ok(RunCurve { rows, wall_time: wall.last().and_then(|&(_, w)| w) })
 }
 
 fn joined(values: impl Iterator<Item = String>) -> String {

@@ -72,9 +72,6 @@ pub enum RunState {
     Done(Box<Comparison>),
 }
 
-/// Files that mean a folder holds a run.
-const RUN_FILES: [&str; 6] = ["config.toml", "log.csv", "checkpoint", "checkpoint.old", "checkpoint.tmp", "policy.safetensors"];
-
 fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
     let p = dir.join("metadata.json");
     match std::fs::read(&p) {
@@ -89,7 +86,7 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
     let dir = &spec.dir;
     let foreign = |reason: String| ExperimentError::ForeignRun { path: dir.display().to_string(), reason };
     let Some(meta) = read_metadata(dir)? else {
-        if let Some(f) = RUN_FILES.iter().find(|f| dir.join(f).exists()) {
+        if let Some(f) = crate::train::run_file_in(dir) {
             return Err(foreign(format!("it holds {f} but no metadata.json: not a run of an experiment")));
         }
         return Ok(RunState::NotStarted);
@@ -272,9 +269,7 @@ fn run_one(
     }
     let (config, policy) = crate::train::load_run(dir)?;
     let c = compare(&config, &policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
-    let eval_path = dir.join("eval.json");
-    write_atomic(&eval_path, serde_json::to_string_pretty(&c).expect("reports serialise").as_bytes())
-        .map_err(|e| ExperimentError::io(&eval_path, e))?;
+    c.write(dir)?;
     eprintln!("{label}: done in {:.0} s: {}", t.elapsed().as_secs_f64(), c.summary());
     Ok(true)
 }

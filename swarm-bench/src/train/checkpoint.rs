@@ -70,6 +70,7 @@ impl Trainer {
             std::io::Write::write_all(&mut f, &bytes).map_err(|e| io_err(&p, e))?;
             f.sync_all().map_err(|e| io_err(&p, e))?;
         }
+        crate::store::sync_dir(&tmp.join("state.bin")).map_err(|e| io_err(&tmp, e))?;
         if cur.exists() {
             if old.exists() {
                 std::fs::remove_dir_all(&old).map_err(|e| io_err(&old, e))?;
@@ -77,6 +78,7 @@ impl Trainer {
             std::fs::rename(&cur, &old).map_err(|e| io_err(&cur, e))?;
         }
         std::fs::rename(&tmp, &cur).map_err(|e| io_err(&tmp, e))?;
+        crate::store::sync_dir(&cur).map_err(|e| io_err(&cur, e))?;
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(|e| io_err(&old, e))?;
         }

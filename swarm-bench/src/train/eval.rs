@@ -182,6 +182,14 @@ impl Comparison {
         }
         s
     }
+
+    /// Writes the comparison as `DIR/eval.json` (atomically) and returns that path.
+    pub fn write(&self, dir: &Path) -> Result<std::path::PathBuf, TrainError> {
+        let path = dir.join("eval.json");
+        let json = serde_json::to_string_pretty(self).map_err(|e| io_err(&path, e))?;
+        crate::store::write_atomic(&path, json.as_bytes()).map_err(|e| io_err(&path, e))?;
+        Ok(path)
+    }
 }
 
 /// Evaluates `policy` and the random policy on the same `episodes` episodes.

@@ -4,7 +4,8 @@
 use super::{io_err, TrainError};
 use dme::{Pooling, SetNetwork};
 use serde::Serialize;
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 /// Everything logged about one iteration (one CSV row).
 #[derive(Clone, Debug, PartialEq)]
@@ -162,42 +163,141 @@ pub(super) fn mean_std_min_max(x: &[f64]) -> (Option<f64>, Option<f64>, Option<f
     (Some(m), Some(var.sqrt()), x.iter().copied().reduce(f64::min), x.iter().copied().reduce(f64::max))
 }
 
-/// Appends `row`; with `rewrite`, first replaces the file by the header and those rows.
+/// Appends `row` (and flushes it to disk); with `rewrite`, first replaces the file, atomically,
+/// by the header, those rows and `row`.
 pub(super) fn write_log(
     path: &Path,
     rewrite: Option<Vec<csv::StringRecord>>,
     header: &csv::StringRecord,
     row: &csv::StringRecord,
 ) -> Result<(), TrainError> {
-    let file = match rewrite {
-        Some(_) => std::fs::File::create(path),
-        None => std::fs::OpenOptions::new().append(true).open(path),
-    }
-    .map_err(|e| io_err(path, e))?;
-    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(file);
-    if let Some(rows) = rewrite {
-        w.write_record(header).map_err(|e| io_err(path, e))?;
-        for r in &rows {
-            w.write_record(r).map_err(|e| io_err(path, e))?;
+    let records = |rows: &[&csv::StringRecord]| -> Result<Vec<u8>, TrainError> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        for r in rows {
+            w.write_record(*r).map_err(|e| io_err(path, e))?;
+        }
+        w.into_inner().map_err(|e| io_err(path, e))
+    };
+    match rewrite {
+        Some(rows) => {
+            let all: Vec<&csv::StringRecord> = std::iter::once(header).chain(&rows).chain(std::iter::once(row)).collect();
+            let bytes = records(&all)?;
+            crate::store::write_atomic(path, &bytes).map_err(|e| io_err(path, e))
+        }
+        None => {
+            let bytes = records(&[row])?;
+            let mut f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_err(path, e))?;
+            f.write_all(&bytes).and_then(|()| f.sync_data()).map_err(|e| io_err(path, e))
         }
     }
-    w.write_record(row).map_err(|e| io_err(path, e))?;
-    w.flush().map_err(|e| io_err(path, e))
 }
 
-/// Rows of an existing log up to `iteration` (a resumed run rewrites what followed its
-/// checkpoint).
-pub(super) fn log_rows_until(path: &Path, iteration: usize) -> Result<Vec<csv::StringRecord>, TrainError> {
-    if !path.exists() {
-        return Ok(vec![]);
+/// A run's `log.csv` read back and checked: the header and one row per iteration from 1, each
+/// with the header's columns. A damaged log is an error naming the line, never repaired
+/// silently; the one exception is a last line without its newline, which is a row being
+/// appended (or cut by a crash mid-append) and is left out.
+///
+/// ```no_run
+/// let log = swarm_bench::train::RunLog::read("runs/assembly/log.csv".as_ref())?;
+/// for (iteration, distance) in log.column("final_pair_distance")? {
+///     println!("{iteration}: {distance:?}");
+/// }
+/// # Ok::<(), swarm_bench::train::TrainError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunLog {
+    path: PathBuf,
+    header: csv::StringRecord,
+    rows: Vec<csv::StringRecord>,
+}
+
+impl RunLog {
+    /// Reads and checks every row of `path`.
+    pub fn read(path: &Path) -> Result<RunLog, TrainError> {
+        Self::read_rows(path, usize::MAX)
     }
-    let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
-    let mut rows = Vec::new();
-    for rec in r.records() {
-        let rec = rec.map_err(|e| io_err(path, e))?;
-        if rec.get(0).and_then(|s| s.parse::<usize>().ok()).is_some_and(|i| i <= iteration) {
-            rows.push(rec);
+
+    /// Reads and checks the rows up to `iteration`, which must all be there; later rows are left
+    /// out unread (a resumed run rewrites what followed its checkpoint).
+    pub fn read_until(path: &Path, iteration: usize) -> Result<RunLog, TrainError> {
+        let log = Self::read_rows(path, iteration)?;
+        if log.rows.len() < iteration {
+            return Err(io_err(
+                path,
+                format!("the log ends at iteration {} but the checkpoint is at {iteration}: the log is damaged", log.rows.len()),
+            ));
         }
+        Ok(log)
     }
-    Ok(rows)
+
+    fn read_rows(path: &Path, until: usize) -> Result<RunLog, TrainError> {
+        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let mut r = csv::ReaderBuilder::new().flexible(true).from_reader(&bytes[..complete]);
+        let header = r.headers().map_err(|e| io_err(path, e))?.clone();
+        if header.get(0) != Some("iteration") {
+            return Err(io_err(path, "line 1: not a training log (the first column is not \"iteration\")"));
+        }
+        let mut rows = Vec::new();
+        for rec in r.records() {
+            let rec = rec.map_err(|e| io_err(path, e))?;
+            let line = rec.position().map_or(0, |p| p.line());
+            let expected = rows.len() + 1;
+            if expected > until {
+                break;
+            }
+            let damaged = |m: String| io_err(path, format!("line {line}: {m}: the log is damaged"));
+            if rec.len() != header.len() {
+                return Err(damaged(format!("{} columns where the header has {}", rec.len(), header.len())));
+            }
+            match rec[0].parse::<usize>() {
+                Ok(i) if i == expected => rows.push(rec),
+                Ok(i) => return Err(damaged(format!("iteration {i} where {expected} was due"))),
+                Err(_) => return Err(damaged(format!("iteration {:?} is not a number", &rec[0]))),
+            }
+        }
+        Ok(RunLog { path: path.to_path_buf(), header, rows })
+    }
+
+    /// The column names.
+    pub fn header(&self) -> &csv::StringRecord {
+        &self.header
+    }
+
+    /// The rows, iteration 1 first.
+    pub fn rows(&self) -> &[csv::StringRecord] {
+        &self.rows
+    }
+
+    /// `(iteration, value)` of a column in every row; `None` where the row leaves it empty
+    /// (no episode ended, say). A value that is not a number is an error naming its line.
+    pub fn column(&self, name: &str) -> Result<Vec<(usize, Option<f64>)>, TrainError> {
+        self.parsed(name)
+    }
+
+    /// [`RunLog::column`] parsed as any type (counts as `u64`, say).
+    pub fn parsed<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<(usize, Option<T>)>, TrainError> {
+        let c = self.header.iter().position(|h| h == name).ok_or_else(|| {
+            io_err(&self.path, format!("no column {name:?}; the columns are {}", self.header.iter().collect::<Vec<_>>().join(", ")))
+        })?;
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(i, rec)| match &rec[c] {
+                "" => Ok((i + 1, None)),
+                v => v.parse::<T>().map(|x| (i + 1, Some(x))).map_err(|_| {
+                    let line = rec.position().map_or(0, |p| p.line());
+                    io_err(
+                        &self.path,
+                        format!("line {line}: column {name} is {v:?}, not a {}: the log is damaged", std::any::type_name::<T>()),
+                    )
+                }),
+            })
+            .collect()
+    }
+
+    /// Hands the rows over (to rewrite them).
+    pub(super) fn into_rows(self) -> Vec<csv::StringRecord> {
+        self.rows
+    }
 }

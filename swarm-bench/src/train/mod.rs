@@ -25,8 +25,8 @@ pub use config::{Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainC
 pub use eval::{
     compare, evaluate, load_run, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, LEARNED_RATIO,
 };
-pub use log::IterationLog;
-pub use run::{run, RunOptions, RunSummary};
+pub use log::{IterationLog, RunLog};
+pub use run::{run, run_file_in, RunOptions, RunSummary, RUN_FILES};
 pub use trainer::Trainer;
 
 use crate::rl::policy::PolicyError;

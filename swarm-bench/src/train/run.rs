@@ -1,7 +1,7 @@
 //! A whole run in a folder: the loop over iterations with a progress bar, the log, periodic
 //! checkpoints, a clean stop on request, and the final networks.
 
-use super::log::{log_rows_until, write_log};
+use super::log::{write_log, RunLog};
 use super::{io_err, IterationLog, TrainError, Trainer};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -29,16 +29,26 @@ pub struct RunSummary {
     pub interrupted: bool,
 }
 
+/// The files that mean a folder holds a run, in any state a crash can leave it.
+pub const RUN_FILES: [&str; 7] =
+    ["config.toml", "log.csv", "checkpoint", "checkpoint.old", "checkpoint.tmp", "policy.safetensors", "value.safetensors"];
+
+/// The first of [`RUN_FILES`] that `dir` holds: a new run must not start there (it would
+/// overwrite the log and drop the checkpoint), only a resume.
+pub fn run_file_in(dir: &Path) -> Option<&'static str> {
+    RUN_FILES.into_iter().find(|f| dir.join(f).exists())
+}
+
 /// Runs `trainer` to its configured iterations in folder `out`: `config.toml`, `log.csv`
 /// (one row per iteration), `checkpoint/` every `checkpoint_every` iterations, at the end and
 /// when stopped, and `policy.safetensors` / `value.safetensors` of the final networks.
 pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let cfg_path = out.join("config.toml");
-    std::fs::write(&cfg_path, trainer.config.to_toml()).map_err(|e| io_err(&cfg_path, e))?;
+    crate::store::write_atomic(&cfg_path, trainer.config.to_toml().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
     let log_path = out.join("log.csv");
     // rows a crashed run wrote after its last checkpoint are dropped
-    let mut rewrite = Some(if trainer.iteration == 0 { vec![] } else { log_rows_until(&log_path, trainer.iteration)? });
+    let mut rewrite = Some(if trainer.iteration == 0 { vec![] } else { RunLog::read_until(&log_path, trainer.iteration)?.into_rows() });
     let total = trainer.config.iterations;
     let bar = progress_bar(options.progress, total, trainer.iteration);
     let mut last = None;
@@ -90,7 +100,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
     for (name, bytes) in [("policy.safetensors", trainer.policy.to_safetensors()?), ("value.safetensors", trainer.value.to_safetensors()?)]
     {
         let p = out.join(name);
-        std::fs::write(&p, bytes).map_err(|e| io_err(&p, e))?;
+        crate::store::write_atomic(&p, &bytes).map_err(|e| io_err(&p, e))?;
     }
     bar.finish_and_clear();
     Ok(RunSummary { iterations: trainer.iteration, last, interrupted })

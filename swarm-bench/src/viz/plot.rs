@@ -25,22 +25,9 @@ pub enum PlotError {
 /// `(iteration, value)` of `column` in a run's log (rows with an empty value are skipped).
 pub fn read_column(run: &Path, column: &str) -> Result<Vec<(f64, f64)>, PlotError> {
     let path = run.join("log.csv");
-    let err = |m: String| PlotError::Log { path: path.display().to_string(), message: m };
-    let mut r = csv::Reader::from_path(&path).map_err(|e| err(e.to_string()))?;
-    let header = r.headers().map_err(|e| err(e.to_string()))?.clone();
-    let col = header
-        .iter()
-        .position(|h| h == column)
-        .ok_or_else(|| err(format!("no column {column:?}; the columns are {}", header.iter().collect::<Vec<_>>().join(", "))))?;
-    let mut out = Vec::new();
-    for rec in r.records() {
-        let rec = rec.map_err(|e| err(e.to_string()))?;
-        let (Some(i), Some(v)) = (rec.get(0).and_then(|s| s.parse::<f64>().ok()), rec.get(col).and_then(|s| s.parse::<f64>().ok())) else {
-            continue;
-        };
-        out.push((i, v));
-    }
-    Ok(out)
+    let values = crate::train::RunLog::read(&path).and_then(|log| log.column(column));
+    let values = values.map_err(|e| PlotError::Log { path: path.display().to_string(), message: e.to_string() })?;
+    Ok(values.into_iter().filter_map(|(i, v)| Some((i as f64, v?))).collect())
 }
 
 /// Draws `column` of every run (labelled by its folder name) into an SVG at `out`.
@@ -65,7 +52,8 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9);
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
-    let root = SVGBackend::new(out, (720, 400)).into_drawing_area();
+    let mut svg = String::new();
+    let root = SVGBackend::with_string(&mut svg, (720, 400)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))
@@ -85,7 +73,8 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
     }
     finish(chart, baseline, x1)?;
     root.present().map_err(|e| draw(&e))?;
-    Ok(())
+    drop(root);
+    write_svg(out, &svg)
 }
 
 /// One policy's curve over seeds: `(iteration, env_steps, mean, std, seeds)` per iteration.
@@ -123,7 +112,8 @@ pub fn plot_bands(
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9);
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
-    let root = SVGBackend::new(out, (760, 420)).into_drawing_area();
+    let mut svg = String::new();
+    let root = SVGBackend::with_string(&mut svg, (760, 420)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 18))
@@ -146,7 +136,12 @@ pub fn plot_bands(
     }
     finish(chart, baseline, x1)?;
     root.present().map_err(|e| draw(&e))?;
-    Ok(())
+    drop(root);
+    write_svg(out, &svg)
+}
+
+fn write_svg(out: &Path, svg: &str) -> Result<(), PlotError> {
+    crate::store::write_atomic(out, svg.as_bytes()).map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
 }
 
 type Chart<'a, 'b> =

@@ -134,14 +134,15 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> RenderError {
 
 /// Writes one frame as an indexed PNG.
 pub fn write_png(path: &Path, pixels: &[u8], size: usize) -> Result<(), RenderError> {
-    let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size as u32, size as u32);
+    let mut file = crate::store::AtomicFile::create(path).map_err(|e| io_err(path, e))?;
+    let mut enc = png::Encoder::new(&mut file, size as u32, size as u32);
     enc.set_color(png::ColorType::Indexed);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_palette(PALETTE.concat());
     let mut w = enc.write_header().map_err(|e| io_err(path, e))?;
     w.write_image_data(pixels).map_err(|e| io_err(path, e))?;
-    Ok(())
+    w.finish().map_err(|e| io_err(path, e))?;
+    file.commit().map_err(|e| io_err(path, e))
 }
 
 /// What [`render_episode`] did.
@@ -170,9 +171,9 @@ pub fn render_episode(
     if !(16..=2048).contains(&size) {
         return Err(RenderError::Size(size));
     }
-    let file = std::fs::File::create(gif_path).map_err(|e| io_err(gif_path, e))?;
+    let file = crate::store::AtomicFile::create(gif_path).map_err(|e| io_err(gif_path, e))?;
     let palette = PALETTE.concat();
-    let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), size as u16, size as u16, &palette).map_err(|e| io_err(gif_path, e))?;
+    let mut enc = gif::Encoder::new(file, size as u16, size as u16, &palette).map_err(|e| io_err(gif_path, e))?;
     enc.set_repeat(gif::Repeat::Infinite).map_err(|e| io_err(gif_path, e))?;
     if let Some(d) = frames_dir {
         std::fs::create_dir_all(d).map_err(|e| io_err(d, e))?;
@@ -200,5 +201,8 @@ pub fn render_episode(
             emit(env.world(), &mut frames)?;
         }
     }
+    drop(emit);
+    let file = enc.into_inner().map_err(|e| io_err(gif_path, e))?;
+    file.commit().map_err(|e| io_err(gif_path, e))?;
     Ok(RenderSummary { frames, total_reward: total })
 }

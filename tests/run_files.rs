@@ -1,0 +1,118 @@
+//! A run folder's files after damage and crashes: the log is read back checked (a damaged log is
+//! an error naming its line, never repaired silently), a row cut mid-append is dropped, and every
+//! file is replaced atomically.
+
+use swarm_bench::train::{run, run_file_in, RunLog, RunOptions, TrainConfig, Trainer};
+
+/// The smallest swarm run: 1 env, 8 steps per iteration.
+const TINY: &str = r#"
+seed = 3
+iterations = 2
+envs = 1
+steps_per_env = 8
+record_agents = 2
+checkpoint_every = 2
+
+[env]
+kind = "swarm"
+[env.scenario]
+task = "assemble"
+episode_length = 6
+[env.scenario.agents]
+count = 2
+[[env.scenario.objects]]
+shape = "square"
+size = 0.1
+count = 1
+
+[network]
+phi = [4]
+proprio = [4]
+head = [4]
+
+[trpo]
+value_minibatch = 4
+value_epochs = 1
+"#;
+
+fn tiny_run(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("swarm-run-files-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = TrainConfig::from_toml(TINY, &[]).unwrap();
+    run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: None, label: None, quiet: true }).unwrap();
+    dir
+}
+
+fn resume_to_4(dir: &std::path::Path) -> Result<(), String> {
+    let t = Trainer::resume(dir, &["iterations=4".into()]).map_err(|e| e.to_string())?;
+    run(t, dir, RunOptions { progress: false, stop: None, label: None, quiet: true }).map(|_| ()).map_err(|e| e.to_string())
+}
+
+fn edit_log(dir: &std::path::Path, f: impl FnOnce(String) -> String) {
+    let p = dir.join("log.csv");
+    std::fs::write(&p, f(std::fs::read_to_string(&p).unwrap())).unwrap();
+}
+
+#[test]
+fn an_emptied_log_is_an_error_on_resume_not_a_fresh_history() {
+    let dir = tiny_run("empty");
+    edit_log(&dir, |_| String::new());
+    let e = resume_to_4(&dir).unwrap_err();
+    assert!(e.contains("log.csv") && e.contains("not a training log"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
+    let dir = tiny_run("duplicate");
+    let original = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    let lines: Vec<&str> = original.lines().collect();
+    edit_log(&dir, |_| format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]));
+    let e = resume_to_4(&dir).unwrap_err();
+    assert!(e.contains("line 3") && e.contains("iteration 1 where 2 was due") && e.contains("damaged"), "{e}");
+
+    edit_log(&dir, |_| format!("{}\n{}\nx{}\n", lines[0], lines[1], lines[2]));
+    let e = RunLog::read(&dir.join("log.csv")).unwrap_err().to_string();
+    assert!(e.contains("line 3") && e.contains("not a number"), "{e}");
+
+    edit_log(&dir, |_| format!("{}\n{}\n", lines[0], lines[1]));
+    let e = resume_to_4(&dir).unwrap_err();
+    assert!(e.contains("ends at iteration 1 but the checkpoint is at 2"), "{e}");
+
+    let bad_value = lines[1].replacen("1,8,", "1,eight,", 1);
+    edit_log(&dir, |_| format!("{}\n{bad_value}\n{}\n", lines[0], lines[2]));
+    let e = RunLog::read(&dir.join("log.csv")).unwrap().parsed::<u64>("env_steps").unwrap_err().to_string();
+    assert!(e.contains("line 2") && e.contains("env_steps"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_row_cut_mid_append_after_the_checkpoint_is_dropped_on_resume() {
+    let dir = tiny_run("torn");
+    let whole = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    let third = whole.lines().nth(2).unwrap().replacen("2,16,", "3,24,", 1);
+    // a crash mid-append leaves part of a row and no newline
+    edit_log(&dir, |s| format!("{s}{}", &third[..third.len() / 2]));
+    assert_eq!(RunLog::read(&dir.join("log.csv")).unwrap().rows().len(), 2, "the torn row is left out");
+    resume_to_4(&dir).unwrap();
+    let log = RunLog::read(&dir.join("log.csv")).unwrap();
+    let iterations: Vec<usize> = log.column("iteration").unwrap().iter().map(|&(i, _)| i).collect();
+    assert_eq!(iterations, [1, 2, 3, 4]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn every_file_a_crash_can_leave_marks_a_folder_as_holding_a_run() {
+    let dir = tiny_run("marks");
+    assert_eq!(run_file_in(&dir), Some("config.toml"));
+    let empty = dir.join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    assert_eq!(run_file_in(&empty), None);
+    // between the checkpoint swap's two renames only checkpoint.old and checkpoint.tmp exist
+    std::fs::create_dir(empty.join("checkpoint.old")).unwrap();
+    assert_eq!(run_file_in(&empty), Some("checkpoint.old"));
+    // no temporary files are left beside the run's files
+    let names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(names.iter().all(|n| !n.starts_with('.') && !n.ends_with(".tmp")), "{names:?}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
