@@ -1,0 +1,440 @@
+//! Targets of `swarm-bench`: scenarios, training and experiment configs, run logs, evaluation
+//! reports, checkpoints, and the CLI on damaged run folders.
+
+use crate::fuzz::{Target, Verdict};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use swarm_bench::experiment::ExperimentParams;
+use swarm_bench::rl::policy::GaussianPolicy;
+use swarm_bench::sim::env::Env;
+use swarm_bench::sim::scenario::Scenario;
+use swarm_bench::train::{run, Comparison, RunLog, RunOptions, TrainConfig, Trainer};
+
+fn rejected(e: impl std::fmt::Display) -> Verdict {
+    Verdict::Rejected(e.to_string())
+}
+
+fn text(input: &[u8]) -> Result<&str, Verdict> {
+    std::str::from_utf8(input).map_err(|_| rejected("not UTF-8"))
+}
+
+/// The reference scenario (10 kilobots, 4 squares).
+pub const SCENARIO: &str = "task = \"push\"\nepisode_length = 512\nsubsteps = 10\nseed = 1\n\n[agents]\ncount = 10\nkind = \"velocity\"\n\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 4\n";
+
+/// Scenario files: parsed, an env built and stepped.
+pub struct ScenarioFile;
+
+impl Target for ScenarioFile {
+    fn name(&self) -> &'static str {
+        "scenario"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        [
+            SCENARIO.to_string(),
+            SCENARIO.replace("task = \"push\"", "task = \"assemble\"").replace("count = 10", "count = { min = 5, max = 20 }"),
+            // repros
+            SCENARIO.replace("count = 10", "count = 9223372036854775807"),
+            SCENARIO.replace("count = 4", "count = 100000"),
+            SCENARIO.replace("count = 10", "count = { min = 1, max = 1000000000 }"),
+            SCENARIO.replace("count = 4", "count = 150"),
+            SCENARIO.replace("substeps = 10", "substeps = 4294967296"),
+        ]
+        .into_iter()
+        .map(String::into_bytes)
+        .collect()
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let text = match text(input) {
+            Ok(t) => t,
+            Err(v) => return v,
+        };
+        let s = match Scenario::from_toml(text) {
+            Ok(s) => s,
+            Err(e) => return rejected(e),
+        };
+        let mut env = match Env::new(&s, 7) {
+            Ok(e) => e,
+            Err(e) => return rejected(e),
+        };
+        let n = env.world().agents().len();
+        for _ in 0..3 {
+            if let Err(e) = env.step(&vec![[1.0, 1.0]; n]) {
+                return rejected(e);
+            }
+        }
+        let half = swarm_bench::sim::world::ARENA_HALF;
+        let outside = env.world().agents().iter().filter(|a| a.pose.x.abs() > half || a.pose.y.abs() > half).count();
+        if outside > 0 {
+            return Verdict::Wrong(format!("{outside} of {n} agents outside the arena after 3 steps"));
+        }
+        Verdict::Accepted
+    }
+}
+
+/// A tiny swarm training config (1 env, 8 steps per iteration).
+pub const TINY_RUN: &str = "seed = 3\niterations = 2\nenvs = 1\nsteps_per_env = 8\nrecord_agents = 2\ncheckpoint_every = 2\n\n[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\nepisode_length = 6\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 1\n\n[network]\nagents_pooling = \"mean\"\nobjects_pooling = \"softmax\"\nphi = [4]\nproprio = [4]\nhead = [4]\n\n[trpo]\nvalue_minibatch = 4\nvalue_epochs = 1\n";
+
+/// Training configs: parsed, a trainer built and, when small, one iteration run.
+pub struct TrainConfigFile;
+
+impl Target for TrainConfigFile {
+    fn name(&self) -> &'static str {
+        "train-config"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        [
+            TINY_RUN.to_string(),
+            TINY_RUN.replace("critic", "x").replace("[trpo]", "[trpo]\nmax_kl = 0.02"),
+            TINY_RUN.replace("[network]", "[network]\ncritic = \"central\"\nlog_std = \"free\""),
+            // repros
+            TINY_RUN.replace("objects_pooling = \"softmax\"", "objects_pooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\""),
+            TINY_RUN.replace("substeps", "x").replace("episode_length = 6", "episode_length = 6\nsubsteps = 4294967296"),
+            TINY_RUN.replace("count = 2\n[[", "count = 9223372036854775807\n[["),
+        ]
+        .into_iter()
+        .map(String::into_bytes)
+        .collect()
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let text = match text(input) {
+            Ok(t) => t,
+            Err(v) => return v,
+        };
+        let config = match TrainConfig::from_toml(text, &[]) {
+            Ok(c) => c,
+            Err(e) => return rejected(e),
+        };
+        let small = config.envs.saturating_mul(config.steps_per_env) <= 64;
+        let mut trainer = match Trainer::new(config) {
+            Ok(t) => t,
+            Err(e) => return rejected(e),
+        };
+        if small {
+            match trainer.iterate() {
+                Ok(log) if !log.rejected.is_empty() && !log.kl.is_finite() => {
+                    return Verdict::Wrong(format!("an iteration ended Ok with kl {} ({})", log.kl, log.rejected))
+                }
+                Ok(_) => {}
+                Err(e) => return rejected(e),
+            }
+        }
+        Verdict::Accepted
+    }
+}
+
+/// A small experiment file.
+pub const EXPERIMENT: &str = "name = \"fuzz\"\nbase = \"configs/assembly-quick.toml\"\nout = \"runs/fuzz\"\nseeds = [1, 2]\nset = [\"envs=2\"]\n\n[eval]\nepisodes = 3\nseed = 9\n\n[[policies]]\nname = \"mean/max\"\n\n[[policies]]\nname = \"custom\"\nset = [\"iterations=3\"]\n";
+
+/// Experiment files: parsed and checked into runs.
+pub struct ExperimentFile;
+
+impl Target for ExperimentFile {
+    fn name(&self) -> &'static str {
+        "experiment"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        vec![EXPERIMENT.as_bytes().to_vec(), EXPERIMENT.replace("seeds = [1, 2]", "seeds = [18446744073709551615]").into_bytes()]
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let text = match text(input) {
+            Ok(t) => t,
+            Err(v) => return v,
+        };
+        // the base config is read relative to the working directory: run from the repository
+        match ExperimentParams::from_toml(text).and_then(|p| p.check()) {
+            Ok(e) if e.runs.is_empty() => Verdict::Wrong("an experiment without runs accepted".into()),
+            Ok(_) => Verdict::Accepted,
+            Err(e) => rejected(e),
+        }
+    }
+}
+
+/// A tiny finished run, made once per process: its folder and its files' bytes.
+fn tiny_run() -> &'static (PathBuf, Vec<(String, Vec<u8>)>) {
+    static RUN: OnceLock<(PathBuf, Vec<(String, Vec<u8>)>)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("dme-fuzz-run-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = TrainConfig::from_toml(TINY_RUN, &[]).expect("valid");
+        run(Trainer::new(config).expect("valid"), &dir, RunOptions { progress: false, stop: None, label: None, quiet: true })
+            .expect("the tiny run trains");
+        let files = RUN_FILES.iter().map(|f| (f.to_string(), std::fs::read(dir.join(f)).expect("written"))).collect();
+        (dir, files)
+    })
+}
+
+/// The files of a run folder a mutant may replace.
+const RUN_FILES: [&str; 7] = [
+    "checkpoint/state.bin",
+    "checkpoint/policy.safetensors",
+    "checkpoint/value.safetensors",
+    "log.csv",
+    "config.toml",
+    "policy.safetensors",
+    "value.safetensors",
+];
+
+/// Corpus entries of run-folder targets: one byte naming the file, then its new content. The
+/// trainer's state comes four times, so that a quarter of the mutants damage it, and then the
+/// repros of damaged env states.
+fn run_corpus() -> Vec<Vec<u8>> {
+    let files = &tiny_run().1;
+    let entry = |i: usize| [&[i as u8][..], &files[i].1].concat();
+    let state = |s: Vec<u8>| [&[0u8][..], &s].concat();
+    (0..files.len()).map(entry).chain((0..3).map(|_| entry(0))).chain(state_repros(&files[0].1).into_iter().map(state)).collect()
+}
+
+/// Where the last env's episode record starts in `state.bin`: its recorded agents `[0, 1]`
+/// (postcard: the length 2, then 0 and 1), the return so far (a small finite f64) and the steps
+/// so far (under the episode length of 6).
+fn episode_record(state: &[u8]) -> Option<usize> {
+    (0..state.len().saturating_sub(12)).rev().find(|&i| {
+        let ret = f64::from_le_bytes(state[i + 3..i + 11].try_into().expect("8 bytes"));
+        state[i..i + 3] == [2, 0, 1] && ret.is_finite() && ret.abs() < 100.0 && state[i + 11] < 6
+    })
+}
+
+/// Damaged env states: a recorded agent out of range, a recorded list of 100,000 entries, a NaN
+/// return so far.
+fn state_repros(state: &[u8]) -> Vec<Vec<u8>> {
+    let Some(i) = episode_record(state) else { return vec![] };
+    let edit = |range: std::ops::Range<usize>, with: &[u8]| {
+        let mut s = state.to_vec();
+        s.splice(range, with.iter().copied());
+        s
+    };
+    let long: Vec<u8> = [0xa0, 0x8d, 0x06].into_iter().chain(std::iter::repeat_n(0, 100_000)).collect();
+    vec![edit(i + 2..i + 3, &[0x7f]), edit(i..i + 3, &long), edit(i + 3..i + 11, &f64::NAN.to_le_bytes())]
+}
+
+/// A copy of the tiny run with one file replaced by the input; `None` for an empty input.
+fn damaged_run(input: &[u8], name: &str) -> Option<PathBuf> {
+    let (&which, content) = input.split_first()?;
+    let (src, _) = tiny_run();
+    let dir = src.with_file_name(format!("{}-{name}", src.file_name().expect("named").to_string_lossy()));
+    let _ = std::fs::remove_dir_all(&dir);
+    copy_dir(src, &dir).expect("copies");
+    std::fs::write(dir.join(RUN_FILES[which as usize % RUN_FILES.len()]), content).expect("writes");
+    Some(dir)
+}
+
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &to.join(e.file_name()))?;
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Checkpoints: a run folder with one file damaged, resumed for two more iterations.
+pub struct Checkpoint;
+
+impl Target for Checkpoint {
+    fn name(&self) -> &'static str {
+        "checkpoint"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        run_corpus()
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let Some(dir) = damaged_run(input, "checkpoint") else { return rejected("empty") };
+        let trainer = match Trainer::resume(&dir, &["iterations=4".into()]) {
+            Ok(t) => t,
+            Err(e) => return rejected(e),
+        };
+        let summary = match run(trainer, &dir, RunOptions { progress: false, stop: None, label: None, quiet: true }) {
+            Ok(s) => s,
+            Err(e) => return rejected(e),
+        };
+        let log = match RunLog::read(&dir.join("log.csv")) {
+            Ok(l) => l,
+            Err(e) => return Verdict::Wrong(format!("a resumed run left a damaged log: {e}")),
+        };
+        if log.rows().len() != 4 || summary.iterations != 4 {
+            return Verdict::Wrong(format!("resumed to 4 iterations, the log has {}", log.rows().len()));
+        }
+        match log.column("return_mean") {
+            Ok(r) if r.iter().all(|(_, v)| v.is_none_or(f64::is_finite)) => Verdict::Accepted,
+            Ok(_) => Verdict::Wrong("a non-finite return logged".into()),
+            Err(e) => Verdict::Wrong(e.to_string()),
+        }
+    }
+}
+
+/// Policy files: `GaussianPolicy::<f32>::from_safetensors`, then the action distribution of a
+/// small input.
+pub struct PolicyFile;
+
+impl Target for PolicyFile {
+    fn name(&self) -> &'static str {
+        "policy"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let policy = tiny_run().1.iter().find(|(f, _)| f == "policy.safetensors").expect("a policy").1.clone();
+        // repro: an action dimension whose double wraps to 4
+        let wrapped = crate::fuzz::targets::dme::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
+        vec![policy, wrapped]
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let p = match GaussianPolicy::<f32>::from_safetensors(input) {
+            Ok(p) => p,
+            Err(e) => return rejected(e),
+        };
+        let x = match crate::fuzz::targets::dme::probe_input(p.net().spec()) {
+            Ok(x) => x,
+            Err(v) => return v,
+        };
+        let out = match p.net().forward(&x) {
+            Ok(o) => o,
+            Err(e) => return rejected(e),
+        };
+        let d = p.dist_from_output(out.view());
+        if d.mean.ncols() != p.act_dim() || d.mean.iter().chain(d.log_std.iter()).any(|v| !v.is_finite()) {
+            return Verdict::Wrong(format!("a policy of {} actions gives {} means or non-finite values", p.act_dim(), d.mean.ncols()));
+        }
+        Verdict::Accepted
+    }
+}
+
+/// Logs as `experiment report` and the plots read them.
+pub struct Log;
+
+impl Target for Log {
+    fn name(&self) -> &'static str {
+        "log"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let log = &tiny_run().1.iter().find(|(f, _)| f == "log.csv").expect("a log").1;
+        let text = String::from_utf8_lossy(log).into_owned();
+        let lines: Vec<&str> = text.lines().collect();
+        vec![log.clone(), format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]).into_bytes()]
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let dir = tiny_run().0.with_extension("log");
+        std::fs::create_dir_all(&dir).expect("creates");
+        let path = dir.join("log.csv");
+        std::fs::write(&path, input).expect("writes");
+        let log = match RunLog::read(&path) {
+            Ok(l) => l,
+            Err(e) => return rejected(e),
+        };
+        let iterations: Vec<usize> = match log.parsed::<usize>("iteration") {
+            Ok(c) => c.into_iter().map(|(_, v)| v.unwrap_or(0)).collect(),
+            Err(e) => return rejected(e),
+        };
+        if iterations.iter().enumerate().any(|(i, &it)| it != i + 1) {
+            return Verdict::Wrong(format!("a log with iterations {iterations:?} read as valid"));
+        }
+        Verdict::Accepted
+    }
+}
+
+/// Evaluation reports (`eval.json`) as `experiment status` and `report` read them.
+pub struct EvalJson;
+
+impl Target for EvalJson {
+    fn name(&self) -> &'static str {
+        "eval-json"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let (dir, _) = tiny_run();
+        let (config, policy) = swarm_bench::train::load_run(dir).expect("loads");
+        let c = swarm_bench::train::compare(&config, &policy, 2, 5).expect("evaluates");
+        vec![serde_json::to_vec_pretty(&c).expect("serialises")]
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        match serde_json::from_slice::<Comparison>(input) {
+            Ok(c) if !(c.trained.mean_return.is_finite() && c.random.mean_return.is_finite()) => {
+                Verdict::Wrong("a report with non-finite returns read as valid".into())
+            }
+            Ok(c) => {
+                let _ = c.summary();
+                Verdict::Accepted
+            }
+            Err(e) => rejected(e),
+        }
+    }
+}
+
+/// The `swarm-bench` binary: beside this program (an example) or one folder up (a test).
+fn swarm_bench_bin() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
+    exe.ancestors().skip(1).take(3).map(|d| d.join(&name)).find(|p| p.exists())
+}
+
+/// The CLI on a damaged run folder: `eval`, `train --resume` and `render`, each a process of its
+/// own (under the child's limits, which it inherits), killed after the timeout.
+pub struct Cli;
+
+impl Target for Cli {
+    fn name(&self) -> &'static str {
+        "cli"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        run_corpus()
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let Some(bin) = swarm_bench_bin() else {
+            return Verdict::Wrong("no swarm-bench binary beside this program: cargo build --release --bin swarm-bench".into());
+        };
+        let Some(dir) = damaged_run(input, "cli") else { return rejected("empty") };
+        let commands: [&[&str]; 3] = [
+            &["eval", "--episodes", "2", "--run"],
+            &["train", "--quiet", "--set", "iterations=3", "--resume"],
+            &["render", "--steps", "4", "--out", "/dev/null", "--run"],
+        ];
+        let which = input.len() % commands.len();
+        let mut cmd = std::process::Command::new(bin);
+        cmd.args(commands[which]).arg(&dir).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped());
+        let mut child = match cmd.spawn() {
+            Ok(c) => c,
+            Err(e) => return Verdict::Wrong(format!("cannot start swarm-bench: {e}")),
+        };
+        let t = std::time::Instant::now();
+        let status = loop {
+            match child.try_wait() {
+                Ok(Some(s)) => break s,
+                Ok(None) if t.elapsed() > crate::fuzz::driver::TIMEOUT => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Verdict::Wrong(format!("swarm-bench {} ran for more than the timeout", commands[which][0]));
+                }
+                Ok(None) => std::thread::sleep(std::time::Duration::from_millis(5)),
+                Err(e) => return Verdict::Wrong(e.to_string()),
+            }
+        };
+        let mut err = String::new();
+        if let Some(mut s) = child.stderr.take() {
+            let _ = std::io::Read::read_to_string(&mut s, &mut err);
+        }
+        let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
+        match status.code() {
+            Some(0) => Verdict::Accepted,
+            Some(1) | Some(2) => Verdict::Rejected(last),
+            Some(c) => Verdict::Panic(format!("swarm-bench {} exit {c}: {last}", commands[which][0])),
+            None => Verdict::Panic(format!("swarm-bench {} killed by a signal ({status}): {last}", commands[which][0])),
+        }
+    }
+}
