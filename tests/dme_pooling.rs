@@ -138,7 +138,7 @@ fn empty_sets_give_zeros_and_zero_gradients() {
     let beta = Array1::from_elem(2, 3.0);
     let y = pool::forward(&ALL, &x, Some(beta.view())).unwrap();
     assert!(y.row(0).iter().chain(y.row(2).iter()).all(|&v| v == 0.0));
-    let (dx, db) = pool::vjp(&ALL, &SetBatch::<f64>::empty(3, 2), Some(beta.view()), Array2::ones((3, 10)).view()).unwrap();
+    let (dx, db) = pool::vjp(&ALL, &SetBatch::<f64>::empty(3, 2).unwrap(), Some(beta.view()), Array2::ones((3, 10)).view()).unwrap();
     assert_eq!(dx.dim(), (0, 2));
     assert_eq!(db.unwrap().to_vec(), vec![0.0, 0.0]);
 }

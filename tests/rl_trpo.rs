@@ -288,18 +288,20 @@ macro_rules! refused {
 refused! {
     max_kl_zero: max_kl = 0.0 => TrpoParamsError::MaxKl(_), "trpo.max_kl = 0: must be finite and > 0";
     max_kl_nan: max_kl = f64::NAN => TrpoParamsError::MaxKl(_), "trpo.max_kl = NaN: must be finite and > 0";
-    cg_iters_zero: cg_iters = 0 => TrpoParamsError::CgIters, "trpo.cg_iters = 0: must be >= 1";
+    cg_iters_zero: cg_iters = 0 => TrpoParamsError::CgIters(0), "trpo.cg_iters = 0: must be in 1..=1000";
+    cg_iters_huge: cg_iters = usize::MAX => TrpoParamsError::CgIters(_), "trpo.cg_iters = 18446744073709551615: must be in 1..=1000";
     cg_damping_negative: cg_damping = -1.0 => TrpoParamsError::CgDamping(_), "trpo.cg_damping = -1: must be finite and >= 0";
     fvp_every_zero: fvp_every = 0 => TrpoParamsError::FvpEvery, "trpo.fvp_every = 0: must be >= 1";
-    line_search_steps_zero: line_search_steps = 0 => TrpoParamsError::LineSearchSteps, "trpo.line_search_steps = 0: must be >= 1";
+    line_search_steps_zero: line_search_steps = 0 => TrpoParamsError::LineSearchSteps(0), "trpo.line_search_steps = 0: must be in 1..=100";
     accept_kl_factor_below_one: accept_kl_factor = 0.5 => TrpoParamsError::AcceptKlFactor(_), "trpo.accept_kl_factor = 0.5: must be finite and >= 1";
     entropy_coef_infinite: entropy_coef = f64::INFINITY => TrpoParamsError::EntropyCoef(_), "trpo.entropy_coef = inf: must be finite";
     gamma_above_one: gamma = 1.5 => TrpoParamsError::Gamma(_), "trpo.gamma = 1.5: must be in (0, 1]";
     gamma_zero: gamma = 0.0 => TrpoParamsError::Gamma(_), "trpo.gamma = 0: must be in (0, 1]";
     lambda_negative: lambda = -0.1 => TrpoParamsError::Lambda(_), "trpo.lambda = -0.1: must be in [0, 1]";
     value_lr_zero: value_lr = 0.0 => TrpoParamsError::ValueLr(_), "trpo.value_lr = 0: must be finite and > 0";
-    value_epochs_zero: value_epochs = 0 => TrpoParamsError::ValueEpochs, "trpo.value_epochs = 0: must be >= 1";
-    value_minibatch_zero: value_minibatch = 0 => TrpoParamsError::ValueMinibatch, "trpo.value_minibatch = 0: must be >= 1";
+    value_epochs_zero: value_epochs = 0 => TrpoParamsError::ValueEpochs(0), "trpo.value_epochs = 0: must be in 1..=1000";
+    value_epochs_huge: value_epochs = 1 << 31 => TrpoParamsError::ValueEpochs(_), "trpo.value_epochs = 2147483648: must be in 1..=1000";
+    value_minibatch_zero: value_minibatch = 0 => TrpoParamsError::ValueMinibatch(0), "trpo.value_minibatch = 0: must be in 1..=16777216";
 }
 
 #[test]

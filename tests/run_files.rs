@@ -81,6 +81,10 @@ fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
 
     let bad_value = lines[1].replacen("1,8,", "1,eight,", 1);
     edit_log(&dir, |_| format!("{}\n{bad_value}\n{}\n", lines[0], lines[2]));
+    let e = RunLog::read(&dir.join("log.csv")).unwrap_err().to_string();
+    assert!(e.contains("line 2: column env_steps is \"eight\", not a number"), "{e}");
+    // a count that is a number but not a whole one reads, and fails where a count is asked for
+    edit_log(&dir, |_| format!("{}\n{}\n{}\n", lines[0], lines[1].replacen("1,8,", "1,8.5,", 1), lines[2]));
     let e = RunLog::read(&dir.join("log.csv")).unwrap().parsed::<u64>("env_steps").unwrap_err().to_string();
     assert!(e.contains("line 2") && e.contains("env_steps"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();

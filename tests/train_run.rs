@@ -356,8 +356,8 @@ fn checkpoints_of_another_state_format_are_refused() {
     run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
-    assert_eq!(bytes[0], 4, "format 4 as one varint byte");
-    for (version, word) in [(1u8, "an older"), (3, "an older"), (5, "a newer")] {
+    assert_eq!(bytes[0], 5, "format 5 as one varint byte");
+    for (version, word) in [(1u8, "an older"), (4, "an older"), (6, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();

@@ -6,6 +6,9 @@ use thiserror::Error;
 /// Problems with a set batch (offsets, widths, values).
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SetError {
+    /// Rows of zero width: a set batch needs at least one feature.
+    #[error("the rows have no columns: a set batch needs at least one feature")]
+    ZeroWidth,
     /// `offsets` was empty; it must hold `n_sets + 1` entries.
     #[error("offsets is empty: it must hold n_sets + 1 entries, starting with 0")]
     EmptyOffsets,
@@ -130,6 +133,23 @@ pub enum Error {
         value: String,
         /// The allowed range.
         reason: &'static str,
+    },
+    /// A computation whose values overflow the float type although its inputs are finite: a
+    /// softmax pooling whose `beta * phi` exceeds the type's range, a sum that overflows, or
+    /// weights that blow up a layer. Names the set and feature when a pooling overflowed.
+    #[error("non-finite result: {0}")]
+    Overflow(String),
+    /// A size beyond one of the documented limits of [`crate::limits`].
+    #[error("{what} is {value}, beyond the limit of {limit} (dme::limits::{name})")]
+    Limit {
+        /// Which size.
+        what: String,
+        /// Its value (products of sizes are formed without wrapping).
+        value: u128,
+        /// The limit.
+        limit: usize,
+        /// The limit's name in [`crate::limits`].
+        name: &'static str,
     },
     /// File I/O.
     #[error("i/o error on {path}: {source}")]

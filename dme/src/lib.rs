@@ -42,6 +42,7 @@ pub mod embedding;
 pub mod error;
 mod kernel;
 pub mod layer;
+pub mod limits;
 pub mod network;
 pub mod optim;
 pub mod params;

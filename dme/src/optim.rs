@@ -78,6 +78,20 @@ impl Adam {
     pub fn steps(&self) -> u64 {
         self.t
     }
+    /// Checks a state read back from a file: valid settings, moments for `n` parameters, all
+    /// finite, second moments not negative.
+    pub fn check(&self, n: usize) -> Result<()> {
+        self.config.validate()?;
+        if self.m.len() != n || self.v.len() != n {
+            return Err(Error::Shape { what: "Adam moments".into(), expected: vec![n], found: vec![self.m.len(), self.v.len()] });
+        }
+        check_finite("Adam first moments", &self.m)?;
+        check_finite("Adam second moments", &self.v)?;
+        if let Some(index) = self.v.iter().position(|&x| x < 0.0) {
+            return Err(Error::NonFinite { what: "Adam second moments (negative)".into(), index, value: self.v[index] });
+        }
+        Ok(())
+    }
     /// One descent step on `params` along the gradient `grad`. Rejects a gradient of the wrong
     /// length or with non-finite values, leaving everything unchanged.
     pub fn step<F: Scalar>(&mut self, params: &mut [F], grad: &[F]) -> Result<()> {

@@ -131,7 +131,9 @@ impl ParamLayout {
             extra.sort_unstable();
             return Err(Error::Checkpoint(format!("the file has tensors the network does not: {}", extra.join(", "))));
         }
-        let mut out = vec![F::zero(); self.len];
+        // every tensor's shape and type first: then the values fill exactly what the file holds,
+        // and the one allocation below is no larger than the file
+        let mut tensors = Vec::with_capacity(self.entries.len());
         for e in &self.entries {
             let t = st.tensor(&e.name).map_err(|_| Error::Checkpoint(format!("tensor {} is missing from the file", e.name)))?;
             if t.shape() != e.shape.as_slice() {
@@ -145,6 +147,10 @@ impl ParamLayout {
             if t.dtype() != F::DTYPE {
                 return Err(Error::Checkpoint(format!("tensor {} is {:?} in the file, the network is {}", e.name, t.dtype(), F::NAME)));
             }
+            tensors.push(t);
+        }
+        let mut out = vec![F::zero(); self.len];
+        for (e, t) in self.entries.iter().zip(&tensors) {
             let vals = F::read_le_bytes(t.data());
             crate::error::check_finite(&e.name, &vals)?;
             out[e.range()].copy_from_slice(&vals);

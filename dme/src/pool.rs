@@ -17,7 +17,10 @@
 //!   that feature is split evenly among them, and the JVP is the mean of their tangents, so
 //!   VJP and JVP stay transposes of each other.
 //! - Softmax subtracts, per set and feature, the maximum of `beta_j * phi_ij` before `exp`,
-//!   so it stays finite for any finite beta (tested to |beta| = 1e4). Negative beta weights the
+//!   so it stays finite for any finite beta whose products `beta_j * phi_ij` are finite, that
+//!   is `|beta_j * phi_ij| <= F::MAX` (3.4e38 for f32; tested to |beta| = 1e4). Beyond that
+//!   bound, and where a mean or sum overflows, the result is [`Error::Overflow`] naming the
+//!   set and feature, never NaN. Negative beta weights the
 //!   smallest values: beta → -∞ gives the min, beta → 0 the mean, beta → +∞ the max. For
 //!   beta > 0: `max - m <= (N - 1) / (e * beta)`.
 
@@ -312,6 +315,17 @@ fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<Array
     for (i, p) in poolings.iter().enumerate() {
         p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w, &mut scratch, true);
     }
+    if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+        let (d, col) = (x.dim(), i % (k * x.dim()));
+        let (p, j) = (poolings[col / d], col % d);
+        let why = match p {
+            Pooling::Softmax => {
+                format!("beta * x exceeds the range of {} (|beta_j * x_ij| must stay below {:e})", F::NAME, F::max_value().as_f64())
+            }
+            _ => "the sum over the set overflows".into(),
+        };
+        return Err(Error::Overflow(format!("{p:?} pooling of set {}, feature {j}: {why}", i / (k * d))));
+    }
     Ok(Pooled { beta, out, w })
 }
 
@@ -337,11 +351,15 @@ pub fn vjp<F: Scalar>(
         return Err(Error::Shape { what: "pooling cotangent".into(), expected: vec![shape.0, shape.1], found: cotangent.shape().to_vec() });
     }
     let g: Vec<F> = cotangent.iter().copied().collect();
+    crate::error::check_finite("pooling cotangent", &g)?;
     let mut dx = vec![F::zero(); x.as_slice().len()];
     let mut db = vec![F::zero(); x.dim()];
     let mut scratch = Vec::new();
     for (i, p) in poolings.iter().enumerate() {
         p.backward_tile(&io(x, &beta, k, i), &out, &w, &g, &mut dx, &mut db, &mut scratch, false);
+    }
+    if dx.iter().chain(&db).any(|v| !v.is_finite()) {
+        return Err(Error::Overflow("the pooling's gradient overflows (cotangent too large for this float type)".into()));
     }
     let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
     Ok((dx, poolings.contains(&Pooling::Softmax).then(|| Array1::from(db))))
@@ -365,12 +383,17 @@ pub fn jvp<F: Scalar>(
         Some(b) => return Err(Error::Shape { what: "beta tangent".into(), expected: vec![x.dim()], found: vec![b.len()] }),
         None => vec![F::zero(); x.dim()],
     };
+    crate::error::check_finite("beta tangent", &dbeta)?;
     let k = poolings.len();
     let dxs: Vec<F> = dx.iter().copied().collect();
+    crate::error::check_finite("pooling input tangent", &dxs)?;
     let mut dout = vec![F::zero(); out.len()];
     let mut scratch = Vec::new();
     for (i, p) in poolings.iter().enumerate() {
         p.jvp_tile(&io(x, &beta, k, i), &out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
+    }
+    if dout.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Overflow("the pooling's tangent overflows (tangent too large for this float type)".into()));
     }
     Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), dout).expect("shape"))
 }

@@ -23,7 +23,9 @@ use ndarray::{Array2, Array3, ArrayView2, ArrayView3, Axis};
 /// A batch of sets of equal-width rows; the main input of every pooling and network.
 ///
 /// Invariants (checked by every constructor): `offsets[0] == 0`, offsets never decrease, the
-/// last offset equals the number of rows, and every value is finite.
+/// last offset equals the number of rows, every value is finite, rows are at least one value
+/// wide, and the sizes are within [`crate::limits`] (at most `MAX_SETS` sets, `MAX_WIDTH`
+/// columns and `MAX_SET_SLOTS` sets x columns).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetBatch<F> {
     data: Array2<F>,
@@ -34,6 +36,7 @@ impl<F: Scalar> SetBatch<F> {
     /// Validates and wraps stacked rows and offsets.
     pub fn new(data: Array2<F>, offsets: Vec<usize>) -> Result<Self> {
         check_offsets(&offsets, data.nrows())?;
+        check_size(offsets.len() - 1, data.ncols())?;
         let data = if data.is_standard_layout() { data } else { data.as_standard_layout().into_owned() };
         check_values(&data)?;
         Ok(SetBatch { data, offsets })
@@ -53,6 +56,7 @@ impl<F: Scalar> SetBatch<F> {
 
     /// Builds a batch from one matrix per set (all with `dim` columns).
     pub fn from_sets(dim: usize, sets: &[ArrayView2<F>]) -> Result<Self> {
+        check_size(sets.len(), dim)?;
         let rows: usize = sets.iter().map(|s| s.nrows()).sum();
         let mut data = Array2::zeros((rows, dim));
         let mut offsets = vec![0];
@@ -100,9 +104,17 @@ impl<F: Scalar> SetBatch<F> {
         Self::new(data, offsets)
     }
 
-    /// A batch of `n_sets` empty sets of width `dim`.
-    pub fn empty(n_sets: usize, dim: usize) -> Self {
-        SetBatch { data: Array2::zeros((0, dim)), offsets: vec![0; n_sets + 1] }
+    /// A batch of `n_sets` empty sets of width `dim` (both within [`crate::limits`]).
+    ///
+    /// ```
+    /// let b = dme::SetBatch::<f32>::empty(3, 2)?;
+    /// assert_eq!((b.n_sets(), b.n_rows()), (3, 0));
+    /// assert!(dme::SetBatch::<f32>::empty(usize::MAX, 1).is_err());
+    /// # Ok::<(), dme::Error>(())
+    /// ```
+    pub fn empty(n_sets: usize, dim: usize) -> Result<Self> {
+        check_size(n_sets, dim)?;
+        Ok(SetBatch { data: Array2::zeros((0, dim)), offsets: vec![0; n_sets + 1] })
     }
 
     /// The padded tensor `[n_sets, max_len, dim]` (zeros as padding) and its mask.
@@ -167,8 +179,10 @@ impl<F: Scalar> SetBatch<F> {
             return Err(SetError::Width { expected: dim, found: p.dim() }.into());
         }
         let rows: usize = parts.iter().map(|p| p.n_rows()).sum();
+        let n_sets = parts.iter().map(|p| p.n_sets()).sum::<usize>();
+        check_size(n_sets, dim)?;
         let mut data = Vec::with_capacity(rows * dim);
-        let mut offsets = Vec::with_capacity(parts.iter().map(|p| p.n_sets()).sum::<usize>() + 1);
+        let mut offsets = Vec::with_capacity(n_sets + 1);
         offsets.push(0);
         for p in parts {
             let base = *offsets.last().expect("starts with 0");
@@ -185,7 +199,16 @@ impl<F: Scalar> SetBatch<F> {
             return Err(crate::Error::Input(format!("set index {bad} out of range for a batch of {} sets", self.n_sets())));
         }
         let dim = self.dim();
-        let rows: usize = indices.iter().map(|&i| self.set_len(i)).sum();
+        check_size(indices.len(), dim)?;
+        // repeated indices may ask for far more rows than the batch holds
+        let rows: u128 = indices.iter().map(|&i| self.set_len(i) as u128).sum();
+        crate::limits::check(
+            || "the values selected (rows x dim)".into(),
+            rows * dim as u128,
+            crate::limits::MAX_ELEMENTS,
+            "MAX_ELEMENTS",
+        )?;
+        let rows = rows as usize;
         let mut data = Vec::with_capacity(rows * dim);
         let mut offsets = Vec::with_capacity(indices.len() + 1);
         offsets.push(0);
@@ -286,6 +309,17 @@ fn check_offsets(offsets: &[usize], rows: usize) -> std::result::Result<(), SetE
         return Err(SetError::LastOffset { last, rows });
     }
     Ok(())
+}
+
+/// The sizes of [`crate::limits`], and rows at least one value wide.
+fn check_size(n_sets: usize, dim: usize) -> Result<()> {
+    use crate::limits::{check, MAX_SETS, MAX_SET_SLOTS};
+    if dim == 0 {
+        return Err(SetError::ZeroWidth.into());
+    }
+    crate::limits::width(|| "the set dimension".into(), dim)?;
+    check(|| "the number of sets".into(), n_sets as u128, MAX_SETS, "MAX_SETS")?;
+    check(|| "sets x dimension".into(), n_sets as u128 * dim as u128, MAX_SET_SLOTS, "MAX_SET_SLOTS")
 }
 
 fn check_values<F: Scalar>(data: &Array2<F>) -> std::result::Result<(), SetError> {

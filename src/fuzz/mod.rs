@@ -98,7 +98,14 @@ impl Report {
     pub fn distinct(&self) -> Vec<(FindingKind, String, usize, usize)> {
         let mut groups: std::collections::BTreeMap<(FindingKind, String), (usize, usize, String)> = Default::default();
         for f in &self.findings {
-            let key: String = f.message.chars().map(|c| if c.is_ascii_digit() { '#' } else { c }).collect();
+            // every run of digits one '#': sizes and indices vary, the defect does not
+            let mut key = String::new();
+            for c in f.message.chars() {
+                let digit = c.is_ascii_digit();
+                if !(digit && key.ends_with('#')) {
+                    key.push(if digit { '#' } else { c });
+                }
+            }
             let e = groups.entry((f.kind, key)).or_insert((0, f.index, f.message.clone()));
             e.0 += 1;
         }

@@ -383,15 +383,29 @@ fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn 
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// Ctrl-C and SIGTERM set [`STOP`]: runs finish their iteration and checkpoint; a second one aborts.
+/// How long a stop request waits for the iteration in progress to finish and checkpoint; then
+/// the process ends anyway, keeping the last checkpoint written.
+const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// Ctrl-C and SIGTERM set [`STOP`]: runs finish their iteration and checkpoint; a second one
+/// aborts, and so does the end of [`STOP_GRACE`], so a stop request ends the process in bounded
+/// time whatever an iteration costs.
 fn set_stop_handler() -> Result<(), ctrlc::Error> {
     ctrlc::set_handler(|| {
         // (ctrlc calls this on its own thread, not in the signal handler: printing is safe)
         if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("\nsecond interrupt: aborting without a checkpoint");
+            eprintln!("\nsecond interrupt: aborting without a checkpoint (the last one written is kept)");
             std::process::exit(130);
         }
-        eprintln!("\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort)");
+        eprintln!(
+            "\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort; aborting by itself after {} s)",
+            STOP_GRACE.as_secs()
+        );
+        std::thread::spawn(|| {
+            std::thread::sleep(STOP_GRACE);
+            eprintln!("the iteration did not finish within {} s: aborting (the last checkpoint written is kept)", STOP_GRACE.as_secs());
+            std::process::exit(130);
+        });
     })
 }
 
@@ -403,10 +417,16 @@ fn train(
     quiet: bool,
     eval_episodes: usize,
 ) -> Result<Outcome, Box<dyn std::error::Error>> {
+    // held until the process ends: a second process on the same folder is refused
+    let _lock;
     let (trainer, dir) = match (resume, config, out) {
-        (Some(dir), _, _) => (Trainer::resume(&dir, &set)?, dir),
+        (Some(dir), _, _) => {
+            _lock = swarm_bench::train::RunLock::acquire(&dir)?;
+            (Trainer::resume(&dir, &set)?, dir)
+        }
         (None, Some(c), Some(out)) => {
             let text = std::fs::read_to_string(&c).map_err(|e| format!("cannot read {}: {e}", c.display()))?;
+            _lock = swarm_bench::train::RunLock::acquire(&out)?;
             if let Some(f) = swarm_bench::train::run_file_in(&out) {
                 return Err(format!("{} already holds a run ({f}): use --resume {} or another --out", out.display(), out.display()).into());
             }

@@ -20,7 +20,42 @@ use std::path::Path;
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut f = AtomicWriteFile::open(path)?;
     f.write_all(bytes)?;
+    f.flush()?;
+    crash_point(&format!("before-rename:{}", path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned())));
     f.commit()
+}
+
+/// The environment variable of [`crash_point`].
+pub const CRASH_AT: &str = "SWARM_BENCH_CRASH_AT";
+
+/// A named place where the crash test stops the process: with `SWARM_BENCH_CRASH_AT=NAME` the
+/// process aborts at the first time it passes `NAME` (with `NAME#K`, the K-th time), as a crash
+/// or a power cut would stop it there. Without the variable this does nothing. The names:
+/// `before-rename:FILE` (a file written whole beside its final name, for every atomic write),
+/// `mid-append:log.csv` (half a log row written), `checkpoint:written` and
+/// `checkpoint:between-renames` (the checkpoint folder swap).
+pub fn crash_point(name: &str) {
+    static HITS: std::sync::Mutex<Vec<(String, usize)>> = std::sync::Mutex::new(Vec::new());
+    let Ok(spec) = std::env::var(CRASH_AT) else { return };
+    let (target, k) = spec.split_once('#').map_or((spec.as_str(), 1), |(n, k)| (n, k.parse().unwrap_or(1)));
+    if target != name {
+        return;
+    }
+    let mut hits = HITS.lock().unwrap_or_else(|e| e.into_inner());
+    let n = match hits.iter_mut().find(|(n, _)| n == name) {
+        Some((_, c)) => {
+            *c += 1;
+            *c
+        }
+        None => {
+            hits.push((name.to_string(), 1));
+            1
+        }
+    };
+    if n == k {
+        eprintln!("crash point {name} (hit {n}): aborting");
+        std::process::abort();
+    }
 }
 
 /// Streams a file into place atomically: [`write_atomic`] for output too large to hold twice

@@ -80,7 +80,15 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn new<R: Rng + ?Sized>(spec: SetNetworkSpec, rng: &mut R) -> Result<Self> {
         spec.validate()?;
         let (plan, layout) = build_plan(&spec);
-        let params = init_params(&spec, &plan, &layout, rng);
+        let params: Vec<F> = init_params(&spec, &plan, &layout, rng);
+        if let Some(i) = params.iter().position(|v| !v.is_finite()) {
+            let entry = layout.entries().iter().find(|e| e.range().contains(&i)).map_or("?", |e| e.name.as_str());
+            return Err(Error::Spec(format!(
+                "the initial value of {entry} is {} in {}: its initialiser draws values beyond the type's range",
+                params[i].as_f64(),
+                F::NAME
+            )));
+        }
         Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
     }
 

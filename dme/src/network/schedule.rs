@@ -67,6 +67,9 @@ impl<F: Scalar> SetNetwork<F> {
             ws.tapes[..groups].iter_mut().zip(ws.out.chunks_mut(chunk)).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
         }
         ws.wt = ws_wt;
+        if ws.out[..batch * out_dim].iter().any(|v| !v.is_finite()) {
+            return Err(self.diagnose_overflow(input));
+        }
         Ok(ArrayView2::from_shape((batch, out_dim), &ws.out[..]).expect("shape"))
     }
 
@@ -96,7 +99,46 @@ impl<F: Scalar> SetNetwork<F> {
                 o[tt.s0 * out_dim..tt.s1 * out_dim].copy_from_slice(self.tile_output(tt));
             }
         }
+        if output.iter().any(|v| !v.is_finite()) {
+            return Err(self.diagnose_overflow(input));
+        }
         Ok(Tape { stamp: self.stamp, recycle: self.recycle.clone(), input, tiles, output })
+    }
+
+    /// Why a forward pass over finite inputs and parameters gave non-finite values (the slow
+    /// path of an error): the first pooled value that is not finite names its set, pooling and
+    /// feature; otherwise a layer of the flat branch or the head overflowed.
+    fn diagnose_overflow(&self, input: &NetworkInput<F>) -> crate::Error {
+        let mut tt = TileTape::default();
+        for tile in 0..Self::n_tiles(input.batch) {
+            let (s0, s1) = (tile * TILE_SETS, ((tile + 1) * TILE_SETS).min(input.batch));
+            self.forward_tile(input, s0, s1, &mut tt, None);
+            let c = self.plan.concat;
+            for (b, spec) in self.plan.branches.iter().zip(&self.spec.sets) {
+                for (k, pooling) in b.poolings.iter().enumerate() {
+                    for j in 0..b.d_phi {
+                        let col = b.col + k * b.d_phi + j;
+                        if let Some(s) = (0..s1 - s0).find(|&s| !tt.concat[s * c + col].is_finite()) {
+                            let why = match pooling {
+                                crate::Pooling::Softmax => format!(
+                                    "beta * phi exceeds the range of {} (|beta_j * phi_ij| must stay below {:e})",
+                                    F::NAME,
+                                    F::max_value().as_f64()
+                                ),
+                                crate::Pooling::Mean | crate::Pooling::Sum => "the sum over the set overflows".into(),
+                                _ => "phi overflows".into(),
+                            };
+                            return crate::Error::Overflow(format!(
+                                "{pooling:?} pooling of set {:?}, feature {j}, sample {}: {why}",
+                                spec.name,
+                                s0 + s
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        crate::Error::Overflow("a layer of the flat branch or the head overflows (the weights are too large for this float type)".into())
     }
 
     /// Whether a pass over `input` in `units` parallel pieces (groups or tiles) should use other

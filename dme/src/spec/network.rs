@@ -5,6 +5,7 @@
 use super::embedding::default_init;
 use super::{Activation, EmbeddingSpec, Init};
 use crate::error::{Error, Result};
+use crate::limits;
 use serde::{Deserialize, Serialize};
 
 fn default_hidden_activation() -> Activation {
@@ -152,7 +153,66 @@ impl SetNetworkSpec {
                 return bad(format!("head widths and output_dim must be >= 1, got widths {:?}, output_dim {}", h.widths, h.output_dim));
             }
         }
-        Ok(())
+        self.check_limits()
+    }
+
+    /// Every width within [`limits::MAX_WIDTH`], the parameter count within
+    /// [`limits::MAX_PARAMS`] (counted without wrapping, before anything is allocated).
+    fn check_limits(&self) -> Result<()> {
+        for (i, s) in self.sets.iter().enumerate() {
+            limits::width(|| format!("sets[{i}] ({}).input_dim", s.name), s.input_dim)?;
+            for (j, &w) in s.phi.iter().enumerate() {
+                limits::width(|| format!("sets[{i}] ({}).phi[{j}]", s.name), w)?;
+            }
+        }
+        if let Some(f) = &self.flat {
+            limits::width(|| "flat.input_dim".into(), f.input_dim)?;
+            for (j, &w) in f.widths.iter().enumerate() {
+                limits::width(|| format!("flat.widths[{j}]"), w)?;
+            }
+        }
+        if let Some(h) = &self.head {
+            for (j, &w) in h.widths.iter().enumerate() {
+                limits::width(|| format!("head.widths[{j}]"), w)?;
+            }
+            limits::width(|| "head.output_dim".into(), h.output_dim)?;
+        }
+        limits::check(|| "the number of parameters".into(), self.num_params_u128(), limits::MAX_PARAMS, "MAX_PARAMS")
+    }
+
+    /// The parameter count, as the network lays them out (weights, biases, temperatures), in
+    /// u128: with widths within the limit and any number of layers it cannot wrap.
+    fn num_params_u128(&self) -> u128 {
+        let mlp = |din: usize, widths: &[usize]| -> (u128, usize) {
+            let mut d = din as u128;
+            let mut n = 0u128;
+            for &w in widths {
+                n += d * w as u128 + w as u128;
+                d = w as u128;
+            }
+            (n, widths.last().copied().unwrap_or(din))
+        };
+        let mut total = 0u128;
+        let mut concat = 0u128;
+        for s in &self.sets {
+            let (n, d_phi) = mlp(s.input_dim, &s.phi);
+            total += n + if s.pooling.contains(&crate::Pooling::Softmax) { d_phi as u128 } else { 0 };
+            concat += (s.pooling.len() * d_phi) as u128;
+        }
+        if let Some(f) = &self.flat {
+            let (n, d) = mlp(f.input_dim, &f.widths);
+            total += n;
+            concat += d as u128;
+        }
+        if let Some(h) = &self.head {
+            // the concatenation's width is at most (sets + 1) * 3 * MAX_WIDTH: no wrap either
+            let mut d = concat;
+            for &w in h.widths.iter().chain(std::iter::once(&h.output_dim)) {
+                total += d * w as u128 + w as u128;
+                d = w as u128;
+            }
+        }
+        total
     }
 
     /// Width of the concatenation fed to the head.

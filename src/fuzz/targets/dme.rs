@@ -226,7 +226,7 @@ impl Target for SetBatches {
             }
             1 => {
                 let (n, dim) = (r.size(), r.size());
-                Ok(SetBatch::empty(n, dim))
+                SetBatch::empty(n, dim)
             }
             2 => {
                 let (rows, dim) = (small(r.size()), small(r.size()));

@@ -6,22 +6,23 @@ pub mod swarm;
 
 use super::Target;
 
-/// Every target with its CI budget (inputs per `cargo test`): 2,000 for parsers and the set-batch
-/// and pooling APIs, 100 for checkpoints and the CLI (each input trains or starts a process).
+/// Every target with its CI budget (inputs per `cargo test`): 10,000 for parsers and the set-batch
+/// and pooling APIs, 1,000 for checkpoints and 300 for the CLI (each input trains or starts a
+/// process).
 pub fn all() -> Vec<(&'static dyn Target, usize)> {
     vec![
-        (&dme::Spec, 2000),
-        (&dme::Safetensors, 2000),
-        (&dme::SetBatches, 2000),
-        (&dme::Pool, 2000),
-        (&swarm::ScenarioFile, 2000),
-        (&swarm::TrainConfigFile, 2000),
-        (&swarm::ExperimentFile, 2000),
-        (&swarm::PolicyFile, 2000),
-        (&swarm::Log, 2000),
-        (&swarm::EvalJson, 2000),
-        (&swarm::Checkpoint, 300),
-        (&swarm::Cli, 100),
+        (&dme::Spec, 10_000),
+        (&dme::Safetensors, 10_000),
+        (&dme::SetBatches, 10_000),
+        (&dme::Pool, 10_000),
+        (&swarm::ScenarioFile, 10_000),
+        (&swarm::TrainConfigFile, 10_000),
+        (&swarm::ExperimentFile, 10_000),
+        (&swarm::PolicyFile, 10_000),
+        (&swarm::Log, 10_000),
+        (&swarm::EvalJson, 10_000),
+        (&swarm::Checkpoint, 1000),
+        (&swarm::Cli, 300),
     ]
 }
 

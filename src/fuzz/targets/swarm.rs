@@ -32,11 +32,11 @@ impl Target for ScenarioFile {
     fn corpus(&self) -> Vec<Vec<u8>> {
         [
             SCENARIO.to_string(),
-            SCENARIO.replace("task = \"push\"", "task = \"assemble\"").replace("count = 10", "count = { min = 5, max = 20 }"),
+            SCENARIO.replace("task = \"push\"", "task = \"assemble\"").replace("count = 10", "count = [5, 20]"),
             // repros
             SCENARIO.replace("count = 10", "count = 9223372036854775807"),
             SCENARIO.replace("count = 4", "count = 100000"),
-            SCENARIO.replace("count = 10", "count = { min = 1, max = 1000000000 }"),
+            SCENARIO.replace("count = 10", "count = [1, 1000000000]"),
             SCENARIO.replace("count = 4", "count = 150"),
             SCENARIO.replace("substeps = 10", "substeps = 4294967296"),
         ]
@@ -155,9 +155,12 @@ impl Target for ExperimentFile {
     }
 }
 
+/// A run folder and the bytes of its files (by path inside it).
+type RunFiles = (PathBuf, Vec<(String, Vec<u8>)>);
+
 /// A tiny finished run, made once per process: its folder and its files' bytes.
-fn tiny_run() -> &'static (PathBuf, Vec<(String, Vec<u8>)>) {
-    static RUN: OnceLock<(PathBuf, Vec<(String, Vec<u8>)>)> = OnceLock::new();
+fn tiny_run() -> &'static RunFiles {
+    static RUN: OnceLock<RunFiles> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("dme-fuzz-run-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -406,8 +409,12 @@ impl Target for Cli {
             &["render", "--steps", "4", "--out", "/dev/null", "--run"],
         ];
         let which = input.len() % commands.len();
+        // stderr into a file: a pipe that nobody reads while the process runs could fill and
+        // stall it
+        let err_path = dir.with_extension("stderr");
+        let Ok(err_file) = std::fs::File::create(&err_path) else { return Verdict::Wrong("cannot create a stderr file".into()) };
         let mut cmd = std::process::Command::new(bin);
-        cmd.args(commands[which]).arg(&dir).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped());
+        cmd.args(commands[which]).arg(&dir).stdout(std::process::Stdio::null()).stderr(err_file);
         let mut child = match cmd.spawn() {
             Ok(c) => c,
             Err(e) => return Verdict::Wrong(format!("cannot start swarm-bench: {e}")),
@@ -416,7 +423,8 @@ impl Target for Cli {
         let status = loop {
             match child.try_wait() {
                 Ok(Some(s)) => break s,
-                Ok(None) if t.elapsed() > crate::fuzz::driver::TIMEOUT => {
+                // below the driver's own timeout, so that this target reports the hang itself
+                Ok(None) if t.elapsed() > crate::fuzz::driver::TIMEOUT * 3 / 4 => {
                     let _ = child.kill();
                     let _ = child.wait();
                     return Verdict::Wrong(format!("swarm-bench {} ran for more than the timeout", commands[which][0]));
@@ -425,10 +433,7 @@ impl Target for Cli {
                 Err(e) => return Verdict::Wrong(e.to_string()),
             }
         };
-        let mut err = String::new();
-        if let Some(mut s) = child.stderr.take() {
-            let _ = std::io::Read::read_to_string(&mut s, &mut err);
-        }
+        let err = String::from_utf8_lossy(&std::fs::read(&err_path).unwrap_or_default()).into_owned();
         let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
         match status.code() {
             Some(0) => Verdict::Accepted,

@@ -220,18 +220,11 @@ fn run_one(
 ) -> Result<bool, ExperimentError> {
     let dir = &spec.dir;
     std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
-    let lock_path = dir.join("run.lock");
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(|e| ExperimentError::io(&lock_path, e))?;
-    match lock.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => return Err(ExperimentError::Locked { path: dir.display().to_string() }),
-        Err(std::fs::TryLockError::Error(e)) => return Err(ExperimentError::io(&lock_path, e)),
-    }
+    let _lock = match crate::train::RunLock::acquire(dir) {
+        Ok(l) => l,
+        Err(crate::train::TrainError::Locked { .. }) => return Err(ExperimentError::Locked { path: dir.display().to_string() }),
+        Err(e) => return Err(e.into()),
+    };
     // inspected again under the lock: another process may have moved it on
     let state = inspect(experiment, spec)?;
     let label = format!("[{}/{}] {} seed {}", spec.index + 1, total, spec.policy, spec.seed);

@@ -150,8 +150,9 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// Wraps a network whose output is `2 * act_dim` wide ([`LogStd::State`]) or `act_dim`
     /// ([`LogStd::Free`], then every log-std starts at `init_log_std`).
     pub fn new(net: SetNetwork<F>, act_dim: usize, mode: LogStd, init_log_std: f64) -> Result<Self, PolicyError> {
+        // saturating: an act_dim near usize::MAX (a damaged file) must not wrap to a small width
         let expected = match mode {
-            LogStd::State => 2 * act_dim,
+            LogStd::State => act_dim.saturating_mul(2),
             LogStd::Free => act_dim,
         };
         if net.output_dim() != expected || act_dim == 0 {

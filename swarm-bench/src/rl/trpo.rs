@@ -44,18 +44,18 @@ pub enum TrpoParamsError {
     /// `max_kl` must be finite and > 0.
     #[error("trpo.max_kl = {0}: must be finite and > 0")]
     MaxKl(f64),
-    /// `cg_iters` must be at least 1.
-    #[error("trpo.cg_iters = 0: must be >= 1")]
-    CgIters,
+    /// `cg_iters` must be in `1..=1000`.
+    #[error("trpo.cg_iters = {0}: must be in 1..=1000")]
+    CgIters(usize),
     /// `cg_damping` must be finite and >= 0.
     #[error("trpo.cg_damping = {0}: must be finite and >= 0")]
     CgDamping(f64),
     /// `fvp_every` must be at least 1 (0 would take no sample).
     #[error("trpo.fvp_every = 0: must be >= 1")]
     FvpEvery,
-    /// `line_search_steps` must be at least 1.
-    #[error("trpo.line_search_steps = 0: must be >= 1")]
-    LineSearchSteps,
+    /// `line_search_steps` must be in `1..=100`.
+    #[error("trpo.line_search_steps = {0}: must be in 1..=100")]
+    LineSearchSteps(usize),
     /// `accept_kl_factor` must be finite and >= 1.
     #[error("trpo.accept_kl_factor = {0}: must be finite and >= 1")]
     AcceptKlFactor(f64),
@@ -71,12 +71,12 @@ pub enum TrpoParamsError {
     /// `value_lr` must be finite and > 0.
     #[error("trpo.value_lr = {0}: must be finite and > 0")]
     ValueLr(f64),
-    /// `value_epochs` must be at least 1.
-    #[error("trpo.value_epochs = 0: must be >= 1")]
-    ValueEpochs,
-    /// `value_minibatch` must be at least 1 (0 would make no minibatch).
-    #[error("trpo.value_minibatch = 0: must be >= 1")]
-    ValueMinibatch,
+    /// `value_epochs` must be in `1..=1000` (each epoch is a shuffled order of the batch).
+    #[error("trpo.value_epochs = {0}: must be in 1..=1000")]
+    ValueEpochs(usize),
+    /// `value_minibatch` must be in `1..=16777216` (0 would make no minibatch).
+    #[error("trpo.value_minibatch = {0}: must be in 1..=16777216")]
+    ValueMinibatch(usize),
 }
 
 /// How an episode cut by its time limit is treated.
@@ -105,13 +105,13 @@ pub enum TimeLimit {
 pub struct TrpoParams {
     /// Trust region: mean KL(π_old || π_new) the full step is scaled to. Default 0.01.
     pub max_kl: f64,
-    /// Conjugate-gradient iterations. Default 10.
+    /// Conjugate-gradient iterations (at most 1000). Default 10.
     pub cg_iters: usize,
     /// Added to the Fisher-vector product: `(F + damping I) v`. Default 0.01.
     pub cg_damping: f64,
     /// Fisher-vector products use every `fvp_every`-th sample. Default 5.
     pub fvp_every: usize,
-    /// Halvings of the step tried by the line search. Default 10.
+    /// Halvings of the step tried by the line search (at most 100). Default 10.
     pub line_search_steps: usize,
     /// A step is accepted when its KL is at most this times `max_kl`. Default 1.5.
     pub accept_kl_factor: f64,
@@ -127,7 +127,7 @@ pub struct TrpoParams {
     pub time_limit: TimeLimit,
     /// Adam step size of the value fit. Default 1e-3.
     pub value_lr: f64,
-    /// Passes over the batch per value fit. Default 5.
+    /// Passes over the batch per value fit (at most 1000). Default 5.
     pub value_epochs: usize,
     /// Minibatch size of the value fit. Default 64.
     pub value_minibatch: usize,
@@ -186,17 +186,17 @@ impl TrpoParams {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let checks = [
             (pos(self.max_kl), E::MaxKl(self.max_kl)),
-            (self.cg_iters >= 1, E::CgIters),
+            ((1..=1000).contains(&self.cg_iters), E::CgIters(self.cg_iters)),
             (self.cg_damping >= 0.0 && self.cg_damping.is_finite(), E::CgDamping(self.cg_damping)),
             (self.fvp_every >= 1, E::FvpEvery),
-            (self.line_search_steps >= 1, E::LineSearchSteps),
+            ((1..=100).contains(&self.line_search_steps), E::LineSearchSteps(self.line_search_steps)),
             (self.accept_kl_factor >= 1.0 && self.accept_kl_factor.is_finite(), E::AcceptKlFactor(self.accept_kl_factor)),
             (self.entropy_coef.is_finite(), E::EntropyCoef(self.entropy_coef)),
             (self.gamma > 0.0 && self.gamma <= 1.0, E::Gamma(self.gamma)),
             ((0.0..=1.0).contains(&self.lambda), E::Lambda(self.lambda)),
             (pos(self.value_lr), E::ValueLr(self.value_lr)),
-            (self.value_epochs >= 1, E::ValueEpochs),
-            (self.value_minibatch >= 1, E::ValueMinibatch),
+            ((1..=1000).contains(&self.value_epochs), E::ValueEpochs(self.value_epochs)),
+            ((1..=1 << 24).contains(&self.value_minibatch), E::ValueMinibatch(self.value_minibatch)),
         ];
         checks.into_iter().find(|(ok, _)| !ok).map_or(Ok(()), |(_, e)| Err(e))
     }

@@ -150,14 +150,26 @@ impl Env {
     /// the same scenario restored from them continues bit for bit.
     pub fn snapshot(&self) -> Result<Vec<u8>, EnvError> {
         let state = EnvStateRef { world: &self.world, rng: &self.rng, t: self.t, episode: self.episode };
-        postcard::to_stdvec(&state).map_err(|e| EnvError::Snapshot(e.to_string()))
+        let body = postcard::to_stdvec(&state).map_err(|e| EnvError::Snapshot(e.to_string()))?;
+        // the physics engine's sets cannot be checked field by field once read back (a damaged
+        // index panics inside rapier later): a checksum over the whole snapshot comes first
+        let mut bytes = crc32fast::hash(&body).to_le_bytes().to_vec();
+        bytes.extend(body);
+        Ok(bytes)
     }
 
     /// Restores a [`Env::snapshot`].
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), EnvError> {
-        let state: EnvState = postcard::from_bytes(bytes).map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
+        let (sum, body) = bytes.split_at_checked(4).ok_or_else(|| EnvError::Snapshot("too short: damaged".into()))?;
+        if crc32fast::hash(body).to_le_bytes() != sum {
+            return Err(EnvError::Snapshot("its checksum does not match: damaged".into()));
+        }
+        let state: EnvState = postcard::from_bytes(body).map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
         if state.world.agents().len() > self.scenario.max_counts().0 || state.world.config() != &self.scenario.world_config() {
             return Err(EnvError::Snapshot("the snapshot is of a different scenario".into()));
+        }
+        if state.t > self.scenario.episode_length {
+            return Err(EnvError::Snapshot(format!("{} steps into an episode of {}: damaged", state.t, self.scenario.episode_length)));
         }
         self.world = state.world;
         self.rng = state.rng;

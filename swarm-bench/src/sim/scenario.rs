@@ -170,6 +170,20 @@ pub struct Layout {
     pub objects: Vec<(ObjectSpec, Pose)>,
 }
 
+/// Most agents of a scenario (with 512 kilobots they cover 44 % of the arena).
+pub const MAX_AGENTS: usize = 512;
+/// Most objects of a scenario, all groups together.
+pub const MAX_OBJECTS: usize = 256;
+/// Most physics steps per env step.
+pub const MAX_SUBSTEPS: usize = 100;
+/// Longest episode, in env steps.
+pub const MAX_EPISODE_LENGTH: usize = 100_000;
+/// Objects are placed uniformly in `[-PLACEMENT_HALF, PLACEMENT_HALF]²` (as the original did).
+pub const PLACEMENT_HALF: f32 = 0.35;
+/// Largest share of the placement square the objects may cover (at their largest counts):
+/// denser placements cannot be settled apart.
+pub const MAX_OBJECT_AREA_SHARE: f64 = 0.5;
+
 fn invalid(field: impl Into<String>, value: impl ToString, allowed: &'static str) -> ScenarioError {
     ScenarioError::Invalid { field: field.into(), value: value.to_string(), allowed }
 }
@@ -184,18 +198,35 @@ impl Scenario {
 
     /// Checks every field; the error names it and the allowed values.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        if self.episode_length == 0 {
-            return Err(invalid("episode_length", 0, "must be >= 1"));
+        if !(1..=MAX_EPISODE_LENGTH).contains(&self.episode_length) {
+            return Err(invalid("episode_length", self.episode_length, "must be in 1..=100000"));
         }
-        if self.substeps == 0 {
-            return Err(invalid("substeps", 0, "must be >= 1"));
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return Err(invalid("substeps", self.substeps, "must be in 1..=100"));
         }
         check_count("agents.count", self.agents.count, 1)?;
+        if self.agents.count.max() > MAX_AGENTS {
+            return Err(invalid("agents.count", self.agents.count.max(), "at most 512 agents"));
+        }
         check_poses("agents.poses", &self.agents.poses, self.agents.count)?;
+        let mut objects = 0usize;
+        let mut area = 0.0f64;
         for (i, o) in self.objects.iter().enumerate() {
             check_count(&format!("objects[{i}].count"), o.count, 0)?;
-            self.object_shape(i)?;
+            objects = objects.saturating_add(o.count.max());
+            if objects > MAX_OBJECTS {
+                return Err(invalid(format!("objects[{i}].count"), o.count.max(), "at most 256 objects in all groups together"));
+            }
+            area += o.count.max() as f64 * self.object_shape(i)?.area() as f64;
             check_poses(&format!("objects[{i}].poses"), &o.poses, o.count)?;
+        }
+        let square = (2.0 * PLACEMENT_HALF as f64).powi(2);
+        if area > MAX_OBJECT_AREA_SHARE * square {
+            return Err(invalid(
+                "objects",
+                format!("{area:.3} m² of objects"),
+                "the objects may cover at most half the 0.7 m x 0.7 m square they are placed in (0.245 m²)",
+            ));
         }
         Ok(())
     }
@@ -260,7 +291,8 @@ impl Scenario {
                 continue;
             }
             for _ in 0..o.count.sample(rng) {
-                let pose = Pose { x: rng.random_range(-0.35..0.35), y: rng.random_range(-0.35..0.35), theta: rng.random_range(-PI..PI) };
+                let h = PLACEMENT_HALF;
+                let pose = Pose { x: rng.random_range(-h..h), y: rng.random_range(-h..h), theta: rng.random_range(-PI..PI) };
                 objects.push((spec, pose));
             }
         }

@@ -12,9 +12,10 @@ use std::path::{Path, PathBuf};
 
 /// The version of `state.bin`'s layout. Older versions are refused: version 1 (swarm-bench
 /// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage,
-/// version 3 no record of the value fit that runs beside the next sampling; a run resumed from
-/// any of them would not continue as it started.
-pub const STATE_FORMAT: u32 = 4;
+/// version 3 no record of the value fit that runs beside the next sampling, version 4 env
+/// snapshots without their checksum; a run resumed from any of them would not continue as it
+/// started.
+pub const STATE_FORMAT: u32 = 5;
 
 /// The trainer's state in a checkpoint (beside the two safetensors files). `format` comes
 /// first, so any version's file can be told apart before the rest is read.
@@ -71,11 +72,13 @@ impl Trainer {
             f.sync_all().map_err(|e| io_err(&p, e))?;
         }
         crate::store::sync_dir(&tmp.join("state.bin")).map_err(|e| io_err(&tmp, e))?;
+        crate::store::crash_point("checkpoint:written");
         if cur.exists() {
             if old.exists() {
                 std::fs::remove_dir_all(&old).map_err(|e| io_err(&old, e))?;
             }
             std::fs::rename(&cur, &old).map_err(|e| io_err(&cur, e))?;
+            crate::store::crash_point("checkpoint:between-renames");
         }
         std::fs::rename(&tmp, &cur).map_err(|e| io_err(&tmp, e))?;
         crate::store::sync_dir(&cur).map_err(|e| io_err(&cur, e))?;
@@ -94,8 +97,11 @@ impl Trainer {
             .ok_or_else(|| io_err(run, "no checkpoint here (expected checkpoint/state.bin)"))
     }
 
-    /// Continues a run from its checkpoint. `overrides` may change only `iterations`,
-    /// `checkpoint_every` and `max_failures` (anything else would change the run).
+    /// Continues a run from its checkpoint (`checkpoint/`, or `checkpoint.old/` after a crash in
+    /// the swap); a run that stopped before its first checkpoint starts again from its
+    /// `config.toml`. Every part of the state is checked against the config first. `overrides`
+    /// may change only `iterations`, `checkpoint_every` and `max_failures` (anything else would
+    /// change the run).
     pub fn resume(run: &Path, overrides: &[String]) -> Result<Self, TrainError> {
         Self::resume_impl(run, overrides, None)
     }
@@ -112,8 +118,6 @@ impl Trainer {
     }
 
     fn resume_impl(run: &Path, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
-        let dir = Self::checkpoint_dir(run)?;
-        let state = read_state(&dir)?;
         for o in overrides {
             let key = o.split('=').next().unwrap_or("").trim();
             if !["iterations", "checkpoint_every", "max_failures"].contains(&key) {
@@ -122,6 +126,21 @@ impl Trainer {
                 )));
             }
         }
+        let dir = match Self::checkpoint_dir(run) {
+            Ok(d) => d,
+            // a run that stopped before its first checkpoint starts again from its config (the
+            // same seed: the same run)
+            Err(e) => {
+                let cfg = run.join("config.toml");
+                let Ok(text) = std::fs::read_to_string(&cfg) else { return Err(e) };
+                let config = TrainConfig::from_toml(&text, overrides)?;
+                return match envs {
+                    Some(envs) => Trainer::with_envs(config, envs),
+                    None => Trainer::new(config),
+                };
+            }
+        };
+        let state = read_state(&dir)?;
         let config = TrainConfig::from_toml(&state.config_toml, overrides)?;
         let mut t = match envs {
             Some(envs) => Trainer::with_envs(config, envs)?,
@@ -137,9 +156,34 @@ impl Trainer {
         if state.slots.len() != t.slots.len() {
             return Err(io_err(&dir.join("state.bin"), format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
         }
-        for (slot, (bytes, st)) in t.slots.iter_mut().zip(state.slots) {
+        let state_path = dir.join("state.bin");
+        let damaged = |m: String| io_err(&state_path, format!("{m}: the checkpoint is damaged"));
+        let (record, max_len) = (t.config.record_agents, crate::sim::scenario::MAX_EPISODE_LENGTH);
+        for (i, (slot, (bytes, st))) in t.slots.iter_mut().zip(state.slots).enumerate() {
             slot.env.restore(&bytes)?;
+            // what the sampler indexes with must fit the env it was restored into
+            let n = slot.env.n_agents();
+            if st.recorded.len() > record.min(n) || st.recorded.windows(2).any(|w| w[0] >= w[1]) || st.recorded.iter().any(|&a| a >= n) {
+                let shown: Vec<usize> = st.recorded.iter().copied().take(8).collect();
+                let more = if st.recorded.len() > 8 { format!(" and {} more", st.recorded.len() - 8) } else { String::new() };
+                return Err(damaged(format!("env {i} records agents {shown:?}{more} of {n} (at most {record}, increasing)")));
+            }
+            if !st.episode_return.is_finite() || st.episode_length > max_len {
+                return Err(damaged(format!("env {i} is {} steps into an episode with return {}", st.episode_length, st.episode_return)));
+            }
             slot.state = st;
+        }
+        state.adam.check(t.value.num_params()).map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
+        if state.wall.is_nan()
+            || state.wall < 0.0
+            || state.env_steps != (state.iteration as u64).saturating_mul((t.config.envs * t.config.steps_per_env) as u64)
+        {
+            return Err(damaged(format!("iteration {}, {} env steps, {} s", state.iteration, state.env_steps, state.wall)));
+        }
+        if let Some(r) = &state.fit_report {
+            if r.loss.is_some_and(|l| !l.is_finite()) || !r.seconds.is_finite() {
+                return Err(damaged("the last value fit's report is not finite".into()));
+            }
         }
         t.adam = state.adam;
         t.rng = state.rng;

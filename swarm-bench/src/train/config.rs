@@ -220,7 +220,19 @@ pub enum TrainConfigError {
     /// Pendulum's observation has no sets for a DME network.
     #[error("env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"")]
     PendulumWithSets,
+    /// `envs` beyond [`MAX_ENVS`].
+    #[error("envs = {0}: at most 4096")]
+    TooManyEnvs(usize),
+    /// A batch (`envs x steps_per_env x record_agents` samples) beyond [`MAX_SAMPLES`].
+    #[error("envs x steps_per_env x record_agents = {0} samples per iteration: at most 16,777,216")]
+    BatchTooLarge(u128),
 }
+
+/// Most envs of a run.
+pub const MAX_ENVS: usize = 4096;
+/// Most recorded samples per iteration (`envs x steps_per_env x record_agents`; the
+/// paper-scale config has 655,360).
+pub const MAX_SAMPLES: usize = 1 << 24;
 
 /// A checked run config: every range and combination of its [`TrainParams`] holds (read them
 /// through `Deref`). Made only by [`TrainParams::check`] and [`TrainConfig::from_toml`].
@@ -274,6 +286,13 @@ impl TrainParams {
         ];
         if let Some((_, e)) = counts.into_iter().find(|(v, _)| *v == 0) {
             return Err(e.into());
+        }
+        if self.envs > MAX_ENVS {
+            return Err(E::TooManyEnvs(self.envs).into());
+        }
+        let samples = self.envs as u128 * self.steps_per_env as u128 * self.record_agents as u128;
+        if samples > MAX_SAMPLES as u128 {
+            return Err(E::BatchTooLarge(samples).into());
         }
         self.trpo.clone().check().map_err(TrpoError::from)?;
         let n = &self.network;

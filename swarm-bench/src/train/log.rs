@@ -187,7 +187,10 @@ pub(super) fn write_log(
         None => {
             let bytes = records(&[row])?;
             let mut f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_err(path, e))?;
-            f.write_all(&bytes).and_then(|()| f.sync_data()).map_err(|e| io_err(path, e))
+            let half = bytes.len() / 2;
+            f.write_all(&bytes[..half]).map_err(|e| io_err(path, e))?;
+            crate::store::crash_point("mid-append:log.csv");
+            f.write_all(&bytes[half..]).and_then(|()| f.sync_data()).map_err(|e| io_err(path, e))
         }
     }
 }
@@ -249,6 +252,10 @@ impl RunLog {
             let damaged = |m: String| io_err(path, format!("line {line}: {m}: the log is damaged"));
             if rec.len() != header.len() {
                 return Err(damaged(format!("{} columns where the header has {}", rec.len(), header.len())));
+            }
+            // every column but the rejection reason holds a number or nothing
+            if let Some(c) = (1..rec.len()).find(|&c| &header[c] != "rejected" && !rec[c].is_empty() && rec[c].parse::<f64>().is_err()) {
+                return Err(damaged(format!("column {} is {:?}, not a number", &header[c], &rec[c])));
             }
             match rec[0].parse::<usize>() {
                 Ok(i) if i == expected => rows.push(rec),

@@ -21,12 +21,14 @@ mod models;
 mod run;
 mod trainer;
 
-pub use config::{Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams};
+pub use config::{
+    Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
+};
 pub use eval::{
     compare, evaluate, load_run, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, LEARNED_RATIO,
 };
 pub use log::{IterationLog, RunLog};
-pub use run::{run, run_file_in, RunOptions, RunSummary, RUN_FILES};
+pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};
 pub use trainer::Trainer;
 
 use crate::rl::policy::PolicyError;
@@ -67,6 +69,12 @@ pub enum TrainError {
         path: String,
         /// What went wrong.
         message: String,
+    },
+    /// Another process is training in this run folder.
+    #[error("{path} is in use by another process (it holds run.lock)")]
+    Locked {
+        /// The run folder.
+        path: String,
     },
     /// Too many updates in a row produced non-finite values.
     #[error("{count} iterations in a row had non-finite values ({last}); stopped. The last good checkpoint is intact")]

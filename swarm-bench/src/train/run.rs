@@ -39,6 +39,26 @@ pub fn run_file_in(dir: &Path) -> Option<&'static str> {
     RUN_FILES.into_iter().find(|f| dir.join(f).exists())
 }
 
+/// The lock of a run folder (`run.lock`, an advisory file lock the OS drops when the process
+/// ends, however it ends): while one process holds it, a second one is refused instead of
+/// writing the same files.
+pub struct RunLock(#[allow(dead_code, reason = "held for its lock")] std::fs::File);
+
+impl RunLock {
+    /// Takes the lock of `dir` (created if need be); [`TrainError::Locked`] while another
+    /// process holds it.
+    pub fn acquire(dir: &Path) -> Result<RunLock, TrainError> {
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+        let path = dir.join("run.lock");
+        let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| io_err(&path, e))?;
+        match f.try_lock() {
+            Ok(()) => Ok(RunLock(f)),
+            Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Locked { path: dir.display().to_string() }),
+            Err(std::fs::TryLockError::Error(e)) => Err(io_err(&path, e)),
+        }
+    }
+}
+
 /// Runs `trainer` to its configured iterations in folder `out`: `config.toml`, `log.csv`
 /// (one row per iteration), `checkpoint/` every `checkpoint_every` iterations, at the end and
 /// when stopped, and `policy.safetensors` / `value.safetensors` of the final networks.

@@ -201,7 +201,6 @@ pub fn render_episode(
             emit(env.world(), &mut frames)?;
         }
     }
-    drop(emit);
     let file = enc.into_inner().map_err(|e| io_err(gif_path, e))?;
     file.commit().map_err(|e| io_err(gif_path, e))?;
     Ok(RenderSummary { frames, total_reward: total })

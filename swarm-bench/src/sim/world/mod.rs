@@ -183,6 +183,19 @@ pub enum ObjectShape {
 }
 
 impl ObjectShape {
+    /// The area (m²).
+    pub fn area(self) -> f32 {
+        match self {
+            ObjectShape::Rect { w, h } => w * h,
+            ObjectShape::Circle { r } => std::f32::consts::PI * r * r,
+            ObjectShape::Triangle { w, h } => w * h / 2.0,
+            ObjectShape::L { .. } | ObjectShape::T { .. } | ObjectShape::C { .. } => {
+                let (boxes, n) = self.centred_boxes();
+                boxes[..n].iter().map(|b| 4.0 * b[2] * b[3]).sum()
+            }
+        }
+    }
+
     /// The compound forms' convex pieces as axis-aligned boxes `(centre x, centre y, half w,
     /// half h)`, relative to the area-weighted centroid of the pieces (the body's origin); the
     /// first `n` of the array are used. No allocation: drawing asks per pixel.

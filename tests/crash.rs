@@ -1,0 +1,203 @@
+//! Crashes during a run's file writes: the process is aborted at every named crash point
+//! (`SWARM_BENCH_CRASH_AT`, see `swarm_bench::store::crash_point`) and killed with SIGKILL at
+//! seeded random moments; after each, the run is resumed (or, when it left nothing to resume,
+//! started again), and at the end its log lists every iteration once and its policy equals an
+//! uninterrupted run's bit for bit. Also: a second process on a run folder is refused, and a
+//! disk that fills up during a checkpoint leaves the previous checkpoint whole.
+
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use swarm_bench::rl::policy::GaussianPolicy;
+use swarm_bench::train::{run_file_in, RunLog};
+
+const TINY: &str = r#"
+seed = 5
+iterations = 6
+envs = 1
+steps_per_env = 32
+record_agents = 2
+checkpoint_every = 2
+
+[env]
+kind = "swarm"
+[env.scenario]
+task = "assemble"
+episode_length = 20
+[env.scenario.agents]
+count = 2
+[[env.scenario.objects]]
+shape = "square"
+size = 0.1
+count = 1
+
+[network]
+phi = [4]
+proprio = [4]
+head = [4]
+
+[trpo]
+value_minibatch = 8
+value_epochs = 1
+"#;
+
+/// The swarm-bench binary cargo built beside this test (`target/*/swarm-bench`).
+fn bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
+    exe.ancestors().skip(1).take(3).map(|d| d.join(&name)).find(|p| p.exists()).expect("cargo builds the swarm-bench binary for tests")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swarm-crash-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `train` on `dir`: a resume when the folder holds a run, a new run otherwise (what a user, or
+/// the experiment runner, does after a crash).
+fn train(dir: &Path, config: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(bin());
+    c.args(["train", "--quiet", "--eval-episodes", "2"]).args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
+    match run_file_in(dir) {
+        Some(_) => c.arg("--resume").arg(dir),
+        None => c.arg("--config").arg(config).arg("--out").arg(dir),
+    };
+    c
+}
+
+/// Resumes (or starts) the run to the config's iterations.
+fn finish(dir: &Path, config: &Path) {
+    let iterations = format!("iterations={}", iterations(config));
+    let o = train(dir, config, &["--set", &iterations]).output().unwrap();
+    assert!(o.status.success(), "resume failed: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn iterations(config: &Path) -> usize {
+    swarm_bench::train::TrainConfig::from_toml(&std::fs::read_to_string(config).unwrap(), &[]).unwrap().iterations
+}
+
+fn policy_bits(dir: &Path) -> Vec<u32> {
+    let p = GaussianPolicy::<f32>::from_safetensors(&std::fs::read(dir.join("policy.safetensors")).unwrap()).unwrap();
+    p.params().iter().map(|x| x.to_bits()).collect()
+}
+
+fn assert_complete(dir: &Path, config: &Path, reference: &[u32], what: &str) {
+    let log = RunLog::read(&dir.join("log.csv")).unwrap_or_else(|e| panic!("{what}: {e}"));
+    let its: Vec<usize> = log.parsed::<usize>("iteration").unwrap().into_iter().map(|(_, v)| v.unwrap()).collect();
+    assert_eq!(its, (1..=iterations(config)).collect::<Vec<_>>(), "{what}: the log's iterations");
+    assert!(policy_bits(dir) == reference, "{what}: the final policy differs from the uninterrupted run's");
+}
+
+fn setup(name: &str, toml: &str) -> (PathBuf, PathBuf, Vec<u32>) {
+    let base = tmp(name);
+    let config = base.join("tiny.toml");
+    std::fs::write(&config, toml).unwrap();
+    let reference = base.join("reference");
+    finish(&reference, &config);
+    let bits = policy_bits(&reference);
+    (base, config, bits)
+}
+
+#[test]
+fn a_crash_at_any_named_point_resumes_to_the_same_run() {
+    let (base, config, reference) = setup("points", TINY);
+    let points = [
+        "before-rename:config.toml",
+        "before-rename:log.csv",
+        "mid-append:log.csv",
+        "mid-append:log.csv#2",
+        "checkpoint:written#2",
+        "checkpoint:between-renames#2",
+        "before-rename:policy.safetensors",
+        "before-rename:value.safetensors",
+        "before-rename:eval.json",
+    ];
+    for (i, point) in points.iter().enumerate() {
+        let dir = base.join(format!("run-{i}"));
+        let o = train(&dir, &config, &[]).env(swarm_bench::store::CRASH_AT, point).output().unwrap();
+        assert!(!o.status.success(), "{point}: the crash point was not reached");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("crash point {}", point.split('#').next().unwrap())));
+        finish(&dir, &config);
+        assert_complete(&dir, &config, &reference, point);
+    }
+    std::fs::remove_dir_all(base).unwrap();
+}
+
+#[test]
+fn seeded_kills_at_random_moments_resume_to_the_same_run() {
+    // long enough (about two seconds) for kills to land in training as well as at its end
+    let longer = TINY
+        .replace("iterations = 6", "iterations = 30")
+        .replace("envs = 1", "envs = 4")
+        .replace("steps_per_env = 32", "steps_per_env = 256");
+    let (base, config, reference) = setup("kills", &longer);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(20261215);
+    let dir = base.join("run");
+    let mut kills = 0;
+    for _ in 0..40 {
+        let mut child = train(&dir, &config, &[]).spawn().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(rng.random_range(10..600)));
+        if child.try_wait().unwrap().is_some_and(|s| s.success()) {
+            break;
+        }
+        child.kill().unwrap();
+        child.wait().unwrap();
+        kills += 1;
+    }
+    finish(&dir, &config);
+    eprintln!("{kills} kills before a run finished");
+    assert!(kills >= 3, "only {kills} kills landed");
+    assert_complete(&dir, &config, &reference, &format!("after {kills} kills"));
+    std::fs::remove_dir_all(base).unwrap();
+}
+
+#[test]
+fn a_second_process_on_a_run_folder_is_refused() {
+    let (base, config, _) = setup("lock", TINY);
+    let dir = base.join("run");
+    let mut first = train(&dir, &config, &["--set", "iterations=100000"]).spawn().unwrap();
+    let t = std::time::Instant::now();
+    while !dir.join("log.csv").exists() {
+        assert!(t.elapsed().as_secs() < 30, "the first run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let o = train(&dir, &config, &[]).output().unwrap();
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("in use by another process"), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(base).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
+    use std::os::unix::process::CommandExt;
+    let (base, config, reference) = setup("disk", TINY);
+    let dir = base.join("run");
+    let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
+    assert!(o.status.success());
+    // files may grow to 4 KiB: the log and the policies fit, the trainer's state (5 KiB) does not
+    let mut c = train(&dir, &config, &["--set", "iterations=4"]);
+    // SAFETY: between fork and exec only async-signal-safe calls: setrlimit and signal
+    unsafe {
+        c.pre_exec(|| {
+            let limit = libc::rlimit { rlim_cur: 4096, rlim_max: 4096 };
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let o = c.output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "the full disk was not noticed");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("checkpoint.tmp"), "{err}");
+    assert_eq!(swarm_bench::train::Trainer::checkpoint_iteration(&dir).unwrap(), 2, "the previous checkpoint is whole");
+    finish(&dir, &config);
+    assert_complete(&dir, &config, &reference, "after a full disk");
+    std::fs::remove_dir_all(base).unwrap();
+}
