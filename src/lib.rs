@@ -4,6 +4,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod bench_shapes;
+pub mod fixtures;
 pub mod fuzz;
 
 // The documentation pages' code stays compiled: their Rust blocks run as doc tests.

@@ -11,35 +11,15 @@ use std::process::{Command, Stdio};
 use swarm_bench::rl::policy::GaussianPolicy;
 use swarm_bench::train::{run_file_in, RunLog};
 
-const TINY: &str = r#"
-seed = 5
-iterations = 6
-envs = 1
-steps_per_env = 32
-record_agents = 2
-checkpoint_every = 2
-
-[env]
-kind = "swarm"
-[env.scenario]
-task = "assemble"
-episode_length = 20
-[env.scenario.agents]
-count = 2
-[[env.scenario.objects]]
-shape = "square"
-size = 0.1
-count = 1
-
-[network]
-phi = [4]
-proprio = [4]
-head = [4]
-
-[trpo]
-value_minibatch = 8
-value_epochs = 1
-"#;
+/// The shared tiny run, longer: 6 iterations of 32 env steps, checkpoints every 2.
+fn tiny() -> String {
+    dme_suite::fixtures::TINY_SWARM_RUN
+        .replace("seed = 3", "seed = 5")
+        .replace("iterations = 2", "iterations = 6")
+        .replace("steps_per_env = 8", "steps_per_env = 32")
+        .replace("episode_length = 6", "episode_length = 20")
+        .replace("value_minibatch = 4", "value_minibatch = 8")
+}
 
 /// The swarm-bench binary cargo built beside this test (`target/*/swarm-bench`).
 fn bin() -> PathBuf {
@@ -102,7 +82,7 @@ fn setup(name: &str, toml: &str) -> (PathBuf, PathBuf, Vec<u32>) {
 
 #[test]
 fn a_crash_at_any_named_point_resumes_to_the_same_run() {
-    let (base, config, reference) = setup("points", TINY);
+    let (base, config, reference) = setup("points", &tiny());
     let points = [
         "before-rename:config.toml",
         "before-rename:log.csv",
@@ -128,7 +108,7 @@ fn a_crash_at_any_named_point_resumes_to_the_same_run() {
 #[test]
 fn seeded_kills_at_random_moments_resume_to_the_same_run() {
     // long enough (about two seconds) for kills to land in training as well as at its end
-    let longer = TINY
+    let longer = tiny()
         .replace("iterations = 6", "iterations = 30")
         .replace("envs = 1", "envs = 4")
         .replace("steps_per_env = 32", "steps_per_env = 256");
@@ -155,7 +135,7 @@ fn seeded_kills_at_random_moments_resume_to_the_same_run() {
 
 #[test]
 fn a_second_process_on_a_run_folder_is_refused() {
-    let (base, config, _) = setup("lock", TINY);
+    let (base, config, _) = setup("lock", &tiny());
     let dir = base.join("run");
     let mut first = train(&dir, &config, &["--set", "iterations=100000"]).spawn().unwrap();
     let t = std::time::Instant::now();
@@ -175,7 +155,7 @@ fn a_second_process_on_a_run_folder_is_refused() {
 #[test]
 fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
     use std::os::unix::process::CommandExt;
-    let (base, config, reference) = setup("disk", TINY);
+    let (base, config, reference) = setup("disk", &tiny());
     let dir = base.join("run");
     let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
     assert!(o.status.success());

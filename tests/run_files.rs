@@ -4,36 +4,7 @@
 
 use swarm_bench::train::{run, run_file_in, RunLog, RunOptions, TrainConfig, Trainer};
 
-/// The smallest swarm run: 1 env, 8 steps per iteration.
-const TINY: &str = r#"
-seed = 3
-iterations = 2
-envs = 1
-steps_per_env = 8
-record_agents = 2
-checkpoint_every = 2
-
-[env]
-kind = "swarm"
-[env.scenario]
-task = "assemble"
-episode_length = 6
-[env.scenario.agents]
-count = 2
-[[env.scenario.objects]]
-shape = "square"
-size = 0.1
-count = 1
-
-[network]
-phi = [4]
-proprio = [4]
-head = [4]
-
-[trpo]
-value_minibatch = 4
-value_epochs = 1
-"#;
+use dme_suite::fixtures::TINY_SWARM_RUN as TINY;
 
 fn tiny_run(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("swarm-run-files-{}-{name}", std::process::id()));

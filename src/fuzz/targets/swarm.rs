@@ -73,8 +73,7 @@ impl Target for ScenarioFile {
     }
 }
 
-/// A tiny swarm training config (1 env, 8 steps per iteration).
-pub const TINY_RUN: &str = "seed = 3\niterations = 2\nenvs = 1\nsteps_per_env = 8\nrecord_agents = 2\ncheckpoint_every = 2\n\n[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\nepisode_length = 6\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 1\n\n[network]\nagents_pooling = \"mean\"\nobjects_pooling = \"softmax\"\nphi = [4]\nproprio = [4]\nhead = [4]\n\n[trpo]\nvalue_minibatch = 4\nvalue_epochs = 1\n";
+use crate::fixtures::TINY_SWARM_RUN as TINY_RUN;
 
 /// Training configs: parsed, a trainer built and, when small, one iteration run.
 pub struct TrainConfigFile;
