@@ -86,3 +86,27 @@ fn one_step_beyond_each_scenario_and_run_limit_is_refused_by_name() {
     let e = TrainConfig::from_toml(&run, &["envs=4096".into(), "steps_per_env=100000".into()]).unwrap_err().to_string();
     assert!(e.contains("samples per iteration: at most 16,777,216"), "{e}");
 }
+
+#[test]
+fn an_overflowing_softmax_names_its_set_and_feature() {
+    let spec: SetNetworkSpec =
+        toml::from_str("[[sets]]\nname = \"agents\"\ninput_dim = 2\nphi = []\npooling = \"softmax\"\nbeta_init = \"constant(1e30)\"\n").unwrap();
+    let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).unwrap();
+    let x = SetBatch::new(ndarray::array![[1.0f32, 1e10], [2.0, -1e10]], vec![0, 2]).unwrap();
+    let input = NetworkInput::new(vec![("agents", x.clone())], None).unwrap();
+    let e = net.forward(&input).unwrap_err().to_string();
+    assert!(e.contains("Softmax pooling of set \"agents\", feature 1") && e.contains("3.4028234663852886e38"), "{e}");
+    assert!(net.forward_tape(&input).is_err());
+    // the same through the pooling API, and a mean that overflows
+    let beta = ndarray::Array1::from_elem(2, 1e30f32);
+    let e = dme::pool::forward(&[Pooling::Softmax], &x, Some(beta.view())).unwrap_err().to_string();
+    assert!(e.contains("feature 1"), "{e}");
+    let big = SetBatch::new(ndarray::array![[3e38f32], [3e38]], vec![0, 2]).unwrap();
+    let e = dme::pool::forward(&[Pooling::Mean], &big, None).unwrap_err().to_string();
+    assert!(e.contains("the sum over the set overflows"), "{e}");
+    // initial values beyond f32 are refused when the network is built
+    let spec: SetNetworkSpec =
+        toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n").unwrap();
+    let e = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).err().unwrap().to_string();
+    assert!(e.contains("a.beta") && e.contains("f32"), "{e}");
+}

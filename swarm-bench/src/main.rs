@@ -384,11 +384,15 @@ fn bench(scenario: Scenario, steps: usize, n_envs: usize) -> Result<(), Box<dyn 
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// How long a stop request waits for the iteration in progress to finish and checkpoint; then
-/// the process ends anyway, keeping the last checkpoint written.
-const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(120);
+/// the process ends anyway, keeping the last checkpoint written. `SWARM_BENCH_STOP_GRACE`
+/// (seconds) changes it.
+fn stop_grace() -> std::time::Duration {
+    let secs = std::env::var("SWARM_BENCH_STOP_GRACE").ok().and_then(|s| s.parse().ok()).unwrap_or(120);
+    std::time::Duration::from_secs(secs)
+}
 
 /// Ctrl-C and SIGTERM set [`STOP`]: runs finish their iteration and checkpoint; a second one
-/// aborts, and so does the end of [`STOP_GRACE`], so a stop request ends the process in bounded
+/// aborts, and so does the end of [`stop_grace`], so a stop request ends the process in bounded
 /// time whatever an iteration costs.
 fn set_stop_handler() -> Result<(), ctrlc::Error> {
     ctrlc::set_handler(|| {
@@ -397,13 +401,14 @@ fn set_stop_handler() -> Result<(), ctrlc::Error> {
             eprintln!("\nsecond interrupt: aborting without a checkpoint (the last one written is kept)");
             std::process::exit(130);
         }
+        let grace = stop_grace();
         eprintln!(
             "\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort; aborting by itself after {} s)",
-            STOP_GRACE.as_secs()
+            grace.as_secs()
         );
-        std::thread::spawn(|| {
-            std::thread::sleep(STOP_GRACE);
-            eprintln!("the iteration did not finish within {} s: aborting (the last checkpoint written is kept)", STOP_GRACE.as_secs());
+        std::thread::spawn(move || {
+            std::thread::sleep(grace);
+            eprintln!("the iteration did not finish within {} s: aborting (the last checkpoint written is kept)", grace.as_secs());
             std::process::exit(130);
         });
     })

@@ -171,6 +171,47 @@ fn train_eval_render_and_resume_a_run() {
 }
 
 #[test]
+fn a_stop_request_ends_a_long_iteration_within_the_grace_time() {
+    let dir = std::env::temp_dir().join(format!("swarm-cli-grace-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    // the first iteration checkpoints; the second never ends (a stall point)
+    std::fs::write(&cfg, TINY_SWARM).unwrap();
+    let run = dir.join("run");
+    let o =
+        bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--set").arg("iterations=1").arg("--out").arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut child = bin()
+        .args(["train", "--quiet", "--set", "iterations=2", "--resume"])
+        .arg(&run)
+        .env("SWARM_BENCH_STOP_GRACE", "1")
+        .env(swarm_bench::store::STALL_AT, "iteration:start")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err_pipe = child.stderr.take().unwrap();
+    // wait for the stall, then ask the process to stop as SIGTERM from a scheduler would
+    let mut seen = Vec::new();
+    let mut buf = [0u8; 256];
+    while !String::from_utf8_lossy(&seen).contains("stall point") {
+        let n = std::io::Read::read(&mut err_pipe, &mut buf).unwrap();
+        assert!(n > 0, "the run ended before its stall: {}", String::from_utf8_lossy(&seen));
+        seen.extend(&buf[..n]);
+    }
+    let t = std::time::Instant::now();
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    std::io::Read::read_to_end(&mut err_pipe, &mut seen).unwrap();
+    let status = child.wait().unwrap();
+    let err = String::from_utf8_lossy(&seen);
+    assert_eq!(status.code(), Some(130), "{err}");
+    assert!(err.contains("did not finish within 1 s"), "{err}");
+    assert!(t.elapsed().as_secs() < 30, "the stop took {:?}", t.elapsed());
+    assert_eq!(swarm_bench::train::Trainer::checkpoint_iteration(&run).unwrap(), 1, "the last checkpoint is kept");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn sigint_checkpoints_and_exits_cleanly() {
     let dir = std::env::temp_dir().join(format!("swarm-cli-sigint-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -135,6 +135,7 @@ impl Trainer {
     /// they touch (parameters restored, the reason logged under `rejected`); after
     /// `max_failures` such iterations in a row it returns [`TrainError::Diverged`].
     pub fn iterate(&mut self) -> Result<IterationLog, TrainError> {
+        crate::store::crash_point("iteration:start");
         let start = Instant::now();
         let cfg = self.config.trpo.clone().check().map_err(TrpoError::from)?;
         let mut times = [0.0; 6];
