@@ -90,7 +90,8 @@ fn one_step_beyond_each_scenario_and_run_limit_is_refused_by_name() {
 #[test]
 fn an_overflowing_softmax_names_its_set_and_feature() {
     let spec: SetNetworkSpec =
-        toml::from_str("[[sets]]\nname = \"agents\"\ninput_dim = 2\nphi = []\npooling = \"softmax\"\nbeta_init = \"constant(1e30)\"\n").unwrap();
+        toml::from_str("[[sets]]\nname = \"agents\"\ninput_dim = 2\nphi = []\npooling = \"softmax\"\nbeta_init = \"constant(1e30)\"\n")
+            .unwrap();
     let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).unwrap();
     let x = SetBatch::new(ndarray::array![[1.0f32, 1e10], [2.0, -1e10]], vec![0, 2]).unwrap();
     let input = NetworkInput::new(vec![("agents", x.clone())], None).unwrap();
@@ -106,7 +107,8 @@ fn an_overflowing_softmax_names_its_set_and_feature() {
     assert!(e.contains("the sum over the set overflows"), "{e}");
     // initial values beyond f32 are refused when the network is built
     let spec: SetNetworkSpec =
-        toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n").unwrap();
+        toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n")
+            .unwrap();
     let e = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).err().unwrap().to_string();
     assert!(e.contains("a.beta") && e.contains("f32"), "{e}");
 }
