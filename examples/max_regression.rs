@@ -9,7 +9,7 @@
 //! pooling's test MAE.
 
 use dme::optim::{Adam, AdamConfig};
-use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+use dme::{fit, loss, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
 use ndarray::Array2;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -71,19 +71,11 @@ fn train(pooling: &str, c: &Config, test: &(NetworkInput<f32>, Vec<f32>)) -> dme
     let mut rng = StdRng::seed_from_u64(c.seed);
     let mut net = SetNetwork::<f32>::new(spec(pooling), &mut rng)?;
     let mut adam = Adam::new(AdamConfig { lr: c.lr, ..AdamConfig::default() }, net.num_params())?;
-    let mut grad = vec![0.0f32; net.num_params()];
     for _ in 0..c.steps {
         let (x, t) = sample(c.batch, &mut rng);
-        let tape = net.forward_tape(&x)?;
-        // L1 loss on the scaled target: d/dy |y - t/100| = sign(y - t/100) / batch
-        let cot = Array2::from_shape_fn((c.batch, 1), |(i, _)| {
-            let d = tape.output()[[i, 0]] - t[i] / 100.0;
-            d.signum() / c.batch as f32
-        });
-        grad.fill(0.0);
-        net.vjp_accumulate(&tape, cot.view(), &mut grad, false)?;
-        drop(tape);
-        adam.step(net.params_mut(), &grad)?;
+        // L1 loss on the scaled target
+        let scaled = Array2::from_shape_fn((c.batch, 1), |(i, _)| t[i] / 100.0);
+        fit::step(&mut net, &mut adam, &x, |y| loss::l1(y, scaled.view()))?;
     }
     Ok((mae(&net, &test.0, &test.1), net))
 }

@@ -139,6 +139,16 @@ pub enum Error {
     /// weights that blow up a layer. Names the set and feature when a pooling overflowed.
     #[error("non-finite result: {0}")]
     Overflow(String),
+    /// A class label beyond the number of classes.
+    #[error("label {label} of sample {sample} is out of range for {classes} classes")]
+    Label {
+        /// The row.
+        sample: usize,
+        /// Its label.
+        label: usize,
+        /// The number of classes (the logits' width).
+        classes: usize,
+    },
     /// A size beyond one of the documented limits of [`crate::limits`].
     #[error("{what} is {value}, beyond the limit of {limit} (dme::limits::{name})")]
     Limit {

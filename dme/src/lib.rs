@@ -40,9 +40,11 @@ struct ReadmeDoctest;
 
 pub mod embedding;
 pub mod error;
+pub mod fit;
 mod kernel;
 pub mod layer;
 pub mod limits;
+pub mod loss;
 pub mod network;
 pub mod optim;
 pub mod params;
