@@ -189,7 +189,18 @@ fn run_corpus() -> Vec<Vec<u8>> {
     let files = &tiny_run().1;
     let entry = |i: usize| [&[i as u8][..], &files[i].1].concat();
     let state = |s: Vec<u8>| [&[0u8][..], &s].concat();
-    (0..files.len()).map(entry).chain((0..3).map(|_| entry(0))).chain(state_repros(&files[0].1).into_iter().map(state)).collect()
+    let mut corpus: Vec<Vec<u8>> =
+        (0..files.len()).map(entry).chain((0..3).map(|_| entry(0))).chain(state_repros(&files[0].1).into_iter().map(state)).collect();
+    // repros: a policy whose spec claims a billion features (checkpoint and final), an emptied
+    // log, a config with a wrapping agent count
+    let huge = |i: usize| {
+        let edited = crate::fuzz::targets::dme::edit_header(&files[i].1, "\"phi\":[4]", "\"phi\":[1000000000]");
+        [&[i as u8][..], &edited].concat()
+    };
+    corpus.extend([huge(1), huge(5), vec![3]]);
+    let config = String::from_utf8_lossy(&files[4].1).replacen("count = 2", "count = 9223372036854775807", 1);
+    corpus.push([&[4u8][..], config.as_bytes()].concat());
+    corpus
 }
 
 /// Where the last env's episode record starts in `state.bin`: its recorded agents `[0, 1]`
