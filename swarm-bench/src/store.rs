@@ -17,12 +17,24 @@ use std::path::Path;
 /// Writes `bytes` to a temporary file beside `path`, flushes it to disk, renames it over `path`
 /// (a rename within one folder replaces the file in one step) and flushes the folder, so that
 /// the rename itself survives a power loss (the `atomic-write-file` crate does each step).
+///
+/// A path that names something other than a regular file (`/dev/null`, a pipe, a terminal) is
+/// written in place: replacing a device by a file would break it for every other program. A
+/// symbolic link is followed, and the file it points to is replaced.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut f = AtomicWriteFile::open(path)?;
+    let mut f = AtomicFile::create(path)?;
     f.write_all(bytes)?;
-    f.flush()?;
-    crash_point(&format!("before-rename:{}", path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned())));
     f.commit()
+}
+
+/// Where an atomic write goes: the regular file (or the one a link points to) to replace, or
+/// a device or pipe to write in place.
+fn destination(path: &Path) -> std::io::Result<Option<std::path::PathBuf>> {
+    match std::fs::metadata(path) {
+        Ok(m) if !m.is_file() && !m.is_dir() => Ok(None),
+        Ok(_) if std::fs::symlink_metadata(path)?.file_type().is_symlink() => Ok(Some(std::fs::canonicalize(path)?)),
+        _ => Ok(Some(path.to_path_buf())),
+    }
 }
 
 /// The environment variable that makes [`crash_point`] abort.
@@ -71,27 +83,54 @@ pub fn crash_point(name: &str) {
 }
 
 /// Streams a file into place atomically: [`write_atomic`] for output too large to hold twice
-/// (a GIF, a trace). Dropped without [`AtomicFile::commit`], it leaves `path` as it was.
-pub struct AtomicFile(std::io::BufWriter<AtomicWriteFile>);
+/// (a GIF, a trace). Dropped without [`AtomicFile::commit`], it leaves `path` as it was. A
+/// device or pipe is written in place, as [`write_atomic`] says.
+pub struct AtomicFile {
+    out: Output,
+    name: String,
+}
+
+enum Output {
+    Replace(std::io::BufWriter<AtomicWriteFile>),
+    InPlace(std::io::BufWriter<std::fs::File>),
+}
 
 impl AtomicFile {
     /// Starts writing `path`'s replacement.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        Ok(AtomicFile(std::io::BufWriter::new(AtomicWriteFile::open(path)?)))
+        let name = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let out = match destination(path)? {
+            Some(target) => Output::Replace(std::io::BufWriter::new(AtomicWriteFile::open(target)?)),
+            None => Output::InPlace(std::io::BufWriter::new(std::fs::OpenOptions::new().write(true).open(path)?)),
+        };
+        Ok(AtomicFile { out, name })
     }
 
     /// Puts the written file in place.
     pub fn commit(self) -> std::io::Result<()> {
-        self.0.into_inner().map_err(|e| e.into_error())?.commit()
+        match self.out {
+            Output::Replace(w) => {
+                let f = w.into_inner().map_err(|e| e.into_error())?;
+                crash_point(&format!("before-rename:{}", self.name));
+                f.commit()
+            }
+            Output::InPlace(mut w) => w.flush(),
+        }
     }
 }
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.write(buf)
+        match &mut self.out {
+            Output::Replace(w) => w.write(buf),
+            Output::InPlace(w) => w.write(buf),
+        }
     }
     fn flush(&mut self) -> std::io::Result<()> {
-        self.0.flush()
+        match &mut self.out {
+            Output::Replace(w) => w.flush(),
+            Output::InPlace(w) => w.flush(),
+        }
     }
 }
 

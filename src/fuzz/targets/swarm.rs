@@ -416,7 +416,7 @@ impl Target for Cli {
         let commands: [&[&str]; 3] = [
             &["eval", "--episodes", "2", "--run"],
             &["train", "--quiet", "--set", "iterations=3", "--resume"],
-            &["render", "--steps", "4", "--out", "/dev/null", "--run"],
+            &["render", "--steps", "4", "--out", "fuzz-episode.gif", "--run"],
         ];
         let which = input.len() % commands.len();
         // stderr into a file: a pipe that nobody reads while the process runs could fill and
@@ -424,7 +424,8 @@ impl Target for Cli {
         let err_path = dir.with_extension("stderr");
         let Ok(err_file) = std::fs::File::create(&err_path) else { return Verdict::Wrong("cannot create a stderr file".into()) };
         let mut cmd = std::process::Command::new(bin);
-        cmd.args(commands[which]).arg(&dir).stdout(std::process::Stdio::null()).stderr(err_file);
+        cmd.args(commands[which]).arg(&dir).current_dir(dir.parent().expect("in the temp folder"));
+        cmd.stdout(std::process::Stdio::null()).stderr(err_file);
         let mut child = match cmd.spawn() {
             Ok(c) => c,
             Err(e) => return Verdict::Wrong(format!("cannot start swarm-bench: {e}")),
