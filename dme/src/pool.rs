@@ -305,6 +305,18 @@ struct Pooled<F> {
     w: Vec<F>,
 }
 
+/// Why pooling `p` of finite values `input` gave a non-finite result (for the error message;
+/// the bound is the one the module documentation states).
+pub(crate) fn overflow_reason<F: Scalar>(p: Pooling, input: &str) -> String {
+    match p {
+        Pooling::Softmax => {
+            format!("beta * {input} exceeds the range of {} (|beta_j * {input}_ij| must stay below {:e})", F::NAME, F::max_value().as_f64())
+        }
+        Pooling::Mean | Pooling::Sum => "the sum over the set overflows".into(),
+        _ => format!("{input} overflows"),
+    }
+}
+
 fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Pooled<F>> {
     let beta = check_beta(poolings, x.dim(), beta)?;
     let k = poolings.len();
@@ -318,13 +330,7 @@ fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<Array
     if let Some(i) = out.iter().position(|v| !v.is_finite()) {
         let (d, col) = (x.dim(), i % (k * x.dim()));
         let (p, j) = (poolings[col / d], col % d);
-        let why = match p {
-            Pooling::Softmax => {
-                format!("beta * x exceeds the range of {} (|beta_j * x_ij| must stay below {:e})", F::NAME, F::max_value().as_f64())
-            }
-            _ => "the sum over the set overflows".into(),
-        };
-        return Err(Error::Overflow(format!("{p:?} pooling of set {}, feature {j}: {why}", i / (k * d))));
+        return Err(Error::Overflow(format!("{p:?} pooling of set {}, feature {j}: {}", i / (k * d), overflow_reason::<F>(p, "x"))));
     }
     Ok(Pooled { beta, out, w })
 }

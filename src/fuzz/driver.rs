@@ -108,7 +108,7 @@ fn run_child(campaign: &Campaign, first: usize, end: usize, relaunch: &dyn Fn() 
             Ok(Line::Done(i, v)) => {
                 current = None;
                 done_upto = i + 1;
-                report.record(i, v, campaign);
+                report.record(i, v);
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 let _ = child.kill();

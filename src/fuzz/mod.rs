@@ -84,7 +84,7 @@ pub struct Report {
 }
 
 impl Report {
-    fn record(&mut self, index: usize, verdict: Verdict, _campaign: &Campaign) {
+    fn record(&mut self, index: usize, verdict: Verdict) {
         match verdict {
             Verdict::Accepted => self.accepted += 1,
             Verdict::Rejected(_) => self.rejected += 1,

@@ -119,19 +119,11 @@ impl<F: Scalar> SetNetwork<F> {
                     for j in 0..b.d_phi {
                         let col = b.col + k * b.d_phi + j;
                         if let Some(s) = (0..s1 - s0).find(|&s| !tt.concat[s * c + col].is_finite()) {
-                            let why = match pooling {
-                                crate::Pooling::Softmax => format!(
-                                    "beta * phi exceeds the range of {} (|beta_j * phi_ij| must stay below {:e})",
-                                    F::NAME,
-                                    F::max_value().as_f64()
-                                ),
-                                crate::Pooling::Mean | crate::Pooling::Sum => "the sum over the set overflows".into(),
-                                _ => "phi overflows".into(),
-                            };
                             return crate::Error::Overflow(format!(
-                                "{pooling:?} pooling of set {:?}, feature {j}, sample {}: {why}",
+                                "{pooling:?} pooling of set {:?}, feature {j}, sample {}: {}",
                                 spec.name,
-                                s0 + s
+                                s0 + s,
+                                crate::pool::overflow_reason::<F>(*pooling, "phi")
                             ));
                         }
                     }

@@ -25,8 +25,3 @@ pub fn all() -> Vec<(&'static dyn Target, usize)> {
         (&swarm::Cli, 300),
     ]
 }
-
-/// The target named `name`.
-pub fn by_name(name: &str) -> Option<&'static dyn Target> {
-    all().into_iter().map(|(t, _)| t).find(|t| t.name() == name)
-}

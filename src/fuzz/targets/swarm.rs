@@ -1,6 +1,7 @@
 //! Targets of `swarm-bench`: scenarios, training and experiment configs, run logs, evaluation
 //! reports, checkpoints, and the CLI on damaged run folders.
 
+use crate::fixtures::TINY_SWARM_RUN as TINY_RUN;
 use crate::fuzz::{Target, Verdict};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -14,8 +15,9 @@ fn rejected(e: impl std::fmt::Display) -> Verdict {
     Verdict::Rejected(e.to_string())
 }
 
-fn text(input: &[u8]) -> Result<&str, Verdict> {
-    std::str::from_utf8(input).map_err(|_| rejected("not UTF-8"))
+/// Runs `f` on the input as text; input that is not UTF-8 is rejected before any parser.
+fn as_text(input: &[u8], f: impl FnOnce(&str) -> Verdict) -> Verdict {
+    std::str::from_utf8(input).map_or_else(|_| rejected("not UTF-8"), f)
 }
 
 /// The reference scenario (10 kilobots, 4 squares).
@@ -46,34 +48,30 @@ impl Target for ScenarioFile {
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
-        let text = match text(input) {
-            Ok(t) => t,
-            Err(v) => return v,
-        };
-        let s = match Scenario::from_toml(text) {
-            Ok(s) => s,
-            Err(e) => return rejected(e),
-        };
-        let mut env = match Env::new(&s, 7) {
-            Ok(e) => e,
-            Err(e) => return rejected(e),
-        };
-        let n = env.world().agents().len();
-        for _ in 0..3 {
-            if let Err(e) = env.step(&vec![[1.0, 1.0]; n]) {
-                return rejected(e);
+        as_text(input, |text| {
+            let s = match Scenario::from_toml(text) {
+                Ok(s) => s,
+                Err(e) => return rejected(e),
+            };
+            let mut env = match Env::new(&s, 7) {
+                Ok(e) => e,
+                Err(e) => return rejected(e),
+            };
+            let n = env.world().agents().len();
+            for _ in 0..3 {
+                if let Err(e) = env.step(&vec![[1.0, 1.0]; n]) {
+                    return rejected(e);
+                }
             }
-        }
-        let half = swarm_bench::sim::world::ARENA_HALF;
-        let outside = env.world().agents().iter().filter(|a| a.pose.x.abs() > half || a.pose.y.abs() > half).count();
-        if outside > 0 {
-            return Verdict::Wrong(format!("{outside} of {n} agents outside the arena after 3 steps"));
-        }
-        Verdict::Accepted
+            let half = swarm_bench::sim::world::ARENA_HALF;
+            let outside = env.world().agents().iter().filter(|a| a.pose.x.abs() > half || a.pose.y.abs() > half).count();
+            if outside > 0 {
+                return Verdict::Wrong(format!("{outside} of {n} agents outside the arena after 3 steps"));
+            }
+            Verdict::Accepted
+        })
     }
 }
-
-use crate::fixtures::TINY_SWARM_RUN as TINY_RUN;
 
 /// Training configs: parsed, a trainer built and, when small, one iteration run.
 pub struct TrainConfigFile;
@@ -99,29 +97,27 @@ impl Target for TrainConfigFile {
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
-        let text = match text(input) {
-            Ok(t) => t,
-            Err(v) => return v,
-        };
-        let config = match TrainConfig::from_toml(text, &[]) {
-            Ok(c) => c,
-            Err(e) => return rejected(e),
-        };
-        let small = config.envs.saturating_mul(config.steps_per_env) <= 64;
-        let mut trainer = match Trainer::new(config) {
-            Ok(t) => t,
-            Err(e) => return rejected(e),
-        };
-        if small {
-            match trainer.iterate() {
-                Ok(log) if !log.rejected.is_empty() && !log.kl.is_finite() => {
-                    return Verdict::Wrong(format!("an iteration ended Ok with kl {} ({})", log.kl, log.rejected))
-                }
-                Ok(_) => {}
+        as_text(input, |text| {
+            let config = match TrainConfig::from_toml(text, &[]) {
+                Ok(c) => c,
                 Err(e) => return rejected(e),
+            };
+            let small = config.envs.saturating_mul(config.steps_per_env) <= 64;
+            let mut trainer = match Trainer::new(config) {
+                Ok(t) => t,
+                Err(e) => return rejected(e),
+            };
+            if small {
+                match trainer.iterate() {
+                    Ok(log) if !log.rejected.is_empty() && !log.kl.is_finite() => {
+                        return Verdict::Wrong(format!("an iteration ended Ok with kl {} ({})", log.kl, log.rejected))
+                    }
+                    Ok(_) => {}
+                    Err(e) => return rejected(e),
+                }
             }
-        }
-        Verdict::Accepted
+            Verdict::Accepted
+        })
     }
 }
 
@@ -141,16 +137,14 @@ impl Target for ExperimentFile {
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
-        let text = match text(input) {
-            Ok(t) => t,
-            Err(v) => return v,
-        };
-        // the base config is read relative to the working directory: run from the repository
-        match ExperimentParams::from_toml(text).and_then(|p| p.check()) {
-            Ok(e) if e.runs.is_empty() => Verdict::Wrong("an experiment without runs accepted".into()),
-            Ok(_) => Verdict::Accepted,
-            Err(e) => rejected(e),
-        }
+        as_text(input, |text| {
+            // the base config is read relative to the working directory: run from the repository
+            match ExperimentParams::from_toml(text).and_then(|p| p.check()) {
+                Ok(e) if e.runs.is_empty() => Verdict::Wrong("an experiment without runs accepted".into()),
+                Ok(_) => Verdict::Accepted,
+                Err(e) => rejected(e),
+            }
+        })
     }
 }
 

@@ -204,6 +204,16 @@ pub struct Slot {
     pub state: SlotState,
 }
 
+impl Slot {
+    /// Resets the env and starts the bookkeeping of its next episode, drawing the `record`
+    /// agents recorded in it.
+    pub fn restart_episode<R: Rng + ?Sized>(&mut self, record: usize, rng: &mut R) -> Result<(), SampleError> {
+        self.env.reset()?;
+        self.state = SlotState { recorded: choose_recorded(self.env.n_agents(), record, rng), episode_return: 0.0, episode_length: 0 };
+        Ok(())
+    }
+}
+
 /// Per-env bookkeeping between batches.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SlotState {
@@ -376,9 +386,7 @@ pub fn collect(
                 };
                 cut(e, &mut last, &mut links, boot.as_ref(), &mut n_boot);
                 boot_parts.extend(boot);
-                slots[e].env.reset()?;
-                let n = slots[e].env.n_agents();
-                slots[e].state = SlotState { recorded: choose_recorded(n, record, rng), episode_return: 0.0, episode_length: 0 };
+                slots[e].restart_episode(record, rng)?;
                 last[e] = vec![None; slots[e].state.recorded.len()];
             }
         }

@@ -272,12 +272,8 @@ impl Trainer {
             Some(f) => {
                 // an episode whose return went non-finite (a faulty reward) is ended: its return
                 // would poison the log and the checkpoint, which accepts finite returns only
-                for slot in &mut self.slots {
-                    if !slot.state.episode_return.is_finite() {
-                        slot.env.reset()?;
-                        let recorded = choose_recorded(slot.env.n_agents(), self.config.record_agents, &mut self.rng);
-                        slot.state = SlotState { recorded, ..SlotState::default() };
-                    }
+                for slot in self.slots.iter_mut().filter(|s| !s.state.episode_return.is_finite()) {
+                    slot.restart_episode(self.config.record_agents, &mut self.rng)?;
                 }
                 self.failures += 1;
                 if self.failures >= self.config.max_failures {
