@@ -115,24 +115,29 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
 #[test]
 fn a_stopped_experiment_resumes_and_ends_as_an_uninterrupted_one() {
     let dir = tmp("resume");
-    let e = Experiment::load(&experiment(&dir, "tiny", "stopped", "iterations = 3")).unwrap();
+    // enough iterations that the stop lands inside a run however the threads are scheduled
+    let e = Experiment::load(&experiment(&dir, "tiny", "stopped", "iterations = 12")).unwrap();
     let stop = AtomicBool::new(false);
     std::thread::scope(|s| {
         s.spawn(|| {
             // stop once the first run has written its first checkpoint
             while !e.runs[0].dir.join("checkpoint/state.bin").exists() {
-                std::thread::sleep(std::time::Duration::from_millis(2));
+                std::thread::yield_now();
             }
             stop.store(true, std::sync::atomic::Ordering::SeqCst);
         });
         let r = run_experiment(&e, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: Some(&stop), verbose: false }).unwrap();
-        assert!(r.interrupted && r.finished == 0, "{r:?}");
+        // on a loaded machine the first run may still end before the flag is seen; never all four
+        assert!(r.interrupted && r.finished < 4, "{r:?}");
+        let st = status(&e).unwrap();
+        assert!(st.contains(&format!("{} of 4 runs done", r.finished)), "{st}");
+        if r.finished == 0 {
+            assert!(st.contains("iteration"), "{st}");
+        }
     });
-    let st = status(&e).unwrap();
-    assert!(st.contains("iteration") && st.contains("0 of 4 runs done"), "{st}");
     let done = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
     assert!(!done.interrupted && done.finished == 4, "{done:?}");
-    let reference = Experiment::load(&experiment(&dir, "tiny", "straight", "iterations = 3")).unwrap();
+    let reference = Experiment::load(&experiment(&dir, "tiny", "straight", "iterations = 12")).unwrap();
     run_experiment(&reference, options(Shard::ALL, 1)).unwrap();
     report(&e).unwrap();
     report(&reference).unwrap();

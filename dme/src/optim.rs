@@ -74,6 +74,13 @@ impl Adam {
     pub fn config(&self) -> &AdamConfig {
         &self.config
     }
+    /// Changes the step size (for a schedule); the moments are kept. Rejects a step size that
+    /// is not finite and positive, leaving the old one.
+    pub fn set_lr(&mut self, lr: f64) -> Result<()> {
+        AdamConfig { lr, ..self.config }.validate()?;
+        self.config.lr = lr;
+        Ok(())
+    }
     /// Steps taken so far.
     pub fn steps(&self) -> u64 {
         self.t

@@ -6,12 +6,14 @@
 //! - [`rl`]: policy, rollouts, the TRPO update with GAE and the value fit, Pendulum as a sanity env;
 //! - [`train`]: a run — config, networks, loop, log, checkpoints, evaluation;
 //! - [`experiment`]: many runs (policies x seeds) from one file, sharded, resumable, reported;
+//! - [`pointcloud`]: meshes (OFF, PLY), synthetic shapes, surface sampling, labelled clouds;
 //! - [`viz`]: rendering of states and episodes, and learning-curve plots.
 //!
 //! The `swarm-bench` binary exposes training, evaluation, roll-outs, rendering, plots and
 //! benchmarks.
 
 pub mod experiment;
+pub mod pointcloud;
 pub mod rl;
 pub mod sim;
 pub mod store;

@@ -1,5 +1,7 @@
 //! Pictures: [`render`] draws world states and episodes (PNG, animated GIF), [`plot`] draws
-//! learning curves from run logs (SVG).
+//! learning curves from run logs (SVG), [`chart`] draws experiment results (lines against a
+//! log axis, histograms).
 
+pub mod chart;
 pub mod plot;
 pub mod render;
