@@ -1,12 +1,12 @@
 //! Criterion benches of the shapes in `benches/peers/torch_set_networks.py` (PyTorch side):
 //! case (a) a toy set network, 2048 sets x 10 elements x 6 dims; case (b) the Kilobot policy
-//! shape. Names match the PyTorch script's output lines. f32, rayon's default thread count
+//! shape; case (c) a training step of the point-cloud classifier. Names match the PyTorch script's output lines. f32, rayon's default thread count
 //! (set RAYON_NUM_THREADS=1 for one thread).
 //!
 //!     cargo bench --bench dme_network
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use dme_suite::bench_shapes::{swarm_case, toy_case};
+use dme_suite::bench_shapes::{point_cloud_case, swarm_case, toy_case};
 use ndarray::Array2;
 
 fn toy(c: &mut Criterion) {
@@ -45,9 +45,20 @@ fn swarm(c: &mut Criterion) {
     }
 }
 
+/// One classifier training step: forward, softmax cross-entropy, backward, Adam.
+fn point_cloud(c: &mut Criterion) {
+    for kind in ["max", "softmax"] {
+        let (mut net, input, labels) = point_cloud_case(kind);
+        let mut adam = dme::optim::Adam::new(dme::optim::AdamConfig::default(), net.num_params()).unwrap();
+        c.bench_function(&format!("pointcloud_{kind}_train_step_32x1024"), |b| {
+            b.iter(|| dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::softmax_cross_entropy(y, &labels)).unwrap())
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
-    targets = toy, swarm
+    targets = toy, swarm, point_cloud
 }
 criterion_main!(benches);

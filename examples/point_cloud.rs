@@ -55,6 +55,9 @@ struct Config {
     poolings: Vec<Vec<String>>,
     /// Training seeds 1..=seeds (initialisation, minibatch order and training shapes).
     seeds: u64,
+    /// Draw new training shapes for every pass over the training set (synthetic data only;
+    /// a folder's meshes are sampled once).
+    fresh_shapes: bool,
     /// How clouds are drawn from surfaces.
     cloud: CloudParams,
 }
@@ -67,9 +70,9 @@ impl Default for Config {
             train_points: 256,
             ragged_points: [64, 512],
             test_points: vec![32, 64, 256, 1024, 4096],
-            steps: 2000,
+            steps: 6000,
             batch: 32,
-            lr: 1e-3,
+            lr: 3e-3,
             phi: vec![64, 128],
             head: vec![64],
             poolings: [&["mean"][..], &["max"], &["softmax"], &["mean", "max"]]
@@ -77,6 +80,7 @@ impl Default for Config {
                 .map(|p| p.iter().map(|s| s.to_string()).collect())
                 .collect(),
             seeds: 5,
+            fresh_shapes: true,
             cloud: CloudParams::default(),
         }
     }
@@ -84,7 +88,7 @@ impl Default for Config {
 
 impl Config {
     fn quick() -> Self {
-        Config { train_per_class: 60, test_per_class: 25, test_points: vec![32, 256, 1024], steps: 300, seeds: 1, ..Config::default() }
+        Config { test_per_class: 25, test_points: vec![32, 256, 1024], steps: 1000, seeds: 1, ..Config::default() }
     }
 }
 
@@ -131,23 +135,37 @@ fn spec(c: &Config, pooling: &[String], classes: usize) -> Result<SetNetworkSpec
     Ok(toml::from_str(&text)?)
 }
 
-fn train(c: &Config, pooling: &[String], data: &CloudSet, seed: u64) -> Result<SetNetwork<f32>, Error> {
+/// Trains one network; `data(pass)` gives the training set of each pass over it. Returns the
+/// network and its accuracy on the last pass's training set.
+fn train(
+    c: &Config,
+    pooling: &[String],
+    data: &dyn Fn(u64) -> Result<CloudSet, Error>,
+    seed: u64,
+) -> Result<(SetNetwork<f32>, f64), Error> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut net = SetNetwork::<f32>::new(spec(c, pooling, data.classes.len())?, &mut rng)?;
+    let mut set = data(0)?;
+    let mut net = SetNetwork::<f32>::new(spec(c, pooling, set.classes.len())?, &mut rng)?;
     let mut adam = Adam::new(AdamConfig { lr: c.lr, ..AdamConfig::default() }, net.num_params())?;
-    let mut step = 0;
+    let (mut step, mut pass) = (0, 0);
     while step < c.steps {
-        for batch in fit::Minibatches::shuffled(data.len(), c.batch, &mut rng)? {
+        if pass > 0 && c.fresh_shapes {
+            set = data(pass)?;
+        }
+        for batch in fit::Minibatches::shuffled(set.len(), c.batch, &mut rng)? {
+            // a cosine decay of the step size
             adam.set_lr(c.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / c.steps as f64).cos()).max(1e-6))?;
-            let labels = data.labels_of(&batch);
-            fit::step(&mut net, &mut adam, &data.input(&batch)?, |y| loss::softmax_cross_entropy(y, &labels))?;
+            let labels = set.labels_of(&batch);
+            fit::step(&mut net, &mut adam, &set.input(&batch)?, |y| loss::softmax_cross_entropy(y, &labels))?;
             step += 1;
             if step == c.steps {
                 break;
             }
         }
+        pass += 1;
     }
-    Ok(net)
+    let right = predict(&net, &set)?.iter().zip(&set.labels).filter(|(p, l)| p == l).count();
+    Ok((net, right as f64 / set.len() as f64))
 }
 
 /// Predicted classes of every cloud of `data`, in chunks of at most 64 clouds.
@@ -173,13 +191,15 @@ struct Run {
     pooling: String,
     training: String,
     seed: u64,
+    train_accuracy: f64,
     accuracy: Vec<(usize, f64)>,
     seconds: f64,
 }
 
+/// The training sets (by seed and pass) and the test sets (by point count).
 struct Data {
-    train_fixed: Box<dyn Fn(u64) -> Result<CloudSet, Error>>,
-    train_ragged: Box<dyn Fn(u64) -> Result<CloudSet, Error>>,
+    train_fixed: Box<dyn Fn(u64, u64) -> Result<CloudSet, Error>>,
+    train_ragged: Box<dyn Fn(u64, u64) -> Result<CloudSet, Error>>,
     test: Vec<(usize, CloudSet)>,
 }
 
@@ -191,8 +211,9 @@ fn synthetic(c: &Config, sampler: CloudSampler) -> Result<Data, Error> {
         .map(|&n| Ok((n, CloudSet::synthetic(&sampler, c.test_per_class, PointCount::Fixed(n), 1 << 32)?)))
         .collect::<Result<_, Error>>()?;
     Ok(Data {
-        train_fixed: Box::new(move |seed| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Fixed(tf), seed)?)),
-        train_ragged: Box::new(move |seed| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Range(lo, hi), seed)?)),
+        // pass p of seed s draws its shapes from the dataset seed s + p * 2^20
+        train_fixed: Box::new(move |seed, pass| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Fixed(tf), seed + (pass << 20))?)),
+        train_ragged: Box::new(move |seed, pass| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Range(lo, hi), seed + (pass << 20))?)),
         test,
     })
 }
@@ -216,8 +237,8 @@ fn folder(c: &Config, sampler: CloudSampler, root: &Path, cache: &Path) -> Resul
     let cache = cache.to_path_buf();
     let cache2 = cache.clone();
     Ok(Data {
-        train_fixed: Box::new(move |seed| Ok(a.load("train", &sampler, PointCount::Fixed(tf), seed, Some(&cache))?)),
-        train_ragged: Box::new(move |seed| Ok(b.load("train", &sampler, PointCount::Range(lo, hi), seed, Some(&cache2))?)),
+        train_fixed: Box::new(move |seed, _| Ok(a.load("train", &sampler, PointCount::Fixed(tf), seed, Some(&cache))?)),
+        train_ragged: Box::new(move |seed, _| Ok(b.load("train", &sampler, PointCount::Range(lo, hi), seed, Some(&cache2))?)),
         test,
     })
 }
@@ -291,15 +312,15 @@ fn main() -> Result<(), Error> {
     let mut confusion = vec![vec![0usize; classes.len()]; classes.len()];
     let confusion_at = *c.test_points.iter().min_by_key(|&&n| n.abs_diff(1024)).expect("non-empty");
     for seed in 1..=c.seeds {
-        let fixed = (data.train_fixed)(seed)?;
-        let ragged = (data.train_ragged)(seed)?;
         for pooling in &c.poolings {
             let name = pooling.join("+");
-            for (training, set) in
-                [(format!("{}", c.train_points), &fixed), (format!("{}-{}", c.ragged_points[0], c.ragged_points[1]), &ragged)]
-            {
+            let fixed = |pass| (data.train_fixed)(seed, pass);
+            let ragged = |pass| (data.train_ragged)(seed, pass);
+            let trainings: [(String, &dyn Fn(u64) -> Result<CloudSet, Error>); 2] =
+                [(format!("{}", c.train_points), &fixed), (format!("{}-{}", c.ragged_points[0], c.ragged_points[1]), &ragged)];
+            for (training, set) in trainings {
                 let t = Instant::now();
-                let net = train(&c, pooling, set, seed)?;
+                let (net, train_accuracy) = train(&c, pooling, set, seed)?;
                 let mut accuracy = Vec::new();
                 for (n, test) in &data.test {
                     let pred = predict(&net, test)?;
@@ -325,10 +346,11 @@ fn main() -> Result<(), Error> {
                 }
                 let line = accuracy.iter().map(|(n, a)| format!("{n}: {:.1}", 100.0 * a)).collect::<Vec<_>>().join(", ");
                 println!(
-                    "seed {seed} {name:<9} trained on {training:>7} points ({:>5.1} s): accuracy % at {line}",
-                    t.elapsed().as_secs_f64()
+                    "seed {seed} {name:<9} trained on {training:>7} points ({:>5.1} s): training set {:.1} %, test accuracy % at {line}",
+                    t.elapsed().as_secs_f64(),
+                    100.0 * train_accuracy
                 );
-                runs.push(Run { pooling: name.clone(), training, seed, accuracy, seconds: t.elapsed().as_secs_f64() });
+                runs.push(Run { pooling: name.clone(), training, seed, train_accuracy, accuracy, seconds: t.elapsed().as_secs_f64() });
             }
         }
     }

@@ -1,7 +1,8 @@
 //! Runs one benchmark shape in a loop, for profilers: `cargo run --release --example
 //! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000 10 softmax`; modes
-//! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`) and `fwd_bwd`.
-use dme_suite::bench_shapes::{swarm_case, toy_case};
+//! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`) and `fwd_bwd`; `-- pointcloud
+//! max step 100` runs the classifier's training step (forward, cross-entropy, backward, Adam).
+use dme_suite::bench_shapes::{point_cloud_case, swarm_case, toy_case};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -11,7 +12,18 @@ fn main() {
     let iters: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(200);
     let batch: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(4096);
     let kind2 = args.get(5).map_or(kind, |s| s.as_str());
-    let (net, input) = if which == "toy" { toy_case(kind) } else { swarm_case(kind, kind2, batch) };
+    let (mut net, input, labels) = match which {
+        "toy" => {
+            let (n, i) = toy_case(kind);
+            (n, i, vec![])
+        }
+        "pointcloud" => point_cloud_case(kind),
+        _ => {
+            let (n, i) = swarm_case(kind, kind2, batch);
+            (n, i, vec![])
+        }
+    };
+    let mut adam = dme::optim::Adam::new(dme::optim::AdamConfig::default(), net.num_params()).unwrap();
     let cot = ndarray::Array2::<f32>::ones((input.batch_size(), net.output_dim()));
     let mut grad = vec![0.0f32; net.num_params()];
     let mut ws = if mode == "fwd_free" { dme::Workspace::allocation_free() } else { dme::Workspace::new() };
@@ -21,7 +33,9 @@ fn main() {
     for _ in 0..20 {
         let t = std::time::Instant::now();
         for _ in 0..per {
-            if mode.starts_with("fwd") && mode != "fwd_bwd" {
+            if mode == "step" {
+                dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::softmax_cross_entropy(y, &labels)).unwrap();
+            } else if mode.starts_with("fwd") && mode != "fwd_bwd" {
                 std::hint::black_box(net.forward_with(&input, &mut ws).unwrap()[[0, 0]]);
             } else {
                 let tape = net.forward_tape(&input).unwrap();

@@ -70,3 +70,28 @@ pub fn swarm_case(agents: &str, objects: &str, batch: usize) -> (SetNetwork<f32>
     let p = randn(batch, 4, &mut r);
     (net, NetworkInput::new(vec![("agents", a), ("objects", o)], Some(p)).expect("valid"))
 }
+
+/// Case (c): one training step of the point-cloud classifier: 32 clouds x 1,024 points x 3,
+/// phi 64-128 relu, `kind` pooling, head 64 relu - 8, with 8 class labels.
+pub fn point_cloud_case(kind: &str) -> (SetNetwork<f32>, NetworkInput<f32>, Vec<usize>) {
+    let spec: SetNetworkSpec = toml::from_str(&format!(
+        r#"
+        [[sets]]
+        name = "points"
+        input_dim = 3
+        phi = [64, 128]
+        activation = "relu"
+        pooling = "{kind}"
+        [head]
+        widths = [64]
+        activation = "relu"
+        output_dim = 8
+    "#
+    ))
+    .expect("valid spec");
+    let mut r = rand::rngs::StdRng::seed_from_u64(2);
+    let net = SetNetwork::new(spec, &mut r).expect("valid");
+    let x = SetBatch::from_lengths(randn(32 * 1024, 3, &mut r), &[1024; 32]).expect("valid");
+    let labels = (0..32).map(|i| i % 8).collect();
+    (net, NetworkInput::new(vec![("points", x)], None).expect("valid"), labels)
+}

@@ -159,6 +159,18 @@ fn a_written_folder_trains_from_its_cache() {
     assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 2);
     // the cache is what sampling gives
     assert_eq!(ds.load("train", &s, PointCount::Fixed(50), 1, None).unwrap(), a);
+    // and the clouds train a classifier: a few Adam steps lower the loss on a batch
+    let spec: dme::SetNetworkSpec = toml::from_str(
+        "[[sets]]\nname = \"points\"\ninput_dim = 3\nphi = [16]\npooling = \"max\"\n[head]\nwidths = [16]\noutput_dim = 8\n",
+    )
+    .unwrap();
+    let mut net = dme::SetNetwork::<f32>::new(spec, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    let mut adam = dme::optim::Adam::new(dme::optim::AdamConfig { lr: 1e-2, ..Default::default() }, net.num_params()).unwrap();
+    let batch: Vec<usize> = (0..a.len()).collect();
+    let (input, labels) = (a.input(&batch).unwrap(), a.labels_of(&batch));
+    let losses: Vec<f64> =
+        (0..20).map(|_| dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::softmax_cross_entropy(y, &labels)).unwrap()).collect();
+    assert!(losses[19] < losses[0], "{losses:?}");
     // a damaged cache file is reported and sampled again, not trusted
     let file = files[0].clone();
     let bytes = std::fs::read(&file).unwrap();

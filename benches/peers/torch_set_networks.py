@@ -73,6 +73,29 @@ class Swarm(nn.Module):
         return self.head(torch.cat([self.agents(a), self.objects(o), self.proprio(p)], dim=-1))
 
 
+class PointCloud(nn.Module):
+    """Case (c): the point-cloud classifier: 32 clouds x 1024 points x 3, phi 64-128 relu,
+    head 64 relu - 8 classes."""
+
+    def __init__(self, pooling):
+        super().__init__()
+        self.embedding = Embedding(3, [64, 128], pooling, nn.ReLU)
+        self.head = nn.Sequential(nn.Linear(128, 64), nn.ReLU(), nn.Linear(64, 8))
+
+    def forward(self, x):
+        return self.head(self.embedding(x))
+
+
+def train_step(model, x, labels):
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+
+    def call():
+        opt.zero_grad()
+        nn.functional.cross_entropy(model(x), labels).backward()
+        opt.step()
+    return call
+
+
 def median_ms(call, runs=20, warm=5):
     for _ in range(warm):
         call()
@@ -109,3 +132,7 @@ for agents, objects in [("mean", "max"), ("softmax", "softmax")]:
         inputs = (torch.randn(batch, 9, 5), torch.randn(batch, 4, 6), torch.randn(batch, 4))
         print(f"swarm_{agents}_{objects}_fwd_B{batch} {median_ms(forward(model, *inputs), runs=50):.3f}")
         print(f"swarm_{agents}_{objects}_fwd_bwd_B{batch} {median_ms(forward_backward(model, *inputs)):.3f}")
+
+for pooling in ["max", "softmax"]:
+    model, x, labels = PointCloud(pooling), torch.randn(32, 1024, 3), torch.arange(32) % 8
+    print(f"pointcloud_{pooling}_train_step_32x1024 {median_ms(train_step(model, x, labels)):.3f}")

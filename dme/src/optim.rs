@@ -149,6 +149,24 @@ mod tests {
     }
 
     #[test]
+    fn a_new_step_size_scales_the_next_step_and_keeps_the_moments() {
+        let mut a = Adam::new(AdamConfig::default(), 1).unwrap();
+        let mut b = a.clone();
+        let (mut pa, mut pb) = (vec![0.0f64], vec![0.0f64]);
+        a.step(&mut pa, &[1.0]).unwrap();
+        b.step(&mut pb, &[1.0]).unwrap();
+        b.set_lr(0.5e-3).unwrap();
+        let (qa, qb) = (pa[0], pb[0]);
+        a.step(&mut pa, &[0.3]).unwrap();
+        b.step(&mut pb, &[0.3]).unwrap();
+        assert!(((pb[0] - qb) - 0.5 * (pa[0] - qa)).abs() < 1e-15);
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(b.set_lr(bad).unwrap_err().to_string().contains("lr"), "{bad}");
+        }
+        assert_eq!(b.config().lr, 0.5e-3);
+    }
+
+    #[test]
     fn bad_settings_and_gradients_are_rejected() {
         let e = Adam::new(AdamConfig { lr: -1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
         assert!(e.contains("invalid hyperparameter lr = -1: must be finite and > 0"), "{e}");

@@ -1,5 +1,5 @@
 //! The `swarm-bench` command line: TRPO training, evaluation and rendering of trained
-//! policies, scripted roll-outs and env benchmarks.
+//! policies, scripted roll-outs, env benchmarks, and point-cloud shape data.
 
 use clap::{Parser, Subcommand, ValueEnum};
 use rand::SeedableRng;
@@ -161,6 +161,9 @@ enum Command {
     /// Experiments: policies x seeds from one TOML file, sharded, resumable, reported.
     #[command(subcommand)]
     Experiment(ExperimentCommand),
+    /// Point-cloud data: synthetic shape datasets and mesh files.
+    #[command(subcommand)]
+    Shapes(ShapesCommand),
     /// Measures env steps per second (random actions, observations and reward every step) for
     /// one env on one core and for the vectorised env on all cores; prints JSON.
     BenchEnv {
@@ -177,6 +180,63 @@ enum Command {
         #[arg(long)]
         agents: Option<usize>,
     },
+}
+
+#[derive(Subcommand)]
+enum ShapesCommand {
+    /// Writes the eight synthetic shape classes as a ModelNet-style folder:
+    /// OUT/CLASS/train/*.off and OUT/CLASS/test/*.off, every fourth file a PLY.
+    Write {
+        /// The folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Training shapes per class.
+        #[arg(long, default_value_t = 100)]
+        train: usize,
+        /// Test shapes per class.
+        #[arg(long, default_value_t = 20)]
+        test: usize,
+        /// Seed of the shapes.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Segments around the axis of the round shapes.
+        #[arg(long, default_value_t = 48)]
+        resolution: usize,
+    },
+    /// Reads mesh files (.off, .ply) and prints their vertices, faces, triangles after fan
+    /// triangulation, skipped degenerate faces and surface area, one JSON object per file.
+    Info {
+        /// The files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+}
+
+fn shapes(cmd: ShapesCommand) -> Result<(), Box<dyn std::error::Error>> {
+    use swarm_bench::pointcloud::{folder, read_mesh, CloudParams, Surface};
+    match cmd {
+        ShapesCommand::Write { out, train, test, seed, resolution } => {
+            let sampler = CloudParams { resolution, ..CloudParams::default() }.check()?;
+            let n = folder::write_synthetic(&out, &sampler, train, test, seed)?;
+            eprintln!("wrote {n} mesh files to {}", out.display());
+        }
+        ShapesCommand::Info { files } => {
+            for f in files {
+                let mesh = read_mesh(&f)?;
+                let s = Surface::new(&mesh, &f.display().to_string())?;
+                let line = serde_json::json!({
+                    "file": f.display().to_string(),
+                    "vertices": mesh.vertices().len(),
+                    "faces": mesh.faces().len(),
+                    "triangles": s.triangles(),
+                    "degenerate": s.degenerate(),
+                    "area": s.area(),
+                });
+                print_out(&line.to_string())?;
+            }
+        }
+    }
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -564,6 +624,7 @@ fn main() -> std::process::ExitCode {
         Command::Train { config, set, out, resume, quiet, eval_episodes } => train(config, set, out, resume, quiet, eval_episodes),
         Command::Eval { run, agents, objects, episodes, seed, random } => done(eval(run, agents, objects, episodes, seed, random)),
         Command::Experiment(cmd) => experiment(cmd),
+        Command::Shapes(cmd) => done(shapes(cmd)),
         Command::BenchEnv { scenario, steps, envs, agents } => done(load(&scenario).and_then(|mut s| {
             if let Some(n) = agents {
                 s.agents.count = swarm_bench::sim::scenario::Count::Fixed(n);

@@ -30,8 +30,10 @@
 //! # Ok::<(), dme::Error>(())
 //! ```
 //!
-//! The computation runs over *tiles* of [`TILE_SETS`] consecutive samples carried through the
-//! whole network, so every intermediate array stays in cache. Tiles run in parallel (rayon);
+//! The computation runs over *tiles* of consecutive samples carried through the whole network,
+//! so every intermediate array stays in cache: [`TILE_SETS`] samples, or fewer when the sets are
+//! large, so that a tile holds about [`TILE_ROWS`] set elements (a batch of 32 point clouds of
+//! 1,024 points makes 8 tiles of 4 clouds). The tiling depends on the input alone. Tiles run in parallel (rayon);
 //! parameter gradients are summed per fixed group of tiles and the groups are added in order,
 //! so every result is bitwise the same whatever the thread count.
 
@@ -56,8 +58,10 @@ use rand::Rng;
 use std::sync::atomic::{AtomicU64, Ordering};
 use tape::Recycler;
 
-/// Samples per tile.
+/// The most samples per tile.
 pub const TILE_SETS: usize = 64;
+/// The set elements (rows of all set inputs) a tile aims at; a tile has at least one sample.
+pub const TILE_ROWS: usize = 4096;
 
 /// A set network with its parameters in one flat buffer (see [`crate::params`] for the order).
 #[derive(Clone, Debug)]
@@ -171,7 +175,10 @@ impl<F: Scalar> SetNetwork<F> {
         }
     }
 
-    pub(super) fn n_tiles(batch: usize) -> usize {
-        batch.div_ceil(TILE_SETS)
+    /// Samples per tile for `input`: [`TILE_SETS`], fewer for large sets (see the module docs).
+    pub(super) fn tile_sets(input: &NetworkInput<F>) -> usize {
+        let rows: usize = input.sets.iter().map(|s| s.n_rows()).sum();
+        let per_sample = rows.div_ceil(input.batch.max(1)).max(1);
+        (TILE_ROWS / per_sample).clamp(1, TILE_SETS)
     }
 }

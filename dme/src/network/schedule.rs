@@ -5,7 +5,7 @@
 
 use super::input::{Gradients, InputArrays, NetworkInput};
 use super::tape::{Scratch, Tape, TileTape, Workspace};
-use super::{SetNetwork, TILE_SETS};
+use super::SetNetwork;
 use crate::error::{check_finite, Error, Result};
 use crate::layer::{DenseSlot, FastWeights};
 use crate::Scalar;
@@ -28,7 +28,8 @@ impl<F: Scalar> SetNetwork<F> {
         self.check_input(input)?;
         let batch = input.batch;
         let out_dim = self.plan.out;
-        let n_tiles = Self::n_tiles(batch);
+        let ts = Self::tile_sets(input);
+        let n_tiles = batch.div_ceil(ts);
         let (groups, per) = group_plan(n_tiles);
         ws.out.resize(batch * out_dim, F::zero());
         if ws.wt_stamp != self.stamp || ws.wt.len() != self.params.len() {
@@ -48,14 +49,14 @@ impl<F: Scalar> SetNetwork<F> {
         }
         let run_group = |g: usize, tt: &mut TileTape<F>, out: &mut [F]| {
             let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
-            let base = t0 * TILE_SETS;
+            let base = t0 * ts;
             for tile in t0..t1 {
-                let (s0, s1) = (tile * TILE_SETS, ((tile + 1) * TILE_SETS).min(batch));
+                let (s0, s1) = (tile * ts, ((tile + 1) * ts).min(batch));
                 self.forward_tile(input, s0, s1, tt, Some(FastWeights { wt: &ws_wt, max_rows }));
                 out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
             }
         };
-        let chunk = per * TILE_SETS * out_dim;
+        let chunk = per * ts * out_dim;
         if self.parallel(groups, input) {
             ws.tapes[..groups]
                 .par_iter_mut()
@@ -77,7 +78,8 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn forward_tape<'a>(&self, input: &'a NetworkInput<F>) -> Result<Tape<'a, F>> {
         self.check_input(input)?;
         let batch = input.batch;
-        let n_tiles = Self::n_tiles(batch);
+        let ts = Self::tile_sets(input);
+        let n_tiles = batch.div_ceil(ts);
         let mut tiles: Vec<TileTape<F>> = {
             let mut pool = self.recycle.0.lock().unwrap_or_else(|e| e.into_inner());
             let keep = pool.len().saturating_sub(n_tiles);
@@ -85,7 +87,7 @@ impl<F: Scalar> SetNetwork<F> {
             t.resize_with(n_tiles, TileTape::default);
             t
         };
-        let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * TILE_SETS, ((i + 1) * TILE_SETS).min(batch), tt, None);
+        let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * ts, ((i + 1) * ts).min(batch), tt, None);
         if self.parallel(n_tiles, input) {
             tiles.par_iter_mut().enumerate().for_each(work);
         } else {
@@ -110,8 +112,9 @@ impl<F: Scalar> SetNetwork<F> {
     /// feature; otherwise a layer of the flat branch or the head overflowed.
     fn diagnose_overflow(&self, input: &NetworkInput<F>) -> crate::Error {
         let mut tt = TileTape::default();
-        for tile in 0..Self::n_tiles(input.batch) {
-            let (s0, s1) = (tile * TILE_SETS, ((tile + 1) * TILE_SETS).min(input.batch));
+        let ts = Self::tile_sets(input);
+        for tile in 0..input.batch.div_ceil(ts) {
+            let (s0, s1) = (tile * ts, ((tile + 1) * ts).min(input.batch));
             self.forward_tile(input, s0, s1, &mut tt, None);
             let c = self.plan.concat;
             for (b, spec) in self.plan.branches.iter().zip(&self.spec.sets) {

@@ -2,6 +2,7 @@
 
 pub mod bytes;
 pub mod dme;
+pub mod pointcloud;
 pub mod swarm;
 
 use super::Target;
@@ -21,6 +22,9 @@ pub fn all() -> Vec<(&'static dyn Target, usize)> {
         (&swarm::PolicyFile, 10_000),
         (&swarm::Log, 10_000),
         (&swarm::EvalJson, 10_000),
+        (&pointcloud::OffFile, 10_000),
+        (&pointcloud::PlyFile, 10_000),
+        (&pointcloud::CloudCache, 10_000),
         (&swarm::Checkpoint, 1000),
         (&swarm::Cli, 300),
     ]
