@@ -111,7 +111,8 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "target/point-cloud")]
     out: PathBuf,
-    /// Classify this mesh (.off, .ply) with a saved model instead of training.
+    /// Classify this mesh (.off, .ply) or point file (a .ply of vertices only) with a saved
+    /// model instead of training.
     #[arg(long)]
     classify: Option<PathBuf>,
     /// The model --classify uses.
@@ -243,6 +244,19 @@ fn folder(c: &Config, sampler: CloudSampler, root: &Path, cache: &Path) -> Resul
     })
 }
 
+/// At most `n` of a point file's points (drawn without replacement), centred on their mean and
+/// scaled so that the farthest lies on the unit sphere.
+fn point_file_cloud(points: &[[f64; 3]], n: usize, rng: &mut ChaCha8Rng) -> Result<ndarray::Array2<f32>, Error> {
+    if points.is_empty() {
+        return Err("the file has neither faces nor points".into());
+    }
+    let chosen = rand::seq::index::sample(rng, points.len(), n.min(points.len()));
+    let picked: Vec<[f64; 3]> = chosen.iter().map(|i| points[i]).collect();
+    let c: [f64; 3] = std::array::from_fn(|d| picked.iter().map(|p| p[d]).sum::<f64>() / picked.len() as f64);
+    let r = picked.iter().map(|p| (0..3).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+    Ok(ndarray::Array2::from_shape_fn((picked.len(), 3), |(i, d)| ((picked[i][d] - c[d]) / r) as f32))
+}
+
 fn classify(args: &Args) -> Result<(), Error> {
     let bytes = std::fs::read(&args.model).map_err(|e| format!("{}: {e} (train a model first)", args.model.display()))?;
     let net = SetNetwork::<f32>::from_safetensors(&bytes)?;
@@ -251,8 +265,16 @@ fn classify(args: &Args) -> Result<(), Error> {
     let params: CloudParams = serde_json::from_str(meta.get("cloud").ok_or("the model file has no sampler settings")?)?;
     let file = args.classify.as_ref().expect("classify mode");
     let mesh = swarm_bench::pointcloud::read_mesh(file)?;
-    let surface = swarm_bench::pointcloud::Surface::new(&mesh, &file.display().to_string())?;
-    let cloud = params.check()?.sample(&surface, args.points, &mut ChaCha8Rng::seed_from_u64(0))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let (cloud, what) = if mesh.faces().is_empty() {
+        // a point file (a PLY of vertices only): its points, centred and scaled to the unit sphere
+        (point_file_cloud(mesh.vertices(), args.points, &mut rng)?, format!("{} points", mesh.vertices().len()))
+    } else {
+        let surface = swarm_bench::pointcloud::Surface::new(&mesh, &file.display().to_string())?;
+        let what = format!("{} triangles ({} degenerate skipped)", surface.triangles(), surface.degenerate());
+        (params.check()?.sample(&surface, args.points, &mut rng)?, what)
+    };
+    let cloud_len = cloud.nrows();
     let set = CloudSet { clouds: vec![cloud], labels: vec![0], classes: classes.clone() };
     let logits = net.forward(&set.input(&[0])?)?;
     let z: Vec<f64> = logits.row(0).iter().map(|&v| v as f64).collect();
@@ -261,21 +283,24 @@ fn classify(args: &Args) -> Result<(), Error> {
     let s: f64 = e.iter().sum();
     let mut ranked: Vec<(usize, f64)> = e.iter().map(|v| v / s).enumerate().collect();
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
-    println!(
-        "{}: {} triangles ({} degenerate skipped), {} points sampled",
-        file.display(),
-        surface.triangles(),
-        surface.degenerate(),
-        args.points
-    );
+    println!("{}: {what}, {} points classified", file.display(), cloud_len);
     for (i, p) in ranked.iter().take(3) {
         println!("  {:<12} {:>6.1} %", classes[*i], 100.0 * p);
     }
     Ok(())
 }
 
-fn main() -> Result<(), Error> {
-    let args = Args::parse();
+fn main() -> std::process::ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<(), Error> {
     if args.classify.is_some() {
         return classify(&args);
     }

@@ -126,8 +126,19 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
-fn main() -> Result<(), Error> {
-    let args = Args::parse();
+fn main() -> std::process::ExitCode {
+    match run(Args::parse()) {
+        Ok(true) => std::process::ExitCode::SUCCESS,
+        Ok(false) => std::process::ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs the experiment; false when the expectation is missed.
+fn run(args: Args) -> Result<bool, Error> {
     let c = if args.quick { Config { seeds: 1, test_sets: 300, ..Config::default() } } else { Config::default() };
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let t0 = std::time::Instant::now();
@@ -201,8 +212,5 @@ fn main() -> Result<(), Error> {
         at_100.map_or("-".into(), |m| format!("{m:.3}")),
         if below_all { "below" } else { "not below" }
     );
-    if !ok {
-        std::process::exit(1);
-    }
-    Ok(())
+    Ok(ok)
 }
