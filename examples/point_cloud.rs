@@ -124,6 +124,8 @@ struct Args {
 }
 
 type Error = Box<dyn std::error::Error>;
+/// The training set of each pass over it.
+type TrainingSets<'a> = &'a dyn Fn(u64) -> Result<CloudSet, Error>;
 
 fn spec(c: &Config, pooling: &[String], classes: usize) -> Result<SetNetworkSpec, Error> {
     let list = |v: &[usize]| v.iter().map(|w| w.to_string()).collect::<Vec<_>>().join(", ");
@@ -341,7 +343,7 @@ fn run(args: Args) -> Result<(), Error> {
             let name = pooling.join("+");
             let fixed = |pass| (data.train_fixed)(seed, pass);
             let ragged = |pass| (data.train_ragged)(seed, pass);
-            let trainings: [(String, &dyn Fn(u64) -> Result<CloudSet, Error>); 2] =
+            let trainings: [(String, TrainingSets); 2] =
                 [(format!("{}", c.train_points), &fixed), (format!("{}-{}", c.ragged_points[0], c.ragged_points[1]), &ragged)];
             for (training, set) in trainings {
                 let t = Instant::now();

@@ -158,7 +158,7 @@ fn run(args: Args) -> Result<bool, Error> {
         "sum of digits: train on 1-{} digits ({} Adam steps of {} sets), test on {} sets per size, {} seed(s)",
         c.max_train_size, c.steps, c.batch, c.test_sets, c.seeds
     );
-    let mut table: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+    let mut table: Vec<Line> = Vec::new();
     let mut runs = Vec::new();
     for pooling in &c.poolings {
         let mut per_size: Vec<Vec<f64>> = vec![Vec::new(); tests.len()];
@@ -172,28 +172,28 @@ fn run(args: Args) -> Result<bool, Error> {
                 runs.push(serde_json::json!({ "pooling": pooling, "seed": seed, "size": n, "mae": m }));
             }
         }
-        table.push((
-            pooling.to_string(),
-            tests.iter().zip(&per_size).map(|((n, ..), v)| (*n as f64, mean_std(v).0, mean_std(v).1)).collect(),
-        ));
+        let points = tests.iter().zip(&per_size).map(|((n, ..), v)| (*n as f64, mean_std(v).0, mean_std(v).1)).collect();
+        table.push(Line { label: pooling.to_string(), points });
     }
-    table.push(("constant".into(), tests.iter().map(|(n, _, t)| (*n as f64, mae(&vec![constant; t.len()], t), 0.0)).collect()));
+    table.push(Line {
+        label: "constant".into(),
+        points: tests.iter().map(|(n, _, t)| (*n as f64, mae(&vec![constant; t.len()], t), 0.0)).collect(),
+    });
     println!("\nmean absolute error against set size (mean ± std over seeds)");
     print!("{:<10}", "pooling");
     for n in &c.test_sizes {
         print!(" {:>15}", format!("{n} digits"));
     }
     println!();
-    for (name, row) in &table {
-        print!("{name:<10}");
-        for (_, m, s) in row {
+    for line in &table {
+        print!("{:<10}", line.label);
+        for (_, m, s) in &line.points {
             print!(" {:>15}", format!("{m:.3} ± {s:.3}"));
         }
         println!();
     }
-    let lines: Vec<Line> = table.iter().map(|(name, row)| Line { label: name.clone(), points: row.clone() }).collect();
     plot_lines_log_x(
-        &lines,
+        &table,
         "digits per set (trained on 1-10)",
         "mean absolute error",
         "Sum of digits: error against set size",
@@ -202,9 +202,9 @@ fn run(args: Args) -> Result<bool, Error> {
     let json = serde_json::json!({ "config": c, "runs": runs });
     swarm_bench::store::write_atomic(&args.out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
     println!("wrote mae.svg and results.json to {} ({:.0} s)", args.out.display(), t0.elapsed().as_secs_f64());
-    let sum = &table[0].1;
+    let sum = &table[0].points;
     let at_100 = sum.iter().find(|p| p.0 == 100.0).map(|p| p.1);
-    let below_all = table[1..].iter().all(|(_, row)| row.iter().zip(sum).all(|(o, s)| s.1 < o.1));
+    let below_all = table[1..].iter().all(|line| line.points.iter().zip(sum).all(|(o, s)| s.1 < o.1));
     let ok = at_100.is_some_and(|m| m <= 1.0) && below_all;
     println!(
         "{}: sum pooling's MAE at 100 digits {} (goal at most 1.0), {} every other pooling's at every size",

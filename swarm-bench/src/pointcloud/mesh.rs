@@ -124,6 +124,24 @@ impl Mesh {
     }
 }
 
+/// The text both OFF and ASCII PLY use for a mesh's body: a line `x y z` per vertex (the
+/// shortest decimals that read back to the same f32), then a line `n i_1 ... i_n` per face.
+pub(crate) fn text_body(mesh: &Mesh) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    for v in &mesh.vertices {
+        let _ = writeln!(s, "{} {} {}", v[0] as f32, v[1] as f32, v[2] as f32);
+    }
+    for f in &mesh.faces {
+        let _ = write!(s, "{}", f.len());
+        for i in f {
+            let _ = write!(s, " {i}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -163,7 +181,8 @@ impl Surface {
                 let area = 0.5 * norm(cross(sub(t[1], t[0]), sub(t[2], t[0])));
                 // relative to the triangle's size, so a tiny mesh keeps its triangles
                 let scale = norm(sub(t[1], t[0])).max(norm(sub(t[2], t[0]))).powi(2);
-                if !(area > 1e-12 * scale) || !area.is_finite() {
+                // NaN areas (from overflowing coordinates) fail the finiteness test
+                if !area.is_finite() || area <= 1e-12 * scale {
                     degenerate += 1;
                     continue;
                 }

@@ -16,7 +16,6 @@
 //! ```
 
 use super::mesh::{Location, Mesh, MeshError, MAX_FACE_VERTICES, MAX_MESH_ELEMENTS};
-use std::fmt::Write;
 
 /// The lines that carry content, with their 1-based numbers.
 fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
@@ -129,16 +128,5 @@ fn short(s: &str) -> String {
 
 /// The OFF text of `mesh` (coordinates as the shortest decimals that read back to the same f32).
 pub fn to_bytes(mesh: &Mesh) -> Vec<u8> {
-    let mut s = format!("OFF\n{} {} 0\n", mesh.vertices().len(), mesh.faces().len());
-    for v in mesh.vertices() {
-        let _ = writeln!(s, "{} {} {}", v[0] as f32, v[1] as f32, v[2] as f32);
-    }
-    for f in mesh.faces() {
-        let _ = write!(s, "{}", f.len());
-        for i in f {
-            let _ = write!(s, " {i}");
-        }
-        s.push('\n');
-    }
-    s.into_bytes()
+    format!("OFF\n{} {} 0\n{}", mesh.vertices().len(), mesh.faces().len(), super::mesh::text_body(mesh)).into_bytes()
 }

@@ -261,20 +261,7 @@ pub fn to_bytes(mesh: &Mesh, encoding: Encoding) -> Vec<u8> {
     );
     let mut out = h.into_bytes();
     match encoding {
-        Encoding::Ascii => {
-            let mut s = String::new();
-            for v in mesh.vertices() {
-                let _ = writeln!(s, "{} {} {}", v[0] as f32, v[1] as f32, v[2] as f32);
-            }
-            for f in mesh.faces() {
-                let _ = write!(s, "{}", f.len());
-                for i in f {
-                    let _ = write!(s, " {i}");
-                }
-                s.push('\n');
-            }
-            out.extend(s.into_bytes());
-        }
+        Encoding::Ascii => out.extend(super::mesh::text_body(mesh).into_bytes()),
         Encoding::LittleEndian | Encoding::BigEndian => {
             let le = encoding == Encoding::LittleEndian;
             let put = |out: &mut Vec<u8>, b4: [u8; 4]| out.extend(if le { b4 } else { [b4[3], b4[2], b4[1], b4[0]] });

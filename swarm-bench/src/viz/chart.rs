@@ -53,7 +53,7 @@ pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, title: &str,
     drop(chart);
     root.present().map_err(|e| draw_err(&e))?;
     drop(root);
-    crate::store::write_atomic(out, svg.as_bytes()).map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
+    super::plot::write_svg(out, &svg)
 }
 
 /// Draws a histogram of `values` in `bins` equal bins into an SVG at `out`.
@@ -90,5 +90,5 @@ pub fn plot_histogram(values: &[f64], bins: usize, x_desc: &str, title: &str, ou
     drop(chart);
     root.present().map_err(|e| draw_err(&e))?;
     drop(root);
-    crate::store::write_atomic(out, svg.as_bytes()).map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
+    super::plot::write_svg(out, &svg)
 }

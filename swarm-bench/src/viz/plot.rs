@@ -140,7 +140,7 @@ pub fn plot_bands(
     write_svg(out, &svg)
 }
 
-fn write_svg(out: &Path, svg: &str) -> Result<(), PlotError> {
+pub(super) fn write_svg(out: &Path, svg: &str) -> Result<(), PlotError> {
     crate::store::write_atomic(out, svg.as_bytes()).map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
 }
 
