@@ -25,7 +25,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use swarm_bench::pointcloud::{CloudParams, CloudSampler, CloudSet, FolderDataset, PointCount, SET_NAME};
-use swarm_bench::viz::chart::{plot_histogram, plot_lines_log_x, Line};
+use swarm_bench::viz::chart::{plot_histogram, plot_lines_log_x, Line, YAxis};
 
 /// Every setting of the experiment; a TOML file given by `--config` overrides any of them.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -430,6 +430,7 @@ fn run(args: Args) -> Result<(), Error> {
         &lines,
         "test points per cloud",
         "accuracy (%)",
+        YAxis::Linear,
         "Shape classification: accuracy against point count",
         &args.out.join("accuracy.svg"),
     )?;

@@ -21,7 +21,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::path::PathBuf;
-use swarm_bench::viz::chart::{plot_lines_log_x, Line};
+use swarm_bench::viz::chart::{plot_lines_log_x, Line, YAxis};
 
 /// Every setting of the experiment in one place.
 #[derive(Clone, Debug, Serialize)]
@@ -196,6 +196,7 @@ fn run(args: Args) -> Result<bool, Error> {
         &table,
         "digits per set (trained on 1-10)",
         "mean absolute error",
+        YAxis::Log,
         "Sum of digits: error against set size",
         &args.out.join("mae.svg"),
     )?;

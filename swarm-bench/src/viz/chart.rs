@@ -3,6 +3,8 @@
 //! temperatures).
 
 use super::plot::PlotError;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -18,42 +20,75 @@ fn draw_err(e: &dyn std::fmt::Display) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
+/// The y axis of [`plot_lines_log_x`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum YAxis {
+    /// Linear.
+    Linear,
+    /// Logarithmic (for errors spanning orders of magnitude); bars are cut at the smallest
+    /// positive value.
+    Log,
+}
+
 /// Draws `lines` against a logarithmic x axis into an SVG at `out`.
-pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, y_axis: YAxis, title: &str, out: &Path) -> Result<(), PlotError> {
     let pts = || lines.iter().flat_map(|l| l.points.iter());
     let (x0, x1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (y0, y1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1 - p.2), b.max(p.1 + p.2)));
     if !(x0 > 0.0 && x0 <= x1 && y0 <= y1) {
         return Err(PlotError::Draw("no points with x > 0".into()));
     }
-    let pad = ((y1 - y0) * 0.05).max(1e-9);
     let mut svg = String::new();
     let root = SVGBackend::with_string(&mut svg, (760, 440)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw_err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
+    let x = (x0 / 1.2..x1 * 1.2).log_scale();
+    match y_axis {
+        YAxis::Linear => {
+            let pad = ((y1 - y0) * 0.05).max(1e-9);
+            draw_lines(&root, lines, x, (y0 - pad)..(y1 + pad), f64::NEG_INFINITY, (x_desc, y_desc, title))?
+        }
+        YAxis::Log => {
+            let floor = pts().map(|p| p.1).filter(|&v| v > 0.0).fold(f64::MAX, f64::min);
+            if floor == f64::MAX {
+                return Err(PlotError::Draw("no positive values for a log axis".into()));
+            }
+            draw_lines(&root, lines, x, (floor / 2.0..y1 * 2.0).log_scale(), floor / 2.0, (x_desc, y_desc, title))?
+        }
+    }
+    root.present().map_err(|e| draw_err(&e))?;
+    drop(root);
+    super::plot::write_svg(out, &svg)
+}
+
+/// The lines, their error bars (cut below at `floor`) and the legend on axes `x` and `y`.
+fn draw_lines<X, Y>(root: &DrawingArea<SVGBackend<'_>, Shift>, lines: &[Line], x: X, y: Y, floor: f64, text: (&str, &str, &str)) -> Result<(), PlotError>
+where
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let (x_desc, y_desc, title) = text;
+    let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 18))
         .margin(12)
         .x_label_area_size(36)
-        .y_label_area_size(56)
-        .build_cartesian_2d((x0 / 1.2..x1 * 1.2).log_scale(), (y0 - pad)..(y1 + pad))
+        .y_label_area_size(64)
+        .build_cartesian_2d(x, y)
         .map_err(|e| draw_err(&e))?;
     chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(|e| draw_err(&e))?;
     for (k, l) in lines.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         chart
-            .draw_series(LineSeries::new(l.points.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
+            .draw_series(LineSeries::new(l.points.iter().map(|p| (p.0, p.1.max(floor))), color.stroke_width(2)))
             .map_err(|e| draw_err(&e))?
             .label(l.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-        chart
-            .draw_series(l.points.iter().map(|p| ErrorBar::new_vertical(p.0, p.1 - p.2, p.1, p.1 + p.2, color.stroke_width(1), 6)))
-            .map_err(|e| draw_err(&e))?;
+        let bar = |p: &(f64, f64, f64)| ErrorBar::new_vertical(p.0, (p.1 - p.2).max(floor), p.1.max(floor), (p.1 + p.2).max(floor), color.stroke_width(1), 6);
+        chart.draw_series(l.points.iter().map(bar)).map_err(|e| draw_err(&e))?;
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw_err(&e))?;
-    drop(chart);
-    root.present().map_err(|e| draw_err(&e))?;
-    drop(root);
-    super::plot::write_svg(out, &svg)
+    Ok(())
 }
 
 /// Draws a histogram of `values` in `bins` equal bins into an SVG at `out`.
