@@ -61,7 +61,14 @@ pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, y_axis: YAxi
 }
 
 /// The lines, their error bars (cut below at `floor`) and the legend on axes `x` and `y`.
-fn draw_lines<X, Y>(root: &DrawingArea<SVGBackend<'_>, Shift>, lines: &[Line], x: X, y: Y, floor: f64, text: (&str, &str, &str)) -> Result<(), PlotError>
+fn draw_lines<X, Y>(
+    root: &DrawingArea<SVGBackend<'_>, Shift>,
+    lines: &[Line],
+    x: X,
+    y: Y,
+    floor: f64,
+    text: (&str, &str, &str),
+) -> Result<(), PlotError>
 where
     X: AsRangedCoord<Value = f64>,
     Y: AsRangedCoord<Value = f64>,
@@ -84,7 +91,9 @@ where
             .map_err(|e| draw_err(&e))?
             .label(l.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-        let bar = |p: &(f64, f64, f64)| ErrorBar::new_vertical(p.0, (p.1 - p.2).max(floor), p.1.max(floor), (p.1 + p.2).max(floor), color.stroke_width(1), 6);
+        let bar = |p: &(f64, f64, f64)| {
+            ErrorBar::new_vertical(p.0, (p.1 - p.2).max(floor), p.1.max(floor), (p.1 + p.2).max(floor), color.stroke_width(1), 6)
+        };
         chart.draw_series(l.points.iter().map(bar)).map_err(|e| draw_err(&e))?;
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw_err(&e))?;
