@@ -118,6 +118,9 @@ struct Args {
     /// The model --classify uses.
     #[arg(long, default_value = "target/point-cloud/model.safetensors")]
     model: PathBuf,
+    /// Print the table and redraw the plots from the results.json in --out, without training.
+    #[arg(long)]
+    replot: bool,
     /// Points sampled from the mesh that --classify reads.
     #[arg(long, default_value_t = 1024)]
     points: usize,
@@ -189,7 +192,7 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 /// One result row: a pooling, its training point counts, a seed and the test accuracies.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct Run {
     pooling: String,
     training: String,
@@ -302,9 +305,79 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// Prints the accuracy table (pooling x training rows, test point counts as columns); returns
+/// its lines for the plot and the mean accuracy by (pooling, training, point count).
+fn accuracy_table(c: &Config, runs: &[Run]) -> (Vec<Line>, HashMap<(String, String, usize), f64>) {
+    print!("{:<10} {:>8}", "pooling", "trained");
+    for n in &c.test_points {
+        print!(" {:>13}", format!("{n} pts"));
+    }
+    println!();
+    let mut lines = Vec::new();
+    let mut keys: Vec<(String, String)> = Vec::new();
+    for r in runs {
+        if !keys.contains(&(r.pooling.clone(), r.training.clone())) {
+            keys.push((r.pooling.clone(), r.training.clone()));
+        }
+    }
+    let mut summary = HashMap::new();
+    for (pooling, training) in &keys {
+        print!("{pooling:<10} {training:>8}");
+        let mut points = Vec::new();
+        for (k, n) in c.test_points.iter().enumerate() {
+            let v: Vec<f64> =
+                runs.iter().filter(|r| &r.pooling == pooling && &r.training == training).map(|r| 100.0 * r.accuracy[k].1).collect();
+            let (m, s) = mean_std(&v);
+            print!(" {:>13}", format!("{m:.1} ± {s:.1}"));
+            points.push((*n as f64, m, s));
+            summary.insert((pooling.clone(), training.clone(), *n), m);
+        }
+        println!();
+        lines.push(Line { label: format!("{pooling}, trained on {training}"), points });
+    }
+    (lines, summary)
+}
+
+/// Writes `accuracy.svg` and (with temperatures) `beta.svg` into `out`.
+fn plots(lines: &[Line], betas: &[f64], out: &Path) -> Result<(), Error> {
+    plot_lines_log_x(
+        lines,
+        "test points per cloud",
+        "accuracy (%)",
+        YAxis::Linear,
+        "Shape classification: accuracy against point count",
+        &out.join("accuracy.svg"),
+    )?;
+    if !betas.is_empty() {
+        plot_histogram(betas, 30, "learned beta", "Softmax pooling: learned temperatures (all seeds)", &out.join("beta.svg"))?;
+    }
+    Ok(())
+}
+
+/// `--replot`: the table and the plots again from the `results.json` in `out`.
+fn replot(out: &Path) -> Result<(), Error> {
+    #[derive(Deserialize)]
+    struct Results {
+        config: Config,
+        runs: Vec<Run>,
+        #[serde(default)]
+        betas: Vec<f64>,
+    }
+    let path = out.join("results.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let r: Results = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (lines, _) = accuracy_table(&r.config, &r.runs);
+    plots(&lines, &r.betas, out)?;
+    println!("redrew accuracy.svg{} in {}", if r.betas.is_empty() { "" } else { " and beta.svg" }, out.display());
+    Ok(())
+}
+
 fn run(args: Args) -> Result<(), Error> {
     if args.classify.is_some() {
         return classify(&args);
+    }
+    if args.replot {
+        return replot(&args.out);
     }
     let mut c = if args.quick { Config::quick() } else { Config::default() };
     if let Some(path) = &args.config {
@@ -381,35 +454,8 @@ fn run(args: Args) -> Result<(), Error> {
             }
         }
     }
-    // the table: pooling x training rows, test point counts as columns
     println!("\ntest accuracy (%), mean ± std over {} seed(s), {} test clouds per point count", c.seeds, data.test[0].1.len());
-    print!("{:<10} {:>8}", "pooling", "trained");
-    for n in &c.test_points {
-        print!(" {:>13}", format!("{n} pts"));
-    }
-    println!();
-    let mut lines = Vec::new();
-    let mut keys: Vec<(String, String)> = Vec::new();
-    for r in &runs {
-        if !keys.contains(&(r.pooling.clone(), r.training.clone())) {
-            keys.push((r.pooling.clone(), r.training.clone()));
-        }
-    }
-    let mut summary = HashMap::new();
-    for (pooling, training) in &keys {
-        print!("{pooling:<10} {training:>8}");
-        let mut points = Vec::new();
-        for (k, n) in c.test_points.iter().enumerate() {
-            let v: Vec<f64> =
-                runs.iter().filter(|r| &r.pooling == pooling && &r.training == training).map(|r| 100.0 * r.accuracy[k].1).collect();
-            let (m, s) = mean_std(&v);
-            print!(" {:>13}", format!("{m:.1} ± {s:.1}"));
-            points.push((*n as f64, m, s));
-            summary.insert((pooling.clone(), training.clone(), *n), m);
-        }
-        println!();
-        lines.push(Line { label: format!("{pooling}, trained on {training}"), points });
-    }
+    let (lines, summary) = accuracy_table(&c, &runs);
     println!(
         "\nconfusion matrix of softmax pooling (trained on {} points) at {confusion_at} test points, summed over seeds (rows: true class)",
         c.train_points
@@ -426,25 +472,8 @@ fn run(args: Args) -> Result<(), Error> {
         }
         println!();
     }
-    plot_lines_log_x(
-        &lines,
-        "test points per cloud",
-        "accuracy (%)",
-        YAxis::Linear,
-        "Shape classification: accuracy against point count",
-        &args.out.join("accuracy.svg"),
-    )?;
-    if !betas.is_empty() {
-        plot_histogram(&betas, 30, "learned beta", "Softmax pooling: learned temperatures (all seeds)", &args.out.join("beta.svg"))?;
-        let (m, s) = mean_std(&betas);
-        println!(
-            "\nlearned beta over {} features: mean {m:.2} ± {s:.2}, min {:.2}, max {:.2} (initial: uniform in [0, 10))",
-            betas.len(),
-            betas.iter().cloned().fold(f64::MAX, f64::min),
-            betas.iter().cloned().fold(f64::MIN, f64::max)
-        );
-    }
-    let json = serde_json::json!({ "config": c, "runs": runs });
+    plots(&lines, &betas, &args.out)?;
+    let json = serde_json::json!({ "config": c, "runs": runs, "betas": betas });
     swarm_bench::store::write_atomic(&args.out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
     println!(
         "wrote results.json, accuracy.svg, beta.svg and model.safetensors to {} ({:.0} s in all)",

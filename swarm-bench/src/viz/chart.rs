@@ -83,7 +83,8 @@ where
         .y_label_area_size(64)
         .build_cartesian_2d(x, y)
         .map_err(|e| draw_err(&e))?;
-    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(|e| draw_err(&e))?;
+    let tick = |v: &f64| if *v >= 1.0 { format!("{v:.0}") } else { format!("{v}") };
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).x_labels(12).x_label_formatter(&tick).draw().map_err(|e| draw_err(&e))?;
     for (k, l) in lines.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         chart
