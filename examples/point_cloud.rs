@@ -481,6 +481,10 @@ fn run(args: Args) -> Result<(), Error> {
         t0.elapsed().as_secs_f64()
     );
     // the expectation of the full run: max and softmax at least 90 % at 256 points, at most 5 points lower at 1024
+    if c.steps < Config::default().steps {
+        println!("(a short run: the full run's expectation, at least 90 % for max and softmax pooling at 256 points, is for 6,000 steps)");
+        return Ok(());
+    }
     let fixed = c.train_points.to_string();
     for p in ["max", "softmax"] {
         if let (Some(a), Some(b)) = (summary.get(&(p.to_string(), fixed.clone(), 256)), summary.get(&(p.to_string(), fixed.clone(), 1024)))

@@ -4,8 +4,8 @@
 //! size from one shape agree in position and scale.
 //!
 //! A synthetic shape is a class's mesh ([`ShapeClass::mesh`]) scaled per axis by factors drawn
-//! from [`CloudParams::min_scale`, `CloudParams::max_scale`] and turned by a uniformly random
-//! rotation.
+//! uniformly between [`CloudParams`]' `min_scale` and `max_scale` and turned by a uniformly
+//! random rotation.
 //!
 //! ```
 //! use rand::SeedableRng;

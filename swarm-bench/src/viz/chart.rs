@@ -97,8 +97,49 @@ where
         };
         chart.draw_series(l.points.iter().map(bar)).map_err(|e| draw_err(&e))?;
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw_err(&e))?;
+    let corner = legend_corner(lines, chart.plotting_area().get_pixel_range(), |p| chart.backend_coord(&p));
+    chart
+        .configure_series_labels()
+        .position(corner)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| draw_err(&e))?;
     Ok(())
+}
+
+/// Where the legend covers the fewest points: of six boxes the legend's size (35 % of the plot's
+/// width, 7 % of its height per line) at its corners and the middles of its sides, the first
+/// with the fewest points (right before left).
+fn legend_corner(
+    lines: &[Line],
+    (xs, ys): (std::ops::Range<i32>, std::ops::Range<i32>),
+    to_px: impl Fn((f64, f64)) -> (i32, i32),
+) -> SeriesLabelPosition {
+    let frac = |r: &std::ops::Range<i32>, v: i32| (v - r.start) as f64 / (r.end - r.start).max(1) as f64;
+    let h = (0.07 * lines.len() as f64 + 0.06).min(1.0);
+    let (upper, middle, lower) = (0.0..=h, 0.5 - h / 2.0..=0.5 + h / 2.0, 1.0 - h..=1.0);
+    let boxes = [
+        (SeriesLabelPosition::UpperRight, 0.65..=1.0, upper.clone()),
+        (SeriesLabelPosition::MiddleRight, 0.65..=1.0, middle.clone()),
+        (SeriesLabelPosition::LowerRight, 0.65..=1.0, lower.clone()),
+        (SeriesLabelPosition::UpperLeft, 0.0..=0.35, upper),
+        (SeriesLabelPosition::MiddleLeft, 0.0..=0.35, middle),
+        (SeriesLabelPosition::LowerLeft, 0.0..=0.35, lower),
+    ];
+    let covered = |bx: &std::ops::RangeInclusive<f64>, by: &std::ops::RangeInclusive<f64>| {
+        lines
+            .iter()
+            .flat_map(|l| &l.points)
+            .filter(|p| {
+                let (x, y) = to_px((p.0, p.1));
+                bx.contains(&frac(&xs, x)) && by.contains(&frac(&ys, y))
+            })
+            .count()
+    };
+    let counts: Vec<usize> = boxes.iter().map(|(_, bx, by)| covered(bx, by)).collect();
+    let best = (0..boxes.len()).min_by_key(|&i| (counts[i], i)).expect("six boxes");
+    boxes.into_iter().nth(best).expect("in range").0
 }
 
 /// Draws a histogram of `values` in `bins` equal bins into an SVG at `out`.
