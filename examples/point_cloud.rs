@@ -127,6 +127,8 @@ struct Args {
 }
 
 type Error = Box<dyn std::error::Error>;
+/// Mean test accuracy by (pooling, training point counts, test point count).
+type MeanAccuracy = HashMap<(String, String, usize), f64>;
 /// The training set of each pass over it.
 type TrainingSets<'a> = &'a dyn Fn(u64) -> Result<CloudSet, Error>;
 
@@ -307,7 +309,7 @@ fn main() -> std::process::ExitCode {
 
 /// Prints the accuracy table (pooling x training rows, test point counts as columns); returns
 /// its lines for the plot and the mean accuracy by (pooling, training, point count).
-fn accuracy_table(c: &Config, runs: &[Run]) -> (Vec<Line>, HashMap<(String, String, usize), f64>) {
+fn accuracy_table(c: &Config, runs: &[Run]) -> (Vec<Line>, MeanAccuracy) {
     print!("{:<10} {:>8}", "pooling", "trained");
     for n in &c.test_points {
         print!(" {:>13}", format!("{n} pts"));

@@ -148,19 +148,17 @@ impl FolderDataset {
         if entries.is_empty() {
             return Err(PointCloudError::Folder { path: self.root.display().to_string(), what: format!("no files in any CLASS/{split}/") });
         }
-        let contents: Vec<(Vec<u8>, blake3::Hash)> = entries
-            .par_iter()
-            .map(|(_, _, rel)| {
-                let path = self.root.join(rel);
-                let bytes = std::fs::read(&path).map_err(|e| io_err(&path, e))?;
-                let hash = blake3::hash(&bytes);
-                Ok((bytes, hash))
-            })
-            .collect::<Result<_, PointCloudError>>()?;
+        // a first pass hashes every file (holding one file per thread, not the whole split)
+        let read = |rel: &Path| {
+            let path = self.root.join(rel);
+            std::fs::read(&path).map_err(|e| io_err(&path, e))
+        };
+        let hashes: Vec<blake3::Hash> =
+            entries.par_iter().map(|(_, _, rel)| Ok(blake3::hash(&read(rel)?))).collect::<Result<_, PointCloudError>>()?;
         let settings = serde_json::json!({ "format": 1, "sampler": sampler.params(), "points": points, "seed": seed }).to_string();
         let mut key = blake3::Hasher::new();
         key.update(settings.as_bytes());
-        for ((_, c, rel), (_, hash)) in entries.iter().zip(&contents) {
+        for ((_, c, rel), hash) in entries.iter().zip(&hashes) {
             key.update(self.classes[*c].as_bytes())
                 .update(b"/")
                 .update(rel.to_string_lossy().as_bytes())
@@ -180,10 +178,17 @@ impl FolderDataset {
         }
         let clouds = entries
             .par_iter()
-            .zip(&contents)
-            .map(|((_, _, rel), (bytes, hash))| {
+            .zip(&hashes)
+            .map(|((_, _, rel), hash)| {
                 let path = self.root.join(rel);
-                let mesh = parse_mesh(bytes, &path)?;
+                let bytes = read(rel)?;
+                if blake3::hash(&bytes) != *hash {
+                    return Err(PointCloudError::Folder {
+                        path: path.display().to_string(),
+                        what: "changed while the dataset was read".into(),
+                    });
+                }
+                let mesh = parse_mesh(&bytes, &path)?;
                 let surface = Surface::new(&mesh, &path.display().to_string())?;
                 let mut seed_bytes = *blake3::Hasher::new().update(hash.as_bytes()).update(&seed.to_le_bytes()).finalize().as_bytes();
                 seed_bytes[0] ^= 1; // a stream apart from any other use of the content hash
