@@ -67,3 +67,13 @@ fn bad_input_is_a_typed_error() {
     assert!(e.contains("targets: expected shape [1, 2], found [1, 1]"), "{e}");
     assert!(l1(array![[1.0f32]].view(), array![[f32::INFINITY]].view()).is_err());
 }
+
+/// Rows of no columns have no mean: an error for every loss, as an empty batch is, not NaN.
+#[test]
+fn zero_columns_are_an_error() {
+    let empty = Array2::<f32>::zeros((3, 0));
+    for e in [mse(empty.view(), empty.view()).unwrap_err(), l1(empty.view(), empty.view()).unwrap_err()] {
+        assert_eq!(e.to_string(), "input mismatch: predictions: rows of 0 columns have no loss");
+    }
+    assert!(softmax_cross_entropy(empty.view(), &[0, 0, 0]).unwrap_err().to_string().contains("rows of 0 columns"));
+}

@@ -102,8 +102,11 @@ fn an_overflowing_softmax_names_its_set_and_feature() {
     let beta = ndarray::Array1::from_elem(2, 1e30f32);
     let e = dme::pool::forward(&[Pooling::Softmax], &x, Some(beta.view())).unwrap_err().to_string();
     assert!(e.contains("feature 1"), "{e}");
+    // the sums are kept in f64 (dme's sum module): a mean near f32's limit is exact, a sum
+    // beyond it an error
     let big = SetBatch::new(ndarray::array![[3e38f32], [3e38]], vec![0, 2]).unwrap();
-    let e = dme::pool::forward(&[Pooling::Mean], &big, None).unwrap_err().to_string();
+    assert_eq!(dme::pool::forward(&[Pooling::Mean], &big, None).unwrap()[[0, 0]], 3e38);
+    let e = dme::pool::forward(&[Pooling::Sum], &big, None).unwrap_err().to_string();
     assert!(e.contains("the sum over the set overflows"), "{e}");
     // initial values beyond f32 are refused when the network is built
     let spec: SetNetworkSpec =

@@ -301,7 +301,9 @@ refused! {
     value_lr_zero: value_lr = 0.0 => TrpoParamsError::ValueLr(_), "trpo.value_lr = 0: must be finite and > 0";
     value_epochs_zero: value_epochs = 0 => TrpoParamsError::ValueEpochs(0), "trpo.value_epochs = 0: must be in 1..=1000";
     value_epochs_huge: value_epochs = 1 << 31 => TrpoParamsError::ValueEpochs(_), "trpo.value_epochs = 2147483648: must be in 1..=1000";
-    value_minibatch_zero: value_minibatch = 0 => TrpoParamsError::ValueMinibatch(0), "trpo.value_minibatch = 0: must be in 1..=16777216";
+    value_minibatch_zero: value_minibatch = Some(0) => TrpoParamsError::ValueMinibatch(0), "trpo.value_minibatch = 0: must be in 1..=16777216";
+    value_steps_per_epoch_zero: value_steps_per_epoch = Some(0) => TrpoParamsError::ValueStepsPerEpoch(0), "trpo.value_steps_per_epoch = 0: must be in 1..=16777216";
+    value_steps_per_epoch_huge: value_steps_per_epoch = Some(1 << 25) => TrpoParamsError::ValueStepsPerEpoch(_), "trpo.value_steps_per_epoch = 33554432: must be in 1..=16777216";
 }
 
 #[test]

@@ -185,20 +185,32 @@ impl DenseSlot {
     }
 
     /// Reverse mode. On entry `dy` holds dL/dy; on exit dL/d(pre-activation). Accumulates
-    /// dL/dW and dL/db into `grad` (at the layer's offsets) and writes dL/dx into `dx`.
+    /// dL/dW and dL/db into `grad` (at the layer's offsets) and writes dL/dx into `dx`; `acc`
+    /// is scratch for the bias sums ([`crate::sum`]).
     #[allow(
         clippy::too_many_arguments,
         reason = "a layer's parameters, input, output, tangents and accumulators, separate borrows in the hot path"
     )]
     #[inline(always)]
-    pub fn backward<F: Scalar>(&self, p: &[F], x: &[F], y: &[F], dy: &mut [F], n: usize, grad: &mut [F], dx: Option<&mut Vec<F>>) {
+    pub fn backward<F: Scalar>(
+        &self,
+        p: &[F],
+        x: &[F],
+        y: &[F],
+        dy: &mut [F],
+        n: usize,
+        grad: &mut [F],
+        dx: Option<&mut Vec<F>>,
+        acc: &mut Vec<f64>,
+    ) {
         let (din, dout) = (self.din, self.dout);
         // one pass: dpre = dy ⊙ act'(y), and its column sums are dL/db
-        let gb = &mut grad[self.bias..self.bias + dout];
+        let gb = crate::sum::zeros(acc, dout);
         for (row, yr) in dy.chunks_exact_mut(dout).zip(y.chunks_exact(dout)) {
             self.act.scale_by_derivative(yr, row);
-            gb.iter_mut().zip(row.iter()).for_each(|(g, &d)| *g += d);
+            crate::sum::add_row(gb, row);
         }
+        crate::sum::add_rounded(&mut grad[self.bias..self.bias + dout], gb);
         // dW [out, in] += dpreᵀ [out, n] · x [n, in]
         matmul(
             dout,
@@ -302,7 +314,7 @@ impl<'a, F: Scalar> Dense<'a, F> {
         let mut d: Vec<F> = dy.iter().copied().collect();
         let mut g = vec![F::zero(); p.len()];
         let mut dx = Vec::new();
-        slot.backward(&p, &xs, &ys, &mut d, n, &mut g, Some(&mut dx));
+        slot.backward(&p, &xs, &ys, &mut d, n, &mut g, Some(&mut dx), &mut Vec::new());
         let bias = Array1::from(g.split_off(slot.bias));
         Ok(DenseGrads {
             x: Array2::from_shape_vec((n, slot.din), dx).expect("shape"),

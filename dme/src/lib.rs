@@ -52,6 +52,7 @@ pub mod pool;
 mod scalar;
 pub mod set;
 pub mod spec;
+mod sum;
 #[cfg(feature = "testing")]
 pub mod testing;
 

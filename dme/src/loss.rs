@@ -34,6 +34,9 @@ fn finite_rows<F: Scalar>(what: &str, x: ArrayView2<F>) -> Result<()> {
     if x.nrows() == 0 {
         return Err(Error::Input(format!("{what}: an empty batch has no loss")));
     }
+    if x.ncols() == 0 {
+        return Err(Error::Input(format!("{what}: rows of 0 columns have no loss")));
+    }
     let v: Vec<F> = x.iter().copied().collect();
     check_finite(what, &v)
 }

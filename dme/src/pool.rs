@@ -27,6 +27,7 @@
 use crate::error::{Error, Result};
 use crate::set::SetBatch;
 pub use crate::spec::Pooling;
+use crate::sum;
 use crate::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
@@ -59,9 +60,9 @@ impl<F: Scalar> PoolIo<'_, F> {
 impl Pooling {
     /// Forward: writes each set's pooled vector into `out`; for softmax, `w` (same size as
     /// `h`) receives the weights (normalised only with `keep_weights`, as the derivatives need
-    /// them; `scratch` must hold `2 d` values).
+    /// them). `scratch` must hold `2 d` values: the f64 sums ([`crate::sum`]).
     #[inline(always)]
-    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F], scratch: &mut [F], keep_weights: bool) {
+    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F], scratch: &mut [f64], keep_weights: bool) {
         let d = io.d;
         for s in 0..io.n_sets() {
             let (r0, r1) = io.rows(s);
@@ -74,14 +75,13 @@ impl Pooling {
             let hs = &io.h[r0 * d..r1 * d];
             match self {
                 Pooling::Mean | Pooling::Sum => {
-                    o.fill(F::zero());
+                    let acc = &mut scratch[..d];
+                    acc.fill(0.0);
                     for row in hs.chunks_exact(d) {
-                        o.iter_mut().zip(row).for_each(|(a, &b)| *a += b);
+                        sum::add_row(acc, row);
                     }
-                    if self == Pooling::Mean {
-                        let inv = F::one() / F::cast_from(n as f64);
-                        o.iter_mut().for_each(|a| *a *= inv);
-                    }
+                    let scale = if self == Pooling::Mean { 1.0 / n as f64 } else { 1.0 };
+                    o.iter_mut().zip(acc.iter()).for_each(|(a, &s)| *a = F::cast_from(s * scale));
                 }
                 Pooling::Max => {
                     o.copy_from_slice(&hs[..d]);
@@ -104,22 +104,22 @@ impl Pooling {
                         o.iter_mut().zip(beta).zip(row).for_each(|((a, &b), &h)| *a = a.max(b * h));
                     }
                     // one pass: unnormalised weights, their sum and the weighted sum (eq. 9)
-                    let (sum, num) = scratch.split_at_mut(d);
-                    sum.fill(F::zero());
-                    num.fill(F::zero());
+                    let (total, num) = scratch[..2 * d].split_at_mut(d);
+                    total.fill(0.0);
+                    num.fill(0.0);
                     for (wr, hr) in ws.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
                         wr.iter_mut().zip(hr).zip(beta).zip(o.iter()).for_each(|(((w, &h), &b), &z)| *w = b * h - z);
                         F::exp_in_place(wr);
-                        sum.iter_mut().zip(num.iter_mut()).zip(wr.iter()).zip(hr).for_each(|(((s, n), &w), &h)| {
-                            *s += w;
-                            *n += w * h;
+                        total.iter_mut().zip(num.iter_mut()).zip(wr.iter()).zip(hr).for_each(|(((s, n), &w), &h)| {
+                            *s += w.as_f64();
+                            *n += (w * h).as_f64();
                         });
                     }
-                    o.iter_mut().zip(num.iter()).zip(sum.iter()).for_each(|((a, &n), &s)| *a = n / s);
+                    o.iter_mut().zip(num.iter()).zip(total.iter()).for_each(|((a, &n), &s)| *a = F::cast_from(n / s));
                     if keep_weights {
-                        sum.iter_mut().for_each(|s| *s = F::one() / *s);
+                        // the normalised weights, each rounded once
                         for wr in ws.chunks_exact_mut(d) {
-                            wr.iter_mut().zip(sum.iter()).for_each(|(w, &i)| *w *= i);
+                            wr.iter_mut().zip(total.iter()).for_each(|(w, &s)| *w = F::cast_from(w.as_f64() / s));
                         }
                     }
                 }
@@ -127,8 +127,8 @@ impl Pooling {
         }
     }
 
-    /// Reverse mode: adds dL/dh into `dh` and (softmax) dL/dbeta into `dbeta`, given the
-    /// pooled outputs `out` and the cotangents `g` (both laid out as in [`PoolIo`]).
+    /// Reverse mode: adds dL/dh into `dh` and (softmax) dL/dbeta into the f64 sums `dbeta`,
+    /// given the pooled outputs `out` and the cotangents `g` (both laid out as in [`PoolIo`]).
     #[allow(
         clippy::too_many_arguments,
         reason = "the tile buffers of one pass stay separate borrows, so the compiler sees they never alias"
@@ -141,7 +141,7 @@ impl Pooling {
         w: &[F],
         g: &[F],
         dh: &mut [F],
-        dbeta: &mut [F],
+        dbeta: &mut [f64],
         scratch: &mut Vec<F>,
         overwrite: bool,
     ) {
@@ -189,7 +189,7 @@ impl Pooling {
                                 let gw = g * w;
                                 let v = gw * (F::one() + b * c);
                                 *r = if overwrite { v } else { *r + v };
-                                *db += gw * c * c;
+                                *db += (gw * c * c).as_f64();
                             },
                         );
                     }
@@ -214,6 +214,7 @@ impl Pooling {
         dbeta: &[F],
         dout: &mut [F],
         scratch: &mut Vec<F>,
+        acc: &mut Vec<f64>,
     ) {
         let d = io.d;
         for s in 0..io.n_sets() {
@@ -226,14 +227,15 @@ impl Pooling {
             }
             let hs = &io.h[r0 * d..r1 * d];
             let dhs = &dh[r0 * d..r1 * d];
+            let a = sum::zeros(acc, d);
+            let mut scale = 1.0;
             match self {
                 Pooling::Mean | Pooling::Sum => {
                     for row in dhs.chunks_exact(d) {
-                        o.iter_mut().zip(row).for_each(|(a, &b)| *a += b);
+                        sum::add_row(a, row);
                     }
                     if self == Pooling::Mean {
-                        let inv = F::one() / F::cast_from(n as f64);
-                        o.iter_mut().for_each(|a| *a *= inv);
+                        scale = 1.0 / n as f64;
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -241,8 +243,8 @@ impl Pooling {
                     tie_shares(hs, m, d, scratch);
                     let share = &scratch[..d];
                     for (dr, hr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)) {
-                        o.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(|((((a, &t), &h), &m), &c)| {
-                            *a += if h == m { t * c } else { F::zero() };
+                        a.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(|((((a, &t), &h), &m), &c)| {
+                            *a += if h == m { (t * c).as_f64() } else { 0.0 };
                         });
                     }
                 }
@@ -252,15 +254,16 @@ impl Pooling {
                     let beta = &io.beta[..d];
                     let dbeta = &dbeta[..d];
                     for ((dr, hr), wr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
-                        o.iter_mut().zip(dr).zip(hr).zip(wr).zip(m).zip(beta).zip(dbeta).for_each(
+                        a.iter_mut().zip(dr).zip(hr).zip(wr).zip(m).zip(beta).zip(dbeta).for_each(
                             |((((((a, &t), &h), &w), &m), &b), &db)| {
                                 let c = h - m;
-                                *a += w * (t * (F::one() + b * c) + db * c * c);
+                                *a += (w * (t * (F::one() + b * c) + db * c * c)).as_f64();
                             },
                         );
                     }
                 }
             }
+            o.iter_mut().zip(a.iter()).for_each(|(o, &a)| *o = F::cast_from(a * scale));
         }
     }
 }
@@ -323,7 +326,7 @@ fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<Array
     let mut out = vec![F::zero(); x.n_sets() * k * x.dim()];
     // at most one softmax per list (validated), so one weight buffer serves the list
     let mut w = vec![F::zero(); x.as_slice().len()];
-    let mut scratch = vec![F::zero(); 2 * x.dim()];
+    let mut scratch = vec![0.0; 2 * x.dim()];
     for (i, p) in poolings.iter().enumerate() {
         p.forward_tile(&io(x, &beta, k, i), &mut out, &mut w, &mut scratch, true);
     }
@@ -359,11 +362,12 @@ pub fn vjp<F: Scalar>(
     let g: Vec<F> = cotangent.iter().copied().collect();
     crate::error::check_finite("pooling cotangent", &g)?;
     let mut dx = vec![F::zero(); x.as_slice().len()];
-    let mut db = vec![F::zero(); x.dim()];
+    let mut db64 = vec![0.0; x.dim()];
     let mut scratch = Vec::new();
     for (i, p) in poolings.iter().enumerate() {
-        p.backward_tile(&io(x, &beta, k, i), &out, &w, &g, &mut dx, &mut db, &mut scratch, false);
+        p.backward_tile(&io(x, &beta, k, i), &out, &w, &g, &mut dx, &mut db64, &mut scratch, false);
     }
+    let db: Vec<F> = db64.iter().map(|&v| F::cast_from(v)).collect();
     if dx.iter().chain(&db).any(|v| !v.is_finite()) {
         return Err(Error::Overflow("the pooling's gradient overflows (cotangent too large for this float type)".into()));
     }
@@ -394,9 +398,9 @@ pub fn jvp<F: Scalar>(
     let dxs: Vec<F> = dx.iter().copied().collect();
     crate::error::check_finite("pooling input tangent", &dxs)?;
     let mut dout = vec![F::zero(); out.len()];
-    let mut scratch = Vec::new();
+    let (mut scratch, mut acc) = (Vec::new(), Vec::new());
     for (i, p) in poolings.iter().enumerate() {
-        p.jvp_tile(&io(x, &beta, k, i), &out, &w, &dxs, &dbeta, &mut dout, &mut scratch);
+        p.jvp_tile(&io(x, &beta, k, i), &out, &w, &dxs, &dbeta, &mut dout, &mut scratch, &mut acc);
     }
     if dout.iter().any(|v| !v.is_finite()) {
         return Err(Error::Overflow("the pooling's tangent overflows (tangent too large for this float type)".into()));

@@ -18,6 +18,22 @@ use swarm_bench::train::{compare, evaluate, load_run, run, with_counts, EvalPoli
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+extern "C" {
+    fn mi_option_set(option: std::ffi::c_int, value: std::ffi::c_long);
+}
+/// `mi_option_purge_delay` in mimalloc.h (the same index in its v2 and v3).
+const MI_OPTION_PURGE_DELAY: std::ffi::c_int = 15;
+
+/// mimalloc too returns freed pages to the OS after 10 ms, and an iteration's next batch then
+/// faults in fresh (huge) pages that the kernel zeroes: 7 % of an iteration in a profile, and
+/// 5-10 % of its time. A training process's memory peaks every iteration anyway, so it keeps
+/// what it has.
+fn keep_freed_pages() {
+    // SAFETY: called first in main, before any other thread exists (the function is not
+    // thread safe); the option is an int of mimalloc's enum and -1 a documented value.
+    unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+}
+
 const REFERENCE: &str = include_str!("../../configs/reference.toml");
 
 #[derive(Parser)]
@@ -602,6 +618,7 @@ fn is_broken_pipe(e: &(dyn std::error::Error + 'static)) -> bool {
 
 /// Exit codes: 0 success, 1 failure, 2 usage error, 130 interrupted (after the checkpoint).
 fn main() -> std::process::ExitCode {
+    keep_freed_pages();
     let cli = Cli::parse();
     let done = |r: Result<(), Box<dyn std::error::Error>>| r.map(|()| Outcome::Done);
     let result = match cli.command {

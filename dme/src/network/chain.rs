@@ -23,7 +23,7 @@ pub(super) fn chain_forward<F: Scalar>(
 }
 
 /// Backward through an MLP chain. On entry `s.a` holds dL/d(chain output); on exit, when
-/// `want_dx`, `s.a` holds dL/dx.
+/// `want_dx`, `s.a` holds dL/dx. `acc` is scratch for the bias sums.
 #[allow(clippy::too_many_arguments, reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate borrows")]
 #[inline(always)]
 pub(super) fn chain_backward<F: Scalar>(
@@ -36,11 +36,12 @@ pub(super) fn chain_backward<F: Scalar>(
     a: &mut Vec<F>,
     b: &mut Vec<F>,
     want_dx: bool,
+    acc: &mut Vec<f64>,
 ) {
     for l in (0..layers.len()).rev() {
         let input = if l == 0 { x } else { &acts[l - 1] };
         let need = l > 0 || want_dx;
-        layers[l].backward(p, input, &acts[l], a, n, grad, if need { Some(b) } else { None });
+        layers[l].backward(p, input, &acts[l], a, n, grad, if need { Some(b) } else { None }, acc);
         if need {
             std::mem::swap(a, b);
         }

@@ -188,25 +188,62 @@ impl<F: Scalar> SetNetwork<F> {
         let n_tiles = tape.tiles.len();
         let (groups, per) = group_plan(n_tiles);
         let input = tape.input;
-        let run = |g: usize| -> (Vec<F>, Vec<InputArrays<F>>) {
+        // Each tile's gradient starts from zero and is added into its group's f64 sum; the
+        // groups' sums are added in group order and rounded once: a fixed order, and no running
+        // sum in F over the tiles of a large batch (crate::sum). A group of one tile keeps its
+        // tile's gradient as it is.
+        let np = self.num_params();
+        let run = |g: usize| -> (Scratch<F>, Vec<InputArrays<F>>) {
             let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
-            let mut acc = vec![F::zero(); self.num_params()];
-            let mut s = Scratch::default();
+            let mut s = self.recycle.scratch();
+            let mut tile_grad = std::mem::take(&mut s.grad);
+            let several = t1 - t0 > 1;
+            s.sum.clear();
+            if several {
+                s.sum.resize(np, 0.0);
+            }
             let mut dxs = Vec::new();
-            for tt in &tape.tiles[t0..t1] {
+            for (k, tt) in tape.tiles[t0..t1].iter().enumerate() {
+                if k == 0 {
+                    tile_grad.clear();
+                    tile_grad.resize(np, F::zero());
+                } else {
+                    tile_grad.fill(F::zero());
+                }
                 let mut dx = input_grads.then(|| InputArrays { sets: Vec::new(), flat: None });
-                self.backward_tile(input, tt, &cot[tt.s0 * out_dim..tt.s1 * out_dim], &mut acc, &mut s, dx.as_mut());
+                self.backward_tile(input, tt, &cot[tt.s0 * out_dim..tt.s1 * out_dim], &mut tile_grad, &mut s, dx.as_mut());
+                if several {
+                    crate::sum::add_row(&mut s.sum, &tile_grad);
+                }
                 dxs.extend(dx);
             }
-            (acc, dxs)
+            s.grad = tile_grad;
+            (s, dxs)
         };
-        let results: Vec<(Vec<F>, Vec<InputArrays<F>>)> =
+        let results: Vec<(Scratch<F>, Vec<InputArrays<F>>)> =
             if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
         let mut tiles_dx = Vec::new();
-        for (acc, dxs) in results {
-            grad.iter_mut().zip(&acc).for_each(|(g, &a)| *g += a);
+        let mut done = Vec::with_capacity(results.len());
+        for (s, dxs) in results {
+            done.push(s);
             tiles_dx.extend(dxs);
         }
+        match done.as_slice() {
+            // one addition, rounded once, as the f64 path would give
+            [s] if s.sum.is_empty() => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
+            _ => {
+                let mut total = vec![0.0f64; grad.len()];
+                for s in &done {
+                    if s.sum.is_empty() {
+                        crate::sum::add_row(&mut total, &s.grad);
+                    } else {
+                        total.iter_mut().zip(&s.sum).for_each(|(t, &v)| *t += v);
+                    }
+                }
+                crate::sum::add_rounded(grad, &total);
+            }
+        }
+        self.recycle.give_back(done);
         Ok(input_grads.then(|| self.assemble_inputs(input, tiles_dx)))
     }
 
@@ -247,18 +284,24 @@ impl<F: Scalar> SetNetwork<F> {
         let out_dim = self.plan.out;
         let n_tiles = tape.tiles.len();
         let (groups, per) = group_plan(n_tiles);
-        let run = |g: usize| -> Vec<F> {
+        let run = |g: usize| -> (Vec<F>, Scratch<F>) {
             let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
-            let mut s = Scratch::default();
+            let mut s = self.recycle.scratch();
             let mut out = Vec::new();
             for tt in &tape.tiles[t0..t1] {
                 out.extend(self.jvp_tile(input, tt, tangent, input_tangent, &mut s));
             }
-            out
+            (out, s)
         };
-        let parts: Vec<Vec<F>> =
+        let parts: Vec<(Vec<F>, Scratch<F>)> =
             if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
-        let data: Vec<F> = parts.into_iter().flatten().collect();
+        let mut data = Vec::with_capacity(input.batch * out_dim);
+        let mut done = Vec::with_capacity(parts.len());
+        for (out, s) in parts {
+            data.extend_from_slice(&out);
+            done.push(s);
+        }
+        self.recycle.give_back(done);
         Ok(Array2::from_shape_vec((input.batch, out_dim), data).expect("shape"))
     }
 

@@ -17,17 +17,24 @@ pub(super) struct TileTape<F> {
     pub(super) flat: Vec<Vec<F>>,
     pub(super) concat: Vec<F>,
     pub(super) head: Vec<Vec<F>>,
-    /// Softmax temporaries.
-    pub(super) scratch: Vec<F>,
+    /// The poolings' f64 sums ([`crate::sum`]).
+    pub(super) scratch: Vec<f64>,
 }
 
-/// Per-thread temporaries of the backward and tangent passes.
+/// Per-group temporaries of the backward and tangent passes, recycled between calls (their
+/// buffers hold a tile's rows, and fresh ones cost page faults on every call).
 #[derive(Clone, Debug, Default)]
 pub(super) struct Scratch<F> {
+    /// One tile's parameter gradient, and (for a group of several tiles) their f64 sum.
+    pub(super) grad: Vec<F>,
+    pub(super) sum: Vec<f64>,
     pub(super) a: Vec<F>,
     pub(super) b: Vec<F>,
     pub(super) dcat: Vec<F>,
     pub(super) small: Vec<F>,
+    /// f64 sums of the bias, temperature and pooled-tangent columns ([`crate::sum`]).
+    pub(super) acc: Vec<f64>,
+    pub(super) dbeta: Vec<f64>,
 }
 
 /// The record of a forward pass, needed by [`SetNetwork::vjp`](crate::SetNetwork::vjp) and [`SetNetwork::jvp`](crate::SetNetwork::jvp). It
@@ -51,18 +58,47 @@ impl<F> Drop for Tape<'_, F> {
     }
 }
 
-/// Tile buffers of dropped tapes, shared by a network and its tapes.
+/// Tile buffers of dropped tapes and the scratch of finished passes, shared by a network (and
+/// its clones) and its tapes.
 #[derive(Debug)]
-pub(super) struct Recycler<F>(pub(super) std::sync::Arc<std::sync::Mutex<Vec<TileTape<F>>>>);
+pub(super) struct Recycler<F>(
+    pub(super) std::sync::Arc<std::sync::Mutex<Vec<TileTape<F>>>>,
+    std::sync::Arc<std::sync::Mutex<Vec<Scratch<F>>>>,
+);
 
 impl<F> Clone for Recycler<F> {
     fn clone(&self) -> Self {
-        Recycler(self.0.clone())
+        Recycler(self.0.clone(), self.1.clone())
     }
 }
 impl<F> Default for Recycler<F> {
     fn default() -> Self {
-        Recycler(Default::default())
+        Recycler(Default::default(), Default::default())
+    }
+}
+
+/// At most this many scratch sets wait for reuse (one per group of a pass: dme runs at most
+/// 16 groups, and a few passes may run at once).
+const MAX_RECYCLED_SCRATCH: usize = 64;
+
+impl<F> Recycler<F> {
+    /// A scratch set of an earlier pass, or a new one.
+    pub(super) fn scratch(&self) -> Scratch<F>
+    where
+        F: Default,
+    {
+        self.1.lock().ok().and_then(|mut p| p.pop()).unwrap_or_default()
+    }
+    /// Hands scratch sets back for the next pass.
+    pub(super) fn give_back(&self, done: impl IntoIterator<Item = Scratch<F>>) {
+        if let Ok(mut pool) = self.1.lock() {
+            for s in done {
+                if pool.len() >= MAX_RECYCLED_SCRATCH {
+                    break;
+                }
+                pool.push(s);
+            }
+        }
     }
 }
 

@@ -71,8 +71,8 @@ impl<F: Scalar> SetNetwork<F> {
             let w = &mut tt.weights[bi];
             if b.beta.is_some() {
                 w.resize(h.len(), F::zero());
-                tt.scratch.resize(2 * b.d_phi, F::zero());
             }
+            tt.scratch.resize(2 * b.d_phi, 0.0);
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
@@ -112,7 +112,7 @@ impl<F: Scalar> SetNetwork<F> {
         let t = s1 - s0;
         s.a.clear();
         s.a.extend_from_slice(dout);
-        chain_backward(&plan.head, p, &tt.concat, &tt.head, t, grad, &mut s.a, &mut s.b, true);
+        chain_backward(&plan.head, p, &tt.concat, &tt.head, t, grad, &mut s.a, &mut s.b, true, &mut s.acc);
         std::mem::swap(&mut s.a, &mut s.dcat); // dcat = dL/dconcat
         let mut dx = dx;
         if let Some(f) = &plan.flat {
@@ -120,7 +120,7 @@ impl<F: Scalar> SetNetwork<F> {
             copy_block(&s.dcat, plan.concat, f.col, &mut s.a, f.dout, 0, f.dout, t);
             let xs = &input.flat_slice()[s0 * f.din..s1 * f.din];
             let want = dx.is_some();
-            chain_backward(&f.layers, p, xs, &tt.flat, t, grad, &mut s.a, &mut s.b, want);
+            chain_backward(&f.layers, p, xs, &tt.flat, t, grad, &mut s.a, &mut s.b, want, &mut s.acc);
             if let Some(d) = dx.as_deref_mut() {
                 d.flat = Some(Array2::from_shape_vec((t, f.din), s.a.clone()).expect("shape"));
             }
@@ -135,16 +135,16 @@ impl<F: Scalar> SetNetwork<F> {
             // writes all of s.a
             s.a.resize(n * b.d_phi, F::zero());
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
+            let dbeta = crate::sum::zeros(&mut s.dbeta, if b.beta.is_some() { b.d_phi } else { 0 });
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
-                let dbeta = match b.beta {
-                    Some(o) => &mut grad[o..o + b.d_phi],
-                    None => &mut [][..],
-                };
                 pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, &mut s.a, dbeta, &mut s.small, k == 0);
             }
+            if let Some(o) = b.beta {
+                crate::sum::add_rounded(&mut grad[o..o + b.d_phi], dbeta);
+            }
             let want = dx.is_some();
-            chain_backward(&b.layers, p, xs, &tt.branch[bi], n, grad, &mut s.a, &mut s.b, want);
+            chain_backward(&b.layers, p, xs, &tt.branch[bi], n, grad, &mut s.a, &mut s.b, want, &mut s.acc);
             if let Some(d) = dx.as_deref_mut() {
                 d.sets.push(Array2::from_shape_vec((n, b.din), s.a.clone()).expect("shape"));
             }
@@ -185,7 +185,7 @@ impl<F: Scalar> SetNetwork<F> {
             let dbeta = b.beta.map_or(&[][..], |o| &tp[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
-                pool.jvp_tile(&io, &tt.concat, &tt.weights[bi], &s.a, dbeta, &mut s.dcat, &mut s.small);
+                pool.jvp_tile(&io, &tt.concat, &tt.weights[bi], &s.a, dbeta, &mut s.dcat, &mut s.small, &mut s.acc);
             }
         }
         if let Some(f) = &plan.flat {

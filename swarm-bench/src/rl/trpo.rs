@@ -77,6 +77,9 @@ pub enum TrpoParamsError {
     /// `value_minibatch` must be in `1..=16777216` (0 would make no minibatch).
     #[error("trpo.value_minibatch = {0}: must be in 1..=16777216")]
     ValueMinibatch(usize),
+    /// `value_steps_per_epoch` must be in `1..=16777216`.
+    #[error("trpo.value_steps_per_epoch = {0}: must be in 1..=16777216")]
+    ValueStepsPerEpoch(usize),
 }
 
 /// How an episode cut by its time limit is treated.
@@ -129,8 +132,14 @@ pub struct TrpoParams {
     pub value_lr: f64,
     /// Passes over the batch per value fit (at most 1000). Default 5.
     pub value_epochs: usize,
-    /// Minibatch size of the value fit. Default 64.
-    pub value_minibatch: usize,
+    /// Minibatch size of the value fit; when set it wins over `value_steps_per_epoch`.
+    /// Default unset.
+    pub value_minibatch: Option<usize>,
+    /// Adam steps per epoch of the value fit when `value_minibatch` is unset: the minibatch is
+    /// the fit's samples / this, at least 64 (the original's arithmetic: 512 steps of 64
+    /// samples on each of its MPI workers, their gradients averaged). Unset: minibatches of
+    /// 64. Default 512.
+    pub value_steps_per_epoch: Option<usize>,
 }
 
 impl Default for TrpoParams {
@@ -149,7 +158,8 @@ impl Default for TrpoParams {
             time_limit: TimeLimit::Bootstrap,
             value_lr: 1e-3,
             value_epochs: 5,
-            value_minibatch: 64,
+            value_minibatch: None,
+            value_steps_per_epoch: Some(512),
         }
     }
 }
@@ -171,6 +181,27 @@ impl TrpoConfig {
     /// The hyperparameters, unchecked again (to change one and check anew).
     pub fn params(&self) -> &TrpoParams {
         &self.0
+    }
+
+    /// The value fit's minibatch size for `samples` samples: `value_minibatch` when set, else
+    /// `samples / value_steps_per_epoch` but at least 64, else 64.
+    ///
+    /// ```
+    /// use swarm_bench::rl::trpo::TrpoParams;
+    /// let cfg = TrpoParams::default().check()?;
+    /// assert_eq!(cfg.value_minibatch_for(16_384 * 8), 256); // 512 steps per epoch
+    /// assert_eq!(cfg.value_minibatch_for(4_096 * 8), 64);
+    /// let cfg = TrpoParams { value_minibatch: Some(100), ..TrpoParams::default() }.check()?;
+    /// assert_eq!(cfg.value_minibatch_for(16_384 * 8), 100);
+    /// # Ok::<(), swarm_bench::rl::trpo::TrpoError>(())
+    /// ```
+    pub fn value_minibatch_for(&self, samples: usize) -> usize {
+        const ORIGINAL_MINIBATCH: usize = 64;
+        match (self.value_minibatch, self.value_steps_per_epoch) {
+            (Some(m), _) => m,
+            (None, Some(steps)) => (samples / steps).max(ORIGINAL_MINIBATCH),
+            (None, None) => ORIGINAL_MINIBATCH,
+        }
     }
 }
 
@@ -196,7 +227,11 @@ impl TrpoParams {
             ((0.0..=1.0).contains(&self.lambda), E::Lambda(self.lambda)),
             (pos(self.value_lr), E::ValueLr(self.value_lr)),
             ((1..=1000).contains(&self.value_epochs), E::ValueEpochs(self.value_epochs)),
-            ((1..=1 << 24).contains(&self.value_minibatch), E::ValueMinibatch(self.value_minibatch)),
+            (self.value_minibatch.is_none_or(|m| (1..=1 << 24).contains(&m)), E::ValueMinibatch(self.value_minibatch.unwrap_or(0))),
+            (
+                self.value_steps_per_epoch.is_none_or(|m| (1..=1 << 24).contains(&m)),
+                E::ValueStepsPerEpoch(self.value_steps_per_epoch.unwrap_or(0)),
+            ),
         ];
         checks.into_iter().find(|(ok, _)| !ok).map_or(Ok(()), |(_, e)| Err(e))
     }

@@ -1,15 +1,25 @@
-//! The value fit: Adam on minibatches of the GAE(λ) returns (the original's MpiAdam settings).
+//! The value fit: Adam on shuffled minibatches of the GAE(λ) returns, minimising their mean
+//! squared error (`dme::fit::step` with `dme::loss::mse`), with the original's settings
+//! (step 1e-3, 5 epochs).
+//!
+//! The minibatch size follows the original's arithmetic unless `trpo.value_minibatch` is set:
+//! each of its MPI workers fitted its own 4,096 x 8 samples in minibatches of 64, and every
+//! Adam step averaged the workers' gradients, so an epoch was 512 steps on `samples / 512`
+//! samples whatever the batch ([`TrpoParams::value_steps_per_epoch`](super::trpo::TrpoParams)).
+//! Large minibatches span several of dme's tiles, whose gradients are computed on all threads
+//! and summed in a fixed order.
 
 use super::trpo::{TrpoConfig, TrpoError};
+use dme::fit::Minibatches;
 use dme::optim::Adam;
 use dme::{NetworkInput, Scalar, SetNetwork};
-use ndarray::Array2;
+use ndarray::{Array2, Axis};
 use rand::Rng;
 
 /// Fits the value network to `targets` by Adam: `value_epochs` passes over shuffled minibatches
-/// of `value_minibatch` samples, minimising the mean squared error. Returns the mean minibatch
-/// loss. An error (for example a non-finite gradient) leaves the network and `adam` as the
-/// last completed minibatch left them: the caller restores them.
+/// ([`TrpoConfig::value_minibatch_for`]), minimising the mean squared error. Returns the mean
+/// minibatch loss. An error (for example a non-finite gradient) leaves the network and `adam`
+/// as the last completed minibatch left them: the caller restores them.
 pub fn fit_value<F: Scalar, R: Rng + ?Sized>(
     value: &mut SetNetwork<F>,
     adam: &mut Adam,
@@ -18,60 +28,39 @@ pub fn fit_value<F: Scalar, R: Rng + ?Sized>(
     cfg: &TrpoConfig,
     rng: &mut R,
 ) -> Result<f64, TrpoError> {
-    let orders = shuffled_orders(obs.batch_size(), cfg.value_epochs, rng);
-    fit_value_in_order(value, adam, obs, targets, cfg, &orders)
+    let epochs = shuffled_epochs(obs.batch_size(), cfg, rng)?;
+    fit_value_in_order(value, adam, obs, targets, epochs)
 }
 
-/// The sample order of every epoch of a value fit: Fisher-Yates with the trainer's stream, each
-/// epoch shuffling the previous one's order (the same seed gives the same minibatches). Drawn
-/// before the fit, so that the fit can run beside other work that draws from the stream.
-pub fn shuffled_orders<R: Rng + ?Sized>(n: usize, epochs: usize, rng: &mut R) -> Vec<Vec<usize>> {
-    let mut order: Vec<usize> = (0..n).collect();
-    (0..epochs)
-        .map(|_| {
-            for i in (1..n).rev() {
-                order.swap(i, rng.random_range(0..=i));
-            }
-            order.clone()
-        })
-        .collect()
+/// The minibatches of every epoch of a value fit on `n` samples, drawn from the trainer's
+/// stream before the fit, so that the fit can run beside other work that draws from it.
+pub fn shuffled_epochs<R: Rng + ?Sized>(n: usize, cfg: &TrpoConfig, rng: &mut R) -> Result<Vec<Minibatches>, TrpoError> {
+    let size = cfg.value_minibatch_for(n);
+    Ok((0..cfg.value_epochs).map(|_| Minibatches::shuffled(n, size, rng)).collect::<Result<_, _>>()?)
 }
 
-/// [`fit_value`] with the epochs' sample orders given ([`shuffled_orders`]).
+/// [`fit_value`] with the epochs' minibatches given ([`shuffled_epochs`]).
 pub fn fit_value_in_order<F: Scalar>(
     value: &mut SetNetwork<F>,
     adam: &mut Adam,
     obs: &NetworkInput<F>,
     targets: &[f64],
-    cfg: &TrpoConfig,
-    orders: &[Vec<usize>],
+    epochs: Vec<Minibatches>,
 ) -> Result<f64, TrpoError> {
     let n = obs.batch_size();
-    if targets.len() != n || value.output_dim() != 1 || orders.iter().any(|o| o.len() != n) {
+    if targets.len() != n || value.output_dim() != 1 {
         return Err(TrpoError::Batch(format!("{n} observations, {} targets, value output {}", targets.len(), value.output_dim())));
     }
-    let mut grad = vec![F::zero(); value.num_params()];
+    let targets = Array2::from_shape_fn((n, 1), |(i, _)| F::cast_from(targets[i]));
     let (mut loss_sum, mut batches) = (0.0, 0usize);
-    for order in orders {
-        for chunk in order.chunks(cfg.value_minibatch) {
-            let mb = obs.select(chunk)?;
-            let tape = value.forward_tape(&mb)?;
-            let out = tape.output();
-            let m = chunk.len() as f64;
-            let mut cot = Array2::<F>::zeros((chunk.len(), 1));
-            let mut loss = 0.0;
-            for (r, &i) in chunk.iter().enumerate() {
-                let d = out[[r, 0]].as_f64() - targets[i];
-                loss += d * d / m;
-                cot[[r, 0]] = F::cast_from(2.0 * d / m);
-            }
-            grad.iter_mut().for_each(|g| *g = F::zero());
-            value.vjp_accumulate(&tape, cot.view(), &mut grad, false)?;
-            drop(tape);
-            adam.step(value.params_mut(), &grad)?;
-            loss_sum += loss;
-            batches += 1;
+    for batch in epochs.into_iter().flatten() {
+        if let Some(&bad) = batch.iter().find(|&&i| i >= n) {
+            return Err(TrpoError::Batch(format!("minibatch index {bad} for {n} samples")));
         }
+        let input = obs.select(&batch)?;
+        let t = targets.select(Axis(0), &batch);
+        loss_sum += dme::fit::step(value, adam, &input, |y| dme::loss::mse(y, t.view()))?;
+        batches += 1;
     }
     Ok(loss_sum / batches.max(1) as f64)
 }

@@ -10,7 +10,7 @@ use crate::rl::gae::{explained_variance, gae};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
 use crate::rl::trpo::{policy_step, Rejection, TrpoError};
-use crate::rl::value::{fit_value_in_order, shuffled_orders};
+use crate::rl::value::{fit_value_in_order, shuffled_epochs};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
 use dme::{SetNetwork, Workspace};
@@ -197,12 +197,20 @@ impl Trainer {
             // next batch's sampling does not need it: it runs on its own thread beside the policy
             // step and the next sampling, and the next iteration collects it before its GAE.
             // Its minibatch orders are drawn here, where a fit in line would have drawn them.
-            let orders = shuffled_orders(fit_input.batch_size(), cfg.value_epochs, &mut self.rng);
+            let epochs = shuffled_epochs(fit_input.batch_size(), &cfg, &mut self.rng)?;
             let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
-            let (input, targets, fit_cfg) = (fit_input.into_owned(), fit_targets, cfg.clone());
+            let (input, targets) = (fit_input.into_owned(), fit_targets);
             self.pending_fit = Some(std::thread::spawn(move || {
                 let t = Instant::now();
-                let loss = fit_value_in_order(&mut net, &mut adam, &input, &targets, &fit_cfg, &orders);
+                // The fit's tiles run one after the other on this thread: beside the policy step
+                // and the sampling, which keep the other threads busy, a minibatch split over
+                // them would wait for them at every step. The tiles and their order of summation
+                // are the same on any number of threads, so this changes no result.
+                let fit = || fit_value_in_order(&mut net, &mut adam, &input, &targets, epochs);
+                let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+                    Ok(one) => one.install(fit),
+                    Err(_) => fit(),
+                };
                 (net, adam, loss, t.elapsed().as_secs_f64())
             }));
             let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg)?;
