@@ -310,3 +310,46 @@ refused! {
 fn the_defaults_pass_their_checks() {
     assert_eq!(*TrpoParams::default().check().unwrap().params(), TrpoParams::default());
 }
+
+/// The value fit's arithmetic: by default 512 Adam steps per epoch (the original's), with the
+/// minibatch the samples / 512 but at least 64; an explicit `value_minibatch` wins; the fit
+/// lowers the loss and the same minibatches give the same network.
+#[test]
+fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
+    use dme::optim::{Adam, AdamConfig};
+    use swarm_bench::rl::value::{fit_value, fit_value_in_order, shuffled_epochs};
+    let n = 512 * 100;
+    let mut r = rng(11);
+    let data = Array2::<f32>::from_shape_fn((2 * n, 2), |_| r.random_range(-1.0..1.0));
+    let x = SetBatch::from_lengths(data, &vec![2; n]).unwrap();
+    let obs = NetworkInput::new(vec![("s", x.clone())], None).unwrap();
+    // the target: the mean of the set's first column, which mean pooling can represent
+    let targets: Vec<f64> = (0..n).map(|s| (x.data()[[2 * s, 0]] + x.data()[[2 * s + 1, 0]]) as f64 / 2.0).collect();
+    let spec = SetNetworkSpec {
+        sets: vec![EmbeddingSpec::new("s", 2, vec![4], vec![Pooling::Mean])],
+        flat: None,
+        head: Some(HeadSpec::new(vec![4], 1)),
+    };
+    let net0 = SetNetwork::<f32>::new(spec, &mut rng(12)).unwrap();
+    let mse = |net: &SetNetwork<f32>| {
+        let y = net.forward(&obs).unwrap();
+        targets.iter().zip(y.iter()).map(|(t, &p)| (p as f64 - t).powi(2)).sum::<f64>() / n as f64
+    };
+    let cfg = TrpoParams { value_epochs: 2, ..TrpoParams::default() }.check().unwrap();
+    assert_eq!(cfg.value_minibatch_for(n), 100);
+    assert_eq!(cfg.value_minibatch_for(1000), 64);
+    let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
+    fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
+    assert_eq!(adam.steps(), 2 * 512);
+    assert!(mse(&net) < 0.5 * mse(&net0), "{} against {}", mse(&net), mse(&net0));
+    // the same minibatches drawn beforehand give the same parameters, bit for bit
+    let (mut again, mut adam2) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
+    let epochs = shuffled_epochs(n, &cfg, &mut rng(13)).unwrap();
+    fit_value_in_order(&mut again, &mut adam2, &obs, &targets, epochs).unwrap();
+    assert_eq!(again.params(), net.params());
+    // an explicit minibatch wins over the steps per epoch
+    let cfg = TrpoParams { value_epochs: 1, value_minibatch: Some(n / 10), ..TrpoParams::default() }.check().unwrap();
+    let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
+    fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
+    assert_eq!(adam.steps(), 10);
+}
