@@ -216,7 +216,20 @@ fn gradients_are_deterministic_across_thread_counts() {
             let g = net.vjp(&tape, u.view(), true).unwrap();
             let v: Vec<f32> = (0..net.num_params()).map(|i| (i as f32 * 0.11).cos()).collect();
             let j = net.jvp(&tape, &v, None).unwrap();
-            (tape.output().to_owned(), g, j, net.forward(&input32).unwrap())
+            // the fused tangent and backward passes give J^T M J v bit for bit as the two passes
+            // do, M scaling each sample's output tangent by its own weights
+            let m = |i: usize, k: usize| 0.5 + ((i * 3 + k) as f32 * 0.7).cos().abs();
+            let mjv = Array2::from_shape_fn(j.dim(), |(i, k)| j[[i, k]] * m(i, k));
+            let two_passes = net.vjp(&tape, mjv.view(), false).unwrap().params;
+            let mut fused = vec![0.0f32; net.num_params()];
+            let apply_m = |first: usize, jv: &[f32], cot: &mut [f32]| {
+                for (e, (c, &t)) in cot.iter_mut().zip(jv).enumerate() {
+                    *c = t * m(first + e / 3, e % 3);
+                }
+            };
+            net.jvp_vjp_accumulate(&tape, &v, apply_m, &mut fused).unwrap();
+            assert_eq!(fused, two_passes, "fused Jᵀ M J v");
+            (tape.output().to_owned(), g, j, net.forward(&input32).unwrap(), fused)
         })
     };
     let one = run(1);

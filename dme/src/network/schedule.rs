@@ -185,15 +185,81 @@ impl<F: Scalar> SetNetwork<F> {
         let cot = cot.as_slice().expect("standard");
         check_finite("output cotangent", cot)?;
         let out_dim = self.plan.out;
+        let tiles_dx = self.backward_groups(tape, grad, input_grads, |tt, _| Ok(cot[tt.s0 * out_dim..tt.s1 * out_dim].to_vec()))?;
+        Ok(input_grads.then(|| self.assemble_inputs(tape.input, tiles_dx)))
+    }
+
+    /// The tangent pass and then the backward pass, tile by tile, while each tile's
+    /// activations are still in cache: for every tile, the output tangent `jv` of `tangent`
+    /// ([`SetNetwork::jvp`] without an input tangent) goes through `cotangent(first_sample, jv,
+    /// cot)`, which writes the tile's output cotangent into `cot` (both `[tile samples,
+    /// output_dim]`, row-major), and the parameter gradient of that cotangent is added into
+    /// `grad`. The result is bit for bit that of [`SetNetwork::jvp`] followed by
+    /// [`SetNetwork::vjp_accumulate`] on the cotangents `cotangent` gives, with one pass over the
+    /// tape instead of two: a Gauss-Newton or Fisher-vector product `Jᵀ M J v`, where `cotangent`
+    /// applies `M` to each sample's `J v`.
+    ///
+    /// ```
+    /// # use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec, HeadSpec};
+    /// # use rand::SeedableRng;
+    /// let spec = SetNetworkSpec {
+    ///     sets: vec![EmbeddingSpec::new("x", 2, vec![8], vec![Pooling::Softmax])],
+    ///     flat: None,
+    ///     head: Some(HeadSpec::new(vec![8], 2)),
+    /// };
+    /// let net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
+    /// let x = SetBatch::new(ndarray::array![[0.0, 1.0], [2.0, 3.0], [4.0, 5.0]], vec![0, 2, 3])?;
+    /// let input = NetworkInput::new(vec![("x", x)], None)?;
+    /// let tape = net.forward_tape(&input)?;
+    /// let v = vec![0.1; net.num_params()];
+    /// // J^T J v in one pass, and in two
+    /// let mut fused = vec![0.0; net.num_params()];
+    /// net.jvp_vjp_accumulate(&tape, &v, |_, jv, cot| cot.copy_from_slice(jv), &mut fused)?;
+    /// let jv = net.jvp(&tape, &v, None)?;
+    /// assert_eq!(fused, net.vjp(&tape, jv.view(), false)?.params);
+    /// # Ok::<(), dme::Error>(())
+    /// ```
+    pub fn jvp_vjp_accumulate(
+        &self,
+        tape: &Tape<F>,
+        tangent: &[F],
+        cotangent: impl Fn(usize, &[F], &mut [F]) + Sync,
+        grad: &mut [F],
+    ) -> Result<()> {
+        self.check_tape(tape)?;
+        self.layout.check_len(tangent.len())?;
+        self.layout.check_len(grad.len())?;
+        check_finite("parameter tangent", tangent)?;
+        let input = tape.input;
+        self.backward_groups(tape, grad, false, |tt, s| {
+            let jv = self.jvp_tile(input, tt, tangent, None, s);
+            let mut cot = vec![F::zero(); jv.len()];
+            cotangent(tt.s0, &jv, &mut cot);
+            check_finite("output cotangent", &cot)?;
+            Ok(cot)
+        })?;
+        Ok(())
+    }
+
+    /// The backward pass over every tile of `tape`, in its fixed group, the tile's output
+    /// cotangent given by `cot_of` (which may use the scratch); adds the parameter gradient into
+    /// `grad` and returns the tiles' input gradients (with `input_grads`). Each tile's gradient
+    /// starts from zero and is added into its group's f64 sum; the groups' sums are added in
+    /// group order and rounded once: a fixed order, and no running sum in F over the tiles of a
+    /// large batch (crate::sum). A group of one tile keeps its tile's gradient as it is. On an
+    /// error `grad` is unchanged.
+    fn backward_groups(
+        &self,
+        tape: &Tape<F>,
+        grad: &mut [F],
+        input_grads: bool,
+        cot_of: impl Fn(&TileTape<F>, &mut Scratch<F>) -> Result<Vec<F>> + Sync,
+    ) -> Result<Vec<InputArrays<F>>> {
         let n_tiles = tape.tiles.len();
         let (groups, per) = group_plan(n_tiles);
         let input = tape.input;
-        // Each tile's gradient starts from zero and is added into its group's f64 sum; the
-        // groups' sums are added in group order and rounded once: a fixed order, and no running
-        // sum in F over the tiles of a large batch (crate::sum). A group of one tile keeps its
-        // tile's gradient as it is.
         let np = self.num_params();
-        let run = |g: usize| -> (Scratch<F>, Vec<InputArrays<F>>) {
+        let run = |g: usize| -> GroupResult<F> {
             let (t0, t1) = (g * per, ((g + 1) * per).min(n_tiles));
             let mut s = self.recycle.scratch();
             let mut tile_grad = std::mem::take(&mut s.grad);
@@ -204,6 +270,13 @@ impl<F: Scalar> SetNetwork<F> {
             }
             let mut dxs = Vec::new();
             for (k, tt) in tape.tiles[t0..t1].iter().enumerate() {
+                let cot = match cot_of(tt, &mut s) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        s.grad = tile_grad;
+                        return (s, Err(e));
+                    }
+                };
                 if k == 0 {
                     tile_grad.clear();
                     tile_grad.resize(np, F::zero());
@@ -211,40 +284,46 @@ impl<F: Scalar> SetNetwork<F> {
                     tile_grad.fill(F::zero());
                 }
                 let mut dx = input_grads.then(|| InputArrays { sets: Vec::new(), flat: None });
-                self.backward_tile(input, tt, &cot[tt.s0 * out_dim..tt.s1 * out_dim], &mut tile_grad, &mut s, dx.as_mut());
+                self.backward_tile(input, tt, &cot, &mut tile_grad, &mut s, dx.as_mut());
                 if several {
                     crate::sum::add_row(&mut s.sum, &tile_grad);
                 }
                 dxs.extend(dx);
             }
             s.grad = tile_grad;
-            (s, dxs)
+            (s, Ok(dxs))
         };
-        let results: Vec<(Scratch<F>, Vec<InputArrays<F>>)> =
+        let results: Vec<GroupResult<F>> =
             if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
         let mut tiles_dx = Vec::new();
         let mut done = Vec::with_capacity(results.len());
+        let mut failed = None;
         for (s, dxs) in results {
             done.push(s);
-            tiles_dx.extend(dxs);
+            match dxs {
+                Ok(d) => tiles_dx.extend(d),
+                Err(e) => failed = failed.or(Some(e)),
+            }
         }
-        match done.as_slice() {
-            // one addition, rounded once, as the f64 path would give
-            [s] if s.sum.is_empty() => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
-            _ => {
-                let mut total = vec![0.0f64; grad.len()];
-                for s in &done {
-                    if s.sum.is_empty() {
-                        crate::sum::add_row(&mut total, &s.grad);
-                    } else {
-                        total.iter_mut().zip(&s.sum).for_each(|(t, &v)| *t += v);
+        if failed.is_none() {
+            match done.as_slice() {
+                // one addition, rounded once, as the f64 path would give
+                [s] if s.sum.is_empty() => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
+                _ => {
+                    let mut total = vec![0.0f64; grad.len()];
+                    for s in &done {
+                        if s.sum.is_empty() {
+                            crate::sum::add_row(&mut total, &s.grad);
+                        } else {
+                            total.iter_mut().zip(&s.sum).for_each(|(t, &v)| *t += v);
+                        }
                     }
+                    crate::sum::add_rounded(grad, &total);
                 }
-                crate::sum::add_rounded(grad, &total);
             }
         }
         self.recycle.give_back(done);
-        Ok(input_grads.then(|| self.assemble_inputs(input, tiles_dx)))
+        failed.map_or(Ok(tiles_dx), Err)
     }
 
     pub(super) fn assemble_inputs(&self, input: &NetworkInput<F>, tiles: Vec<InputArrays<F>>) -> InputArrays<F> {
@@ -330,6 +409,9 @@ impl<F: Scalar> SetNetwork<F> {
         }
     }
 }
+
+/// One group's backward pass: its scratch (holding its gradient) and its tiles' input gradients.
+type GroupResult<F> = (Scratch<F>, Result<Vec<InputArrays<F>>>);
 
 /// How tiles are grouped for parallel work: `(groups, tiles per group)`; group `g` holds tiles
 /// `g * per .. min((g + 1) * per, n_tiles)`. It depends only on the number of tiles, never on the

@@ -261,12 +261,45 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// (mean, log-std), `diag(1/σ², 2)`, and `J` the network's Jacobian at the parameters of
     /// `tape` (whose distributions are `dist`). It is the Hessian of the mean
     /// `KL(π_old || π_θ)` at `θ = θ_old` (eq. 2 of the paper, TRPO's constraint).
+    ///
+    /// The network's tangent and backward passes run tile by tile
+    /// ([`SetNetwork::jvp_vjp_accumulate`]), each tile's `M J v` formed between them: the same
+    /// result as [`GaussianPolicy::jvp`] then [`GaussianPolicy::vjp`], bit for bit, in one pass
+    /// over the tape.
     pub fn fisher_vector_product(&self, tape: &Tape<F>, dist: &DiagGaussian, v: &[f64]) -> Result<Vec<f64>, PolicyError> {
-        let jv = self.jvp(tape, v)?;
-        let n = jv.mean.nrows().max(1) as f64;
+        if v.len() != self.num_params() {
+            return Err(PolicyError::Shape { what: "parameter tangent", expected: vec![self.num_params()], found: vec![v.len()] });
+        }
+        let (rows, d) = (tape.output().nrows(), self.act_dim);
+        if dist.log_std.dim() != (rows, d) {
+            return Err(PolicyError::Shape { what: "distribution", expected: vec![rows, d], found: dist.log_std.shape().to_vec() });
+        }
+        let n = rows.max(1) as f64;
         let inv_var = dist.log_std.mapv(|ls| (-2.0 * ls).exp());
-        let g = DistGrad { mean: &jv.mean * &inv_var / n, log_std: jv.log_std * (2.0 / n) };
-        self.vjp(tape, &g)
+        let n_net = self.net.num_params();
+        let tv: Vec<F> = v[..n_net].iter().map(|&x| F::cast_from(x)).collect();
+        let out = self.net.output_dim();
+        let state = self.mode == LogStd::State;
+        // M = diag(1/σ², 2) of each sample's (mean, log-std) tangent, over the batch size
+        let fisher = |first: usize, jv: &[F], cot: &mut [F]| {
+            for (r, (jr, cr)) in jv.chunks_exact(out).zip(cot.chunks_exact_mut(out)).enumerate() {
+                for j in 0..d {
+                    cr[j] = F::cast_from(jr[j].as_f64() * inv_var[[first + r, j]] / n);
+                    if state {
+                        cr[d + j] = F::cast_from(jr[d + j].as_f64() * (2.0 / n));
+                    }
+                }
+            }
+        };
+        let mut grad = vec![F::zero(); n_net];
+        self.net.jvp_vjp_accumulate(tape, &tv, fisher, &mut grad)?;
+        let mut result: Vec<f64> = grad.iter().map(|x| x.as_f64()).collect();
+        if !state {
+            // the free log-std's tangent is the same for every sample
+            let log_std = Array2::from_shape_fn((rows, d), |(_, j)| v[n_net + j]) * (2.0 / n);
+            result.extend(log_std.columns().into_iter().map(|c| c.sum()));
+        }
+        Ok(result)
     }
 
     /// The policy as safetensors bytes: the network's file (loadable by
