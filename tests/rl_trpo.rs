@@ -311,9 +311,10 @@ fn the_defaults_pass_their_checks() {
     assert_eq!(*TrpoParams::default().check().unwrap().params(), TrpoParams::default());
 }
 
-/// The value fit's arithmetic: by default 512 Adam steps per epoch (the original's), with the
-/// minibatch the samples / 512 but at least 64; an explicit `value_minibatch` wins; the fit
-/// lowers the loss and the same minibatches give the same network.
+/// The value fit's arithmetic: minibatches of 64 by default; with `value_steps_per_epoch = 512`
+/// (the original's) 512 Adam steps per epoch, the minibatch the samples / 512 but at least 64;
+/// an explicit `value_minibatch` wins; the fit lowers the loss and the same minibatches give the
+/// same network.
 #[test]
 fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
     use dme::optim::{Adam, AdamConfig};
@@ -335,7 +336,8 @@ fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
         let y = net.forward(&obs).unwrap();
         targets.iter().zip(y.iter()).map(|(t, &p)| (p as f64 - t).powi(2)).sum::<f64>() / n as f64
     };
-    let cfg = TrpoParams { value_epochs: 2, ..TrpoParams::default() }.check().unwrap();
+    assert_eq!(TrpoParams::default().check().unwrap().value_minibatch_for(n), 64);
+    let cfg = TrpoParams { value_epochs: 2, value_steps_per_epoch: Some(512), ..TrpoParams::default() }.check().unwrap();
     assert_eq!(cfg.value_minibatch_for(n), 100);
     assert_eq!(cfg.value_minibatch_for(1000), 64);
     let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
@@ -348,7 +350,9 @@ fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
     fit_value_in_order(&mut again, &mut adam2, &obs, &targets, epochs).unwrap();
     assert_eq!(again.params(), net.params());
     // an explicit minibatch wins over the steps per epoch
-    let cfg = TrpoParams { value_epochs: 1, value_minibatch: Some(n / 10), ..TrpoParams::default() }.check().unwrap();
+    let cfg = TrpoParams { value_epochs: 1, value_minibatch: Some(n / 10), value_steps_per_epoch: Some(512), ..TrpoParams::default() }
+        .check()
+        .unwrap();
     let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
     fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
     assert_eq!(adam.steps(), 10);

@@ -136,9 +136,10 @@ pub struct TrpoParams {
     /// Default unset.
     pub value_minibatch: Option<usize>,
     /// Adam steps per epoch of the value fit when `value_minibatch` is unset: the minibatch is
-    /// the fit's samples / this, at least 64 (the original's arithmetic: 512 steps of 64
-    /// samples on each of its MPI workers, their gradients averaged). Unset: minibatches of
-    /// 64. Default 512.
+    /// the fit's samples / this, at least 64. 512 is the original's arithmetic (512 steps of 64
+    /// samples on each of its MPI workers, their gradients averaged; `configs/assembly-paper.toml`).
+    /// Unset: minibatches of 64, one worker's, which learned on more seeds at the quick scale
+    /// (docs/results.md). Default unset.
     pub value_steps_per_epoch: Option<usize>,
 }
 
@@ -159,7 +160,7 @@ impl Default for TrpoParams {
             value_lr: 1e-3,
             value_epochs: 5,
             value_minibatch: None,
-            value_steps_per_epoch: Some(512),
+            value_steps_per_epoch: None,
         }
     }
 }
@@ -188,10 +189,11 @@ impl TrpoConfig {
     ///
     /// ```
     /// use swarm_bench::rl::trpo::TrpoParams;
-    /// let cfg = TrpoParams::default().check()?;
-    /// assert_eq!(cfg.value_minibatch_for(16_384 * 8), 256); // 512 steps per epoch
-    /// assert_eq!(cfg.value_minibatch_for(4_096 * 8), 64);
-    /// let cfg = TrpoParams { value_minibatch: Some(100), ..TrpoParams::default() }.check()?;
+    /// assert_eq!(TrpoParams::default().check()?.value_minibatch_for(16_384 * 8), 64);
+    /// let original = TrpoParams { value_steps_per_epoch: Some(512), ..TrpoParams::default() }.check()?;
+    /// assert_eq!(original.value_minibatch_for(16_384 * 8), 256);
+    /// assert_eq!(original.value_minibatch_for(4_096 * 8), 64);
+    /// let cfg = TrpoParams { value_minibatch: Some(100), ..original.params().clone() }.check()?;
     /// assert_eq!(cfg.value_minibatch_for(16_384 * 8), 100);
     /// # Ok::<(), swarm_bench::rl::trpo::TrpoError>(())
     /// ```

@@ -2,12 +2,12 @@
 //! squared error (`dme::fit::step` with `dme::loss::mse`), with the original's settings
 //! (step 1e-3, 5 epochs).
 //!
-//! The minibatch size follows the original's arithmetic unless `trpo.value_minibatch` is set:
-//! each of its MPI workers fitted its own 4,096 x 8 samples in minibatches of 64, and every
-//! Adam step averaged the workers' gradients, so an epoch was 512 steps on `samples / 512`
-//! samples whatever the batch ([`TrpoParams::value_steps_per_epoch`](super::trpo::TrpoParams)).
-//! Large minibatches span several of dme's tiles, whose gradients are computed on all threads
-//! and summed in a fixed order.
+//! Minibatches hold 64 samples unless `trpo.value_minibatch` or
+//! [`value_steps_per_epoch`](super::trpo::TrpoParams) says otherwise. The original's
+//! arithmetic is `value_steps_per_epoch = 512`: each of its MPI workers fitted its own 4,096 x 8
+//! samples in minibatches of 64, and every Adam step averaged the workers' gradients, so an
+//! epoch was 512 steps on `samples / 512` samples whatever the batch. A minibatch spans one or
+//! more of dme's tiles, whose gradients are summed in a fixed order on any number of threads.
 
 use super::trpo::{TrpoConfig, TrpoError};
 use dme::fit::Minibatches;
