@@ -32,6 +32,8 @@ pub(super) struct Scratch<F> {
     pub(super) b: Vec<F>,
     pub(super) dcat: Vec<F>,
     pub(super) small: Vec<F>,
+    /// Per set input, the backward pass's two buffers of its rows.
+    pub(super) sets: Vec<(Vec<F>, Vec<F>)>,
     /// f64 sums of the bias, temperature and pooled-tangent columns ([`crate::sum`]).
     pub(super) acc: Vec<f64>,
     pub(super) dbeta: Vec<f64>,

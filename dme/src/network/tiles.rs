@@ -115,6 +115,7 @@ impl<F: Scalar> SetNetwork<F> {
         chain_backward(&plan.head, p, &tt.concat, &tt.head, t, grad, &mut s.a, &mut s.b, true, &mut s.acc);
         std::mem::swap(&mut s.a, &mut s.dcat); // dcat = dL/dconcat
         let mut dx = dx;
+        s.sets.resize_with(plan.branches.len(), Default::default);
         if let Some(f) = &plan.flat {
             s.a.resize(t * f.dout, F::zero());
             copy_block(&s.dcat, plan.concat, f.col, &mut s.a, f.dout, 0, f.dout, t);
@@ -131,22 +132,25 @@ impl<F: Scalar> SetNetwork<F> {
             let n = r1 - r0;
             let xs = &x.as_slice()[r0 * b.din..r1 * b.din];
             let h: &[F] = tt.branch[bi].last().map_or(xs, |v| v.as_slice());
-            // every row belongs to a set with at least one element, so the first pooling
-            // writes all of s.a
-            s.a.resize(n * b.d_phi, F::zero());
+            // each set input has its own pair of buffers, whose sizes stay the same from tile to
+            // tile: shared ones were shrunk by the head and zeroed again as they grew (a tile's
+            // rows x phi, every tile). Every row belongs to a set with at least one element, so
+            // the first pooling writes all of `da`, whatever it held.
+            let (da, db) = &mut s.sets[bi];
+            da.resize(n * b.d_phi, F::zero());
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             let dbeta = crate::sum::zeros(&mut s.dbeta, if b.beta.is_some() { b.d_phi } else { 0 });
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
-                pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, &mut s.a, dbeta, &mut s.small, k == 0);
+                pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, da, dbeta, &mut s.small, k == 0);
             }
             if let Some(o) = b.beta {
                 crate::sum::add_rounded(&mut grad[o..o + b.d_phi], dbeta);
             }
             let want = dx.is_some();
-            chain_backward(&b.layers, p, xs, &tt.branch[bi], n, grad, &mut s.a, &mut s.b, want, &mut s.acc);
+            chain_backward(&b.layers, p, xs, &tt.branch[bi], n, grad, da, db, want, &mut s.acc);
             if let Some(d) = dx.as_deref_mut() {
-                d.sets.push(Array2::from_shape_vec((n, b.din), s.a.clone()).expect("shape"));
+                d.sets.push(Array2::from_shape_vec((n, b.din), da.clone()).expect("shape"));
             }
         }
     }
