@@ -90,6 +90,7 @@ fn a_crash_at_any_named_point_resumes_to_the_same_run() {
         "mid-append:log.csv#2",
         "checkpoint:written#2",
         "checkpoint:between-renames#2",
+        "final:before-files",
         "before-rename:policy.safetensors",
         "before-rename:value.safetensors",
         "before-rename:eval.json",
@@ -159,12 +160,13 @@ fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
     let dir = base.join("run");
     let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
     assert!(o.status.success());
-    // files may grow to 4 KiB: the log and the policies fit, the trainer's state (5 KiB) does not
+    // files may grow to 3 KiB: the log and the policies (2.1 KiB) fit, the trainer's state
+    // (3.2 KiB) does not
     let mut c = train(&dir, &config, &["--set", "iterations=4"]);
     // SAFETY: between fork and exec only async-signal-safe calls: setrlimit and signal
     unsafe {
         c.pre_exec(|| {
-            let limit = libc::rlimit { rlim_cur: 4096, rlim_max: 4096 };
+            let limit = libc::rlimit { rlim_cur: 3072, rlim_max: 3072 };
             libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
             if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
                 return Err(std::io::Error::last_os_error());
@@ -179,5 +181,30 @@ fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
     assert_eq!(swarm_bench::train::Trainer::checkpoint_iteration(&dir).unwrap(), 2, "the previous checkpoint is whole");
     finish(&dir, &config);
     assert_complete(&dir, &config, &reference, "after a full disk");
+    std::fs::remove_dir_all(base).unwrap();
+}
+
+/// A run stopped early has final files of that iteration; resumed, it crashes after its last
+/// checkpoint and before the final files. What is evaluated then is the checkpoint's policy,
+/// the uninterrupted run's, and the next resume writes the final files of the last iteration.
+#[test]
+fn a_crash_before_the_final_files_leaves_no_older_policy_to_evaluate() {
+    let (base, config, reference) = setup("stale-final", &tiny());
+    let dir = base.join("run");
+    let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = train(&dir, &config, &["--set", "iterations=6"]).env(swarm_bench::store::CRASH_AT, "final:before-files").output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("crash point final:before-files"));
+    assert!(policy_bits(&dir) != reference, "the final policy left behind is iteration 2's");
+    let eval = |d: &Path| {
+        let o = Command::new(bin()).args(["eval", "--episodes", "2", "--run"]).arg(d).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
+    };
+    let (crashed, note) = eval(&dir);
+    assert_eq!(crashed, eval(&base.join("reference")).0, "the checkpoint's policy is evaluated");
+    assert!(note.contains("using the checkpoint's policy"), "{note}");
+    finish(&dir, &config);
+    assert_complete(&dir, &config, &reference, "resumed after the crash");
     std::fs::remove_dir_all(base).unwrap();
 }

@@ -208,3 +208,56 @@ fn run_folders_of_another_experiment_and_locked_runs_are_refused() {
     assert_eq!(std::fs::read_to_string(other.dir.join("log.csv")).unwrap(), "iteration\n");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// `eval.json` records the settings it was made with: after the experiment's `[eval]` changes,
+/// the old evaluations are stale, neither done nor counted, until the runner makes them again.
+#[test]
+fn evaluations_made_with_other_settings_are_stale_until_made_again() {
+    let dir = tmp("stale-eval");
+    let file = experiment(&dir, "tiny", "runs", "");
+    let e = Experiment::load(&file).unwrap();
+    run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+    assert!(status(&e).unwrap().contains("4 of 4 runs done"));
+    std::fs::write(&file, std::fs::read_to_string(&file).unwrap().replace("episodes = 2", "episodes = 3")).unwrap();
+    let e3 = Experiment::load(&file).unwrap();
+    let st = status(&e3).unwrap();
+    assert!(st.contains("0 of 4 runs done") && st.contains("stale evaluation (evaluated on 2 episodes"), "{st}");
+    let (_, summary) = report(&e3).unwrap();
+    assert!(summary.contains("| mean/max | 0/2 |"), "{summary}");
+    let again = run_experiment(&e3, options(Shard::ALL, 1)).unwrap();
+    assert_eq!((again.finished, again.skipped), (4, 0));
+    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(e3.runs[0].dir.join("eval.json")).unwrap()).unwrap();
+    assert_eq!((c["episodes"].as_u64(), c["iteration"].as_u64()), (Some(3), Some(2)));
+    assert!(status(&e3).unwrap().contains("4 of 4 runs done"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A final policy older than the checkpoint (what a crash before the final files leaves) does
+/// not make a run "trained": the runner finishes the final files and evaluates the newest policy.
+#[test]
+fn a_final_policy_older_than_the_checkpoint_is_not_evaluated() {
+    let dir = tmp("stale-final");
+    let e = Experiment::load(&experiment(&dir, "tiny", "runs", "")).unwrap();
+    run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+    let run = &e.runs[0].dir;
+    let eval_before = std::fs::read(run.join("eval.json")).unwrap();
+    std::fs::remove_file(run.join("eval.json")).unwrap();
+    // the final policy claims iteration 1, the checkpoint is of iteration 2
+    let policy = std::fs::read(run.join("policy.safetensors")).unwrap();
+    let n = u64::from_le_bytes(policy[..8].try_into().unwrap()) as usize;
+    let header =
+        std::str::from_utf8(&policy[8..8 + n]).unwrap().replace("\"swarm_bench.iteration\":\"2\"", "\"swarm_bench.iteration\":\"1\"");
+    let older = [&(header.len() as u64).to_le_bytes()[..], header.as_bytes(), &policy[8 + n..]].concat();
+    assert_ne!(older, policy, "the final file says its iteration");
+    std::fs::write(run.join("policy.safetensors"), &older).unwrap();
+    let st = status(&e).unwrap();
+    assert!(st.lines().next().unwrap().contains("iteration 2 of 2"), "{st}");
+    let again = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+    assert_eq!((again.finished, again.skipped), (1, 3));
+    let params = |b: &[u8]| swarm_bench::rl::policy::GaussianPolicy::<f32>::from_safetensors(b).unwrap().params();
+    let rewritten = std::fs::read(run.join("policy.safetensors")).unwrap();
+    assert_eq!(params(&rewritten), params(&policy), "the final files are written again");
+    assert_eq!(swarm_bench::train::final_iteration(run, &rewritten).unwrap(), Some(2));
+    assert_eq!(std::fs::read(run.join("eval.json")).unwrap(), eval_before, "the same evaluation as before");
+    std::fs::remove_dir_all(dir).unwrap();
+}

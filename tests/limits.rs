@@ -113,5 +113,108 @@ fn an_overflowing_softmax_names_its_set_and_feature() {
         toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n")
             .unwrap();
     let e = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).err().unwrap().to_string();
-    assert!(e.contains("a.beta") && e.contains("f32"), "{e}");
+    assert!(e.contains("sets[0].beta_init") && e.contains("f32"), "{e}");
+}
+
+fn spec_of(toml_text: &str) -> SetNetworkSpec {
+    toml::from_str(toml_text).unwrap()
+}
+
+fn f32_net(spec: SetNetworkSpec) -> Result<SetNetwork<f32>, Error> {
+    SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))
+}
+
+/// A number that is finite as the spec's f64 but not in the network's type, or a derived range
+/// that is not finite, is refused when the network is built, by its field.
+#[test]
+fn spec_values_beyond_the_network_type_are_refused_by_field() {
+    // the width of uniform(-1e308, 1e308) is +inf in f64 itself (rand's range panicked on it)
+    let set = "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\n";
+    let e = toml::from_str::<SetNetworkSpec>(&format!("{set}beta_init = \"uniform(-1e308, 1e308)\"\n")).unwrap_err().to_string();
+    assert!(e.contains("uniform(LOW, HIGH) needs a finite width") && e.contains("beta_init"), "{e}");
+    let spec = SetNetworkSpec {
+        sets: vec![dme::EmbeddingSpec::new("a", 2, vec![4], vec![Pooling::Softmax]).with_beta_init(dme::BetaInit::Uniform(-1e308, 1e308))],
+        flat: None,
+        head: None,
+    };
+    let e = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).expect_err("refused in f64 too").to_string();
+    assert!(e.contains("sets[0].beta_init") && e.contains("finite width"), "{e}");
+    // elu's alpha of 1e308 is +inf in f32, in phi and in the head; an f64 network takes it
+    let e = f32_net(spec_of(&format!("{set}activation = \"elu(1e308)\"\n"))).expect_err("refused").to_string();
+    assert!(e.contains("sets[0].activation") && e.contains("1e308 is beyond the range of f32"), "{e}");
+    let head = "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 1\nactivation = \"elu(1e308)\"\n";
+    let e = f32_net(spec_of(head)).expect_err("refused").to_string();
+    assert!(e.contains("head.activation"), "{e}");
+    assert!(SetNetwork::<f64>::new(spec_of(head), &mut rand::rngs::StdRng::seed_from_u64(0)).is_ok());
+    // an initialiser's scale beyond f32
+    let e = f32_net(spec_of(&format!("{set}init = \"normc(1e39)\"\n"))).expect_err("refused").to_string();
+    assert!(e.contains("sets[0].init"), "{e}");
+    // a file that claims such a spec is refused the same way
+    let ok = f32_net(spec_of(&format!("{set}activation = \"elu(1.0)\"\n"))).unwrap();
+    let bytes = ok.to_safetensors().unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + n]).unwrap().replacen("elu(1)", "elu(1e308)", 1);
+    let mut edited = (header.len() as u64).to_le_bytes().to_vec();
+    edited.extend(header.as_bytes());
+    edited.extend(&bytes[8 + n..]);
+    let e = SetNetwork::<f32>::from_safetensors(&edited).expect_err("refused").to_string();
+    assert!(e.contains("sets[0].activation"), "{e}");
+}
+
+/// A flat input of 0 columns carries no sample count: refused, so that concatenating and
+/// selecting inputs stays consistent.
+#[test]
+fn a_flat_input_of_no_columns_is_refused() {
+    let e = NetworkInput::<f32>::new(vec![], Some(Array2::zeros((3, 0)))).unwrap_err().to_string();
+    assert!(e.contains("the flat input has 0 columns"), "{e}");
+    let x = SetBatch::new(Array2::<f32>::ones((2, 1)), vec![0, 1, 2]).unwrap();
+    assert!(NetworkInput::new(vec![("x", x)], Some(Array2::<f32>::zeros((2, 0)))).is_err());
+    // with columns, a concatenation selects as its parts do
+    let a = NetworkInput::<f32>::new(vec![], Some(Array2::from_elem((2, 1), 1.0))).unwrap();
+    let ab = NetworkInput::concat(&[&a, &a]).unwrap();
+    assert_eq!(ab.select(&[3, 0]).unwrap().batch_size(), 2);
+}
+
+/// `vjp` and `jvp` refuse a result beyond the float type as `forward` does: finite cotangents,
+/// tangents and parameters whose derivative overflows f32.
+#[test]
+fn derivatives_that_overflow_are_errors_not_ok() {
+    let spec = spec_of(
+        "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [3]\npooling = [\"softmax\", \"mean\"]\nbeta_init = \"constant(1.0)\"\n[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 2\n",
+    );
+    let net = f32_net(spec).unwrap();
+    let x = SetBatch::new(ndarray::array![[0.5f32, -1.0], [1.0, 2.0], [0.25, 0.75]], vec![0, 2, 3]).unwrap();
+    let input = NetworkInput::new(vec![("a", x)], Some(Array2::from_elem((2, 2), 0.5f32))).unwrap();
+    let tape = net.forward_tape(&input).unwrap();
+    let overflow = |r: Result<(), Error>, what: &str| match r {
+        Err(Error::Overflow(m)) => assert!(m.contains("f32"), "{what}: {m}"),
+        other => panic!("{what}: {other:?}"),
+    };
+    let cot = Array2::from_elem((2, 2), 3e38f32);
+    overflow(net.vjp(&tape, cot.view(), false).map(|_| ()), "vjp");
+    overflow(net.vjp(&tape, cot.view(), true).map(|_| ()), "vjp with input gradients");
+    let mut grad = vec![0.0f32; net.num_params()];
+    overflow(net.vjp_accumulate(&tape, cot.view(), &mut grad, false).map(|_| ()), "vjp_accumulate");
+    assert!(grad.iter().all(|&g| g == 0.0), "an error leaves the gradient as it was");
+    let tangent = vec![3e38f32; net.num_params()];
+    overflow(net.jvp(&tape, &tangent, None).map(|_| ()), "jvp");
+    overflow(net.jvp_vjp_accumulate(&tape, &tangent, |_, jv, c| c.copy_from_slice(jv), &mut grad).map(|_| ()), "jvp_vjp_accumulate");
+    // temperatures near f32's limit: whatever passes forward, no derivative is Ok and
+    // non-finite
+    let ok = Array2::from_elem((2, 2), 1.0f32);
+    let mut hot = net.clone();
+    let beta = hot.layout().entries().iter().find(|e| e.name.ends_with("beta")).unwrap().range();
+    hot.params_mut()[beta].fill(3.4e38);
+    if let Ok(tape) = hot.forward_tape(&input) {
+        match hot.vjp(&tape, ok.view(), true) {
+            Ok(g) => assert!(g.params.iter().all(|v| v.is_finite()), "a non-finite gradient as Ok"),
+            Err(e) => assert!(matches!(e, Error::Overflow(_)), "{e}"),
+        }
+        match hot.jvp(&tape, &vec![1.0; hot.num_params()], None) {
+            Ok(t) => assert!(t.iter().all(|v| v.is_finite()), "a non-finite tangent as Ok"),
+            Err(e) => assert!(matches!(e, Error::Overflow(_)), "{e}"),
+        }
+    }
+    // ordinary values still pass
+    assert!(net.vjp(&tape, ok.view(), true).unwrap().params.iter().all(|g| g.is_finite()));
 }

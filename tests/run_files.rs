@@ -121,3 +121,19 @@ fn atomic_writes_keep_devices_and_pipes_and_follow_links() {
     assert_eq!(std::fs::read(&real).unwrap(), b"new");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Temporary files of killed atomic writes (`.NAME.XXXXXX`) are removed when the folder is next
+/// opened for writing (its lock taken); anything else is left alone.
+#[test]
+fn temporaries_of_killed_writes_are_removed_when_the_folder_is_next_locked() {
+    let dir = tiny_run("temporaries");
+    let names = [".log.csv.a1B2c3", ".policy.safetensors.Zz9Yy8", ".eval.json.000000", ".notes.txt.a1B2c3", ".log.csv.toolong7", "keep.me"];
+    for n in names {
+        std::fs::write(dir.join(n), b"partial").unwrap();
+    }
+    drop(swarm_bench::train::RunLock::acquire(&dir).unwrap());
+    let left: Vec<bool> = names.iter().map(|n| dir.join(n).exists()).collect();
+    assert_eq!(left, [false, false, false, true, true, true], "{names:?}");
+    assert!(dir.join("log.csv").exists() && dir.join("policy.safetensors").exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -28,7 +28,7 @@ fn bad_files_name_the_field_and_the_allowed_values() {
         ),
         (BASE.replace("count = 10", "count = [8, 5]"), "agents.count = [8, 5]"),
         (BASE.replace("count = 10", "count = 0"), "agents.count = 0: must be >= 1"),
-        (BASE.replace("size = 0.1", "size = 3.0"), "objects[0].size = 3: must be in (0, 1) metres"),
+        (BASE.replace("size = 0.1", "size = 3.0"), "objects[0].size = 3: must be in [0.005, 1) metres"),
         (BASE.replace("episode_length = 5", "episode_length = 0"), "episode_length = 0"),
         (BASE.replace("count = 4", "count = 4\nposes = [[0.0, 0.0, 0.0]]"), "objects[0].poses = 1 poses"),
     ];
@@ -153,4 +153,71 @@ fn a_placement_resting_slightly_overlapped_is_kept() {
     assert_eq!(env.world().settle_steps(), SETTLE_STEPS);
     let o = env.world().deepest_overlap().expect("still a little overlapped");
     assert!(o.depth < OVERLAP_LIMIT, "{o:?}");
+}
+
+/// Every shape at the smallest size the scenario check passes (alone, and beside a 0.3 m side)
+/// builds a world and steps; a triangle too thin to have a hull (it panicked in `World::new`)
+/// is refused by the check.
+#[test]
+fn object_sizes_the_check_passes_build_and_a_thin_triangle_is_refused() {
+    let min = swarm_bench::sim::scenario::MIN_OBJECT_SIZE;
+    let e = Scenario::from_toml(&BASE.replace("shape = \"square\"\nsize = 0.1", "shape = \"triangle\"\nw = 0.1\nh = 1e-5")).unwrap_err();
+    assert!(e.to_string().contains("objects[0].h = 0.00001: must be in [0.005, 1) metres"), "{e}");
+    for shape in ["rect", "triangle", "l", "t", "c"] {
+        for (w, h) in [(min, min), (min, 0.3), (0.3, min)] {
+            let text =
+                BASE.replace("shape = \"square\"\nsize = 0.1\ncount = 4", &format!("shape = \"{shape}\"\nw = {w}\nh = {h}\ncount = 1"));
+            let s = Scenario::from_toml(&text).unwrap_or_else(|e| panic!("{shape} {w} x {h}: {e}"));
+            let mut env = Env::new(&s, 1).unwrap_or_else(|e| panic!("{shape} {w} x {h}: {e}"));
+            env.step(&[[1.0, 0.0]; 10]).unwrap();
+        }
+    }
+    for shape in ["square", "circle"] {
+        for size in [min, 0.3] {
+            let text = BASE.replace("shape = \"square\"\nsize = 0.1\ncount = 4", &format!("shape = \"{shape}\"\nsize = {size}\ncount = 1"));
+            Env::new(&Scenario::from_toml(&text).unwrap(), 1).unwrap_or_else(|e| panic!("{shape} {size}: {e}"));
+        }
+    }
+}
+
+/// A snapshot whose checksum was recomputed after it was changed (a crafted or hand-edited
+/// checkpoint) is restored or refused, never a panic: every byte of it flipped three ways.
+#[test]
+fn a_changed_snapshot_with_a_matching_checksum_is_refused_or_restored_never_a_panic() {
+    let s = Scenario::from_toml(
+        "task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 4\n[[objects]]\nshape = \"triangle\"\nw = 0.1\nh = 0.08\ncount = 2\n",
+    )
+    .unwrap();
+    let mut a = Env::new(&s, 5).unwrap();
+    for k in 0..12 {
+        a.step(&[[0.5, (k as f32 * 0.3).sin()]; 4]).unwrap();
+    }
+    let snap = a.snapshot().unwrap();
+    let body = &snap[4..];
+    let stride = body.len().div_ceil(1500).max(1);
+    let mut restored = 0;
+    for i in (0..body.len()).step_by(stride) {
+        for flip in [0x01u8, 0x80, 0xff] {
+            let mut b = body.to_vec();
+            b[i] ^= flip;
+            let mut crafted = crc32fast::hash(&b).to_le_bytes().to_vec();
+            crafted.extend(&b);
+            let outcome = std::panic::catch_unwind(|| {
+                let mut env = Env::new(&s, 1).unwrap();
+                if env.restore(&crafted).is_ok() {
+                    let n = env.world().agents().len();
+                    for _ in 0..3 {
+                        let _ = env.step(&vec![[1.0, -1.0]; n]);
+                    }
+                    return true;
+                }
+                false
+            });
+            match outcome {
+                Ok(ok) => restored += usize::from(ok),
+                Err(_) => panic!("byte {i} ^ {flip:#04x}: restoring a crafted snapshot panicked"),
+            }
+        }
+    }
+    assert!(restored > 0, "some changes are still valid states (another seed or action)");
 }

@@ -160,7 +160,10 @@ refused! {
     record_agents_zero: SMALL_SWARM, ["record_agents=0"] => TrainConfigError::RecordAgents, "record_agents = 0: must be >= 1";
     checkpoint_every_zero: SMALL_SWARM, ["checkpoint_every=0"] => TrainConfigError::CheckpointEvery, "checkpoint_every = 0: must be >= 1";
     max_failures_zero: SMALL_SWARM, ["max_failures=0"] => TrainConfigError::MaxFailures, "max_failures = 0: must be >= 1";
-    init_log_std_infinite: SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be finite";
+    init_log_std_infinite: SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
+    init_log_std_beyond_f32: SMALL_SWARM, ["network.init_log_std=1e39"] => TrainConfigError::InitLogStd(_), "network.init_log_std = 1e39: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
+    mlp_activation_beyond_f32: SMALL_SWARM, ["network.architecture=mlp", "network.mlp_activation=elu(1e308)"] => TrainConfigError::BeyondF32 { .. }, "network.mlp_activation = \"elu(1e308)\": 1e308 is beyond the range of f32, the networks' float type";
+    beta_init_beyond_f32: SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1000000000000000000000000000000000000000)\": 1e39 is beyond the range of f32, the networks' float type";
     swarm_without_scenario: "[env]\nkind = \"swarm\"\n", [""; 0] => TrainConfigError::SwarmWithoutScenario, "env.kind = \"swarm\" needs an [env.scenario] table";
     pendulum_with_scenario: SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
     pendulum_with_sets: "[env]\nkind = \"pendulum\"\n", [""; 0] => TrainConfigError::PendulumWithSets, "env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"";
@@ -356,8 +359,8 @@ fn checkpoints_of_another_state_format_are_refused() {
     run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
-    assert_eq!(bytes[0], 5, "format 5 as one varint byte");
-    for (version, word) in [(1u8, "an older"), (4, "an older"), (6, "a newer")] {
+    assert_eq!(bytes[0], 6, "format 6 as one varint byte");
+    for (version, word) in [(1u8, "an older"), (5, "an older"), (7, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();
@@ -431,4 +434,19 @@ fn when_the_value_fit_is_waited_for_changes_no_result() {
     let bits = |t: &Trainer| t.value().params().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&eager), bits(&overlapped));
     assert_eq!(eager.policy().params(), overlapped.policy().params());
+}
+
+/// A free log-std is checked where it enters, as f32 sees it: a policy file whose `log_std`
+/// holds 1e39 (finite as JSON's f64, +inf in f32) is refused by its field, not loaded to run
+/// with infinite entropy.
+#[test]
+fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["network.log_std=free".into()]).unwrap();
+    let t = Trainer::new(config).unwrap();
+    let bytes = t.policy().to_safetensors().unwrap();
+    assert!(GaussianPolicy::<f32>::from_safetensors(&bytes).is_ok());
+    let edited = dme_suite::fuzz::targets::dme::edit_header(&bytes, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+    assert_ne!(edited, bytes);
+    let e = GaussianPolicy::<f32>::from_safetensors(&edited).expect_err("refused").to_string();
+    assert!(e.contains("log_std[1] = 1e39"), "{e}");
 }

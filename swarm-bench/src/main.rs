@@ -11,7 +11,9 @@ use swarm_bench::sim::bench::random_actions;
 use swarm_bench::sim::env::Env;
 use swarm_bench::sim::scenario::Scenario;
 use swarm_bench::sim::trace::write_rollout;
-use swarm_bench::train::{compare, evaluate, load_run, run, with_counts, EvalPolicy, RunOptions, SwarmActor, TrainConfig, Trainer};
+use swarm_bench::train::{
+    compare, evaluate, load_run, run, with_counts, EvalPolicy, LoadedRun, RunOptions, SwarmActor, TrainConfig, Trainer,
+};
 
 // Training allocates and frees batch-sized buffers every iteration; glibc hands large ones back
 // to the OS and then pays for fresh zeroed pages (about 10 % of an iteration in a profile).
@@ -549,9 +551,13 @@ fn train(
 /// episode of the trained policy (`episode.gif`).
 fn show_what_it_learned(dir: &std::path::Path, episodes: usize) -> Result<(), Box<dyn std::error::Error>> {
     const EVAL_SEED: u64 = 1000;
-    let (config, policy) = load_run(dir)?;
+    let LoadedRun { config, policy, iteration, stale_final } = load_run(dir)?;
+    if let Some(note) = stale_final {
+        eprintln!("note: {note}");
+    }
     let t = Instant::now();
-    let c = compare(&config, &policy, episodes, EVAL_SEED)?;
+    let mut c = compare(&config, &policy, episodes, EVAL_SEED)?;
+    c.iteration = iteration;
     let eval_path = c.write(dir)?;
     eprintln!("evaluated on {episodes} episodes (seed {EVAL_SEED}) in {:.1} s: {}", t.elapsed().as_secs_f64(), c.summary());
     let (column, baseline) = match c.random.mean_final_pair_distance {
@@ -580,7 +586,10 @@ fn eval(
     seed: u64,
     random: bool,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let (config, policy) = load_run(&run)?;
+    let LoadedRun { config, policy, stale_final, .. } = load_run(&run)?;
+    if let Some(note) = stale_final {
+        eprintln!("note: {note}");
+    }
     let config = with_counts(&config, agents, objects)?;
     let how = if random { EvalPolicy::Random } else { EvalPolicy::Deterministic(&policy) };
     let report = evaluate(&config, how, episodes, seed)?;
@@ -626,7 +635,10 @@ fn main() -> std::process::ExitCode {
             done(load(&scenario).and_then(|s| rollout(s, policy, action, steps, seed, out)))
         }
         Command::Render { scenario, run, policy, action, steps, every, size, seed, out, frames } => done(match run {
-            Some(dir) => load_run(&dir).map_err(Into::into).and_then(|(config, p)| {
+            Some(dir) => load_run(&dir).map_err(Into::into).and_then(|LoadedRun { config, policy: p, stale_final, .. }| {
+                if let Some(note) = stale_final {
+                    eprintln!("note: {note}");
+                }
                 let s = config.env.scenario.clone().ok_or("render needs a swarm run")?;
                 let actor = SwarmActor::new(&config, p)?;
                 render(s, Some(actor), policy, action, steps, every, size, seed, out, frames)

@@ -20,7 +20,7 @@ pub struct NetworkInput<F> {
 
 impl<F: Scalar> NetworkInput<F> {
     /// Checks that all parts have the same number of samples, the set names are distinct and
-    /// the flat rows are finite.
+    /// the flat rows are finite and at least one column wide (as a spec's `flat.input_dim`).
     pub fn new(sets: Vec<(&str, SetBatch<F>)>, flat: Option<Array2<F>>) -> Result<Self> {
         let (names, sets): (Vec<String>, Vec<SetBatch<F>>) = sets.into_iter().map(|(n, s)| (n.to_string(), s)).unzip();
         if let Some((i, n)) = names.iter().enumerate().find(|(i, n)| names[..*i].contains(n)) {
@@ -37,6 +37,11 @@ impl<F: Scalar> NetworkInput<F> {
             Some(f) => {
                 if f.nrows() != batch {
                     return Err(Error::Input(format!("the flat input has {} rows, the set inputs have {batch} samples", f.nrows())));
+                }
+                // a 0-column matrix carries no sample count of its own: concatenations and
+                // selections of it could not keep one
+                if f.ncols() == 0 {
+                    return Err(Error::Input("the flat input has 0 columns: give at least one, or no flat input".into()));
                 }
                 let f = if f.is_standard_layout() { f } else { f.as_standard_layout().into_owned() };
                 check_finite("flat input", f.as_slice().expect("standard"))?;
@@ -101,12 +106,14 @@ impl<F: Scalar> NetworkInput<F> {
         let sets = (0..first.sets.len())
             .map(|k| SetBatch::concat(&parts.iter().map(|p| &p.sets[k]).collect::<Vec<_>>()))
             .collect::<Result<Vec<_>>>()?;
-        let flat = first.flat.as_ref().map(|f| {
-            let cols = f.ncols();
-            let data: Vec<F> = parts.iter().flat_map(|p| p.flat_slice().iter().copied()).collect();
-            Array2::from_shape_vec((data.len() / cols.max(1), cols), data).expect("whole rows")
-        });
         let batch = parts.iter().map(|p| p.batch).sum();
+        let flat = match &first.flat {
+            Some(f) => {
+                let data: Vec<F> = parts.iter().flat_map(|p| p.flat_slice().iter().copied()).collect();
+                Some(Array2::from_shape_vec((batch, f.ncols()), data).map_err(|e| Error::Input(format!("concat of flat inputs: {e}")))?)
+            }
+            None => None,
+        };
         Ok(NetworkInput { names: first.names.clone(), sets, flat, batch })
     }
 

@@ -36,7 +36,7 @@ impl<F: Scalar> SetNetwork<F> {
         let meta = read_metadata(bytes)?;
         let spec_json = meta.get("dme.spec").ok_or_else(|| Error::Checkpoint("the file has no dme.spec metadata".into()))?;
         let spec: SetNetworkSpec = SetNetworkSpec::from_json(spec_json)?;
-        spec.validate()?;
+        spec.validate_for::<F>()?;
         let (_, layout) = build_plan(&spec);
         let params = layout.from_safetensors(bytes)?;
         Self::from_params(spec, params)

@@ -82,11 +82,11 @@ fn fresh_stamp() -> u64 {
 impl<F: Scalar> SetNetwork<F> {
     /// Validates the spec, lays out the parameters and initialises them from `rng`.
     pub fn new<R: Rng + ?Sized>(spec: SetNetworkSpec, rng: &mut R) -> Result<Self> {
-        spec.validate()?;
+        spec.validate_for::<F>()?;
         let (plan, layout) = build_plan(&spec);
         let params: Vec<F> = init_params(&spec, &plan, &layout, rng);
         if let Some(i) = params.iter().position(|v| !v.is_finite()) {
-            let entry = layout.entries().iter().find(|e| e.range().contains(&i)).map_or("?", |e| e.name.as_str());
+            let entry = param_name(&layout, i);
             return Err(Error::Spec(format!(
                 "the initial value of {entry} is {} in {}: its initialiser draws values beyond the type's range",
                 params[i].as_f64(),
@@ -98,11 +98,16 @@ impl<F: Scalar> SetNetwork<F> {
 
     /// Builds a network with the given flat parameters (length and finiteness checked).
     pub fn from_params(spec: SetNetworkSpec, params: Vec<F>) -> Result<Self> {
-        spec.validate()?;
+        spec.validate_for::<F>()?;
         let (plan, layout) = build_plan(&spec);
         layout.check_len(params.len())?;
         check_finite("parameters", &params)?;
         Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
+    }
+
+    /// The name of the parameter tensor holding flat parameter `i`.
+    pub(super) fn param_name(&self, i: usize) -> &str {
+        param_name(&self.layout, i)
     }
 
     /// The spec it was built from.
@@ -181,4 +186,8 @@ impl<F: Scalar> SetNetwork<F> {
         let per_sample = rows.div_ceil(input.batch.max(1)).max(1);
         (TILE_ROWS / per_sample).clamp(1, TILE_SETS)
     }
+}
+
+fn param_name(layout: &ParamLayout, i: usize) -> &str {
+    layout.entries().iter().find(|e| e.range().contains(&i)).map_or("?", |e| e.name.as_str())
 }

@@ -233,6 +233,14 @@ impl<F: Scalar> SetNetwork<F> {
         let input = tape.input;
         self.backward_groups(tape, grad, false, |tt, s| {
             let jv = self.jvp_tile(input, tt, tangent, None, s);
+            if jv.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Overflow(format!(
+                    "the output tangent of samples {}..{} leaves the range of {} (the tangent or the parameters are too large for this float type)",
+                    tt.s0,
+                    tt.s1,
+                    F::NAME
+                )));
+            }
             let mut cot = vec![F::zero(); jv.len()];
             cotangent(tt.s0, &jv, &mut cot);
             check_finite("output cotangent", &cot)?;
@@ -306,9 +314,21 @@ impl<F: Scalar> SetNetwork<F> {
             }
         }
         if failed.is_none() {
+            // finite inputs can still give gradients beyond F's range (a cotangent of 3e38):
+            // refused as the forward pass refuses its overflow, before `grad` is touched
+            let overflow = |i: usize| {
+                Error::Overflow(format!(
+                    "the gradient of {} leaves the range of {} (the cotangent or the parameters are too large for this float type)",
+                    self.param_name(i),
+                    F::NAME
+                ))
+            };
             match done.as_slice() {
                 // one addition, rounded once, as the f64 path would give
-                [s] if s.sum.is_empty() => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
+                [s] if s.sum.is_empty() => match grad.iter().zip(&s.grad).position(|(&g, &v)| !(g + v).is_finite()) {
+                    Some(i) => failed = Some(overflow(i)),
+                    None => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
+                },
                 _ => {
                     let mut total = vec![0.0f64; grad.len()];
                     for s in &done {
@@ -318,9 +338,15 @@ impl<F: Scalar> SetNetwork<F> {
                             total.iter_mut().zip(&s.sum).for_each(|(t, &v)| *t += v);
                         }
                     }
-                    crate::sum::add_rounded(grad, &total);
+                    match grad.iter().zip(&total).position(|(&g, &t)| !F::cast_from(g.as_f64() + t).is_finite()) {
+                        Some(i) => failed = Some(overflow(i)),
+                        None => crate::sum::add_rounded(grad, &total),
+                    }
                 }
             }
+        }
+        if failed.is_none() {
+            failed = check_input_grads(&tiles_dx).err();
         }
         self.recycle.give_back(done);
         failed.map_or(Ok(tiles_dx), Err)
@@ -381,6 +407,14 @@ impl<F: Scalar> SetNetwork<F> {
             done.push(s);
         }
         self.recycle.give_back(done);
+        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+            return Err(Error::Overflow(format!(
+                "the output tangent of sample {}, output {} leaves the range of {} (the tangent or the parameters are too large for this float type)",
+                i / out_dim.max(1),
+                i % out_dim.max(1),
+                F::NAME
+            )));
+        }
         Ok(Array2::from_shape_vec((input.batch, out_dim), data).expect("shape"))
     }
 
@@ -408,6 +442,22 @@ impl<F: Scalar> SetNetwork<F> {
             _ => Ok(()),
         }
     }
+}
+
+/// The input gradients of a backward pass, refused when one is not finite.
+fn check_input_grads<F: Scalar>(tiles: &[InputArrays<F>]) -> Result<()> {
+    for t in tiles {
+        let sets = t.sets.iter().enumerate().map(|(i, a)| (format!("set input {i}"), a));
+        for (what, a) in sets.chain(t.flat.iter().map(|a| ("the flat input".to_string(), a))) {
+            if a.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Overflow(format!(
+                    "the gradient of {what} leaves the range of {} (the cotangent or the parameters are too large for this float type)",
+                    F::NAME
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One group's backward pass: its scratch (holding its gradient) and its tiles' input gradients.

@@ -30,7 +30,15 @@ impl Activation {
     /// Leaky relu with TensorFlow's default slope 0.2, as used by the paper's code.
     pub const LEAKY_RELU: Activation = Activation::LeakyRelu(0.2);
 
-    fn validate(self) -> std::result::Result<Self, String> {
+    /// The number the activation is written with (leaky relu's slope, elu's alpha).
+    pub fn parameter(self) -> Option<f64> {
+        match self {
+            Activation::LeakyRelu(v) | Activation::Elu(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn validate(self) -> std::result::Result<Self, String> {
         match self {
             Activation::LeakyRelu(s) if !(0.0..=1.0).contains(&s) => Err(format!("leaky_relu slope must be in [0, 1], got {s}")),
             Activation::Elu(a) if !(a > 0.0 && a.is_finite()) => Err(format!("elu alpha must be > 0, got {a}")),

@@ -30,6 +30,21 @@ pub enum Init {
 }
 
 impl Init {
+    /// The number the initialiser is written with (normc's scale, orthogonal's gain).
+    pub fn parameter(self) -> Option<f64> {
+        match self {
+            Init::NormalizedColumns(v) | Init::Orthogonal(v) => Some(v),
+            Init::Xavier | Init::Zeros => None,
+        }
+    }
+
+    pub(crate) fn validate(self) -> std::result::Result<(), String> {
+        match self.parameter() {
+            Some(v) if !(v.is_finite() && v >= 0.0) => Err(format!("the scale must be finite and >= 0, got {v}")),
+            _ => Ok(()),
+        }
+    }
+
     /// Fills `w` (`[out, in]`) from `rng`.
     pub fn fill<F: Scalar, R: Rng + ?Sized>(self, mut w: ArrayViewMut2<F>, rng: &mut R) {
         let (out, inp) = w.dim();
@@ -90,16 +105,17 @@ impl FromStr for Init {
     fn from_str(s: &str) -> Result<Self> {
         let call = parse_call("initialiser", s)?;
         let bad = |reason: &str| Error::Parse { what: "initialiser", text: s.into(), reason: reason.into() };
-        let check = |v: f64| if v.is_finite() && v >= 0.0 { Ok(v) } else { Err(bad("the scale must be finite and >= 0")) };
-        match (call.name.as_str(), call.args.as_slice()) {
-            ("normc", []) => Ok(Init::NormalizedColumns(1.0)),
-            ("normc", &[scale]) => Ok(Init::NormalizedColumns(check(scale)?)),
-            ("orthogonal", []) => Ok(Init::Orthogonal(1.0)),
-            ("orthogonal", &[gain]) => Ok(Init::Orthogonal(check(gain)?)),
-            ("xavier" | "glorot", []) => Ok(Init::Xavier),
-            ("zeros", []) => Ok(Init::Zeros),
-            _ => Err(bad("expected normc(SCALE), orthogonal(GAIN), xavier or zeros")),
-        }
+        let init = match (call.name.as_str(), call.args.as_slice()) {
+            ("normc", []) => Init::NormalizedColumns(1.0),
+            ("normc", &[scale]) => Init::NormalizedColumns(scale),
+            ("orthogonal", []) => Init::Orthogonal(1.0),
+            ("orthogonal", &[gain]) => Init::Orthogonal(gain),
+            ("xavier" | "glorot", []) => Init::Xavier,
+            ("zeros", []) => Init::Zeros,
+            _ => return Err(bad("expected normc(SCALE), orthogonal(GAIN), xavier or zeros")),
+        };
+        init.validate().map_err(|m| bad(&m))?;
+        Ok(init)
     }
 }
 
@@ -133,6 +149,29 @@ impl Default for BetaInit {
 }
 
 impl BetaInit {
+    /// The numbers it is written with.
+    pub fn parameters(self) -> Vec<f64> {
+        match self {
+            BetaInit::Constant(c) => vec![c],
+            BetaInit::Uniform(lo, hi) => vec![lo, hi],
+        }
+    }
+
+    /// Finite values and, for a uniform range, `LOW < HIGH` with a finite width (the draw
+    /// scales by `HIGH - LOW`: `uniform(-1e308, 1e308)` has none).
+    pub(crate) fn validate(self) -> std::result::Result<(), String> {
+        if self.parameters().iter().any(|v| !v.is_finite()) {
+            return Err("values must be finite".into());
+        }
+        match self {
+            BetaInit::Uniform(lo, hi) if lo >= hi => Err("uniform(LOW, HIGH) needs LOW < HIGH".into()),
+            BetaInit::Uniform(lo, hi) if !(hi - lo).is_finite() => {
+                Err(format!("uniform(LOW, HIGH) needs a finite width HIGH - LOW, got {}", hi - lo))
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Draws `d` temperatures.
     pub fn sample<R: Rng + ?Sized>(self, d: usize, rng: &mut R) -> Vec<f64> {
         match self {
@@ -157,15 +196,13 @@ impl FromStr for BetaInit {
     fn from_str(s: &str) -> Result<Self> {
         let bad = |reason: &str| Error::Parse { what: "beta_init", text: s.into(), reason: reason.into() };
         let call = parse_call("beta_init", s)?;
-        if call.args.iter().any(|v| !v.is_finite()) {
-            return Err(bad("values must be finite"));
-        }
-        match (call.name.as_str(), call.args.as_slice()) {
-            ("constant", [c]) => Ok(BetaInit::Constant(*c)),
-            ("uniform", [a, b]) if a < b => Ok(BetaInit::Uniform(*a, *b)),
-            ("uniform", [_, _]) => Err(bad("uniform(LOW, HIGH) needs LOW < HIGH")),
-            _ => Err(bad("expected constant(C) or uniform(LOW, HIGH)")),
-        }
+        let beta = match (call.name.as_str(), call.args.as_slice()) {
+            ("constant", [c]) => BetaInit::Constant(*c),
+            ("uniform", [a, b]) => BetaInit::Uniform(*a, *b),
+            _ => return Err(bad("expected constant(C) or uniform(LOW, HIGH)")),
+        };
+        beta.validate().map_err(|m| bad(&m))?;
+        Ok(beta)
     }
 }
 impl TryFrom<String> for BetaInit {

@@ -153,7 +153,48 @@ impl SetNetworkSpec {
                 return bad(format!("head widths and output_dim must be >= 1, got widths {:?}, output_dim {}", h.widths, h.output_dim));
             }
         }
+        for (key, what) in self.numbers() {
+            what.validate().map_err(|m| Error::Spec(format!("{key} = \"{what}\": {m}")))?;
+        }
         self.check_limits()
+    }
+
+    /// [`SetNetworkSpec::validate`] for a network of scalar type `F`: every number the spec is
+    /// written with (an activation's parameter, an initialiser's scale, the softmax
+    /// temperatures) must also be finite in `F`. `elu(1e308)` is a valid f64 network and no
+    /// f32 one: its alpha would be +inf. The error names the field, such as
+    /// `sets[0].activation`.
+    pub fn validate_for<F: crate::Scalar>(&self) -> Result<()> {
+        self.validate()?;
+        for (key, what) in self.numbers() {
+            if let Some(v) = what.parameters().into_iter().find(|&v| !F::cast_from(v).is_finite()) {
+                return Err(Error::Spec(format!("{key} = \"{what}\": {v:e} is beyond the range of {}", F::NAME)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Every field written with numbers, by its path.
+    fn numbers(&self) -> Vec<(String, Numbers)> {
+        let mut out = Vec::new();
+        for (i, s) in self.sets.iter().enumerate() {
+            out.push((format!("sets[{i}].activation"), Numbers::Activation(s.activation)));
+            out.push((format!("sets[{i}].init"), Numbers::Init(s.init)));
+            if s.pooling.contains(&crate::Pooling::Softmax) {
+                out.push((format!("sets[{i}].beta_init"), Numbers::Beta(s.beta_init)));
+            }
+        }
+        if let Some(f) = &self.flat {
+            out.push(("flat.activation".into(), Numbers::Activation(f.activation)));
+            out.push(("flat.init".into(), Numbers::Init(f.init)));
+        }
+        if let Some(h) = &self.head {
+            out.push(("head.activation".into(), Numbers::Activation(h.activation)));
+            out.push(("head.init".into(), Numbers::Init(h.init)));
+            out.push(("head.output_activation".into(), Numbers::Activation(h.output_activation)));
+            out.push(("head.output_init".into(), Numbers::Init(h.output_init)));
+        }
+        out
     }
 
     /// Every width within [`limits::MAX_WIDTH`], the parameter count within
@@ -224,6 +265,41 @@ impl SetNetworkSpec {
     /// Width of the network's output.
     pub fn output_dim(&self) -> usize {
         self.head.as_ref().map_or(self.concat_dim(), |h| h.output_dim)
+    }
+}
+
+/// A spec field written with numbers.
+#[derive(Clone, Copy)]
+enum Numbers {
+    Activation(Activation),
+    Init(Init),
+    Beta(super::BetaInit),
+}
+
+impl Numbers {
+    fn parameters(self) -> Vec<f64> {
+        match self {
+            Numbers::Activation(a) => a.parameter().into_iter().collect(),
+            Numbers::Init(i) => i.parameter().into_iter().collect(),
+            Numbers::Beta(b) => b.parameters(),
+        }
+    }
+    fn validate(self) -> std::result::Result<(), String> {
+        match self {
+            Numbers::Activation(a) => a.validate().map(|_| ()),
+            Numbers::Init(i) => i.validate(),
+            Numbers::Beta(b) => b.validate(),
+        }
+    }
+}
+
+impl std::fmt::Display for Numbers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Numbers::Activation(a) => a.fmt(f),
+            Numbers::Init(i) => i.fmt(f),
+            Numbers::Beta(b) => b.fmt(f),
+        }
     }
 }
 

@@ -363,7 +363,7 @@ impl Target for EvalJson {
 
     fn corpus(&self) -> Vec<Vec<u8>> {
         let (dir, _) = tiny_run();
-        let (config, policy) = swarm_bench::train::load_run(dir).expect("loads");
+        let swarm_bench::train::LoadedRun { config, policy, .. } = swarm_bench::train::load_run(dir).expect("loads");
         let c = swarm_bench::train::compare(&config, &policy, 2, 5).expect("evaluates");
         vec![serde_json::to_vec_pretty(&c).expect("serialises")]
     }

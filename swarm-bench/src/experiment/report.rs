@@ -136,6 +136,7 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                     RunState::Partial(_) => "partial",
                     RunState::Trained => "trained",
                     RunState::Done(_) => "done",
+                    RunState::Stale { .. } => "stale",
                 },
                 iterations: last.map_or(0, |r| r.iteration),
                 env_steps: last.map_or(0, |r| r.env_steps),

@@ -70,6 +70,14 @@ pub enum RunState {
     Trained,
     /// Finished and evaluated.
     Done(Box<Comparison>),
+    /// Evaluated, but not as the experiment now asks (other `[eval]` settings, or another
+    /// iteration's policy): `experiment run` evaluates it again, `report` does not count it.
+    Stale {
+        /// What differs.
+        reason: String,
+        /// Where the training stands ([`RunState::Trained`] or [`RunState::Partial`]).
+        training: Box<RunState>,
+    },
 }
 
 fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
@@ -106,17 +114,58 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
     if eval.exists() {
         let bytes = std::fs::read(&eval).map_err(|e| ExperimentError::io(&eval, e))?;
         let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::io(&eval, format!("damaged: {e}")))?;
-        return Ok(RunState::Done(Box::new(c)));
+        // a current evaluation is all a finished run needs: its checkpoint may be gone, or of
+        // an older format
+        return Ok(match staleness(experiment, spec, &c) {
+            None => RunState::Done(Box::new(c)),
+            Some(reason) => RunState::Stale { reason, training: Box::new(training_state(spec)?) },
+        });
     }
-    // (a stopped run writes policy.safetensors too: only its checkpoint says how far it got)
-    let done = match Trainer::checkpoint_dir(dir) {
-        Ok(_) => Trainer::checkpoint_iteration(dir)?,
-        Err(_) => 0,
+    training_state(spec)
+}
+
+/// Where a run's training stands, from its checkpoint and its final files (a stopped run writes
+/// final files too, and a crash after the last checkpoint can leave older ones behind: each
+/// says its iteration). Trained when the final files are of the checkpoint's iteration, the
+/// last one; or, with no checkpoint (kept results), when they are of the last iteration.
+fn training_state(spec: &RunSpec) -> Result<RunState, ExperimentError> {
+    let dir = &spec.dir;
+    let last = spec.config.iterations;
+    let checkpoint = match Trainer::checkpoint_dir(dir) {
+        Ok(_) => Some(Trainer::checkpoint_iteration(dir)?),
+        Err(_) => None,
     };
-    if done >= spec.config.iterations && dir.join("policy.safetensors").exists() {
-        return Ok(RunState::Trained);
+    let final_path = dir.join("policy.safetensors");
+    let final_file = match std::fs::read(&final_path) {
+        Ok(bytes) => Some(crate::train::final_iteration(&final_path, &bytes)?),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(ExperimentError::io(&final_path, e)),
+    };
+    Ok(match (checkpoint, final_file) {
+        (Some(done), Some(Some(it))) if done >= last && it == done => RunState::Trained,
+        // final files of swarm-bench 0.2 do not say their iteration: the checkpoint's policy is
+        // the one evaluated (load_run)
+        (Some(done), Some(None)) if done >= last => RunState::Trained,
+        (None, Some(Some(it))) if it >= last => RunState::Trained,
+        (done, _) => RunState::Partial(done.unwrap_or(0)),
+    })
+}
+
+/// Why an `eval.json` is not the evaluation the experiment asks for, if it is not.
+fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<String> {
+    let want = &experiment.params.eval;
+    if (c.episodes, c.seed) != (want.episodes, want.seed) {
+        return Some(format!(
+            "evaluated on {} episodes of seed {}, the experiment asks for {} of seed {}",
+            c.episodes, c.seed, want.episodes, want.seed
+        ));
     }
-    Ok(RunState::Partial(done))
+    match c.iteration {
+        Some(it) if it != spec.config.iterations => {
+            Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations))
+        }
+        _ => None,
+    }
 }
 
 /// Options of [`run_experiment`].
@@ -226,7 +275,13 @@ fn run_one(
         Err(e) => return Err(e.into()),
     };
     // inspected again under the lock: another process may have moved it on
-    let state = inspect(experiment, spec)?;
+    let state = match inspect(experiment, spec)? {
+        RunState::Stale { reason, training } => {
+            eprintln!("[{}/{}] {} seed {}: {reason}: evaluating it again", spec.index + 1, total, spec.policy, spec.seed);
+            *training
+        }
+        s => s,
+    };
     let label = format!("[{}/{}] {} seed {}", spec.index + 1, total, spec.policy, spec.seed);
     if let RunState::Done(_) = state {
         return Ok(true);
@@ -260,8 +315,12 @@ fn run_one(
             return Ok(false);
         }
     }
-    let (config, policy) = crate::train::load_run(dir)?;
-    let c = compare(&config, &policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
+    let loaded = crate::train::load_run(dir)?;
+    if let Some(note) = &loaded.stale_final {
+        eprintln!("{label}: {note}");
+    }
+    let mut c = compare(&loaded.config, &loaded.policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
+    c.iteration = loaded.iteration;
     c.write(dir)?;
     eprintln!("{label}: done in {:.0} s: {}", t.elapsed().as_secs_f64(), c.summary());
     Ok(true)
@@ -290,6 +349,7 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
             RunState::NotStarted => "not started".to_string(),
             RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations),
             RunState::Trained => "trained, not evaluated".into(),
+            RunState::Stale { reason, .. } => format!("stale evaluation ({reason}): `experiment run` evaluates it again"),
             RunState::Done(c) => {
                 done += 1;
                 format!("done: {}", c.summary())

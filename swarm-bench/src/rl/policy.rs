@@ -56,6 +56,30 @@ pub enum PolicyError {
     /// A policy file without the policy's metadata, or with bad metadata.
     #[error("policy file: {0}")]
     File(String),
+    /// A free log-std beyond [`MAX_LOG_STD`] in magnitude.
+    #[error(
+        "{key} = {value}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} already overflows f32 actions once sampled)"
+    )]
+    LogStd {
+        /// Where it came from (`network.init_log_std`, `log_std[0]` of a policy file).
+        key: String,
+        /// The value.
+        value: f64,
+    },
+}
+
+/// The largest magnitude of a free log-std: a std of e^80 = 5.5e34 times a normal draw leaves
+/// f32 (3.4e38) within a few draws, and the inverse variance e^-160 is below f32's smallest
+/// value. A value beyond it is refused where it enters (a config, a policy file), never clamped.
+pub const MAX_LOG_STD: f64 = 80.0;
+
+/// Refuses a log-std beyond [`MAX_LOG_STD`] (or not finite), naming `key`.
+pub fn check_log_std(key: impl Fn() -> String, value: f64) -> Result<f64, PolicyError> {
+    if value.is_finite() && value.abs() <= MAX_LOG_STD {
+        Ok(value)
+    } else {
+        Err(PolicyError::LogStd { key: key(), value })
+    }
 }
 
 /// Where the log-std comes from.
@@ -148,8 +172,10 @@ pub struct GaussianPolicy<F> {
 
 impl<F: Scalar> GaussianPolicy<F> {
     /// Wraps a network whose output is `2 * act_dim` wide ([`LogStd::State`]) or `act_dim`
-    /// ([`LogStd::Free`], then every log-std starts at `init_log_std`).
+    /// ([`LogStd::Free`], then every log-std starts at `init_log_std`, at most [`MAX_LOG_STD`]
+    /// in magnitude).
     pub fn new(net: SetNetwork<F>, act_dim: usize, mode: LogStd, init_log_std: f64) -> Result<Self, PolicyError> {
+        check_log_std(|| "init_log_std".into(), init_log_std)?;
         // saturating: an act_dim near usize::MAX (a damaged file) must not wrap to a small width
         let expected = match mode {
             LogStd::State => act_dim.saturating_mul(2),
@@ -306,9 +332,21 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// [`SetNetwork::from_safetensors`]) with the action dimension, the variant and a free log-std
     /// under the metadata key `swarm_bench.policy`.
     pub fn to_safetensors(&self) -> Result<Vec<u8>, PolicyError> {
+        self.to_safetensors_with_metadata(HashMap::new())
+    }
+
+    /// [`GaussianPolicy::to_safetensors`] with extra metadata entries (as
+    /// [`SetNetwork::to_safetensors_with_metadata`]; the policy's own key is reserved).
+    pub fn to_safetensors_with_metadata(&self, mut extra: HashMap<String, String>) -> Result<Vec<u8>, PolicyError> {
+        // JSON has no infinity: a file written with one would not load again
+        for (i, x) in self.log_std.iter().enumerate() {
+            check_log_std(|| format!("log_std[{i}]"), x.as_f64())?;
+        }
+        if extra.contains_key(POLICY_META_KEY) {
+            return Err(PolicyError::File(format!("metadata key {POLICY_META_KEY:?} is reserved for the policy")));
+        }
         let meta =
             PolicyMeta { act_dim: self.act_dim, log_std_mode: self.mode, log_std: self.log_std.iter().map(|x| x.as_f64()).collect() };
-        let mut extra = HashMap::new();
         extra.insert(POLICY_META_KEY.to_string(), serde_json::to_string(&meta).expect("plain data"));
         Ok(self.net.to_safetensors_with_metadata(extra)?)
     }
@@ -321,8 +359,11 @@ impl<F: Scalar> GaussianPolicy<F> {
             meta.get(POLICY_META_KEY).ok_or_else(|| PolicyError::File(format!("no {POLICY_META_KEY} metadata: not a policy file")))?;
         let m: PolicyMeta = serde_json::from_str(text).map_err(|e| PolicyError::File(format!("bad {POLICY_META_KEY} metadata: {e}")))?;
         let mut p = GaussianPolicy::new(net, m.act_dim, m.log_std_mode, 0.0)?;
-        if m.log_std.len() != p.log_std.len() || m.log_std.iter().any(|x| !x.is_finite()) {
+        if m.log_std.len() != p.log_std.len() {
             return Err(PolicyError::File(format!("the free log-std has {} values, {} needed", m.log_std.len(), p.log_std.len())));
+        }
+        for (i, &x) in m.log_std.iter().enumerate() {
+            check_log_std(|| format!("policy file: log_std[{i}]"), x)?;
         }
         p.log_std = m.log_std.iter().map(|&x| F::cast_from(x)).collect();
         Ok(p)

@@ -184,7 +184,21 @@ impl TrainEnv for PendulumTrainEnv {
         postcard::to_stdvec(&self.0).map_err(|e| SampleError::Snapshot(e.to_string()))
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError> {
-        self.0 = postcard::from_bytes(bytes).map_err(|e| SampleError::Snapshot(e.to_string()))?;
+        let p: Pendulum = postcard::from_bytes(bytes).map_err(|e| SampleError::Snapshot(e.to_string()))?;
+        // theta grows without bound over an episode (it is wrapped only for the cost): at most
+        // 200 steps of 8 rad/s x 0.05 s from [-pi, pi]
+        let theta_max = std::f64::consts::PI + crate::rl::pendulum::MAX_SPEED * crate::rl::pendulum::DT * p.t as f64 + 1e-6;
+        if p.t > crate::rl::pendulum::EPISODE_LENGTH
+            || !(p.theta.is_finite() && p.theta_dot.is_finite())
+            || p.theta.abs() > theta_max
+            || p.theta_dot.abs() > crate::rl::pendulum::MAX_SPEED
+        {
+            return Err(SampleError::Snapshot(format!(
+                "a pendulum {} steps into its episode at angle {} and speed {}: damaged",
+                p.t, p.theta, p.theta_dot
+            )));
+        }
+        self.0 = p;
         Ok(())
     }
     fn heavy(&self) -> bool {

@@ -72,6 +72,11 @@ pub struct Env {
     scenario: Scenario,
     world: World,
     rng: EnvRng,
+    /// The random stream as it was before this episode's layout was drawn: with `actions`, all a
+    /// snapshot needs to rebuild the world.
+    episode_rng: EnvRng,
+    /// Every agent's action of every step of this episode, step after step.
+    actions: Vec<[f32; 2]>,
     t: usize,
     episode: u64,
     before: Vec<ObjectState>,
@@ -83,16 +88,28 @@ impl Env {
     pub fn new(scenario: &Scenario, seed: u64) -> Result<Self, EnvError> {
         scenario.validate()?;
         let mut rng = EnvRng::seed_from_u64(seed);
-        let layout = scenario.sample(&mut rng)?;
-        let world = World::new(scenario.world_config(), &layout.agents, &layout.objects)?;
+        let episode_rng = rng.clone();
+        let world = build_world(scenario, &mut rng)?;
         let observe = scenario.observe_config()?;
-        Ok(Env { scenario: scenario.clone(), world, rng, t: 0, episode: 0, before: Vec::new(), observer: Observer::new(observe) })
+        Ok(Env {
+            scenario: scenario.clone(),
+            world,
+            rng,
+            episode_rng,
+            actions: Vec::new(),
+            t: 0,
+            episode: 0,
+            before: Vec::new(),
+            observer: Observer::new(observe),
+        })
     }
 
     /// Starts a new episode with a fresh draw of counts and placements.
     pub fn reset(&mut self) -> Result<(), EnvError> {
-        let layout = self.scenario.sample(&mut self.rng)?;
-        self.world = World::new(self.scenario.world_config(), &layout.agents, &layout.objects)?;
+        let episode_rng = self.rng.clone();
+        self.world = build_world(&self.scenario, &mut self.rng)?;
+        self.episode_rng = episode_rng;
+        self.actions.clear();
         self.t = 0;
         self.episode += 1;
         Ok(())
@@ -138,6 +155,7 @@ impl Env {
         self.before.clear();
         self.before.extend_from_slice(self.world.objects());
         self.world.step(actions)?;
+        self.actions.extend_from_slice(actions);
         let after = self.world.objects();
         let reward = self.scenario.task.reward(&self.before, after);
         let metrics = TaskMetrics::of(after);
@@ -146,53 +164,78 @@ impl Env {
         Ok(StepOutcome { reward, truncated, metrics })
     }
 
-    /// The env's whole state (world, random stream, time, episode count) as bytes; an env of
-    /// the same scenario restored from them continues bit for bit.
+    /// The env's whole state as bytes: the random stream before this episode's layout was
+    /// drawn, the actions of the episode so far and the episode count. An env of the same
+    /// scenario restored from them rebuilds the world by drawing the layout again and replaying
+    /// the actions, so it continues bit for bit on the same build, and nothing of the physics
+    /// engine's internal state is ever read from a file (docs/reliability.md, "Checkpoints are
+    /// data"). A snapshot holds `t x agents` actions: at most an episode's.
     pub fn snapshot(&self) -> Result<Vec<u8>, EnvError> {
-        let state = EnvStateRef { world: &self.world, rng: &self.rng, t: self.t, episode: self.episode };
+        let state = EnvStateRef { episode_rng: &self.episode_rng, episode: self.episode, t: self.t, actions: &self.actions };
         let body = postcard::to_stdvec(&state).map_err(|e| EnvError::Snapshot(e.to_string()))?;
-        // the physics engine's sets cannot be checked field by field once read back (a damaged
-        // index panics inside rapier later): a checksum over the whole snapshot comes first
+        // a checksum tells accidental damage (a cut or flipped file) from a replay that merely
+        // goes elsewhere
         let mut bytes = crc32fast::hash(&body).to_le_bytes().to_vec();
         bytes.extend(body);
         Ok(bytes)
     }
 
-    /// Restores a [`Env::snapshot`].
+    /// Restores an [`Env::snapshot`]: the layout is drawn again from the recorded stream and the
+    /// recorded actions are replayed (at most one episode of steps). Every number read is
+    /// checked (the step count against the episode length, the number of actions against the
+    /// agents the layout has, every action finite); on an error the env is unchanged.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), EnvError> {
         let (sum, body) = bytes.split_at_checked(4).ok_or_else(|| EnvError::Snapshot("too short: damaged".into()))?;
         if crc32fast::hash(body).to_le_bytes() != sum {
             return Err(EnvError::Snapshot("its checksum does not match: damaged".into()));
         }
         let state: EnvState = postcard::from_bytes(body).map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
-        if state.world.agents().len() > self.scenario.max_counts().0 || state.world.config() != &self.scenario.world_config() {
-            return Err(EnvError::Snapshot("the snapshot is of a different scenario".into()));
-        }
         if state.t > self.scenario.episode_length {
             return Err(EnvError::Snapshot(format!("{} steps into an episode of {}: damaged", state.t, self.scenario.episode_length)));
         }
-        self.world = state.world;
-        self.rng = state.rng;
+        let mut rng = state.episode_rng.clone();
+        let mut world = build_world(&self.scenario, &mut rng)?;
+        let n = world.agents().len();
+        if state.actions.len() != state.t.saturating_mul(n) {
+            return Err(EnvError::Snapshot(format!(
+                "{} actions for {} steps of {n} agents: damaged, or of a different scenario",
+                state.actions.len(),
+                state.t
+            )));
+        }
+        for (k, step) in state.actions.chunks_exact(n.max(1)).enumerate() {
+            world.step(step).map_err(|e| EnvError::Snapshot(format!("replaying step {k}: {e}")))?;
+        }
+        self.world = world;
+        self.rng = rng;
+        self.episode_rng = state.episode_rng;
+        self.actions = state.actions;
         self.t = state.t;
         self.episode = state.episode;
         Ok(())
     }
 }
 
+/// Draws an episode's layout from `rng` and builds its world.
+fn build_world(scenario: &Scenario, rng: &mut EnvRng) -> Result<World, EnvError> {
+    let layout = scenario.sample(rng)?;
+    Ok(World::new(scenario.world_config(), &layout.agents, &layout.objects)?)
+}
+
 #[derive(serde::Serialize)]
 struct EnvStateRef<'a> {
-    world: &'a World,
-    rng: &'a EnvRng,
-    t: usize,
+    episode_rng: &'a EnvRng,
     episode: u64,
+    t: usize,
+    actions: &'a [[f32; 2]],
 }
 
 #[derive(serde::Deserialize)]
 struct EnvState {
-    world: World,
-    rng: EnvRng,
-    t: usize,
+    episode_rng: EnvRng,
     episode: u64,
+    t: usize,
+    actions: Vec<[f32; 2]>,
 }
 
 /// Many envs of one scenario stepped in parallel.

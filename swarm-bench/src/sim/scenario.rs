@@ -180,6 +180,11 @@ pub const MAX_SUBSTEPS: usize = 100;
 pub const MAX_EPISODE_LENGTH: usize = 100_000;
 /// Objects are placed uniformly in `[-PLACEMENT_HALF, PLACEMENT_HALF]²` (as the original did).
 pub const PLACEMENT_HALF: f32 = 0.35;
+
+/// The smallest size, width or height of an object (m): 5 mm, a seventh of a Kilobot. Below it a
+/// triangle's hull degenerates in the collision library (a 0.1 m x 10 µm triangle has none) and
+/// a body's mass and inertia lose their meaning.
+pub const MIN_OBJECT_SIZE: f32 = 0.005;
 /// Largest share of the placement square the objects may cover (at their largest counts):
 /// denser placements cannot be settled apart.
 pub const MAX_OBJECT_AREA_SHARE: f64 = 0.5;
@@ -239,8 +244,8 @@ impl Scenario {
     fn object_shape(&self, i: usize) -> Result<ObjectShape, ScenarioError> {
         let o = &self.objects[i];
         let pos = |name: &str, v: Option<f32>| match v {
-            Some(x) if x > 0.0 && x < 2.0 * ARENA_HALF => Ok(x),
-            Some(x) => Err(invalid(format!("objects[{i}].{name}"), x, "must be in (0, 1) metres")),
+            Some(x) if (MIN_OBJECT_SIZE..2.0 * ARENA_HALF).contains(&x) => Ok(x),
+            Some(x) => Err(invalid(format!("objects[{i}].{name}"), x, "must be in [0.005, 1) metres")),
             None => Err(invalid(format!("objects[{i}].{name}"), "missing", "required for this shape")),
         };
         match o.shape {

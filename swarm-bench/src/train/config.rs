@@ -208,9 +208,21 @@ pub enum TrainConfigError {
     /// `max_failures` must be at least 1.
     #[error("max_failures = 0: must be >= 1")]
     MaxFailures,
-    /// `network.init_log_std` must be finite.
-    #[error("network.init_log_std = {0}: must be finite")]
+    /// `network.init_log_std` must be finite and at most [`crate::rl::policy::MAX_LOG_STD`] in
+    /// magnitude.
+    #[error("network.init_log_std = {0}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)")]
     InitLogStd(f64),
+    /// A number of the network config that is finite in the file but not in f32, the networks'
+    /// float type (`network.mlp_activation = "elu(1e308)"`).
+    #[error("{key} = \"{text}\": {value:e} is beyond the range of f32, the networks' float type")]
+    BeyondF32 {
+        /// The key.
+        key: &'static str,
+        /// Its value as written.
+        text: String,
+        /// The number that does not fit.
+        value: f64,
+    },
     /// A swarm env needs its scenario.
     #[error("env.kind = \"swarm\" needs an [env.scenario] table")]
     SwarmWithoutScenario,
@@ -296,8 +308,17 @@ impl TrainParams {
         }
         self.trpo.clone().check().map_err(TrpoError::from)?;
         let n = &self.network;
-        if !n.init_log_std.is_finite() {
+        if crate::rl::policy::check_log_std(String::new, n.init_log_std).is_err() {
             return Err(E::InitLogStd(n.init_log_std).into());
+        }
+        let numbers = [
+            ("network.mlp_activation", n.mlp_activation.to_string(), n.mlp_activation.parameter().into_iter().collect::<Vec<_>>()),
+            ("network.beta_init", n.beta_init.to_string(), n.beta_init.parameters()),
+        ];
+        for (key, text, values) in numbers {
+            if let Some(value) = values.into_iter().find(|&v| !(v as f32).is_finite()) {
+                return Err(E::BeyondF32 { key, text, value }.into());
+            }
         }
         match (self.env.kind, &self.env.scenario) {
             (EnvKind::Swarm, None) => return Err(E::SwarmWithoutScenario.into()),
@@ -307,7 +328,7 @@ impl TrainParams {
             (EnvKind::Pendulum, None) => {}
         }
         // the specs check widths and poolings
-        self.policy_spec()?.validate()?;
+        self.policy_spec()?.validate_for::<f32>()?;
         Ok(TrainConfig(self))
     }
 

@@ -157,6 +157,10 @@ pub struct Comparison {
     pub episodes: usize,
     /// Seed of the episodes.
     pub seed: u64,
+    /// The training iteration of the policy evaluated (absent in files of swarm-bench 0.2, and
+    /// for a policy file that does not say).
+    #[serde(default)]
+    pub iteration: Option<usize>,
 }
 
 impl Comparison {
@@ -209,23 +213,91 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         random,
         episodes,
         seed,
+        iteration: None,
     })
 }
 
-/// A run folder's config and final policy (`policy.safetensors`, or the checkpoint's when the
-/// run has not finished).
-pub fn load_run(run: &Path) -> Result<(TrainConfig, GaussianPolicy<f32>), TrainError> {
+/// A run folder's config and its newest policy, from [`load_run`].
+pub struct LoadedRun {
+    /// The run's config.
+    pub config: TrainConfig,
+    /// The policy.
+    pub policy: GaussianPolicy<f32>,
+    /// The iteration it was written at, when known.
+    pub iteration: Option<usize>,
+    /// Set when `policy.safetensors` is older than the checkpoint (a crash after the last
+    /// checkpoint, before the final files were renamed into place) and the checkpoint's policy
+    /// was taken instead: what to tell the user.
+    pub stale_final: Option<String>,
+}
+
+/// A run folder's config and newest policy: `policy.safetensors` when it is of the checkpoint's
+/// iteration (or there is no checkpoint, as in kept results), else the checkpoint's. The final
+/// files carry the iteration they were written at ([`FINAL_ITERATION_KEY`]), so a final policy
+/// left behind by a crash is never taken for the newer one; one newer than the checkpoint is an
+/// error (the folder was edited by hand).
+pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
     let cfg_path = run.join("config.toml");
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| io_err(&cfg_path, e))?;
     let config = TrainConfig::from_toml(&text, &[])?;
-    let final_policy = run.join("policy.safetensors");
-    let path = if final_policy.exists() { final_policy } else { Trainer::checkpoint_dir(run)?.join("policy.safetensors") };
-    let bytes = std::fs::read(&path).map_err(|e| io_err(&path, e))?;
+    let final_path = run.join("policy.safetensors");
+    let final_bytes = match std::fs::read(&final_path) {
+        Ok(b) => Some(b),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(io_err(&final_path, e)),
+    };
+    let checkpoint = match Trainer::checkpoint_dir(run) {
+        Ok(dir) => Some((Trainer::checkpoint_iteration(run)?, dir)),
+        Err(_) => None,
+    };
+    let (path, bytes, iteration, stale_final) = match (final_bytes, checkpoint) {
+        (Some(b), None) => {
+            let it = final_iteration(&final_path, &b)?;
+            (final_path, b, it, None)
+        }
+        (Some(b), Some((ci, dir))) => match final_iteration(&final_path, &b)? {
+            Some(fi) if fi == ci => (final_path, b, Some(fi), None),
+            Some(fi) if fi > ci => {
+                return Err(io_err(
+                    &final_path,
+                    format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
+                ))
+            }
+            fi => {
+                let p = dir.join("policy.safetensors");
+                let b = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+                let was = fi.map_or("of an unknown iteration".to_string(), |f| format!("of iteration {f}"));
+                let note = format!(
+                    "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files were written): using the checkpoint's policy",
+                    final_path.display()
+                );
+                (p, b, Some(ci), Some(note))
+            }
+        },
+        (None, Some((ci, dir))) => {
+            let p = dir.join("policy.safetensors");
+            let b = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+            (p, b, Some(ci), None)
+        }
+        (None, None) => return Err(io_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
+    };
     let policy = GaussianPolicy::from_safetensors(&bytes)?;
     if policy.net().spec() != &config.policy_spec()? {
         return Err(io_err(&path, "the policy does not match the run's config"));
     }
-    Ok((config, policy))
+    Ok(LoadedRun { config, policy, iteration, stale_final })
+}
+
+/// The metadata key of a run's final `policy.safetensors` and `value.safetensors` that holds
+/// the iteration they were written at.
+pub const FINAL_ITERATION_KEY: &str = "swarm_bench.iteration";
+
+/// The iteration a final file says it was written at (`None` for files of swarm-bench 0.2).
+pub fn final_iteration(path: &Path, bytes: &[u8]) -> Result<Option<usize>, TrainError> {
+    let meta = dme::params::read_metadata(bytes).map_err(|e| io_err(path, e))?;
+    meta.get(FINAL_ITERATION_KEY)
+        .map(|v| v.parse::<usize>().map_err(|_| io_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))))
+        .transpose()
 }
 
 /// Acts with a trained swarm policy's mean action on a world (for rendering).

@@ -25,7 +25,8 @@ pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
 };
 pub use eval::{
-    compare, evaluate, load_run, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, LEARNED_RATIO,
+    compare, evaluate, final_iteration, load_run, with_counts, Comparison, EvalPolicy, EvalReport, LoadedRun, SwarmActor,
+    ASSEMBLED_DISTANCE, FINAL_ITERATION_KEY, LEARNED_RATIO,
 };
 pub use log::{IterationLog, RunLog};
 pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};

@@ -52,11 +52,40 @@ impl RunLock {
         let path = dir.join("run.lock");
         let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| io_err(&path, e))?;
         match f.try_lock() {
-            Ok(()) => Ok(RunLock(f)),
+            Ok(()) => {
+                remove_stale_temporaries(dir).map_err(|e| io_err(dir, e))?;
+                Ok(RunLock(f))
+            }
             Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Locked { path: dir.display().to_string() }),
             Err(std::fs::TryLockError::Error(e)) => Err(io_err(&path, e)),
         }
     }
+}
+
+/// The files of a run folder that only the holder of its lock writes (atomically, through a
+/// temporary `.NAME.XXXXXX` beside them).
+const LOCKED_FILES: [&str; 8] =
+    ["config.toml", "log.csv", "policy.safetensors", "value.safetensors", "eval.json", "metadata.json", "curve.svg", "episode.gif"];
+
+/// Removes what killed atomic writes of [`LOCKED_FILES`] left in `dir`: `.NAME.` and six
+/// letters or digits, the `atomic-write-file` crate's temporary names. Only the lock's holder
+/// calls it, so no write in progress is touched; other files are left alone.
+fn remove_stale_temporaries(dir: &Path) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let temporary = LOCKED_FILES.iter().any(|f| {
+            name.strip_prefix('.')
+                .and_then(|n| n.strip_prefix(f))
+                .and_then(|n| n.strip_prefix('.'))
+                .is_some_and(|suffix| suffix.len() == 6 && suffix.bytes().all(|b| b.is_ascii_alphanumeric()))
+        });
+        if temporary && entry.file_type()?.is_file() {
+            std::fs::remove_file(entry.path())?;
+        }
+    }
+    Ok(())
 }
 
 /// Runs `trainer` to its configured iterations in folder `out`: `config.toml`, `log.csv`
@@ -117,8 +146,15 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         trainer.save_checkpoint(out)?;
     }
     trainer.finish_value_fit()?;
-    for (name, bytes) in [("policy.safetensors", trainer.policy.to_safetensors()?), ("value.safetensors", trainer.value.to_safetensors()?)]
-    {
+    // each final file says which iteration it is of, so that one left behind by a crash after
+    // a later checkpoint is never read as the newer one (load_run)
+    let meta = || std::collections::HashMap::from([(super::FINAL_ITERATION_KEY.to_string(), trainer.iteration.to_string())]);
+    let files = [
+        ("policy.safetensors", trainer.policy.to_safetensors_with_metadata(meta())?),
+        ("value.safetensors", trainer.value.to_safetensors_with_metadata(meta())?),
+    ];
+    crate::store::crash_point("final:before-files");
+    for (name, bytes) in files {
         let p = out.join(name);
         crate::store::write_atomic(&p, &bytes).map_err(|e| io_err(&p, e))?;
     }

@@ -226,20 +226,22 @@ impl ObjectShape {
         (boxes, n)
     }
 
-    /// The rapier collider, centred on the shape's centroid (the body's origin).
-    fn collider(self) -> ColliderBuilder {
+    /// The rapier collider, centred on the shape's centroid (the body's origin); `None` for a
+    /// triangle too thin to have a hull (the scenario check keeps sizes above
+    /// [`MIN_OBJECT_SIZE`](crate::sim::scenario::MIN_OBJECT_SIZE), where every shape has one).
+    fn collider(self) -> Option<ColliderBuilder> {
         match self {
-            ObjectShape::Rect { w, h } => ColliderBuilder::cuboid(w / 2.0, h / 2.0),
-            ObjectShape::Circle { r } => ColliderBuilder::ball(r),
+            ObjectShape::Rect { w, h } => Some(ColliderBuilder::cuboid(w / 2.0, h / 2.0)),
+            ObjectShape::Circle { r } => Some(ColliderBuilder::ball(r)),
             ObjectShape::Triangle { w, h } => {
                 let pts = [Vector::new(-w / 3.0, -h / 3.0), Vector::new(2.0 * w / 3.0, -h / 3.0), Vector::new(-w / 3.0, 2.0 * h / 3.0)];
-                ColliderBuilder::convex_hull(&pts).expect("a non-degenerate triangle")
+                ColliderBuilder::convex_hull(&pts)
             }
             _ => {
                 let (boxes, n) = self.centred_boxes();
                 let parts =
                     boxes[..n].iter().map(|b| (rapier2d::math::Pose::translation(b[0], b[1]), SharedShape::cuboid(b[2], b[3]))).collect();
-                ColliderBuilder::compound(parts)
+                Some(ColliderBuilder::compound(parts))
             }
         }
     }
@@ -304,14 +306,12 @@ pub struct ObjectState {
 
 /// The simulated world: rapier's sets and pipeline, plus plain state for everything else.
 ///
-/// It serialises with serde (rapier's `serde-serialize`): a restored world steps on bit for bit
-/// as the original would have, which is how training checkpoints keep episodes in progress.
-#[derive(serde::Serialize, serde::Deserialize)]
+/// It is never serialised: a checkpoint keeps an episode in progress as the random stream its
+/// layout was drawn from and the actions taken since, and rebuilds the world from them
+/// ([`crate::sim::env::Env::snapshot`]), so no file can hand rapier a damaged set.
 pub struct World {
     config: WorldConfig,
     params: IntegrationParameters,
-    // holds only scratch buffers (rapier does not serialise it): a fresh one steps identically
-    #[serde(skip)]
     pipeline: PhysicsPipeline,
     islands: IslandManager,
     broad_phase: BroadPhaseBvh,
@@ -395,9 +395,13 @@ impl World {
             act.normalized_linear_threshold = 0.005;
             act.angular_threshold = 2f32.to_radians();
             act.time_until_sleep = 0.5;
+            let shape = spec.shape.collider().ok_or_else(|| WorldError::Config {
+                name: "object shape",
+                value: format!("{:?}", spec.shape),
+                reason: "too thin to have a convex hull",
+            })?;
             colliders.insert_with_parent(
-                spec.shape
-                    .collider()
+                shape
                     .density(DENSITY)
                     .friction(OBJECT_FRICTION)
                     .friction_combine_rule(CoefficientCombineRule::GeometricMean)
