@@ -48,6 +48,11 @@ fn fuzz_pooling() {
 }
 
 #[test]
+fn fuzz_derivatives() {
+    campaign("derivatives");
+}
+
+#[test]
 fn fuzz_scenario() {
     campaign("scenario");
 }
@@ -75,6 +80,16 @@ fn fuzz_log() {
 #[test]
 fn fuzz_eval_json() {
     campaign("eval-json");
+}
+
+#[test]
+fn fuzz_env_snapshot() {
+    campaign("env-snapshot");
+}
+
+#[test]
+fn fuzz_experiment_folder() {
+    campaign("experiment-folder");
 }
 
 #[test]

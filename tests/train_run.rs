@@ -163,7 +163,7 @@ refused! {
     init_log_std_infinite: SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
     init_log_std_beyond_f32: SMALL_SWARM, ["network.init_log_std=1e39"] => TrainConfigError::InitLogStd(_), "network.init_log_std = 1e39: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
     mlp_activation_beyond_f32: SMALL_SWARM, ["network.architecture=mlp", "network.mlp_activation=elu(1e308)"] => TrainConfigError::BeyondF32 { .. }, "network.mlp_activation = \"elu(1e308)\": 1e308 is beyond the range of f32, the networks' float type";
-    beta_init_beyond_f32: SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1000000000000000000000000000000000000000)\": 1e39 is beyond the range of f32, the networks' float type";
+    beta_init_beyond_f32: SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1e39)\": 1e39 is beyond the range of f32, the networks' float type";
     swarm_without_scenario: "[env]\nkind = \"swarm\"\n", [""; 0] => TrainConfigError::SwarmWithoutScenario, "env.kind = \"swarm\" needs an [env.scenario] table";
     pendulum_with_scenario: SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
     pendulum_with_sets: "[env]\nkind = \"pendulum\"\n", [""; 0] => TrainConfigError::PendulumWithSets, "env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"";

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 /// Boundary values written over numeric fields of text inputs (TOML, JSON, CSV, safetensors
 /// headers): zero and one, the powers where 32- and 64-bit sizes wrap, `usize::MAX`, values
 /// that overflow f32, NaN, infinities and negatives.
-pub const BOUNDARY_TEXT: [&str; 25] = [
+pub const BOUNDARY_TEXT: [&str; 26] = [
     "0",
     "1",
     "2",
@@ -31,6 +31,7 @@ pub const BOUNDARY_TEXT: [&str; 25] = [
     "1e39",
     "3e38",
     "-1e308",
+    "1e308",
     "1e-320",
     "0.0",
 ];

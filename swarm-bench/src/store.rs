@@ -48,7 +48,8 @@ pub const STALL_AT: &str = "SWARM_BENCH_STALL_AT";
 /// an iteration that never ends would. Without the variables this does nothing. The names:
 /// `before-rename:FILE` (a file written whole beside its final name, for every atomic write),
 /// `mid-append:log.csv` (half a log row written), `checkpoint:written` and
-/// `checkpoint:between-renames` (the checkpoint folder swap), `iteration:start`.
+/// `checkpoint:between-renames` (the checkpoint folder swap), `final:before-files` (after the
+/// last checkpoint, before the final policy and value files), `iteration:start`.
 pub fn crash_point(name: &str) {
     static HITS: std::sync::Mutex<Vec<(String, usize)>> = std::sync::Mutex::new(Vec::new());
     for (var, stall) in [(CRASH_AT, false), (STALL_AT, true)] {

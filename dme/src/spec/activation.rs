@@ -52,9 +52,9 @@ impl fmt::Display for Activation {
         match self {
             Activation::Identity => write!(f, "identity"),
             Activation::Relu => write!(f, "relu"),
-            Activation::LeakyRelu(s) => write!(f, "leaky_relu({s})"),
+            Activation::LeakyRelu(s) => write!(f, "leaky_relu({})", super::shortest(*s)),
             Activation::Tanh => write!(f, "tanh"),
-            Activation::Elu(a) => write!(f, "elu({a})"),
+            Activation::Elu(a) => write!(f, "elu({})", super::shortest(*a)),
         }
     }
 }

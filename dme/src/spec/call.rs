@@ -26,6 +26,23 @@ pub(crate) fn parse_call(what: &'static str, text: &str) -> Result<Call> {
     Ok(Call { name: t[..open].trim().to_ascii_lowercase(), args })
 }
 
+/// A number as specs write it: the shorter of its plain and exponent forms (`0.2`, `10`,
+/// `1e39` rather than forty digits), both of which read back to the same f64.
+///
+/// ```
+/// assert_eq!(dme::spec::shortest(0.2), "0.2");
+/// assert_eq!(dme::spec::shortest(1e39), "1e39");
+/// assert_eq!(dme::spec::shortest(-1e-5), "-1e-5");
+/// ```
+pub fn shortest(v: f64) -> String {
+    let (plain, exp) = (format!("{v}"), format!("{v:e}"));
+    if exp.len() < plain.len() {
+        exp
+    } else {
+        plain
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -92,8 +92,8 @@ impl Init {
 impl fmt::Display for Init {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Init::NormalizedColumns(s) => write!(f, "normc({s})"),
-            Init::Orthogonal(g) => write!(f, "orthogonal({g})"),
+            Init::NormalizedColumns(s) => write!(f, "normc({})", super::shortest(*s)),
+            Init::Orthogonal(g) => write!(f, "orthogonal({})", super::shortest(*g)),
             Init::Xavier => write!(f, "xavier"),
             Init::Zeros => write!(f, "zeros"),
         }
@@ -185,8 +185,8 @@ impl BetaInit {
 impl fmt::Display for BetaInit {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            BetaInit::Constant(c) => write!(f, "constant({c})"),
-            BetaInit::Uniform(a, b) => write!(f, "uniform({a}, {b})"),
+            BetaInit::Constant(c) => write!(f, "constant({})", super::shortest(*c)),
+            BetaInit::Uniform(a, b) => write!(f, "uniform({}, {})", super::shortest(*a), super::shortest(*b)),
         }
     }
 }

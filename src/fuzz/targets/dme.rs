@@ -57,7 +57,7 @@ pub fn probe_input(spec: &SetNetworkSpec) -> Result<NetworkInput<f32>, Verdict> 
 }
 
 /// What a network built or loaded from untrusted input must do: run forward on a small input
-/// with a finite result, and save a file that loads back.
+/// with a finite result, give finite derivatives or an error, and save a file that loads back.
 fn check_network(net: &SetNetwork<f32>) -> Verdict {
     let input = match probe_input(net.spec()) {
         Ok(i) => i,
@@ -68,6 +68,9 @@ fn check_network(net: &SetNetwork<f32>) -> Verdict {
         Ok(_) => return Verdict::Wrong("forward returned non-finite values as Ok".into()),
         Err(e) => return rejected(e),
     }
+    if let Err(v) = check_derivatives(net, &input, 1.0) {
+        return v;
+    }
     let bytes = match net.to_safetensors() {
         Ok(b) => b,
         Err(e) => return rejected(e),
@@ -76,6 +79,33 @@ fn check_network(net: &SetNetwork<f32>) -> Verdict {
         Ok(_) => Verdict::Accepted,
         Err(e) => Verdict::Wrong(format!("the network saved a file that does not load: {e}")),
     }
+}
+
+/// `vjp` (with input gradients) and `jvp` (with an input tangent) at cotangents and tangents of
+/// `scale`: an error, or finite results. `Err` holds the verdict of a broken promise.
+fn check_derivatives(net: &SetNetwork<f32>, input: &NetworkInput<f32>, scale: f32) -> Result<(), Verdict> {
+    fn finite<'a>(mut xs: impl Iterator<Item = &'a f32>) -> bool {
+        xs.all(|v| v.is_finite())
+    }
+    let Ok(tape) = net.forward_tape(input) else { return Ok(()) };
+    let cot = Array2::from_elem((input.batch_size(), net.output_dim()), scale);
+    if let Ok(g) = net.vjp(&tape, cot.view(), true) {
+        let inputs = g.inputs.as_ref().expect("asked for");
+        if !finite(g.params.iter().chain(inputs.sets.iter().flatten()).chain(inputs.flat.iter().flatten())) {
+            return Err(Verdict::Wrong("vjp returned a non-finite gradient as Ok".into()));
+        }
+    }
+    let tangent = vec![scale; net.num_params()];
+    let dx = dme::InputArrays {
+        sets: input.sets().iter().map(|s| Array2::from_elem((s.n_rows(), s.dim()), scale)).collect(),
+        flat: input.flat().map(|f| Array2::from_elem(f.dim(), scale)),
+    };
+    if let Ok(t) = net.jvp(&tape, &tangent, Some(&dx)) {
+        if !finite(t.iter()) {
+            return Err(Verdict::Wrong("jvp returned a non-finite tangent as Ok".into()));
+        }
+    }
+    Ok(())
 }
 
 /// Specs in TOML (JSON after a leading `{`), built into an f32 network.
@@ -99,6 +129,11 @@ impl Target for Spec {
             "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n".into(),
             "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\ninit = \"normc(1e39)\"\n".into(),
             "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\"\n".into(),
+            // repros of the second round: a uniform range of infinite width, elu's alpha beyond
+            // f32 in phi and in the head
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"uniform(-1e308, 1e308)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nactivation = \"elu(1e308)\"\n".into(),
+            "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 2\nactivation = \"elu(1e308)\"\n".into(),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -209,6 +244,9 @@ impl Target for SetBatches {
             Writer::default().u8(4).u8(0).size(4).size(3).size(2).size(0).size(4).size(3).size(1).size(0).size(2).0,
             Writer::default().u8(5).u8(2).size(4).size(2).size(2).size(0).size(4).size(5).0,
             Writer::default().u8(6).u8(3).size(4).size(2).size(2).size(0).size(4).0,
+            // network inputs; repro: a flat input of 0 columns, concatenated and selected
+            Writer::default().u8(7).u8(0).size(2).size(3).size(2).u8(0).size(2).size(3).size(0).0,
+            Writer::default().u8(7).u8(0).size(2).size(0).size(2).u8(0).size(2).size(3).size(0).0,
         ]
     }
 
@@ -217,6 +255,9 @@ impl Target for SetBatches {
         let (how, poolings) = (r.u8(), pooling_list(r.u8()));
         // the caller's own arrays stay small: only what the API is told may be anything
         let small = |n: usize| n.min(64);
+        if how % 8 == 7 {
+            return network_inputs(&mut r);
+        }
         let batch = match how % 7 {
             0 => {
                 let (rows, dim) = (small(r.size()), small(r.size()));
@@ -281,6 +322,38 @@ impl Target for SetBatches {
     }
 }
 
+/// `NetworkInput::new` with a flat part of any (small) shape beside a set input, then `concat`
+/// and `select` of the result: a sample count the parts agree on, or an error.
+fn network_inputs(r: &mut Reader) -> Verdict {
+    let small = |n: usize| n.min(64);
+    let (n, cols, rows) = (small(r.size()), small(r.size()), small(r.size()));
+    let set = match SetBatch::new(Array2::<f32>::from_elem((n, 1), 0.5), (0..=n).collect()) {
+        Ok(b) => b,
+        Err(e) => return rejected(e),
+    };
+    let with_set = r.u8().is_multiple_of(2);
+    let sets = if with_set { vec![("a", set)] } else { vec![] };
+    let input = match NetworkInput::new(sets, Some(Array2::from_elem((rows, cols), 1.0))) {
+        Ok(i) => i,
+        Err(e) => return rejected(e),
+    };
+    let both = match NetworkInput::concat(&[&input, &input]) {
+        Ok(b) => b,
+        Err(e) => return rejected(e),
+    };
+    let picks: Vec<usize> = (0..small(r.size())).map(|_| r.size()).collect();
+    match both.select(&picks) {
+        Ok(s) if s.batch_size() != picks.len() || s.flat().is_some_and(|f| f.nrows() != picks.len()) => Verdict::Wrong(format!(
+            "a selection of {} samples has {} (flat rows {:?})",
+            picks.len(),
+            s.batch_size(),
+            s.flat().map(|f| f.nrows())
+        )),
+        Ok(_) => Verdict::Accepted,
+        Err(e) => rejected(e),
+    }
+}
+
 /// Pooling values: inputs, temperatures, cotangents and tangents of any bit pattern.
 pub struct Pool;
 
@@ -341,6 +414,56 @@ impl Target for Pool {
             Ok(t) if !finite(t.as_slice().expect("standard")) => Verdict::Wrong("jvp: non-finite tangent as Ok".into()),
             Ok(_) => Verdict::Accepted,
             Err(e) => rejected(e),
+        }
+    }
+}
+
+/// Derivatives of a network with parameters, inputs, cotangents and tangents of any bit pattern
+/// and scale: `vjp` and `jvp` give finite results or an error, as `forward` does.
+pub struct Derivatives;
+
+impl Target for Derivatives {
+    fn name(&self) -> &'static str {
+        "derivatives"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let some = |w: Writer, x: f32| (0..24).fold(w, |w, i| w.f32(x * (i as f32 * 0.37).sin()));
+        vec![
+            some(Writer::default().u8(0), 0.5).0,
+            // repros: cotangents and tangents of 3e38, temperatures of 3.4e38
+            some(Writer::default().u8(2), 0.5).0,
+            (0..64).fold(Writer::default().u8(0), |w, _| w.f32(3.4e38)).0,
+        ]
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let mut r = Reader::new(input);
+        let scale = [1.0f32, 1e10, 3e38, 1e-30][r.u8() as usize % 4];
+        let spec: SetNetworkSpec = toml::from_str(SPEC_TOML).expect("valid");
+        let mut net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(3)).expect("valid");
+        let mut params = net.params().to_vec();
+        for p in params.iter_mut() {
+            if r.is_empty() {
+                break;
+            }
+            *p = r.f32();
+        }
+        if let Err(e) = net.set_params(&params) {
+            return rejected(e);
+        }
+        let input = match probe_input(net.spec()) {
+            Ok(i) => i,
+            Err(v) => return v,
+        };
+        match net.forward(&input) {
+            Ok(y) if !y.iter().all(|v| v.is_finite()) => return Verdict::Wrong("forward returned non-finite values as Ok".into()),
+            Ok(_) => {}
+            Err(e) => return rejected(e),
+        }
+        match check_derivatives(&net, &input, scale) {
+            Ok(()) => Verdict::Accepted,
+            Err(v) => v,
         }
     }
 }

@@ -41,6 +41,8 @@ impl Target for ScenarioFile {
             SCENARIO.replace("count = 10", "count = [1, 1000000000]"),
             SCENARIO.replace("count = 4", "count = 150"),
             SCENARIO.replace("substeps = 10", "substeps = 4294967296"),
+            // repro of the second round: a triangle too thin to have a hull
+            SCENARIO.replace("shape = \"square\"\nsize = 0.1", "shape = \"triangle\"\nw = 0.1\nh = 1e-5"),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -90,6 +92,10 @@ impl Target for TrainConfigFile {
             TINY_RUN.replace("objects_pooling = \"softmax\"", "objects_pooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\""),
             TINY_RUN.replace("substeps", "x").replace("episode_length = 6", "episode_length = 6\nsubsteps = 4294967296"),
             TINY_RUN.replace("count = 2\n[[", "count = 9223372036854775807\n[["),
+            // repros of the second round: a free log-std and an activation finite in the file,
+            // not in f32
+            TINY_RUN.replace("[network]", "[network]\nlog_std = \"free\"\ninit_log_std = 1e39"),
+            TINY_RUN.replace("[network]", "[network]\narchitecture = \"mlp\"\nmlp_activation = \"elu(1e308)\""),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -294,7 +300,11 @@ impl Target for PolicyFile {
         let policy = tiny_run().1.iter().find(|(f, _)| f == "policy.safetensors").expect("a policy").1.clone();
         // repro: an action dimension whose double wraps to 4
         let wrapped = crate::fuzz::targets::dme::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
-        vec![policy, wrapped]
+        // repro of the second round: a free log-std of 1e39, +inf in f32
+        let free = TrainConfig::from_toml(TINY_RUN, &["network.log_std=free".into()]).expect("valid");
+        let free = Trainer::new(free).expect("valid").policy().to_safetensors().expect("serialises");
+        let beyond = crate::fuzz::targets::dme::edit_header(&free, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+        vec![policy, wrapped, free, beyond]
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
@@ -314,7 +324,12 @@ impl Target for PolicyFile {
         if d.mean.ncols() != p.act_dim() || d.mean.iter().chain(d.log_std.iter()).any(|v| !v.is_finite()) {
             return Verdict::Wrong(format!("a policy of {} actions gives {} means or non-finite values", p.act_dim(), d.mean.ncols()));
         }
-        Verdict::Accepted
+        // what was read is written again, and reads back
+        match p.to_safetensors().map(|b| GaussianPolicy::<f32>::from_safetensors(&b)) {
+            Ok(Ok(_)) => Verdict::Accepted,
+            Ok(Err(e)) => Verdict::Wrong(format!("the policy saved a file that does not load: {e}")),
+            Err(e) => Verdict::Wrong(format!("a loaded policy cannot be saved: {e}")),
+        }
     }
 }
 
@@ -378,6 +393,148 @@ impl Target for EvalJson {
                 Verdict::Accepted
             }
             Err(e) => rejected(e),
+        }
+    }
+}
+
+/// Env snapshots changed and then sealed with a matching checksum (a crafted or hand-edited
+/// checkpoint's env state): restored into an env of the reference scenario and stepped three
+/// times, or refused; never a panic, an abort or a hang inside the physics engine.
+pub struct EnvSnapshot;
+
+impl Target for EnvSnapshot {
+    fn name(&self) -> &'static str {
+        "env-snapshot"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let s = Scenario::from_toml(SCENARIO).expect("valid");
+        let mut env = Env::new(&s, 7).expect("valid");
+        let mut bodies = vec![env.snapshot().expect("snapshots")[4..].to_vec()];
+        for k in 0..9 {
+            env.step(&[[0.8, (k as f32).sin()]; 10]).expect("steps");
+        }
+        bodies.push(env.snapshot().expect("snapshots")[4..].to_vec());
+        bodies
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let s = Scenario::from_toml(SCENARIO).expect("valid");
+        let mut env = Env::new(&s, 1).expect("valid");
+        let sealed = [&crc32fast::hash(input).to_le_bytes()[..], input].concat();
+        if let Err(e) = env.restore(&sealed) {
+            return rejected(e);
+        }
+        if env.time() > s.episode_length {
+            return Verdict::Wrong(format!("restored {} steps into an episode of {}", env.time(), s.episode_length));
+        }
+        let n = env.world().agents().len();
+        for _ in 0..3 {
+            if let Err(e) = env.step(&vec![[1.0, -1.0]; n]) {
+                return Verdict::Wrong(format!("a restored env cannot step: {e}"));
+            }
+        }
+        let half = swarm_bench::sim::world::ARENA_HALF;
+        if env.world().agents().iter().any(|a| !(a.pose.x.abs() <= half && a.pose.y.abs() <= half)) {
+            return Verdict::Wrong("a restored env has agents outside the arena".into());
+        }
+        Verdict::Accepted
+    }
+}
+
+/// A tiny finished experiment (one run), made once per process: its folder, experiment file and
+/// the bytes of the run's `eval.json` and `metadata.json`.
+fn tiny_experiment() -> &'static (PathBuf, Vec<Vec<u8>>) {
+    static EXP: OnceLock<(PathBuf, Vec<Vec<u8>>)> = OnceLock::new();
+    EXP.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("dme-fuzz-experiment-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let e = write_experiment(&dir, 3, 9);
+        let options =
+            swarm_bench::experiment::ExperimentOptions { shard: swarm_bench::experiment::Shard::ALL, jobs: 1, stop: None, verbose: false };
+        swarm_bench::experiment::run_experiment(&e, options).expect("the tiny experiment runs");
+        let files = EXPERIMENT_FILES.iter().map(|f| std::fs::read(e.runs[0].dir.join(f)).expect("written")).collect();
+        (dir, files)
+    })
+}
+
+/// The run files of an experiment a mutant may replace.
+const EXPERIMENT_FILES: [&str; 2] = ["eval.json", "metadata.json"];
+
+/// The tiny experiment's files in `dir` (its base config, its file), evaluated on `episodes`
+/// episodes of `seed`.
+fn write_experiment(dir: &Path, episodes: usize, seed: u64) -> swarm_bench::experiment::Experiment {
+    std::fs::create_dir_all(dir).expect("creates");
+    std::fs::write(dir.join("base.toml"), TINY_RUN).expect("writes");
+    let text = format!(
+        "name = \"fuzz\"\nbase = \"{}\"\nout = \"{}\"\nseeds = [1]\n\n[eval]\nepisodes = {episodes}\nseed = {seed}\n\n[[policies]]\nname = \"mean/max\"\n",
+        dir.join("base.toml").display(),
+        dir.join("runs").display()
+    );
+    let file = dir.join("experiment.toml");
+    std::fs::write(&file, text).expect("writes");
+    swarm_bench::experiment::Experiment::load(&file).expect("valid")
+}
+
+/// An experiment's run folder with `eval.json` or `metadata.json` replaced, read by `status` and
+/// `report` under the experiment's `[eval]` settings or other ones (the second byte): a run is
+/// counted done only with an evaluation of the settings and the iteration the experiment asks
+/// for; a run the runner then finishes ends evaluated as asked.
+pub struct ExperimentFolder;
+
+impl Target for ExperimentFolder {
+    fn name(&self) -> &'static str {
+        "experiment-folder"
+    }
+
+    fn corpus(&self) -> Vec<Vec<u8>> {
+        let files = &tiny_experiment().1;
+        let mut corpus: Vec<Vec<u8>> = (0..files.len()).map(|i| [&[i as u8, 0][..], &files[i]].concat()).collect();
+        // repros: an evaluation of other settings, and of another iteration, counted as done
+        corpus.push([&[0u8, 1][..], &files[0]].concat());
+        let other = String::from_utf8_lossy(&files[0]).replace("\"iteration\": 2", "\"iteration\": 1");
+        corpus.push([&[0u8, 0][..], other.as_bytes()].concat());
+        corpus
+    }
+
+    fn run(&self, input: &[u8]) -> Verdict {
+        let [which, settings, content @ ..] = input else { return rejected("too short") };
+        let (src, _) = tiny_experiment();
+        let dir = src.with_file_name(format!("{}-copy", src.file_name().expect("named").to_string_lossy()));
+        let _ = std::fs::remove_dir_all(&dir);
+        copy_dir(src, &dir).expect("copies");
+        let (episodes, seed) = [(3, 9), (4, 9), (3, 10)][*settings as usize % 3];
+        let e = write_experiment(&dir, episodes, seed);
+        let run = &e.runs[0];
+        std::fs::write(run.dir.join(EXPERIMENT_FILES[*which as usize % EXPERIMENT_FILES.len()]), content).expect("writes");
+        let current = |c: &Comparison| c.episodes == episodes && c.seed == seed && c.iteration.is_none_or(|i| i == run.config.iterations);
+        let state = match swarm_bench::experiment::inspect(&e, run) {
+            Ok(s) => s,
+            Err(err) => return rejected(err),
+        };
+        if let swarm_bench::experiment::RunState::Done(c) = &state {
+            if !current(c) {
+                return Verdict::Wrong(format!(
+                    "an evaluation of {} episodes, seed {}, iteration {:?} counted as done",
+                    c.episodes, c.seed, c.iteration
+                ));
+            }
+        }
+        if let Err(err) = swarm_bench::experiment::status(&e).and_then(|_| swarm_bench::experiment::report(&e)) {
+            return Verdict::Wrong(format!("status or report failed on a folder inspect read: {err}"));
+        }
+        if matches!(state, swarm_bench::experiment::RunState::Done(_)) {
+            return Verdict::Accepted;
+        }
+        let options =
+            swarm_bench::experiment::ExperimentOptions { shard: swarm_bench::experiment::Shard::ALL, jobs: 1, stop: None, verbose: false };
+        if let Err(err) = swarm_bench::experiment::run_experiment(&e, options) {
+            return rejected(err);
+        }
+        match swarm_bench::experiment::inspect(&e, run) {
+            Ok(swarm_bench::experiment::RunState::Done(c)) if current(&c) => Verdict::Accepted,
+            Ok(s) => Verdict::Wrong(format!("after the runner the run is {s:?}")),
+            Err(err) => Verdict::Wrong(format!("after the runner: {err}")),
         }
     }
 }

@@ -210,7 +210,7 @@ pub enum TrainConfigError {
     MaxFailures,
     /// `network.init_log_std` must be finite and at most [`crate::rl::policy::MAX_LOG_STD`] in
     /// magnitude.
-    #[error("network.init_log_std = {0}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)")]
+    #[error("network.init_log_std = {}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", dme::spec::shortest(*.0))]
     InitLogStd(f64),
     /// A number of the network config that is finite in the file but not in f32, the networks'
     /// float type (`network.mlp_activation = "elu(1e308)"`).
