@@ -58,6 +58,19 @@ fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
     edit_log(&dir, |_| format!("{}\n{}\n{}\n", lines[0], lines[1].replacen("1,8,", "1,8.5,", 1), lines[2]));
     let e = RunLog::read(&dir.join("log.csv")).unwrap().parsed::<u64>("env_steps").unwrap_err().to_string();
     assert!(e.contains("line 2") && e.contains("env_steps"), "{e}");
+    // an episode statistic that is not finite is damage, not history to carry over on resume
+    // (a campaign seed found an `inf` return resumed and logged again)
+    let fields: Vec<&str> = lines[1].split(',').collect();
+    let inf_return = [&fields[..2], &["inf"], &fields[3..]].concat().join(",");
+    edit_log(&dir, |_| format!("{}\n{inf_return}\n{}\n", lines[0], lines[2]));
+    let e = resume_to_4(&dir).unwrap_err();
+    assert!(e.contains("line 2: column return_mean is \"inf\", not a finite number"), "{e}");
+    // nor under a renamed column (the second campaign seed's find): the resumed run would write
+    // it under its own header
+    let renamed = lines[0].replacen("return_mean", "rEturn_mean", 1);
+    edit_log(&dir, |_| format!("{renamed}\n{inf_return}\n{}\n", lines[2]));
+    let e = resume_to_4(&dir).unwrap_err();
+    assert!(e.contains("line 1: column 3 is \"rEturn_mean\" where this run writes \"return_mean\""), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -198,6 +198,16 @@ fn run_corpus() -> Vec<Vec<u8>> {
         [&[i as u8][..], &edited].concat()
     };
     corpus.extend([huge(1), huge(5), vec![3]]);
+    // repro of the second round's campaign: a log row whose return is inf, carried over on resume
+    let log = String::from_utf8_lossy(&files[3].1).into_owned();
+    let mut lines: Vec<String> = log.lines().map(String::from).collect();
+    let mut first: Vec<&str> = lines[1].split(',').collect();
+    first[2] = "inf";
+    lines[1] = first.join(",");
+    corpus.push([&[3u8][..], (lines.join("\n") + "\n").as_bytes()].concat());
+    // and the same under a renamed column
+    lines[0] = lines[0].replacen("return_mean", "rEturn_mean", 1);
+    corpus.push([&[3u8][..], (lines.join("\n") + "\n").as_bytes()].concat());
     let config = String::from_utf8_lossy(&files[4].1).replacen("count = 2", "count = 9223372036854775807", 1);
     corpus.push([&[4u8][..], config.as_bytes()].concat());
     corpus

@@ -58,6 +58,21 @@ pub struct IterationLog {
     pub samples: usize,
 }
 
+/// The columns that hold only finite numbers (or nothing).
+const FINITE_COLUMNS: [&str; 11] = [
+    "env_steps",
+    "return_mean",
+    "return_std",
+    "return_min",
+    "return_max",
+    "episodes",
+    "episode_length",
+    "final_pair_distance",
+    "line_search_steps",
+    "wall_time",
+    "samples",
+];
+
 /// One CSV row's fixed columns, named by their fields: serde and the csv crate write both the
 /// header and the values from this one struct, so they cannot drift apart. The temperature
 /// columns of softmax embeddings (which depend on the network) follow it.
@@ -167,7 +182,7 @@ pub(super) fn mean_std_min_max(x: &[f64]) -> (Option<f64>, Option<f64>, Option<f
 /// by the header, those rows and `row`.
 pub(super) fn write_log(
     path: &Path,
-    rewrite: Option<Vec<csv::StringRecord>>,
+    rewrite: Option<RunLog>,
     header: &csv::StringRecord,
     row: &csv::StringRecord,
 ) -> Result<(), TrainError> {
@@ -179,8 +194,18 @@ pub(super) fn write_log(
         w.into_inner().map_err(|e| io_err(path, e))
     };
     match rewrite {
-        Some(rows) => {
-            let all: Vec<&csv::StringRecord> = std::iter::once(header).chain(&rows).chain(std::iter::once(row)).collect();
+        Some(log) => {
+            // rows carried over are only this run's if their columns are: a renamed column would
+            // move its values under the new name unchecked
+            if !log.rows.is_empty() && &log.header != header {
+                let (old, new) = (log.header.iter().collect::<Vec<_>>(), header.iter().collect::<Vec<_>>());
+                let why = match old.iter().zip(&new).position(|(a, b)| a != b) {
+                    Some(c) => format!("column {} is {:?} where this run writes {:?}", c + 1, old[c], new[c]),
+                    None => format!("{} columns where this run writes {}", old.len(), new.len()),
+                };
+                return Err(io_err(path, format!("line 1: {why}: the log is damaged")));
+            }
+            let all: Vec<&csv::StringRecord> = std::iter::once(header).chain(&log.rows).chain(std::iter::once(row)).collect();
             let bytes = records(&all)?;
             crate::store::write_atomic(path, &bytes).map_err(|e| io_err(path, e))
         }
@@ -220,6 +245,11 @@ impl RunLog {
         Self::read_rows(path, usize::MAX)
     }
 
+    /// A log of no rows (what a run that starts carries over).
+    pub(super) fn empty(path: &Path) -> RunLog {
+        RunLog { path: path.to_path_buf(), header: csv::StringRecord::new(), rows: Vec::new() }
+    }
+
     /// Reads and checks the rows up to `iteration`, which must all be there; later rows are left
     /// out unread (a resumed run rewrites what followed its checkpoint).
     pub fn read_until(path: &Path, iteration: usize) -> Result<RunLog, TrainError> {
@@ -256,6 +286,12 @@ impl RunLog {
             // every column but the rejection reason holds a number or nothing
             if let Some(c) = (1..rec.len()).find(|&c| &header[c] != "rejected" && !rec[c].is_empty() && rec[c].parse::<f64>().is_err()) {
                 return Err(damaged(format!("column {} is {:?}, not a number", &header[c], &rec[c])));
+            }
+            // statistics of finished episodes and counts are finite whenever they are written
+            // (a step's kl or a value loss may not be: rejected steps and the first row log NaN)
+            let finite = |c: usize| rec[c].is_empty() || rec[c].parse::<f64>().is_ok_and(f64::is_finite);
+            if let Some(c) = (1..rec.len()).find(|&c| FINITE_COLUMNS.contains(&&header[c]) && !finite(c)) {
+                return Err(damaged(format!("column {} is {:?}, not a finite number", &header[c], &rec[c])));
             }
             match rec[0].parse::<usize>() {
                 Ok(i) if i == expected => rows.push(rec),
@@ -301,10 +337,5 @@ impl RunLog {
                 }),
             })
             .collect()
-    }
-
-    /// Hands the rows over (to rewrite them).
-    pub(super) fn into_rows(self) -> Vec<csv::StringRecord> {
-        self.rows
     }
 }

@@ -97,7 +97,8 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
     crate::store::write_atomic(&cfg_path, trainer.config.to_toml().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
     let log_path = out.join("log.csv");
     // rows a crashed run wrote after its last checkpoint are dropped
-    let mut rewrite = Some(if trainer.iteration == 0 { vec![] } else { RunLog::read_until(&log_path, trainer.iteration)?.into_rows() });
+    let mut rewrite =
+        Some(if trainer.iteration == 0 { RunLog::empty(&log_path) } else { RunLog::read_until(&log_path, trainer.iteration)? });
     let total = trainer.config.iterations;
     let bar = progress_bar(options.progress, total, trainer.iteration);
     let mut last = None;
