@@ -56,7 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         iterations: None,
         set: vec![],
         eval: Default::default(),
-        policies: vec![PolicyParams { name: "mean/max".into(), set: None }],
+        policies: vec![PolicyParams { name: "mean/max".into(), set: None, seeds: None }],
     };
     let experiment = params.check()?;
     let t = std::time::Instant::now();

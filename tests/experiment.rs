@@ -169,6 +169,15 @@ fn bad_experiment_files_name_the_key() {
     assert!(e.contains("policies"), "{e}");
     let e = parse("", "[[policies]]\nname = \"mean/max\"\n[[policies]]\nname = \"mean-max\"\nset = []\n");
     assert!(e.contains("appears twice"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"mean/max\"\nseeds = [4, 5, 4]\n");
+    assert!(e.contains("policies[0].seeds: seed 4 appears twice"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"mean/max\"\nseeds = []\n");
+    assert!(e.contains("policies[0].seeds: at least one seed"), "{e}");
+    // a policy's own seeds replace the experiment's for its runs only
+    let text = format!("name = \"x\"\nbase = \"{base}\"\nseeds = [1]\n[[policies]]\nname = \"mean/max\"\nseeds = [7, 8]\n[[policies]]\nname = \"max/max\"\n");
+    let runs: Vec<(String, u64)> =
+        ExperimentParams::from_toml(&text).unwrap().check().unwrap().runs.into_iter().map(|r| (r.policy, r.seed)).collect();
+    assert_eq!(runs, [("mean/max".into(), 7), ("mean/max".into(), 8), ("max/max".into(), 1)]);
     for (shard, why) in [("2/2", "0-based"), ("0/0", "at least 1"), ("1", "I/N"), ("a/2", "not a number")] {
         let e = Shard::parse(shard).expect_err("refused").to_string();
         assert!(e.contains(why), "{shard}: {e}");

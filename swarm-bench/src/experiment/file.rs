@@ -77,6 +77,10 @@ pub struct PolicyParams {
     /// Overrides of this policy's runs. When omitted the name must be a known policy.
     #[serde(default)]
     pub set: Option<Vec<String>>,
+    /// This policy's training seeds, instead of the experiment's (more seeds for a decisive
+    /// comparison, say). Default: the experiment's `seeds`.
+    #[serde(default)]
+    pub seeds: Option<Vec<u64>>,
 }
 
 /// Policies an experiment names without overrides: `agents/objects` poolings of a DME policy
@@ -175,11 +179,20 @@ impl ExperimentParams {
         if !name_ok(&self.name) || self.name.contains('/') {
             return Err(bad("name", format!("{:?}: use letters, digits, '-', '_' and '.'", self.name)));
         }
-        if self.seeds.is_empty() {
-            return Err(bad("seeds", "at least one seed".into()));
-        }
-        if let Some(s) = self.seeds.iter().enumerate().find_map(|(k, s)| self.seeds[..k].contains(s).then_some(s)) {
-            return Err(bad("seeds", format!("seed {s} appears twice")));
+        let check_seeds = |key: &str, seeds: &[u64]| {
+            if seeds.is_empty() {
+                return Err(bad(key, "at least one seed".into()));
+            }
+            match seeds.iter().enumerate().find_map(|(k, s)| seeds[..k].contains(s).then_some(s)) {
+                Some(s) => Err(bad(key, format!("seed {s} appears twice"))),
+                None => Ok(()),
+            }
+        };
+        check_seeds("seeds", &self.seeds)?;
+        for (k, p) in self.policies.iter().enumerate() {
+            if let Some(seeds) = &p.seeds {
+                check_seeds(&format!("policies[{k}].seeds"), seeds)?;
+            }
         }
         if self.policies.is_empty() {
             return Err(bad("policies", "at least one [[policies]] entry".into()));
@@ -210,7 +223,7 @@ impl ExperimentParams {
                     return Err(ExperimentError::UnknownPolicy { name: p.name.clone(), known: KNOWN_POLICIES });
                 }
             };
-            for &seed in &self.seeds {
+            for &seed in p.seeds.as_deref().unwrap_or(&self.seeds) {
                 let mut overrides = self.set.clone();
                 overrides.extend(policy_set.iter().cloned());
                 overrides.push(format!("seed={seed}"));
