@@ -228,16 +228,17 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     s
 }
 
-/// Mean and standard deviation over seeds of one log column, per iteration: `(iteration,
-/// env_steps, mean, std, seeds)` at every iteration that some run logged a value for.
-pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>) -> Vec<(usize, u64, f64, f64, usize)> {
+/// One log column over seeds, per iteration ([`crate::viz::plot::BandPoint::of`]: mean ± 2 std
+/// from 5 seeds, the range over seeds below that, cut at `floor`), at every iteration that some
+/// run logged a value for.
+#[cfg(feature = "viz")]
+pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>, floor: f64) -> Vec<crate::viz::plot::BandPoint> {
     let last = curves.iter().filter_map(|c| c.rows.last().map(|r| r.iteration)).max().unwrap_or(0);
     (1..=last)
         .filter_map(|it| {
             let at: Vec<&LogRow> = curves.iter().filter_map(|c| c.rows.iter().find(|r| r.iteration == it)).collect();
             let values: Vec<f64> = at.iter().filter_map(|r| column(r)).collect();
-            let (m, sd) = mean_std(&values)?;
-            Some((it, at[0].env_steps, m, sd, values.len()))
+            crate::viz::plot::BandPoint::of(it, at.first()?.env_steps, &values, floor)
         })
         .collect()
 }
@@ -272,11 +273,12 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
     let random = mean_std(&gathered.iter().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
     let mut written = Vec::new();
     type Column = fn(&LogRow) -> Option<f64>;
-    let columns: [(&str, &str, Column, Option<f64>); 2] = [
-        ("return", "mean episode return", |r| r.return_mean, None),
-        ("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random),
+    // (file, axis, column, baseline, the quantity's lower bound)
+    let columns: [(&str, &str, Column, Option<f64>, f64); 2] = [
+        ("return", "mean episode return", |r| r.return_mean, None, f64::NEG_INFINITY),
+        ("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random, 0.0),
     ];
-    for (file, y_desc, column, baseline) in columns {
+    for (file, y_desc, column, baseline, floor) in columns {
         let bands: Vec<Band> = experiment
             .params
             .policies
@@ -284,7 +286,7 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
             .map(|p| {
                 let mine: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == p.name).map(|(_, c)| c).collect();
                 let seeds = mine.iter().filter(|c| !c.rows.is_empty()).count();
-                Band { label: format!("{} ({seeds} seeds)", p.name), points: band(&mine, column) }
+                Band { label: format!("{} ({seeds} seeds)", p.name), points: band(&mine, column, floor) }
             })
             .filter(|b| !b.points.is_empty())
             .collect();
@@ -293,7 +295,7 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
         }
         for (x, x_desc) in [("iterations", "iteration"), ("env-steps", "env steps")] {
             let out = experiment.out.join(format!("{file}-vs-{x}.svg"));
-            let title = format!("{}: {y_desc}, mean ± 2 std over seeds", experiment.params.name);
+            let title = format!("{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)", experiment.params.name);
             let by_steps = x == "env-steps";
             let baseline = baseline.map(|b| (b, "random policy (eval)"));
             plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::io(&out, e))?;

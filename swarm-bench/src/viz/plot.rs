@@ -77,15 +77,70 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
     write_svg(out, &svg)
 }
 
-/// One policy's curve over seeds: `(iteration, env_steps, mean, std, seeds)` per iteration.
-pub struct Band {
-    /// Legend.
-    pub label: String,
-    /// The points.
-    pub points: Vec<(usize, u64, f64, f64, usize)>,
+/// One iteration of a [`Band`]: the mean over seeds and the spread drawn around it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BandPoint {
+    /// The iteration.
+    pub iteration: usize,
+    /// Env steps at its end.
+    pub env_steps: u64,
+    /// Mean over seeds.
+    pub mean: f64,
+    /// Lower edge of the shaded area.
+    pub low: f64,
+    /// Upper edge.
+    pub high: f64,
+    /// Seeds with a value here.
+    pub seeds: usize,
 }
 
-/// Draws each band's mean as a line and mean ± 2 std as a shaded area, against iterations or
+impl BandPoint {
+    /// The point of `values` (one per seed): mean ± 2 standard deviations with at least
+    /// [`MIN_SEEDS_FOR_STD`] seeds, else the range over seeds (a standard deviation of two or
+    /// three values says little); both cut to `[floor, inf)`, the quantity's range (a distance is
+    /// never below 0). `None` without values.
+    pub fn of(iteration: usize, env_steps: u64, values: &[f64], floor: f64) -> Option<BandPoint> {
+        let n = values.len();
+        if n == 0 {
+            return None;
+        }
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let (low, high) = if n >= MIN_SEEDS_FOR_STD {
+            let sd = (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt();
+            (mean - 2.0 * sd, mean + 2.0 * sd)
+        } else {
+            values.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)))
+        };
+        Some(BandPoint { iteration, env_steps, mean, low: low.max(floor), high: high.max(floor), seeds: n })
+    }
+}
+
+/// With fewer seeds than this a band shows the range over seeds, not mean ± 2 std.
+pub const MIN_SEEDS_FOR_STD: usize = 5;
+
+/// One policy's curve over seeds.
+pub struct Band {
+    /// Legend (with the seed count).
+    pub label: String,
+    /// The points, by iteration.
+    pub points: Vec<BandPoint>,
+}
+
+/// An axis tick as people read counts: `100k`, `1.6M`, `950`.
+pub fn count_tick(v: f64) -> String {
+    let short = |x: f64, unit: &str| {
+        let t = format!("{x:.1}");
+        format!("{}{unit}", t.strip_suffix(".0").unwrap_or(&t))
+    };
+    match v.abs() {
+        a if a >= 1e9 => short(v / 1e9, "G"),
+        a if a >= 1e6 => short(v / 1e6, "M"),
+        a if a >= 1e3 => short(v / 1e3, "k"),
+        _ => format!("{v:.0}"),
+    }
+}
+
+/// Draws each band's mean as a line and its spread as a shaded area, against iterations or
 /// (`by_env_steps`) env steps, into an SVG at `out`.
 pub fn plot_bands(
     bands: &[Band],
@@ -96,12 +151,12 @@ pub fn plot_bands(
     title: &str,
     out: &Path,
 ) -> Result<(), PlotError> {
-    let x_of = |p: &(usize, u64, f64, f64, usize)| if by_env_steps { p.1 as f64 } else { p.0 as f64 };
+    let x_of = |p: &BandPoint| if by_env_steps { p.env_steps as f64 } else { p.iteration as f64 };
     let (mut x1, mut y0, mut y1) = (1.0f64, f64::MAX, f64::MIN);
     for p in bands.iter().flat_map(|b| &b.points) {
         x1 = x1.max(x_of(p));
-        y0 = y0.min(p.2 - 2.0 * p.3);
-        y1 = y1.max(p.2 + 2.0 * p.3);
+        y0 = y0.min(p.low);
+        y1 = y1.max(p.high);
     }
     if let Some((b, _)) = baseline {
         y0 = y0.min(b);
@@ -122,14 +177,15 @@ pub fn plot_bands(
         .y_label_area_size(56)
         .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
         .map_err(|e| draw(&e))?;
-    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw().map_err(|e| draw(&e))?;
+    let tick = |v: &f64| count_tick(*v);
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).x_label_formatter(&tick).draw().map_err(|e| draw(&e))?;
     for (k, b) in bands.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
-        let upper = b.points.iter().map(|p| (x_of(p), p.2 + 2.0 * p.3));
-        let lower = b.points.iter().rev().map(|p| (x_of(p), p.2 - 2.0 * p.3));
+        let upper = b.points.iter().map(|p| (x_of(p), p.high));
+        let lower = b.points.iter().rev().map(|p| (x_of(p), p.low));
         chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.15)))).map_err(|e| draw(&e))?;
         chart
-            .draw_series(LineSeries::new(b.points.iter().map(|p| (x_of(p), p.2)), color.stroke_width(2)))
+            .draw_series(LineSeries::new(b.points.iter().map(|p| (x_of(p), p.mean)), color.stroke_width(2)))
             .map_err(|e| draw(&e))?
             .label(b.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
