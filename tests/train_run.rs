@@ -450,3 +450,24 @@ fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
     let e = GaussianPolicy::<f32>::from_safetensors(&edited).expect_err("refused").to_string();
     assert!(e.contains("log_std[1] = 1e39"), "{e}");
 }
+
+/// A push run learns by its return: more than 3 standard errors of the difference above the
+/// random policy on the same episodes; it is never said to assemble.
+#[test]
+fn push_runs_are_judged_by_their_return() {
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["env.scenario.task=push".into()]).unwrap();
+    let t = Trainer::new(config.clone()).unwrap();
+    let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
+    assert_eq!(c.task, Some(swarm_bench::sim::task::Task::Push));
+    assert_eq!(c.assembled, None);
+    let se = c.return_standard_error();
+    assert!(se > 0.0, "the episodes differ");
+    assert_eq!(c.learned, Some(c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * se));
+    assert!(c.summary().contains("standard errors"), "{}", c.summary());
+    // by hand: the two sample variances over n, added
+    let var = |r: &[f64]| {
+        let m = r.iter().sum::<f64>() / r.len() as f64;
+        r.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r.len() - 1) as f64 / r.len() as f64
+    };
+    assert!((se - (var(&c.trained.returns) + var(&c.random.returns)).sqrt()).abs() < 1e-12);
+}

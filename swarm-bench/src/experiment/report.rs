@@ -172,13 +172,22 @@ fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
 /// (mean ± standard deviation over seeds, and the range), the random policy's distance and the
 /// median take-off; a warning when runs used different instruction sets.
 pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
+    let push = experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push));
+    let criterion = if push {
+        format!(
+            "A push run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference",
+            crate::train::LEARNED_STANDARD_ERRORS
+        )
+    } else {
+        format!(
+            "A run *learns* when its final mean pair distance is at most {} x the random policy's; it *assembles* at most {} m",
+            crate::train::LEARNED_RATIO,
+            crate::train::ASSEMBLED_DISTANCE
+        )
+    };
     let mut s = format!(
-        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). A run *learns* when its final mean pair distance is at most {} x the random policy's; it *assembles* at most {} m.\n\n",
-        experiment.params.name,
-        experiment.params.eval.episodes,
-        experiment.params.eval.seed,
-        crate::train::LEARNED_RATIO,
-        crate::train::ASSEMBLED_DISTANCE
+        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {criterion}.\n\n",
+        experiment.params.name, experiment.params.eval.episodes, experiment.params.eval.seed,
     );
     s += "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n";
     let fmt = |v: Option<(f64, f64)>, p: usize| v.map_or("-".into(), |(m, sd)| format!("{m:.p$} ± {sd:.p$}"));

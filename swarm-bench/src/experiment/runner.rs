@@ -160,10 +160,14 @@ fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<
             c.episodes, c.seed, want.episodes, want.seed
         ));
     }
+    let push = spec.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push);
     match c.iteration {
         Some(it) if it != spec.config.iterations => {
             Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations))
         }
+        // push runs are judged by their return: an evaluation that does not say its task was
+        // judged by the distance
+        _ if push && c.task.is_none() => Some("a push run evaluated by the pair-distance criterion".into()),
         _ => None,
     }
 }

@@ -19,6 +19,11 @@ use std::path::Path;
 /// policy's on the same episodes.
 pub const LEARNED_RATIO: f64 = 0.7;
 
+/// A push run *learns* when its mean eval return exceeds the random policy's on the same
+/// episodes by more than this many standard errors of the difference of the two means
+/// (`sqrt(se_trained² + se_random²)`, each from the episodes' sample standard deviation).
+pub const LEARNED_STANDARD_ERRORS: f64 = 3.0;
+
 /// A run *assembles* when its final mean pair distance is at most this (m): about what four
 /// 0.1 m squares touching in a cluster give (a 2 x 2 block: 0.11).
 pub const ASSEMBLED_DISTANCE: f64 = 0.16;
@@ -153,6 +158,12 @@ pub struct Comparison {
     pub learned: Option<bool>,
     /// Trained final pair distance `<= ASSEMBLED_DISTANCE`.
     pub assembled: Option<bool>,
+    /// The task evaluated: it says which criterion `learned` is (absent in files of
+    /// swarm-bench 0.2: the distance criterion). Push runs learn by their return
+    /// ([`LEARNED_STANDARD_ERRORS`]) and are never said to assemble; the others by the final
+    /// pair distance ([`LEARNED_RATIO`]).
+    #[serde(default)]
+    pub task: Option<crate::sim::task::Task>,
     /// Episodes of each.
     pub episodes: usize,
     /// Seed of the episodes.
@@ -164,12 +175,30 @@ pub struct Comparison {
 }
 
 impl Comparison {
+    /// The standard error of the difference of the two mean returns.
+    pub fn return_standard_error(&self) -> f64 {
+        let se2 = |r: &EvalReport| {
+            let n = r.returns.len() as f64;
+            let m = r.returns.iter().sum::<f64>() / n;
+            r.returns.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / ((n - 1.0).max(1.0) * n)
+        };
+        (se2(&self.trained) + se2(&self.random)).sqrt()
+    }
+
     /// One line for people: both returns and their difference, both distances and their ratio.
     pub fn summary(&self) -> String {
         let mut s = format!(
             "mean return {:.3} (random policy {:.3}, difference {:+.3})",
             self.trained.mean_return, self.random.mean_return, self.return_difference
         );
+        if self.task == Some(crate::sim::task::Task::Push) {
+            let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
+            s += &format!(
+                " = {:.1} standard errors: {verdict}",
+                self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE)
+            );
+            return s;
+        }
         if let (Some(t), Some(r), Some(q)) =
             (self.trained.mean_final_pair_distance, self.random.mean_final_pair_distance, self.distance_ratio)
         {
@@ -204,7 +233,8 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         (Some(t), Some(r)) if r > 0.0 => Some(t / r),
         _ => None,
     };
-    Ok(Comparison {
+    let task = config.env.scenario.as_ref().map(|s| s.task);
+    let mut c = Comparison {
         return_difference: trained.mean_return - random.mean_return,
         learned: distance_ratio.map(|q| q <= LEARNED_RATIO),
         assembled: trained.mean_final_pair_distance.map(|d| d <= ASSEMBLED_DISTANCE),
@@ -214,7 +244,13 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         episodes,
         seed,
         iteration: None,
-    })
+        task,
+    };
+    if task == Some(crate::sim::task::Task::Push) {
+        c.learned = Some(c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
+        c.assembled = None;
+    }
+    Ok(c)
 }
 
 /// A run folder's config and its newest policy, from [`load_run`].
