@@ -129,18 +129,10 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
 /// says its iteration). Trained when the final files are of the checkpoint's iteration, the
 /// last one; or, with no checkpoint (kept results), when they are of the last iteration.
 fn training_state(spec: &RunSpec) -> Result<RunState, ExperimentError> {
-    let dir = &spec.dir;
     let last = spec.config.iterations;
-    let checkpoint = match Trainer::checkpoint_dir(dir) {
-        Ok(_) => Some(Trainer::checkpoint_iteration(dir)?),
-        Err(_) => None,
-    };
-    let final_path = dir.join("policy.safetensors");
-    let final_file = match std::fs::read(&final_path) {
-        Ok(bytes) => Some(crate::train::final_iteration(&final_path, &bytes)?),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-        Err(e) => return Err(ExperimentError::io(&final_path, e)),
-    };
+    let files = crate::train::run_policies(&spec.dir)?;
+    let checkpoint = files.checkpoint.map(|(it, _)| it);
+    let final_file = files.final_file.map(|(_, it)| it);
     Ok(match (checkpoint, final_file) {
         (Some(done), Some(Some(it))) if done >= last && it == done => RunState::Trained,
         // final files of swarm-bench 0.2 do not say their iteration: the checkpoint's policy is

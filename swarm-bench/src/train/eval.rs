@@ -276,44 +276,32 @@ pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
     let cfg_path = run.join("config.toml");
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| io_err(&cfg_path, e))?;
     let config = TrainConfig::from_toml(&text, &[])?;
-    let final_path = run.join("policy.safetensors");
-    let final_bytes = match std::fs::read(&final_path) {
-        Ok(b) => Some(b),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-        Err(e) => return Err(io_err(&final_path, e)),
+    let RunPolicies { final_path, final_file, checkpoint } = run_policies(run)?;
+    let checkpoint_policy = |ci: usize, dir: &Path| {
+        let p = dir.join("policy.safetensors");
+        std::fs::read(&p).map(|b| (p.clone(), b, Some(ci))).map_err(|e| io_err(&p, e))
     };
-    let checkpoint = match Trainer::checkpoint_dir(run) {
-        Ok(dir) => Some((Trainer::checkpoint_iteration(run)?, dir)),
-        Err(_) => None,
-    };
-    let (path, bytes, iteration, stale_final) = match (final_bytes, checkpoint) {
-        (Some(b), None) => {
-            let it = final_iteration(&final_path, &b)?;
-            (final_path, b, it, None)
+    let (path, bytes, iteration, stale_final) = match (final_file, checkpoint) {
+        (Some((b, fi)), None) => (final_path, b, fi, None),
+        (Some((b, Some(fi))), Some((ci, _))) if fi == ci => (final_path, b, Some(fi), None),
+        (Some((_, Some(fi))), Some((ci, _))) if fi > ci => {
+            return Err(io_err(
+                &final_path,
+                format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
+            ))
         }
-        (Some(b), Some((ci, dir))) => match final_iteration(&final_path, &b)? {
-            Some(fi) if fi == ci => (final_path, b, Some(fi), None),
-            Some(fi) if fi > ci => {
-                return Err(io_err(
-                    &final_path,
-                    format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
-                ))
-            }
-            fi => {
-                let p = dir.join("policy.safetensors");
-                let b = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-                let was = fi.map_or("of an unknown iteration".to_string(), |f| format!("of iteration {f}"));
-                let note = format!(
-                    "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files were written): using the checkpoint's policy",
-                    final_path.display()
-                );
-                (p, b, Some(ci), Some(note))
-            }
-        },
+        (Some((_, fi)), Some((ci, dir))) => {
+            let was = fi.map_or("of an unknown iteration".to_string(), |f| format!("of iteration {f}"));
+            let note = format!(
+                "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files were written): using the checkpoint's policy",
+                final_path.display()
+            );
+            let (p, b, it) = checkpoint_policy(ci, &dir)?;
+            (p, b, it, Some(note))
+        }
         (None, Some((ci, dir))) => {
-            let p = dir.join("policy.safetensors");
-            let b = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-            (p, b, Some(ci), None)
+            let (p, b, it) = checkpoint_policy(ci, &dir)?;
+            (p, b, it, None)
         }
         (None, None) => return Err(io_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
     };
@@ -322,6 +310,34 @@ pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
         return Err(io_err(&path, "the policy does not match the run's config"));
     }
     Ok(LoadedRun { config, policy, iteration, stale_final })
+}
+
+/// What a run folder holds of its policy, read once for [`load_run`] and the experiment runner.
+pub struct RunPolicies {
+    /// `policy.safetensors` of the folder.
+    pub final_path: std::path::PathBuf,
+    /// Its bytes and the iteration it records, when it exists.
+    pub final_file: Option<(Vec<u8>, Option<usize>)>,
+    /// The checkpoint's iteration and folder, when there is one.
+    pub checkpoint: Option<(usize, std::path::PathBuf)>,
+}
+
+/// Reads a run folder's final policy file (and its iteration) and its checkpoint's iteration.
+pub fn run_policies(run: &Path) -> Result<RunPolicies, TrainError> {
+    let final_path = run.join("policy.safetensors");
+    let final_file = match std::fs::read(&final_path) {
+        Ok(b) => {
+            let it = final_iteration(&final_path, &b)?;
+            Some((b, it))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(io_err(&final_path, e)),
+    };
+    let checkpoint = match Trainer::checkpoint_dir(run) {
+        Ok(dir) => Some((Trainer::checkpoint_iteration(run)?, dir)),
+        Err(_) => None,
+    };
+    Ok(RunPolicies { final_path, final_file, checkpoint })
 }
 
 /// The metadata key of a run's final `policy.safetensors` and `value.safetensors` that holds

@@ -25,8 +25,8 @@ pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
 };
 pub use eval::{
-    compare, evaluate, final_iteration, load_run, with_counts, Comparison, EvalPolicy, EvalReport, LoadedRun, SwarmActor,
-    ASSEMBLED_DISTANCE, FINAL_ITERATION_KEY, LEARNED_RATIO, LEARNED_STANDARD_ERRORS,
+    compare, evaluate, final_iteration, load_run, run_policies, with_counts, Comparison, EvalPolicy, EvalReport, LoadedRun, RunPolicies,
+    SwarmActor, ASSEMBLED_DISTANCE, FINAL_ITERATION_KEY, LEARNED_RATIO, LEARNED_STANDARD_ERRORS,
 };
 pub use log::{IterationLog, RunLog};
 pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};
