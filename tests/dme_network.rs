@@ -136,6 +136,56 @@ fn whole_network_gradients_match_finite_differences() {
     }
 }
 
+/// A mean scale (the batch-divisor mean of code that divided by the whole batch's rows) scales
+/// the mean pooling's output exactly, leaves other poolings alone, keeps exact gradients in
+/// both modes, and is refused for unknown sets and non-positive or non-finite values.
+#[test]
+fn mean_scale_scales_the_mean_and_its_derivatives() {
+    let mut r = rng(41);
+    let spec = SetNetworkSpec {
+        sets: vec![
+            EmbeddingSpec::new("agents", 5, vec![], vec![Pooling::Mean, Pooling::Max]),
+            EmbeddingSpec::new("objects", 3, vec![], vec![Pooling::Mean, Pooling::Softmax])
+                .with_beta_init(dme::BetaInit::Uniform(0.0, 3.0)),
+        ],
+        flat: None,
+        head: None,
+    };
+    let mut net = SetNetwork::<f64>::new(spec, &mut r).unwrap();
+    let agents = SetBatch::from_lengths(random_flat(5, 5, &mut r), &[2, 0, 3]).unwrap();
+    let objects = SetBatch::from_lengths(random_flat(4, 3, &mut r), &[1, 2, 1]).unwrap();
+    let input = NetworkInput::new(vec![("agents", agents), ("objects", objects)], None).unwrap();
+    let before = net.forward(&input).unwrap();
+    net.set_mean_scale("objects", 1.0 / 64.0).unwrap();
+    assert_eq!(net.mean_scale(1), Some(1.0 / 64.0));
+    let after = net.forward(&input).unwrap();
+    // columns: agents mean 0..5, agents max 5..10, objects mean 10..13, objects softmax 13..16
+    for s in 0..3 {
+        for j in 0..16 {
+            let want = if (10..13).contains(&j) { before[[s, j]] / 64.0 } else { before[[s, j]] };
+            assert!((after[[s, j]] - want).abs() <= 1e-15 * want.abs().max(1.0), "sample {s}, column {j}");
+        }
+    }
+    // a phi network and a head around the scaled mean: exact gradients in both modes
+    let mut deep = SetNetwork::<f64>::new(swarm_spec(vec![Pooling::Max], vec![Pooling::Mean], Activation::LEAKY_RELU, 6), &mut r).unwrap();
+    deep.set_mean_scale("objects", 1.0 / 40.0).unwrap();
+    deep.set_mean_scale("agents", 3.0).unwrap();
+    let agents = SetBatch::from_lengths(random_flat(5, 5, &mut r), &[2, 0, 3]).unwrap();
+    let objects = SetBatch::from_lengths(random_flat(3, 3, &mut r), &[1, 2, 0]).unwrap();
+    let input = swarm_input(agents, objects, &mut r);
+    check_both_modes(&deep, &input, &mut r).unwrap();
+    let err = |net: &mut SetNetwork<f64>, set: &str, v: f64| net.set_mean_scale(set, v).unwrap_err().to_string();
+    assert!(err(&mut net, "boxes", 0.5).contains("no set input \"boxes\" (its sets: agents, objects)"));
+    for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(err(&mut net, "objects", v).contains("must be finite and > 0"), "{v}");
+    }
+    // a stale tape is refused after the scale changed
+    let tape = deep.forward_tape(&input).unwrap();
+    let mut other = deep.clone();
+    other.set_mean_scale("objects", 0.5).unwrap();
+    assert!(other.vjp(&tape, Array2::ones((3, 3)).view(), false).is_err());
+}
+
 /// `phi = []` pools the raw rows: finite-difference checks of VJP and JVP, with and without an
 /// input tangent, with a flat input without layers beside it (the JVP without input tangent
 /// once indexed past an empty tangent buffer here, and TRPO's Fisher-vector product calls it).

@@ -160,7 +160,18 @@ fn bad_experiment_files_name_the_key() {
     let e = parse("", "[[policies]]\nname = \"mean/max\"\nsett = []\n");
     assert!(e.contains("unknown field `sett`"), "{e}");
     let e = parse("", "[[policies]]\nname = \"median/max\"\n");
-    assert!(e.contains("unknown policy \"median/max\""), "{e}");
+    assert!(e.contains("policies[0].name: \"median/max\": unknown pooling \"median\" (known: mean, max, softmax, sum)"), "{e}");
+    let e = parse("", "[[policies]]\nname = \"mean/mean/batch-divisor\"\n");
+    assert!(
+        e.contains(
+            "policies[0].name: \"mean/mean/batch-divisor\": unknown variant \"batch-divisor\" (known: batch-divisor-mean, raw-object-rows)"
+        ),
+        "{e}"
+    );
+    let e = parse("", "[[policies]]\nname = \"mean/max/raw-object-rows\"\n");
+    assert!(e.contains("policies[0] (mean/max/raw-object-rows), seed 1") && e.contains("network.objects_pooling = \"softmax\""), "{e}");
+    let e = parse("", "[[policies]]\nname = \"median\"\n");
+    assert!(e.contains("unknown policy \"median\""), "{e}");
     let e = parse("set = [\"trpo.max_kll=0.1\"]", mean_max);
     assert!(e.contains("max_kll"), "{e}");
     let e = parse("iterations = 0", mean_max);
@@ -178,6 +189,11 @@ fn bad_experiment_files_name_the_key() {
     let runs: Vec<(String, u64)> =
         ExperimentParams::from_toml(&text).unwrap().check().unwrap().runs.into_iter().map(|r| (r.policy, r.seed)).collect();
     assert_eq!(runs, [("mean/max".into(), 7), ("mean/max".into(), 8), ("max/max".into(), 1)]);
+    // a known name may end in a defect of the original, which its runs' configs carry
+    let text = format!("name = \"x\"\nbase = \"{base}\"\nseeds = [1]\n[[policies]]\nname = \"max/mean/batch-divisor-mean\"\n");
+    let runs = ExperimentParams::from_toml(&text).unwrap().check().unwrap().runs;
+    assert_eq!(runs[0].config.network.defect, swarm_bench::train::defect::Defect::BatchDivisorMean);
+    assert!(runs[0].dir.ends_with("max-mean-batch-divisor-mean/seed-1"), "{}", runs[0].dir.display());
     for (shard, why) in [("2/2", "0-based"), ("0/0", "at least 1"), ("1", "I/N"), ("a/2", "not a number")] {
         let e = Shard::parse(shard).expect_err("refused").to_string();
         assert!(e.contains(why), "{shard}: {e}");
@@ -269,4 +285,26 @@ fn a_final_policy_older_than_the_checkpoint_is_not_evaluated() {
     assert_eq!(swarm_bench::train::final_iteration(run, &rewritten).unwrap(), Some(2));
     assert_eq!(std::fs::read(run.join("eval.json")).unwrap(), eval_before, "the same evaluation as before");
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Every reproduction experiment checks at every scale from the repository's root (its configs
+/// exist and every run's config checks); smoke runs each policy once, under target/smoke.
+#[test]
+fn the_reproduction_experiments_check_at_every_scale() {
+    use swarm_bench::experiment::Scale;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in ["push", "assembly"] {
+        let quick = Scale::Quick.experiment(root, name).unwrap();
+        let paper = Scale::Paper.experiment(root, name).unwrap();
+        let smoke = Scale::Smoke.experiment(root, name).unwrap();
+        assert_eq!(smoke.runs.len(), smoke.params.policies.len(), "{name}: one run per policy");
+        assert!(smoke.out.starts_with(root.join("target/smoke")), "{name}: {}", smoke.out.display());
+        assert!(smoke.runs.iter().all(|r| r.config.iterations == 1 && r.config.envs == 2));
+        let names = |e: &Experiment| e.params.policies.iter().map(|p| p.name.clone()).collect::<Vec<_>>();
+        assert_eq!(names(&paper), names(&quick), "{name}: the paper scale runs the same policies");
+        assert!(paper.runs[0].config.envs * paper.runs[0].config.steps_per_env >= 80_000, "{name}: the original's batch");
+        assert!(quick.out.ends_with(format!("results/{name}")) && paper.out.ends_with(format!("results/{name}-paper")));
+    }
+    let e = "huge".parse::<Scale>().unwrap_err();
+    assert!(e.contains("use smoke, quick or paper"), "{e}");
 }

@@ -43,6 +43,10 @@ pub(crate) struct PoolIo<'a, F> {
     /// Row stride and column of this pooling's block in the output matrix.
     pub stride: usize,
     pub col: usize,
+    /// Factor of the mean (1 but where a network's [`SetNetwork::set_mean_scale`] says).
+    ///
+    /// [`SetNetwork::set_mean_scale`]: crate::SetNetwork::set_mean_scale
+    pub mean_scale: f64,
 }
 
 impl<F: Scalar> PoolIo<'_, F> {
@@ -80,7 +84,7 @@ impl Pooling {
                     for row in hs.chunks_exact(d) {
                         sum::add_row(acc, row);
                     }
-                    let scale = if self == Pooling::Mean { 1.0 / n as f64 } else { 1.0 };
+                    let scale = if self == Pooling::Mean { io.mean_scale / n as f64 } else { 1.0 };
                     o.iter_mut().zip(acc.iter()).for_each(|(a, &s)| *a = F::cast_from(s * scale));
                 }
                 Pooling::Max => {
@@ -159,7 +163,12 @@ impl Pooling {
             let dhs = &mut dh[r0 * d..r1 * d];
             match self {
                 Pooling::Mean | Pooling::Sum => {
-                    let scale = if self == Pooling::Mean { F::one() / F::cast_from(n as f64) } else { F::one() };
+                    let scale = match self {
+                        // 1 / n rounded once in F, as ever, unless a mean scale is set
+                        Pooling::Mean if io.mean_scale == 1.0 => F::one() / F::cast_from(n as f64),
+                        Pooling::Mean => F::cast_from(io.mean_scale / n as f64),
+                        _ => F::one(),
+                    };
                     for row in dhs.chunks_exact_mut(d) {
                         row.iter_mut().zip(gs).for_each(|(a, &g)| *a = if overwrite { g * scale } else { *a + g * scale });
                     }
@@ -235,7 +244,7 @@ impl Pooling {
                         sum::add_row(a, row);
                     }
                     if self == Pooling::Mean {
-                        scale = 1.0 / n as f64;
+                        scale = io.mean_scale / n as f64;
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -297,7 +306,7 @@ fn check_beta<F: Scalar>(poolings: &[Pooling], d: usize, beta: Option<ArrayView1
 }
 
 fn io<'a, F: Scalar>(x: &'a SetBatch<F>, beta: &'a [F], k: usize, i: usize) -> PoolIo<'a, F> {
-    PoolIo { h: x.as_slice(), d: x.dim(), offsets: x.offsets(), beta, stride: k * x.dim(), col: i * x.dim() }
+    PoolIo { h: x.as_slice(), d: x.dim(), offsets: x.offsets(), beta, stride: k * x.dim(), col: i * x.dim(), mean_scale: 1.0 }
 }
 
 /// The checked temperatures, the pooled outputs and the softmax weights of one batch: what

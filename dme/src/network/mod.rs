@@ -70,6 +70,8 @@ pub struct SetNetwork<F> {
     plan: Plan,
     layout: ParamLayout,
     params: Vec<F>,
+    /// Per set input, the factor of its mean pooling ([`SetNetwork::set_mean_scale`]).
+    mean_scales: Vec<f64>,
     stamp: u64,
     recycle: Recycler<F>,
 }
@@ -93,7 +95,8 @@ impl<F: Scalar> SetNetwork<F> {
                 F::NAME
             )));
         }
-        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
+        let mean_scales = vec![1.0; plan.branches.len()];
+        Ok(SetNetwork { spec, plan, layout, params, mean_scales, stamp: fresh_stamp(), recycle: Recycler::default() })
     }
 
     /// Builds a network with the given flat parameters (length and finiteness checked).
@@ -102,7 +105,8 @@ impl<F: Scalar> SetNetwork<F> {
         let (plan, layout) = build_plan(&spec);
         layout.check_len(params.len())?;
         check_finite("parameters", &params)?;
-        Ok(SetNetwork { spec, plan, layout, params, stamp: fresh_stamp(), recycle: Recycler::default() })
+        let mean_scales = vec![1.0; plan.branches.len()];
+        Ok(SetNetwork { spec, plan, layout, params, mean_scales, stamp: fresh_stamp(), recycle: Recycler::default() })
     }
 
     /// The name of the parameter tensor holding flat parameter `i`.
@@ -142,6 +146,45 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn params_mut(&mut self) -> &mut [F] {
         self.stamp = fresh_stamp();
         &mut self.params
+    }
+    /// Multiplies the mean pooling of set input `set` by `scale` (1 when built): the mean of
+    /// `n` rows becomes `scale / n` times their sum, in the forward pass and in every
+    /// derivative. Other poolings are untouched. It is a property of this network value, not
+    /// of its spec: it is not saved with the parameters, and it invalidates existing tapes.
+    ///
+    /// It exists to reproduce code that divided a set's sum by the valid rows of the whole
+    /// batch instead of the set's own (the original M-embedding code did): with `B` samples of
+    /// `n` valid rows each, that is `scale = 1 / B`. Errors: an unknown set name, or a scale
+    /// that is not finite and > 0.
+    ///
+    /// ```
+    /// use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
+    /// use ndarray::array;
+    /// let spec = SetNetworkSpec { sets: vec![EmbeddingSpec::new("objects", 2, vec![], vec![Pooling::Mean])], flat: None, head: None };
+    /// # use rand::SeedableRng;
+    /// let mut net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
+    /// let x = NetworkInput::new(vec![("objects", SetBatch::new(array![[1.0, 2.0], [3.0, 6.0]], vec![0, 2])?)], None)?;
+    /// assert_eq!(net.forward(&x)?, array![[2.0, 4.0]]);
+    /// net.set_mean_scale("objects", 0.25)?; // the sum over a batch of 4 such sets' rows
+    /// assert_eq!(net.forward(&x)?, array![[0.5, 1.0]]);
+    /// assert!(net.set_mean_scale("agents", 0.25).is_err());
+    /// # Ok::<(), dme::Error>(())
+    /// ```
+    pub fn set_mean_scale(&mut self, set: &str, scale: f64) -> Result<()> {
+        let Some(i) = self.spec.sets.iter().position(|s| s.name == set) else {
+            let names: Vec<&str> = self.spec.sets.iter().map(|s| s.name.as_str()).collect();
+            return Err(Error::Input(format!("set_mean_scale: the network has no set input {set:?} (its sets: {})", names.join(", "))));
+        };
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(Error::Input(format!("set_mean_scale({set:?}, {scale}): the scale must be finite and > 0")));
+        }
+        self.mean_scales[i] = scale;
+        self.stamp = fresh_stamp();
+        Ok(())
+    }
+    /// The factor of set input `i`'s mean pooling ([`SetNetwork::set_mean_scale`]).
+    pub fn mean_scale(&self, i: usize) -> Option<f64> {
+        self.mean_scales.get(i).copied()
     }
     /// A named parameter tensor.
     pub fn param(&self, name: &str) -> Result<ArrayViewD<'_, F>> {

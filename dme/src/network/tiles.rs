@@ -75,7 +75,15 @@ impl<F: Scalar> SetNetwork<F> {
             tt.scratch.resize(2 * b.d_phi, 0.0);
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
+                let io = PoolIo {
+                    h,
+                    d: b.d_phi,
+                    offsets: offs,
+                    beta,
+                    stride: plan.concat,
+                    col: b.col + k * b.d_phi,
+                    mean_scale: self.mean_scales[bi],
+                };
                 pool.forward_tile(&io, &mut tt.concat, w, &mut tt.scratch, fast.is_none());
             }
         }
@@ -141,7 +149,15 @@ impl<F: Scalar> SetNetwork<F> {
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             let dbeta = crate::sum::zeros(&mut s.dbeta, if b.beta.is_some() { b.d_phi } else { 0 });
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
+                let io = PoolIo {
+                    h,
+                    d: b.d_phi,
+                    offsets: offs,
+                    beta,
+                    stride: plan.concat,
+                    col: b.col + k * b.d_phi,
+                    mean_scale: self.mean_scales[bi],
+                };
                 pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, da, dbeta, &mut s.small, k == 0);
             }
             if let Some(o) = b.beta {
@@ -188,7 +204,15 @@ impl<F: Scalar> SetNetwork<F> {
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             let dbeta = b.beta.map_or(&[][..], |o| &tp[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo { h, d: b.d_phi, offsets: offs, beta, stride: plan.concat, col: b.col + k * b.d_phi };
+                let io = PoolIo {
+                    h,
+                    d: b.d_phi,
+                    offsets: offs,
+                    beta,
+                    stride: plan.concat,
+                    col: b.col + k * b.d_phi,
+                    mean_scale: self.mean_scales[bi],
+                };
                 pool.jvp_tile(&io, &tt.concat, &tt.weights[bi], &s.a, dbeta, &mut s.dcat, &mut s.small, &mut s.acc);
             }
         }

@@ -17,8 +17,15 @@
 //! name = "mean/max"                      # a known policy: its overrides follow from the name
 //!
 //! [[policies]]
+//! name = "mean/mean/batch-divisor-mean"  # poolings, then a defect of the original to reproduce
+//!
+//! [[policies]]
 //! name = "free-std"                      # any name, with its own overrides
 //! set = ["network.log_std=free"]
+//!
+//! [[figures]]                            # default: one figure of every policy
+//! name = "std"                           # files std-return-vs-iterations.svg, ...
+//! policies = ["mean/max", "free-std"]
 //! ```
 
 use super::ExperimentError;
@@ -50,6 +57,19 @@ pub struct ExperimentParams {
     pub eval: EvalParams,
     /// The policies to compare.
     pub policies: Vec<PolicyParams>,
+    /// Figures of some policies each (default: one of all).
+    #[serde(default)]
+    pub figures: Vec<FigureParams>,
+}
+
+/// `[[figures]]`: learning curves of some of the policies, in files named `NAME-...svg`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureParams {
+    /// The figure's name: the start of its file names.
+    pub name: String,
+    /// The policies it shows, by name.
+    pub policies: Vec<String>,
 }
 
 /// `[eval]`: the trained policy and the random one on the same episodes.
@@ -84,18 +104,44 @@ pub struct PolicyParams {
 }
 
 /// Policies an experiment names without overrides: `agents/objects` poolings of a DME policy
-/// (`mean`, `max`, `softmax`, `sum` each), and `mlp` (the flat baseline).
-pub const KNOWN_POLICIES: &str = "mean/max, max/max, softmax/max, softmax/softmax, ... (any two of mean, max, softmax, sum), mlp";
+/// (`mean`, `max`, `softmax`, `sum` each), optionally `/variant`, a defect of the original
+/// ([`VARIANTS`], see [`crate::train::defect`]), and `mlp` (the flat baseline).
+pub const KNOWN_POLICIES: &str =
+    "mean/max, max/max, softmax/max, softmax/softmax, ... (any two of mean, max, softmax, sum), mean/mean/batch-divisor-mean, mean/softmax/raw-object-rows, mlp";
 
-/// The overrides a known policy name stands for.
-fn known_policy(name: &str) -> Option<Vec<String>> {
+/// The known poolings of a policy name.
+const POOLINGS: [&str; 4] = ["mean", "max", "softmax", "sum"];
+
+/// The variants a policy name may end in: `network.defect` values.
+pub const VARIANTS: [&str; 2] = ["batch-divisor-mean", "raw-object-rows"];
+
+/// The overrides a known policy name stands for: `None` when the name is not of the known
+/// forms, `Some(Err(reason))` when it is but names an unknown pooling or variant.
+fn known_policy(name: &str) -> Option<Result<Vec<String>, String>> {
     if name == "mlp" {
-        return Some(vec!["network.architecture=mlp".into()]);
+        return Some(Ok(vec!["network.architecture=mlp".into()]));
     }
-    let (a, o) = name.split_once('/')?;
-    let ok = |p: &str| ["mean", "max", "softmax", "sum"].contains(&p);
-    (ok(a) && ok(o))
-        .then(|| vec!["network.architecture=dme".into(), format!("network.agents_pooling={a}"), format!("network.objects_pooling={o}")])
+    let parts: Vec<&str> = name.split('/').collect();
+    if !(2..=3).contains(&parts.len()) {
+        return None;
+    }
+    for p in &parts[..2] {
+        if !POOLINGS.contains(p) {
+            return Some(Err(format!("unknown pooling {p:?} (known: {})", POOLINGS.join(", "))));
+        }
+    }
+    let mut set = vec![
+        "network.architecture=dme".into(),
+        format!("network.agents_pooling={}", parts[0]),
+        format!("network.objects_pooling={}", parts[1]),
+    ];
+    if let Some(v) = parts.get(2) {
+        if !VARIANTS.contains(v) {
+            return Some(Err(format!("unknown variant {v:?} (known: {})", VARIANTS.join(", "))));
+        }
+        set.push(format!("network.defect={v}"));
+    }
+    Some(Ok(set))
 }
 
 /// One run of an experiment: a policy with a seed.
@@ -200,6 +246,17 @@ impl ExperimentParams {
         if self.iterations == Some(0) {
             return Err(bad("iterations", "must be at least 1".into()));
         }
+        for (k, f) in self.figures.iter().enumerate() {
+            if !name_ok(&f.name) || f.name.contains('/') || self.figures[..k].iter().any(|g| g.name == f.name) {
+                return Err(bad(&format!("figures[{k}].name"), format!("{:?}: use letters, digits, '-', '_' and '.', once", f.name)));
+            }
+            if f.policies.is_empty() {
+                return Err(bad(&format!("figures[{k}].policies"), "at least one policy".into()));
+            }
+            if let Some(p) = f.policies.iter().find(|p| !self.policies.iter().any(|q| &q.name == *p)) {
+                return Err(bad(&format!("figures[{k}].policies"), format!("{p:?} is not one of the experiment's policies")));
+            }
+        }
         if self.eval.episodes == 0 {
             return Err(bad("eval.episodes", "must be at least 1".into()));
         }
@@ -218,7 +275,8 @@ impl ExperimentParams {
             }
             let policy_set = match (&p.set, known_policy(&p.name)) {
                 (Some(set), _) => set.clone(),
-                (None, Some(set)) => set,
+                (None, Some(Ok(set))) => set,
+                (None, Some(Err(reason))) => return Err(bad(&format!("policies[{k}].name"), format!("{:?}: {reason}", p.name))),
                 (None, None) => {
                     return Err(ExperimentError::UnknownPolicy { name: p.name.clone(), known: KNOWN_POLICIES });
                 }

@@ -189,39 +189,7 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {criterion}.\n\n",
         experiment.params.name, experiment.params.eval.episodes, experiment.params.eval.seed,
     );
-    s += "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n";
-    let fmt = |v: Option<(f64, f64)>, p: usize| v.map_or("-".into(), |(m, sd)| format!("{m:.p$} ± {sd:.p$}"));
-    for p in &experiment.params.policies {
-        let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
-        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == "done").collect();
-        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
-        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
-        let rdist: Vec<f64> = done.iter().filter_map(|r| r.random_pair_distance).collect();
-        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
-        let mut take: Vec<u64> = done.iter().filter_map(|r| r.take_off_env_steps).collect();
-        take.sort_unstable();
-        let range = if dist.is_empty() {
-            "-".into()
-        } else {
-            format!("{:.3}-{:.3}", dist.iter().cloned().fold(f64::MAX, f64::min), dist.iter().cloned().fold(f64::MIN, f64::max))
-        };
-        s += &format!(
-            "| {} | {}/{} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} |\n",
-            p.name,
-            done.len(),
-            mine.len(),
-            done.iter().filter(|r| r.learned == Some(true)).count(),
-            done.len(),
-            done.iter().filter(|r| r.assembled == Some(true)).count(),
-            done.len(),
-            fmt(mean_std(&dist), 3),
-            range,
-            fmt(mean_std(&ret), 3),
-            mean_std(&rdist).map_or("-".into(), |(m, _)| format!("{m:.3}")),
-            mean_std(&rret).map_or("-".into(), |(m, _)| format!("{m:.3}")),
-            if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
-        );
-    }
+    s += &if push { push_table(experiment, rows) } else { distance_table(experiment, rows) };
     let missing: Vec<String> =
         rows.iter().filter(|r| r.status != "done").map(|r| format!("{} seed {} ({})", r.policy, r.seed, r.status)).collect();
     if !missing.is_empty() {
@@ -232,6 +200,79 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         s += &format!(
             "\n**Mixed instruction sets** ({}): f32 results can differ in the last bits between them.\n",
             isas.into_iter().collect::<Vec<_>>().join(", ")
+        );
+    }
+    s
+}
+
+fn fmt_mean_std(v: &[f64]) -> String {
+    mean_std(v).map_or("-".into(), |(m, sd)| format!("{m:.3} ± {sd:.3}"))
+}
+
+fn fmt_mean(v: &[f64]) -> String {
+    mean_std(v).map_or("-".into(), |(m, _)| format!("{m:.3}"))
+}
+
+fn fmt_range(v: &[f64]) -> String {
+    match v.is_empty() {
+        true => "-".to_string(),
+        false => format!("{:.3}-{:.3}", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(f64::MIN, f64::max)),
+    }
+}
+
+/// The push table: pushing has no assembly, take-off or distance criterion, so the return is
+/// the result.
+fn push_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
+    let mut s = "| policy | done | learned | eval return | range | random return | final pair distance |\n|---|---|---|---|---|---|---|\n"
+        .to_string();
+    for p in &experiment.params.policies {
+        let done: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name && r.status == "done").collect();
+        let all = rows.iter().filter(|r| r.policy == p.name).count();
+        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
+        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
+        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
+        s += &format!(
+            "| {} | {}/{all} | {}/{} | {} | {} | {} | {} |\n",
+            p.name,
+            done.len(),
+            done.iter().filter(|r| r.learned == Some(true)).count(),
+            done.len(),
+            fmt_mean_std(&ret),
+            fmt_range(&ret),
+            fmt_mean(&rret),
+            fmt_mean_std(&dist),
+        );
+    }
+    s
+}
+
+/// The table of the distance tasks: learned and assembled by the final pair distance.
+fn distance_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
+    let mut s = "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n".to_string();
+    for p in &experiment.params.policies {
+        let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
+        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == "done").collect();
+        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
+        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
+        let rdist: Vec<f64> = done.iter().filter_map(|r| r.random_pair_distance).collect();
+        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
+        let mut take: Vec<u64> = done.iter().filter_map(|r| r.take_off_env_steps).collect();
+        take.sort_unstable();
+        s += &format!(
+            "| {} | {}/{} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} |\n",
+            p.name,
+            done.len(),
+            mine.len(),
+            done.iter().filter(|r| r.learned == Some(true)).count(),
+            done.len(),
+            done.iter().filter(|r| r.assembled == Some(true)).count(),
+            done.len(),
+            fmt_mean_std(&dist),
+            fmt_range(&dist),
+            fmt_mean_std(&ret),
+            fmt_mean(&rdist),
+            fmt_mean(&rret),
+            if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
         );
     }
     s
@@ -279,36 +320,50 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
 #[cfg(feature = "viz")]
 fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
-    let random = mean_std(&gathered.iter().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
+    let push = experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push));
+    let random =
+        |f: fn(&ResultRow) -> Option<f64>| mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m);
     let mut written = Vec::new();
     type Column = fn(&LogRow) -> Option<f64>;
-    // (file, axis, column, baseline, the quantity's lower bound)
-    let columns: [(&str, &str, Column, Option<f64>, f64); 2] = [
-        ("return", "mean episode return", |r| r.return_mean, None, f64::NEG_INFINITY),
-        ("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random, 0.0),
-    ];
-    for (file, y_desc, column, baseline, floor) in columns {
-        let bands: Vec<Band> = experiment
-            .params
-            .policies
-            .iter()
-            .map(|p| {
-                let mine: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == p.name).map(|(_, c)| c).collect();
-                let seeds = mine.iter().filter(|c| !c.rows.is_empty()).count();
-                Band { label: format!("{} ({seeds} seeds)", p.name), points: band(&mine, column, floor) }
-            })
-            .filter(|b| !b.points.is_empty())
-            .collect();
-        if bands.is_empty() {
-            continue;
-        }
-        for (x, x_desc) in [("iterations", "iteration"), ("env-steps", "env steps")] {
-            let out = experiment.out.join(format!("{file}-vs-{x}.svg"));
-            let title = format!("{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)", experiment.params.name);
-            let by_steps = x == "env-steps";
-            let baseline = baseline.map(|b| (b, "random policy (eval)"));
-            plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::io(&out, e))?;
-            written.push(out);
+    // (file, axis, column, baseline, the quantity's lower bound); pushing is judged by its
+    // return against the random policy's, the distance tasks by the pair distance
+    let mut columns: Vec<(&str, &str, Column, Option<f64>, f64)> = vec![(
+        "return",
+        "mean episode return",
+        |r| r.return_mean,
+        if push { random(|r| r.random_return) } else { None },
+        f64::NEG_INFINITY,
+    )];
+    if !push {
+        columns.push(("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random(|r| r.random_pair_distance), 0.0));
+    }
+    let all: Vec<String> = experiment.params.policies.iter().map(|p| p.name.clone()).collect();
+    let groups: Vec<(String, &[String])> = match experiment.params.figures.is_empty() {
+        true => vec![(String::new(), &all[..])],
+        false => experiment.params.figures.iter().map(|f| (format!("{}-", f.name), &f.policies[..])).collect(),
+    };
+    for (prefix, policies) in &groups {
+        for &(file, y_desc, column, baseline, floor) in &columns {
+            let bands: Vec<Band> = policies
+                .iter()
+                .map(|name| {
+                    let mine: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| &r.policy == name).map(|(_, c)| c).collect();
+                    let seeds = mine.iter().filter(|c| !c.rows.is_empty()).count();
+                    Band { label: format!("{name} ({seeds} seeds)"), points: band(&mine, column, floor) }
+                })
+                .filter(|b| !b.points.is_empty())
+                .collect();
+            if bands.is_empty() {
+                continue;
+            }
+            for (x, x_desc) in [("iterations", "iteration"), ("env-steps", "env steps")] {
+                let out = experiment.out.join(format!("{prefix}{file}-vs-{x}.svg"));
+                let title = format!("{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)", experiment.params.name);
+                let by_steps = x == "env-steps";
+                let baseline = baseline.map(|b| (b, "random policy (eval)"));
+                plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::io(&out, e))?;
+                written.push(out);
+            }
         }
     }
     Ok(written)

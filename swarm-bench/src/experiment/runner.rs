@@ -332,12 +332,13 @@ pub fn is_running(spec: &RunSpec) -> bool {
 pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
     let mut lines = Vec::new();
     let (mut done, mut running) = (0, 0);
+    let w = experiment.runs.iter().map(|r| r.policy.len()).max().unwrap_or(0).max(20);
     for spec in &experiment.runs {
         // one unreadable run folder is reported on its line, not instead of the table
         let state = match inspect(experiment, spec) {
             Ok(s) => s,
             Err(e) => {
-                lines.push(format!("{:>4}  {:<20} seed {:<5} {e}", spec.index, spec.policy, spec.seed));
+                lines.push(format!("{:>4}  {:<w$} seed {:<5} {e}", spec.index, spec.policy, spec.seed));
                 continue;
             }
         };
@@ -354,7 +355,7 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
         let live = !matches!(state, RunState::Done(_)) && is_running(spec);
         running += usize::from(live);
         lines.push(format!(
-            "{:>4}  {:<20} seed {:<5} {}{}",
+            "{:>4}  {:<w$} seed {:<5} {}{}",
             spec.index,
             spec.policy,
             spec.seed,

@@ -214,6 +214,10 @@ impl<F: Scalar> GaussianPolicy<F> {
         p.extend_from_slice(&self.log_std);
         p
     }
+    /// Scales the network's mean pooling of set input `set` ([`SetNetwork::set_mean_scale`]).
+    pub fn set_mean_scale(&mut self, set: &str, scale: f64) -> Result<(), PolicyError> {
+        Ok(self.net.set_mean_scale(set, scale)?)
+    }
     /// Sets all parameters (the layout of [`GaussianPolicy::params`]).
     pub fn set_params(&mut self, params: &[F]) -> Result<(), PolicyError> {
         if params.len() != self.num_params() {

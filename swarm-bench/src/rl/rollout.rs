@@ -84,6 +84,10 @@ pub enum SwarmObservation {
     /// The original's flat padded vector, for the MLP baseline (counts up to the scenario's
     /// maxima).
     FlatPadded,
+    /// The agent set, then each object's row as its own one-row set (`object0`, `object1`, ...,
+    /// in the world's object order), plus proprioception: the original's unembedded object
+    /// rows (`network.defect = "raw-object-rows"`, see [`crate::train::defect`]).
+    RawObjectRows,
 }
 
 impl SwarmObservation {
@@ -93,8 +97,39 @@ impl SwarmObservation {
         match self {
             SwarmObservation::Sets => Ok(sets),
             SwarmObservation::FlatPadded => NetworkInput::new(vec![], Some(flat_padded(&sets, observe, max.0, max.1)?)),
+            SwarmObservation::RawObjectRows => raw_object_rows(sets),
         }
     }
+}
+
+/// The names of the one-row object inputs of [`SwarmObservation::RawObjectRows`].
+pub fn raw_object_names(count: usize) -> Vec<String> {
+    (0..count).map(|k| format!("object{k}")).collect()
+}
+
+/// `[agents, objects]` as `[agents, object0, object1, ...]`: row `k` of every sample's object
+/// set becomes sample's only row of input `objectk`. Every sample must see the same objects.
+fn raw_object_rows(sets: NetworkInput<f32>) -> dme::Result<NetworkInput<f32>> {
+    let (Some(agents), Some(objects), 2) = (sets.set("agents"), sets.set("objects"), sets.sets().len()) else {
+        return Err(dme::Error::Input(format!("raw object rows need the sets [agents, objects], got {:?}", sets.set_names())));
+    };
+    let n = objects.n_sets();
+    let count = if n == 0 { 0 } else { objects.n_rows() / n };
+    if (0..n).any(|i| objects.set_len(i) != count) {
+        return Err(dme::Error::Input("raw object rows need every agent to see the same number of objects".into()));
+    }
+    let (d, rows) = (objects.dim(), objects.as_slice());
+    let names = raw_object_names(count);
+    let mut inputs = vec![("agents", agents.clone())];
+    for (k, name) in names.iter().enumerate() {
+        let mut values = Vec::with_capacity(n * d);
+        for i in 0..n {
+            values.extend_from_slice(&rows[(i * count + k) * d..(i * count + k + 1) * d]);
+        }
+        let x = ndarray::Array2::from_shape_vec((n, d), values).expect("whole rows");
+        inputs.push((name.as_str(), dme::SetBatch::new(x, (0..=n).collect())?));
+    }
+    NetworkInput::new(inputs, sets.flat().map(|f| f.to_owned()))
 }
 
 /// A Kilobot env for training.

@@ -374,6 +374,40 @@ pub fn policy_step<F: Scalar>(
     advantages: &[f64],
     cfg: &TrpoConfig,
 ) -> Result<(StepReport, StepTimes), TrpoError> {
+    policy_step_scaled(policy, obs, actions, advantages, cfg, None)
+}
+
+/// The mean scales ([`dme::SetNetwork::set_mean_scale`]) a policy step sets on one set input
+/// of its policy: code whose mean divided by the rows of the whole call saw one scale in the
+/// step and another in its Fisher-vector products, which ran on a sub-sample (see
+/// [`crate::train::defect`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepMeanScales {
+    /// The set input.
+    pub set: String,
+    /// Its mean's scale in the surrogate, its gradient and the line search.
+    pub step: f64,
+    /// Its mean's scale in the Fisher-vector products.
+    pub fisher: f64,
+}
+
+/// [`policy_step`] with the policy's mean scaled as `scales` says; the policy keeps the step's
+/// scale afterwards.
+pub fn policy_step_scaled<F: Scalar>(
+    policy: &mut GaussianPolicy<F>,
+    obs: &NetworkInput<F>,
+    actions: ArrayView2<f64>,
+    advantages: &[f64],
+    cfg: &TrpoConfig,
+    scales: Option<&StepMeanScales>,
+) -> Result<(StepReport, StepTimes), TrpoError> {
+    let scale = |policy: &mut GaussianPolicy<F>, fisher: bool| -> Result<(), TrpoError> {
+        if let Some(m) = scales {
+            policy.set_mean_scale(&m.set, if fisher { m.fisher } else { m.step })?;
+        }
+        Ok(())
+    };
+    scale(policy, false)?;
     let n = obs.batch_size();
     if actions.nrows() != n || advantages.len() != n || actions.ncols() != policy.act_dim() {
         return Err(TrpoError::Batch(format!(
@@ -424,6 +458,7 @@ pub fn policy_step<F: Scalar>(
     let t1 = std::time::Instant::now();
     let idx: Vec<usize> = (0..n).step_by(cfg.fvp_every).collect();
     let sub = obs.select(&idx)?;
+    scale(policy, true)?;
     let (x, xfx) = {
         let tape = policy.net().forward_tape(&sub)?;
         let dist = policy.dist_from_output(tape.output());
@@ -440,6 +475,7 @@ pub fn policy_step<F: Scalar>(
         (x, xfx)
     };
     times.fvp_cg = t1.elapsed().as_secs_f64();
+    scale(policy, false)?;
     // 3. scale so that the quadratic model of the KL, ½ xᵀFx, equals max_kl
     if !(xfx > 0.0 && xfx.is_finite()) {
         return Ok((rejected(Rejection::BadCurvature), times));

@@ -1,6 +1,7 @@
 //! The TOML config of a run ([`TrainConfig`]): every key with its default, `--set key=value`
 //! overrides, and the checks of every range and combination.
 
+use super::defect::Defect;
 use super::TrainError;
 use crate::rl::pendulum::Pendulum;
 use crate::rl::policy::LogStd;
@@ -86,6 +87,10 @@ pub struct NetworkConfig {
     /// The value function's input: `"local"` (the agent's observation, the original code) or
     /// `"central"` (the global state). Default `"local"`.
     pub critic: Critic,
+    /// A defect of the original code to reproduce: `"batch-divisor-mean"` or
+    /// `"raw-object-rows"` (see [`super::defect`]). Default `"none"`, the correct networks.
+    #[serde(skip_serializing_if = "Defect::is_none")]
+    pub defect: Defect,
 }
 
 impl Default for NetworkConfig {
@@ -103,6 +108,7 @@ impl Default for NetworkConfig {
             init_log_std: 0.0,
             beta_init: BetaInit::default(),
             critic: Critic::Local,
+            defect: Defect::None,
         }
     }
 }
@@ -235,6 +241,9 @@ pub enum TrainConfigError {
     /// `envs` beyond [`MAX_ENVS`].
     #[error("envs = {0}: at most 4096")]
     TooManyEnvs(usize),
+    /// A `network.defect` this config cannot reproduce (the reason names the keys).
+    #[error("{0}")]
+    Defect(String),
     /// A batch (`envs x steps_per_env x record_agents` samples) beyond [`MAX_SAMPLES`].
     #[error("envs x steps_per_env x record_agents = {0} samples per iteration: at most 16,777,216")]
     BatchTooLarge(u128),
@@ -327,6 +336,7 @@ impl TrainParams {
             (EnvKind::Pendulum, None) if n.architecture != Architecture::Mlp => return Err(E::PendulumWithSets.into()),
             (EnvKind::Pendulum, None) => {}
         }
+        self.check_defect().map_err(E::Defect)?;
         // the specs check widths and poolings
         self.policy_spec()?.validate_for::<f32>()?;
         Ok(TrainConfig(self))
@@ -341,6 +351,7 @@ impl TrainParams {
 
     pub(super) fn observation(&self) -> SwarmObservation {
         match self.network.architecture {
+            Architecture::Dme if self.network.defect == Defect::RawObjectRows => SwarmObservation::RawObjectRows,
             Architecture::Dme => SwarmObservation::Sets,
             Architecture::Mlp => SwarmObservation::FlatPadded,
         }

@@ -305,9 +305,13 @@ pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
         }
         (None, None) => return Err(io_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
     };
-    let policy = GaussianPolicy::from_safetensors(&bytes)?;
+    let mut policy = GaussianPolicy::from_safetensors(&bytes)?;
     if policy.net().spec() != &config.policy_spec()? {
         return Err(io_err(&path, "the policy does not match the run's config"));
+    }
+    if let Some(b) = config.batch_divisor() {
+        // the file holds the weights; the run's config says how its object mean acts
+        super::defect::BatchDivisor::apply_policy(&mut policy, b.acting)?;
     }
     Ok(LoadedRun { config, policy, iteration, stale_final })
 }

@@ -15,6 +15,7 @@
 
 mod checkpoint;
 mod config;
+pub mod defect;
 mod eval;
 mod log;
 mod models;

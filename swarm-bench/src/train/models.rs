@@ -4,7 +4,7 @@
 
 use super::{Architecture, Critic, TrainError, TrainParams};
 use crate::rl::policy::LogStd;
-use crate::rl::rollout::SwarmTrainEnv;
+use crate::rl::rollout::{raw_object_names, SwarmTrainEnv};
 use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, SetNetworkSpec};
 
 impl TrainParams {
@@ -42,11 +42,18 @@ impl TrainParams {
             }
             (Architecture::Dme, Some(s)) => {
                 let observe = s.observe_config()?;
+                let mut sets = vec![embedding("agents", observe.agent_dim(), n.agents_pooling.clone())];
+                match self.raw_object_count() {
+                    // the original's fall-through: each object's row, unembedded (train::defect)
+                    Some(count) => sets.extend(
+                        raw_object_names(count)
+                            .iter()
+                            .map(|name| EmbeddingSpec::new(name, observe.object_dim(), vec![], vec![Pooling::Mean])),
+                    ),
+                    None => sets.push(embedding("objects", observe.object_dim(), n.objects_pooling.clone())),
+                }
                 SetNetworkSpec {
-                    sets: vec![
-                        embedding("agents", observe.agent_dim(), n.agents_pooling.clone()),
-                        embedding("objects", observe.object_dim(), n.objects_pooling.clone()),
-                    ],
+                    sets,
                     flat: Some(FlatSpec { activation: Activation::LEAKY_RELU, ..FlatSpec::new(observe.proprio_dim(), n.proprio.clone()) }),
                     head: Some(HeadSpec { activation: Activation::LEAKY_RELU, ..HeadSpec::new(n.head.clone(), output_dim) }),
                 }

@@ -4,12 +4,13 @@
 //! the log row. Running the fit beside the policy step and the next sampling changes no result:
 //! it starts from the same values and draws its minibatches where it would have in line.
 
+use super::defect::{BatchDivisor, OBJECTS};
 use super::log::{beta_summary, mean_std_min_max};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::gae::{explained_variance, gae};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
-use crate::rl::trpo::{policy_step, Rejection, TrpoError};
+use crate::rl::trpo::{policy_step_scaled, Rejection, StepMeanScales, TrpoError};
 use crate::rl::value::{fit_value_in_order, shuffled_epochs};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
@@ -64,7 +65,13 @@ impl Trainer {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let net = SetNetwork::new(config.policy_spec()?, &mut rng)?;
         let policy = GaussianPolicy::new(net, config.act_dim(), config.network.log_std, config.network.init_log_std)?;
-        let value = SetNetwork::new(config.value_spec()?, &mut rng)?;
+        let mut value = SetNetwork::new(config.value_spec()?, &mut rng)?;
+        let mut policy = policy;
+        if let Some(b) = config.batch_divisor() {
+            // both networks act from here on; the policy step and the value fit set their own
+            BatchDivisor::apply_policy(&mut policy, b.acting)?;
+            BatchDivisor::apply(&mut value, b.acting)?;
+        }
         let adam = Adam::new(AdamConfig { lr: config.trpo.value_lr, ..AdamConfig::default() }, value.num_params())?;
         let slots = envs
             .into_iter()
@@ -200,20 +207,36 @@ impl Trainer {
             let epochs = shuffled_epochs(fit_input.batch_size(), &cfg, &mut self.rng)?;
             let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
             let (input, targets) = (fit_input.into_owned(), fit_targets);
+            let divisor = self.config.batch_divisor();
             self.pending_fit = Some(std::thread::spawn(move || {
                 let t = Instant::now();
+                let scaled = |net: &mut SetNetwork<f32>, b: Option<usize>| match b {
+                    Some(b) => BatchDivisor::apply(net, b).map_err(TrpoError::from),
+                    None => Ok(()),
+                };
                 // The fit's tiles run one after the other on this thread: beside the policy step
                 // and the sampling, which keep the other threads busy, a minibatch split over
                 // them would wait for them at every step. The tiles and their order of summation
                 // are the same on any number of threads, so this changes no result.
-                let fit = || fit_value_in_order(&mut net, &mut adam, &input, &targets, epochs);
+                let fit = || {
+                    scaled(&mut net, divisor.map(|b| b.value_fit))?;
+                    let loss = fit_value_in_order(&mut net, &mut adam, &input, &targets, epochs)?;
+                    scaled(&mut net, divisor.map(|b| b.acting))?;
+                    Ok(loss)
+                };
                 let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
                     Ok(one) => one.install(fit),
                     Err(_) => fit(),
                 };
                 (net, adam, loss, t.elapsed().as_secs_f64())
             }));
-            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg)?;
+            let divisor = self.config.batch_divisor();
+            let scales =
+                divisor.map(|b| StepMeanScales { set: OBJECTS.into(), step: 1.0 / b.policy_step as f64, fisher: 1.0 / b.fisher as f64 });
+            let (r, st) = policy_step_scaled(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg, scales.as_ref())?;
+            if let Some(b) = divisor {
+                BatchDivisor::apply_policy(&mut self.policy, b.acting)?;
+            }
             times[2] = st.gradient;
             times[3] = st.fvp_cg;
             times[4] = st.line_search;

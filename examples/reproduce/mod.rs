@@ -1,0 +1,47 @@
+//! What every reproduction example does: the experiment of one finding at a scale
+//! (`swarm_bench::experiment::Scale`), trained through the resumable runner, then its report.
+//! Started again, it skips finished runs and resumes interrupted ones from their checkpoints.
+
+use clap::Parser;
+use std::path::PathBuf;
+use swarm_bench::experiment::{report, run_experiment, ExperimentOptions, Scale, Shard};
+
+/// The arguments of a reproduction example.
+#[derive(Parser, Debug)]
+pub struct Args {
+    /// `smoke` (every policy once, seconds), `quick` (experiments/NAME.toml) or `paper`
+    /// (experiments/NAME-paper.toml).
+    #[arg(long, default_value = "quick", value_parser = |s: &str| s.parse::<Scale>())]
+    pub scale: Scale,
+    /// Runs at once (the 2 cores are shared among them).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// This machine's share of the runs, `I/N` (0-based), to split them between machines.
+    #[arg(long, default_value = "0/1", value_parser = |s: &str| Shard::parse(s).map_err(|e| e.to_string()))]
+    pub shard: Shard,
+    /// Only gather what is there into the report; train nothing.
+    #[arg(long)]
+    pub report_only: bool,
+}
+
+/// Runs finding `name` as the command line says and prints its summary.
+pub fn main(name: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    if args.jobs == 0 {
+        return Err("--jobs must be at least 1".into());
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let experiment = args.scale.experiment(&root, name)?;
+    if !args.report_only {
+        let t = std::time::Instant::now();
+        let options = ExperimentOptions { shard: args.shard, jobs: args.jobs, stop: None, verbose: true };
+        let s = run_experiment(&experiment, options)?;
+        eprintln!("{} runs trained in {:.0} s ({} finished before)", s.finished, t.elapsed().as_secs_f64(), s.skipped);
+    }
+    let (files, summary) = report(&experiment)?;
+    println!("{summary}");
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
