@@ -9,7 +9,9 @@ use ndarray::{array, Array2};
 use rand::{Rng, SeedableRng};
 use swarm_bench::rl::gae::{gae, Next};
 use swarm_bench::rl::policy::{DiagGaussian, GaussianPolicy, LogStd};
-use swarm_bench::rl::trpo::{conjugate_gradient, line_search, policy_step, Rejection, TrpoParams, TrpoParamsError};
+use swarm_bench::rl::trpo::{
+    conjugate_gradient, line_search, policy_step, policy_step_scaled, Rejection, StepMeanScales, TrpoParams, TrpoParamsError,
+};
 
 fn rng(seed: u64) -> rand::rngs::StdRng {
     rand::rngs::StdRng::seed_from_u64(seed)
@@ -356,4 +358,40 @@ fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
     let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
     fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
     assert_eq!(adam.steps(), 10);
+}
+
+/// A step with mean scales (the batch-divisor mean of swarm_bench::train::defect) equals a
+/// plain step on a policy whose mean carries the scale when the step's and the Fisher
+/// products' scales agree, leaves the step's scale on the policy, and the Fisher products' own
+/// scale changes the step.
+#[test]
+fn a_scaled_policy_step_sets_the_step_and_fisher_scales() {
+    let spec = SetNetworkSpec {
+        sets: vec![EmbeddingSpec::new("s", 2, vec![3], vec![Pooling::Mean]).with_activation(Activation::Tanh)],
+        flat: Some(FlatSpec::new(2, vec![])),
+        head: Some(HeadSpec { activation: Activation::Tanh, ..HeadSpec::new(vec![3], 4) }),
+    };
+    let mut net = SetNetwork::<f64>::new(spec, &mut rng(51)).unwrap();
+    let mut r = rng(52);
+    let p: Vec<f64> = net.params().iter().map(|_| r.random_range(-0.8..0.8)).collect();
+    net.set_params(&p).unwrap();
+    let policy = GaussianPolicy::new(net, 2, LogStd::State, -0.3).unwrap();
+    let obs = tiny_obs(53);
+    let (actions, adv) = batch_for(&policy, &obs, 54);
+    let cfg = TrpoParams { normalize_advantages: false, fvp_every: 2, ..TrpoParams::default() }.check().unwrap();
+    let scales = |fisher| StepMeanScales { set: "s".into(), step: 0.25, fisher };
+    let mut a = policy.clone();
+    let (ra, _) = policy_step_scaled(&mut a, &obs, actions.view(), &adv, &cfg, Some(&scales(0.25))).unwrap();
+    assert_eq!(ra.rejected, None, "{ra:?}");
+    assert_eq!(a.net().mean_scale(0), Some(0.25));
+    let mut b = policy.clone();
+    b.set_mean_scale("s", 0.25).unwrap();
+    policy_step(&mut b, &obs, actions.view(), &adv, &cfg).unwrap();
+    assert_eq!(a.params(), b.params());
+    let mut c = policy.clone();
+    policy_step_scaled(&mut c, &obs, actions.view(), &adv, &cfg, Some(&scales(0.01))).unwrap();
+    assert_ne!(c.params(), a.params(), "the Fisher products use their own scale");
+    let mut plain = policy.clone();
+    policy_step(&mut plain, &obs, actions.view(), &adv, &cfg).unwrap();
+    assert_ne!(plain.params(), a.params(), "the scale changes the step");
 }

@@ -114,7 +114,7 @@ fn raw_object_rows(sets: NetworkInput<f32>) -> dme::Result<NetworkInput<f32>> {
         return Err(dme::Error::Input(format!("raw object rows need the sets [agents, objects], got {:?}", sets.set_names())));
     };
     let n = objects.n_sets();
-    let count = if n == 0 { 0 } else { objects.n_rows() / n };
+    let count = objects.n_rows().checked_div(n).unwrap_or(0);
     if (0..n).any(|i| objects.set_len(i) != count) {
         return Err(dme::Error::Input("raw object rows need every agent to see the same number of objects".into()));
     }
