@@ -190,6 +190,7 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         experiment.params.name, experiment.params.eval.episodes, experiment.params.eval.seed,
     );
     s += &if push { push_table(experiment, rows) } else { distance_table(experiment, rows) };
+    s += &per_seed_table(experiment, rows, push);
     let missing: Vec<String> =
         rows.iter().filter(|r| r.status != "done").map(|r| format!("{} seed {} ({})", r.policy, r.seed, r.status)).collect();
     if !missing.is_empty() {
@@ -274,6 +275,38 @@ fn distance_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
             fmt_mean(&rret),
             if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
         );
+    }
+    s
+}
+
+/// Every run's result, policy by seed: the eval return (push) or final pair distance, `*` when
+/// it learned, `-` when not done, empty where the policy has no such seed.
+fn per_seed_table(experiment: &Experiment, rows: &[ResultRow], push: bool) -> String {
+    let mut seeds: Vec<u64> = Vec::new();
+    for r in &experiment.runs {
+        if !seeds.contains(&r.seed) {
+            seeds.push(r.seed);
+        }
+    }
+    let what = if push { "eval return" } else { "final pair distance" };
+    let mut s = format!("\nPer seed, {what} (`*` learned):\n\n| policy |");
+    for seed in &seeds {
+        s += &format!(" {seed} |");
+    }
+    s += &format!("\n|---|{}\n", "---|".repeat(seeds.len()));
+    for p in &experiment.params.policies {
+        s += &format!("| {} |", p.name);
+        for seed in &seeds {
+            let cell = match rows.iter().find(|r| r.policy == p.name && r.seed == *seed) {
+                None => String::new(),
+                Some(r) => match (r.status, if push { r.eval_return } else { r.eval_pair_distance }) {
+                    ("done", Some(v)) => format!("{v:.3}{}", if r.learned == Some(true) { "\\*" } else { "" }),
+                    _ => "-".into(),
+                },
+            };
+            s += &format!(" {cell} |");
+        }
+        s += "\n";
     }
     s
 }
