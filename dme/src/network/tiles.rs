@@ -42,6 +42,13 @@ macro_rules! isa_dispatch {
 }
 
 impl<F: Scalar> SetNetwork<F> {
+    /// Where pooling `k` of set input `bi` reads and writes in a tile (forward, VJP and JVP alike).
+    #[inline(always)]
+    fn pool_io<'a>(&self, bi: usize, k: usize, h: &'a [F], offsets: &'a [usize], beta: &'a [F]) -> PoolIo<'a, F> {
+        let (b, plan) = (&self.plan.branches[bi], &self.plan);
+        PoolIo { h, d: b.d_phi, offsets, beta, stride: plan.concat, col: b.col + k * b.d_phi, mean_scale: self.mean_scales[bi] }
+    }
+
     // The forward pass of one tile (samples `s0..s1`) into `tt`.
     isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, fast: Option<FastWeights<'_, F>>));
 
@@ -75,15 +82,7 @@ impl<F: Scalar> SetNetwork<F> {
             tt.scratch.resize(2 * b.d_phi, 0.0);
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo {
-                    h,
-                    d: b.d_phi,
-                    offsets: offs,
-                    beta,
-                    stride: plan.concat,
-                    col: b.col + k * b.d_phi,
-                    mean_scale: self.mean_scales[bi],
-                };
+                let io = self.pool_io(bi, k, h, offs, beta);
                 pool.forward_tile(&io, &mut tt.concat, w, &mut tt.scratch, fast.is_none());
             }
         }
@@ -149,15 +148,7 @@ impl<F: Scalar> SetNetwork<F> {
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             let dbeta = crate::sum::zeros(&mut s.dbeta, if b.beta.is_some() { b.d_phi } else { 0 });
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo {
-                    h,
-                    d: b.d_phi,
-                    offsets: offs,
-                    beta,
-                    stride: plan.concat,
-                    col: b.col + k * b.d_phi,
-                    mean_scale: self.mean_scales[bi],
-                };
+                let io = self.pool_io(bi, k, h, offs, beta);
                 pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, da, dbeta, &mut s.small, k == 0);
             }
             if let Some(o) = b.beta {
@@ -204,15 +195,7 @@ impl<F: Scalar> SetNetwork<F> {
             let beta = b.beta.map_or(&[][..], |o| &p[o..o + b.d_phi]);
             let dbeta = b.beta.map_or(&[][..], |o| &tp[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
-                let io = PoolIo {
-                    h,
-                    d: b.d_phi,
-                    offsets: offs,
-                    beta,
-                    stride: plan.concat,
-                    col: b.col + k * b.d_phi,
-                    mean_scale: self.mean_scales[bi],
-                };
+                let io = self.pool_io(bi, k, h, offs, beta);
                 pool.jvp_tile(&io, &tt.concat, &tt.weights[bi], &s.a, dbeta, &mut s.dcat, &mut s.small, &mut s.acc);
             }
         }

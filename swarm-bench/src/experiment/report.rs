@@ -172,7 +172,7 @@ fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
 /// (mean ± standard deviation over seeds, and the range), the random policy's distance and the
 /// median take-off; a warning when runs used different instruction sets.
 pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let push = experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push));
+    let push = is_push(experiment);
     let criterion = if push {
         format!(
             "A push run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference",
@@ -204,6 +204,11 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         );
     }
     s
+}
+
+/// Whether every run pushes (judged by return, not by pair distance).
+fn is_push(experiment: &Experiment) -> bool {
+    experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push))
 }
 
 fn fmt_mean_std(v: &[f64]) -> String {
@@ -353,7 +358,7 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
 #[cfg(feature = "viz")]
 fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
-    let push = experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push));
+    let push = is_push(experiment);
     let random =
         |f: fn(&ResultRow) -> Option<f64>| mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m);
     let mut written = Vec::new();
