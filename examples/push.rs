@@ -14,5 +14,5 @@
 mod reproduce;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    reproduce::main("push")
+    reproduce::main(&["push"])
 }

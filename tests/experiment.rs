@@ -6,32 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use swarm_bench::experiment::{report, run_experiment, status, Experiment, ExperimentError, ExperimentOptions, ExperimentParams, Shard};
 
-const BASE: &str = r#"
-seed = 1
-iterations = 2
-envs = 2
-steps_per_env = 24
-record_agents = 2
-checkpoint_every = 1
-[env]
-kind = "swarm"
-[env.scenario]
-task = "assemble"
-episode_length = 20
-[env.scenario.agents]
-count = 3
-[[env.scenario.objects]]
-shape = "square"
-size = 0.1
-count = 2
-[network]
-phi = [8]
-proprio = [8]
-head = [8]
-[trpo]
-value_minibatch = 16
-value_epochs = 2
-"#;
+/// A run of a few seconds.
+const BASE: &str = include_str!("fixtures/tiny-assembly.toml");
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("swarm-experiment-{}-{name}", std::process::id()));
@@ -305,6 +281,13 @@ fn the_reproduction_experiments_check_at_every_scale() {
         assert!(paper.runs[0].config.envs * paper.runs[0].config.steps_per_env >= 80_000, "{name}: the original's batch");
         assert!(quick.out.ends_with(format!("results/{name}")) && paper.out.ends_with(format!("results/{name}-paper")));
     }
+    // the variable-size study: its smoke grid is compared with the assembly's smoke grid
+    let smoke = Scale::Smoke.experiment(root, "assembly-variable").unwrap();
+    let against = smoke.params.transfer.as_ref().and_then(|t| t.against.as_ref()).expect("compared with the fixed-size grid");
+    assert_eq!(against.results, root.join("target/smoke/assembly"));
+    let quick = Scale::Quick.experiment(root, "assembly-variable").unwrap();
+    assert_eq!(quick.params.transfer.as_ref().unwrap().against.as_ref().unwrap().results, root.join("results/assembly"));
+    assert!(Scale::Paper.experiment(root, "assembly-variable").unwrap().out.ends_with("results/assembly-variable-paper"));
     let e = "huge".parse::<Scale>().unwrap_err();
     assert!(e.contains("use smoke, quick or paper"), "{e}");
 }

@@ -71,21 +71,33 @@ fn log_without_times(dir: &std::path::Path) -> Vec<Vec<String>> {
 
 #[test]
 fn four_iterations_equal_two_then_resume_then_two() {
-    four_iterations_resumed_after_two(&[], "local");
+    four_iterations_resumed_after_two(SMALL_SWARM, &[], "local");
 }
 
 #[test]
 fn four_iterations_equal_two_then_resume_then_two_with_a_centralised_critic() {
-    four_iterations_resumed_after_two(&["network.critic=central".into()], "central");
+    four_iterations_resumed_after_two(SMALL_SWARM, &["network.critic=central".into()], "central");
 }
 
-fn four_iterations_resumed_after_two(overrides: &[String], name: &str) {
+/// Counts drawn per episode: 1-4 agents (an episode of one agent records fewer than
+/// `record_agents`) and 0-3 objects (an empty object set), so every batch mixes set sizes.
+#[test]
+fn four_iterations_equal_two_then_resume_then_two_with_counts_drawn_per_episode() {
+    let variable = SMALL_SWARM.replace("size = 0.1\ncount = 2", "size = 0.1\ncount = [0, 3]");
+    assert_ne!(variable, SMALL_SWARM);
+    four_iterations_resumed_after_two(&variable, &["env.scenario.agents.count=[1, 4]".into()], "variable");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    assert_eq!(swarm_bench::rl::rollout::choose_recorded(1, 2, &mut rng), [0]);
+    assert_eq!(swarm_bench::rl::rollout::choose_recorded(4, 2, &mut rng).len(), 2);
+}
+
+fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &str) {
     let straight = tmp(&format!("straight-{name}"));
-    let config = TrainConfig::from_toml(SMALL_SWARM, overrides).unwrap();
+    let config = TrainConfig::from_toml(base, overrides).unwrap();
     run(Trainer::new(config.clone()).unwrap(), &straight, quiet()).unwrap();
 
     let split = tmp(&format!("split-{name}"));
-    let half = TrainConfig::from_toml(SMALL_SWARM, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
+    let half = TrainConfig::from_toml(base, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
     run(Trainer::new(half).unwrap(), &split, quiet()).unwrap();
     // episodes are 20 steps, iterations 24: the checkpoint holds worlds in mid-episode
     let resumed = Trainer::resume(&split, &["iterations=4".into()]).unwrap();

@@ -1,10 +1,11 @@
-//! What every reproduction example does: the experiment of one finding at a scale
-//! (`swarm_bench::experiment::Scale`), trained through the resumable runner, then its report.
-//! Started again, it skips finished runs and resumes interrupted ones from their checkpoints.
+//! What every reproduction example does: the experiments of one finding at a scale
+//! (`swarm_bench::experiment::Scale`), each trained through the resumable runner, then its
+//! report and, when its file has a `[transfer]` table, its transfer grid. Started again, it
+//! skips finished runs and resumes interrupted ones from their checkpoints.
 
 use clap::Parser;
 use std::path::PathBuf;
-use swarm_bench::experiment::{report, run_experiment, ExperimentOptions, Scale, Shard};
+use swarm_bench::experiment::{report, run_experiment, transfer, ExperimentOptions, Scale, Shard};
 
 /// The arguments of a reproduction example.
 #[derive(Parser, Debug)]
@@ -24,24 +25,32 @@ pub struct Args {
     pub report_only: bool,
 }
 
-/// Runs finding `name` as the command line says and prints its summary.
-pub fn main(name: &str) -> Result<(), Box<dyn std::error::Error>> {
+/// Runs the experiments `names` (in order: a transfer grid compared with another experiment's
+/// comes after it) as the command line says and prints their summaries.
+pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     if args.jobs == 0 {
         return Err("--jobs must be at least 1".into());
     }
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let experiment = args.scale.experiment(&root, name)?;
-    if !args.report_only {
-        let t = std::time::Instant::now();
-        let options = ExperimentOptions { shard: args.shard, jobs: args.jobs, stop: None, verbose: true };
-        let s = run_experiment(&experiment, options)?;
-        eprintln!("{} runs trained in {:.0} s ({} finished before)", s.finished, t.elapsed().as_secs_f64(), s.skipped);
-    }
-    let (files, summary) = report(&experiment)?;
-    println!("{summary}");
-    for f in files {
-        eprintln!("wrote {}", f.display());
+    for name in names {
+        let experiment = args.scale.experiment(&root, name)?;
+        if !args.report_only {
+            let t = std::time::Instant::now();
+            let options = ExperimentOptions { shard: args.shard, jobs: args.jobs, stop: None, verbose: true };
+            let s = run_experiment(&experiment, options)?;
+            eprintln!("{name}: {} runs trained in {:.0} s ({} finished before)", s.finished, t.elapsed().as_secs_f64(), s.skipped);
+        }
+        let (mut files, summary) = report(&experiment)?;
+        println!("{summary}");
+        if experiment.params.transfer.is_some() {
+            let (more, grid) = transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?;
+            println!("{grid}");
+            files.extend(more);
+        }
+        for f in files {
+            eprintln!("wrote {}", f.display());
+        }
     }
     Ok(())
 }

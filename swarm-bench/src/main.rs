@@ -284,6 +284,12 @@ enum ExperimentCommand {
         /// The experiment file.
         file: PathBuf,
     },
+    /// Evaluates the finished runs of the file's `[transfer]` policies over its grid of agent
+    /// and object counts: transfer.csv, transfer.md and heat maps (SVG).
+    Transfer {
+        /// The experiment file.
+        file: PathBuf,
+    },
     /// Writes a SLURM job-array script: one array task per shard.
     Slurm {
         /// The experiment file.
@@ -328,6 +334,14 @@ fn experiment(cmd: ExperimentCommand) -> Result<Outcome, Box<dyn std::error::Err
         }
         ExperimentCommand::Report { file } => {
             let (files, summary) = exp::report(&Experiment::load(&file)?)?;
+            print_out(&summary)?;
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+            Ok(Outcome::Done)
+        }
+        ExperimentCommand::Transfer { file } => {
+            let (files, summary) = exp::transfer(&Experiment::load(&file)?, &mut |line| eprintln!("{line}"))?;
             print_out(&summary)?;
             for f in files {
                 eprintln!("wrote {}", f.display());

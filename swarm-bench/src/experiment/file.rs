@@ -26,6 +26,11 @@
 //! [[figures]]                            # default: one figure of every policy
 //! name = "std"                           # files std-return-vs-iterations.svg, ...
 //! policies = ["mean/max", "free-std"]
+//!
+//! [transfer]                             # optional: see experiment::transfer
+//! policies = ["mean/max"]
+//! agents = [5, 10, 15, 20, 25]
+//! objects = [2, 4, 6, 8, 10]
 //! ```
 
 use super::ExperimentError;
@@ -60,6 +65,9 @@ pub struct ExperimentParams {
     /// Figures of some policies each (default: one of all).
     #[serde(default)]
     pub figures: Vec<FigureParams>,
+    /// The finished policies over a grid of agent and object counts ([`super::transfer`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transfer: Option<super::transfer::TransferParams>,
 }
 
 /// `[[figures]]`: learning curves of some of the policies, in files named `NAME-...svg`.
@@ -293,6 +301,10 @@ impl ExperimentParams {
                 let dir = out.join(p.name.replace('/', "-")).join(format!("seed-{seed}"));
                 runs.push(RunSpec { index: runs.len(), policy: p.name.clone(), seed, dir, config });
             }
+        }
+        if let Some(t) = &self.transfer {
+            let names: Vec<String> = self.policies.iter().map(|p| p.name.clone()).collect();
+            t.check(&names, &runs)?;
         }
         Ok(Experiment { params: self, out, runs })
     }

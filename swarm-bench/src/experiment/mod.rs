@@ -6,6 +6,7 @@
 //! - [`mod@runner`]: each run in its folder under a lock, with metadata; finished ones skipped,
 //!   interrupted ones resumed; several at once;
 //! - [`mod@report`]: `results.csv`, `summary.md` and the curves;
+//! - [`mod@transfer`]: finished policies over a grid of agent and object counts (heat maps);
 //! - [`mod@scale`]: the paper's findings at smoke, quick and paper scale;
 //! - [`mod@slurm`]: the job-array script.
 //!
@@ -23,12 +24,14 @@ pub mod report;
 pub mod runner;
 pub mod scale;
 pub mod slurm;
+pub mod transfer;
 
 pub use file::{Experiment, ExperimentParams, PolicyParams, RunSpec, Shard};
 pub use report::{report, ResultRow};
 pub use runner::{inspect, is_running, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
 pub use scale::Scale;
 pub use slurm::{slurm_script, SlurmOptions};
+pub use transfer::{transfer, TransferParams, TransferRow};
 
 use crate::train::TrainError;
 use std::path::Path;

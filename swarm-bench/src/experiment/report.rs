@@ -316,6 +316,49 @@ fn per_seed_table(experiment: &Experiment, rows: &[ResultRow], push: bool) -> St
     s
 }
 
+/// The baseline policy of [`reach_mlp`].
+pub const MLP_POLICY: &str = "mlp";
+
+/// Each policy's mean training return over its finished seeds, per iteration (iterations that
+/// every finished seed logged), with the env steps there.
+pub fn mean_return_curve(gathered: &[(ResultRow, RunCurve)], policy: &str) -> Vec<(usize, u64, f64)> {
+    let done: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == policy && r.status == "done").map(|(_, c)| c).collect();
+    let Some(first) = done.first() else { return Vec::new() };
+    first
+        .rows
+        .iter()
+        .filter_map(|row| {
+            let values: Option<Vec<f64>> =
+                done.iter().map(|c| c.rows.iter().find(|r| r.iteration == row.iteration).and_then(|r| r.return_mean)).collect();
+            let v = values?;
+            Some((row.iteration, row.env_steps, v.iter().sum::<f64>() / v.len() as f64))
+        })
+        .collect()
+}
+
+/// With an `mlp` policy: the env steps at which every other policy's mean training return
+/// (over seeds) first reaches the MLP's final mean return, or "never" (the paper's Figs. 7 and
+/// 8 compare the curves so).
+fn reach_mlp(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> String {
+    let mlp = mean_return_curve(gathered, MLP_POLICY);
+    let Some(&(_, mlp_steps, target)) = mlp.last() else { return String::new() };
+    let mut s = format!(
+        "
+Env steps until a policy's mean training return over its finished seeds first reaches the MLP's final mean return ({target:.3} at {mlp_steps} env steps):\n\n| policy | env steps | share of the MLP's |\n|---|---|---|\n"
+    );
+    for p in experiment.params.policies.iter().filter(|p| p.name != MLP_POLICY) {
+        let curve = mean_return_curve(gathered, &p.name);
+        if curve.is_empty() {
+            continue;
+        }
+        s += &match curve.iter().find(|c| c.2 >= target) {
+            Some(&(_, steps, _)) => format!("| {} | {steps} | {:.2} |\n", p.name, steps as f64 / mlp_steps as f64),
+            None => format!("| {} | never (final mean {:.3}) | - |\n", p.name, curve.last().map_or(f64::NAN, |c| c.2)),
+        };
+    }
+    s
+}
+
 /// One log column over seeds, per iteration ([`crate::viz::plot::BandPoint::of`]: mean ± 2 std
 /// from 5 seeds, the range over seeds below that, cut at `floor`), at every iteration that some
 /// run logged a value for.
@@ -346,7 +389,8 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
     write_atomic(&csv_path, &bytes).map_err(|e| ExperimentError::io(&csv_path, e))?;
     written.push(csv_path);
     let rows: Vec<ResultRow> = gathered.iter().map(|(r, _)| r.clone()).collect();
-    let summary = summary_markdown(experiment, &rows);
+    let mut summary = summary_markdown(experiment, &rows);
+    summary += &reach_mlp(experiment, &gathered);
     let md = experiment.out.join("summary.md");
     write_atomic(&md, summary.as_bytes()).map_err(|e| ExperimentError::io(&md, e))?;
     written.push(md);

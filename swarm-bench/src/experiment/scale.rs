@@ -1,8 +1,8 @@
 //! The scales a reproduction of the paper runs at. Each finding has one experiment file per
 //! scale in `experiments/`: `NAME.toml` at the `quick` budget and `NAME-paper.toml` at the
 //! original's batch and iterations; `smoke` cuts the quick file to seconds (one seed, one tiny
-//! iteration, two short evaluation episodes, runs under `target/smoke/NAME`) to show that every
-//! policy of it runs, as CI does.
+//! iteration, two short evaluation episodes, one roll-out per transfer cell, runs under
+//! `target/smoke/NAME`) to show that every policy of it runs, as CI does.
 //!
 //! ```no_run
 //! use swarm_bench::experiment::Scale;
@@ -59,6 +59,9 @@ impl Scale {
         params.base = root.join(&params.base);
         let out = params.out.take().unwrap_or_else(|| PathBuf::from("runs").join(&params.name));
         params.out = Some(root.join(out));
+        if let Some(a) = params.transfer.as_mut().and_then(|t| t.against.as_mut()) {
+            a.results = root.join(&a.results);
+        }
         if self == Scale::Smoke {
             params.name = format!("{}-smoke", params.name);
             params.out = Some(root.join("target/smoke").join(name));
@@ -66,6 +69,14 @@ impl Scale {
             params.iterations = None;
             params.set.extend(SMOKE_SET.iter().map(|s| s.to_string()));
             params.eval.episodes = 2;
+            if let Some(t) = params.transfer.as_mut() {
+                // one roll-out per cell, compared with the other finding's smoke grid
+                t.episodes = 1;
+                if let Some(a) = t.against.as_mut() {
+                    let finding = a.results.file_name().map(PathBuf::from).unwrap_or_default();
+                    a.results = root.join("target/smoke").join(finding);
+                }
+            }
             for p in &mut params.policies {
                 if let Some(seeds) = p.seeds.as_mut() {
                     seeds.truncate(1);

@@ -157,7 +157,7 @@ impl Env {
         self.world.step(actions)?;
         self.actions.extend_from_slice(actions);
         let after = self.world.objects();
-        let reward = self.scenario.task.reward(&self.before, after);
+        let reward = self.scenario.reward(&self.before, after);
         let metrics = TaskMetrics::of(after);
         self.t += 1;
         let truncated = self.t >= self.scenario.episode_length;

@@ -159,6 +159,29 @@ pub struct Scenario {
     /// The objects, in groups.
     #[serde(default)]
     pub objects: Vec<ObjectsSpec>,
+    /// How the assembly reward weighs its object pairs: `"sum"` (default, the paper's
+    /// training reward) or `"mean-over-pairs"` (its transfer figure's). Assembly only.
+    #[serde(default, skip_serializing_if = "PairReward::is_sum")]
+    pub pair_reward: PairReward,
+}
+
+/// How the assembly reward weighs its object pairs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairReward {
+    /// `sum_{i<j} (d_ij,t - d_ij,t+1)`: the paper's training reward (Section 5.2). Its scale
+    /// grows with the `m (m - 1) / 2` pairs of `m` objects.
+    #[default]
+    Sum,
+    /// The sum divided by the number of pairs (the paper's Fig. 12), so that returns of
+    /// different object counts compare; 0 with fewer than two objects.
+    MeanOverPairs,
+}
+
+impl PairReward {
+    fn is_sum(&self) -> bool {
+        *self == PairReward::Sum
+    }
 }
 
 /// One episode's bodies.
@@ -225,6 +248,9 @@ impl Scenario {
             area += o.count.max() as f64 * self.object_shape(i)?.area() as f64;
             check_poses(&format!("objects[{i}].poses"), &o.poses, o.count)?;
         }
+        if self.pair_reward != PairReward::Sum && self.task != Task::Assemble {
+            return Err(invalid("pair_reward", "\"mean-over-pairs\"", "only the assemble task weighs object pairs"));
+        }
         let square = (2.0 * PLACEMENT_HALF as f64).powi(2);
         if area > MAX_OBJECT_AREA_SHARE * square {
             return Err(invalid(
@@ -234,6 +260,18 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+
+    /// The reward of one env step from the objects `before` and `after` it: the task's, with
+    /// the pair weighting of [`Scenario::pair_reward`].
+    pub fn reward(&self, before: &[crate::sim::world::ObjectState], after: &[crate::sim::world::ObjectState]) -> f32 {
+        let r = self.task.reward(before, after);
+        let m = before.len();
+        match self.pair_reward {
+            PairReward::Sum => r,
+            PairReward::MeanOverPairs if m < 2 => 0.0,
+            PairReward::MeanOverPairs => r / (m * (m - 1) / 2) as f32,
+        }
     }
 
     /// The agents' dynamics.

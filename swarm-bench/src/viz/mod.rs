@@ -1,7 +1,8 @@
 //! Pictures: [`render`] draws world states and episodes (PNG, animated GIF), [`plot`] draws
 //! learning curves from run logs (SVG), [`chart`] draws experiment results (lines against a
-//! log axis, histograms).
+//! log axis, histograms), [`heatmap`] a value over a grid of agent and object counts.
 
 pub mod chart;
+pub mod heatmap;
 pub mod plot;
 pub mod render;
