@@ -288,6 +288,21 @@ fn the_reproduction_experiments_check_at_every_scale() {
     let quick = Scale::Quick.experiment(root, "assembly-variable").unwrap();
     assert_eq!(quick.params.transfer.as_ref().unwrap().against.as_ref().unwrap().results, root.join("results/assembly"));
     assert!(Scale::Paper.experiment(root, "assembly-variable").unwrap().out.ends_with("results/assembly-variable-paper"));
+    // the committed job arrays are what `experiment slurm --portable` makes of the paper files
+    for name in ["push-paper", "assembly-paper", "assembly-variable-paper"] {
+        let file = format!("experiments/{name}.toml");
+        let e = Experiment::load(&root.join(&file)).unwrap();
+        let o = swarm_bench::experiment::SlurmOptions {
+            shards: e.runs.len(),
+            cpus_per_task: 2,
+            time: "08:00:00".into(),
+            binary: None,
+            workdir: None,
+        };
+        let script = swarm_bench::experiment::slurm_script(&e, Path::new(&file), &o);
+        let kept = std::fs::read_to_string(root.join(format!("experiments/slurm/{name}.slurm"))).unwrap();
+        assert!(script == kept, "experiments/slurm/{name}.slurm is out of date: remake it (experiments/slurm/README.md)");
+    }
     let e = "huge".parse::<Scale>().unwrap_err();
     assert!(e.contains("use smoke, quick or paper"), "{e}");
 }

@@ -306,6 +306,10 @@ enum ExperimentCommand {
         /// The script to write (default: <experiment name>.slurm).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// A script for any clone of the repository: it runs in the folder sbatch is called in,
+        /// with that clone's release build, instead of this folder and this binary.
+        #[arg(long)]
+        portable: bool,
     },
 }
 
@@ -348,7 +352,7 @@ fn experiment(cmd: ExperimentCommand) -> Result<Outcome, Box<dyn std::error::Err
             }
             Ok(Outcome::Done)
         }
-        ExperimentCommand::Slurm { file, shards, cpus_per_task, time, out } => {
+        ExperimentCommand::Slurm { file, shards, cpus_per_task, time, out, portable } => {
             let e = Experiment::load(&file)?;
             let shards = shards.unwrap_or(e.runs.len());
             if shards == 0 || cpus_per_task == 0 {
@@ -359,13 +363,19 @@ fn experiment(cmd: ExperimentCommand) -> Result<Outcome, Box<dyn std::error::Err
                 shards,
                 cpus_per_task,
                 time,
-                binary: abs(&std::env::current_exe()?)?,
-                workdir: abs(std::path::Path::new("."))?.trim_end_matches("/.").to_string(),
+                binary: if portable { None } else { Some(abs(&std::env::current_exe()?)?) },
+                workdir: if portable { None } else { Some(abs(std::path::Path::new("."))?.trim_end_matches("/.").to_string()) },
             };
             let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.slurm", e.params.name)));
             swarm_bench::store::write_atomic(&out, exp::slurm_script(&e, &file, &o).as_bytes())
                 .map_err(|err| format!("cannot write {}: {err}", out.display()))?;
-            eprintln!("wrote {} ({} runs in {shards} array tasks); submit it with: sbatch {}", out.display(), e.runs.len(), out.display());
+            let from = if portable { " from the repository (after cargo build --release --bin swarm-bench)" } else { "" };
+            eprintln!(
+                "wrote {} ({} runs in {shards} array tasks); submit it{from} with: sbatch {}",
+                out.display(),
+                e.runs.len(),
+                out.display()
+            );
             Ok(Outcome::Done)
         }
     }

@@ -282,6 +282,32 @@ fn the_slurm_script_runs_every_run_once() {
     assert_eq!(started.len(), 6, "{started:?}");
     let o = bin().current_dir(&dir).args(["experiment", "status", "tiny.toml"]).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("6 of 6 runs done"), "{}", String::from_utf8_lossy(&o.stdout));
+    // a portable script runs in the folder it is submitted from, with that folder's release build
+    let o = bin()
+        .current_dir(&dir)
+        .args(["experiment", "slurm", "tiny.toml", "--shards", "2", "--portable", "--out", "portable.slurm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = std::fs::read_to_string(dir.join("portable.slurm")).unwrap();
+    assert!(script.contains("cd \"${SLURM_SUBMIT_DIR:-.}\"") && script.contains("target/release/swarm-bench"), "{script}");
+    assert!(!script.contains(&dir.display().to_string()), "no path of this machine: {script}");
+    let o = Command::new("bash")
+        .arg(dir.join("portable.slurm"))
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .env("SLURM_SUBMIT_DIR", &dir)
+        .env_remove("SWARM_BENCH")
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("build it first"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new("bash")
+        .arg(dir.join("portable.slurm"))
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_SUBMIT_DIR", &dir)
+        .env("SWARM_BENCH", env!("CARGO_BIN_EXE_swarm-bench"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = bin().current_dir(&dir).args(["experiment", "run", "tiny.toml", "--shard", "4/4"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--shard 4/4: shards are 0-based"));

@@ -15,11 +15,17 @@ pub struct SlurmOptions {
     pub cpus_per_task: usize,
     /// `--time` of each task, like `04:00:00`.
     pub time: String,
-    /// The swarm-bench binary the tasks run (absolute).
-    pub binary: String,
-    /// The folder the tasks run in (absolute; the experiment's paths are relative to it).
-    pub workdir: String,
+    /// The swarm-bench binary the tasks run (absolute), or `None`: the release build of the
+    /// repository the tasks run in, `target/release/swarm-bench`.
+    pub binary: Option<String>,
+    /// The folder the tasks run in (absolute; the experiment's paths are relative to it), or
+    /// `None`: the folder `sbatch` was called in (`$SLURM_SUBMIT_DIR`), so that a script kept in
+    /// a repository works in any clone of it.
+    pub workdir: Option<String>,
 }
+
+/// The release build a portable script runs, relative to the repository.
+pub const RELEASE_BINARY: &str = "target/release/swarm-bench";
 
 fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
@@ -45,7 +51,7 @@ pub fn slurm_script(experiment: &Experiment, file: &Path, o: &SlurmOptions) -> S
 set -euo pipefail
 : "${{SLURM_ARRAY_TASK_ID:?run this script with sbatch, or set SLURM_ARRAY_TASK_ID to 0..{last}}}"
 cd {workdir}
-export RAYON_NUM_THREADS="${{SLURM_CPUS_PER_TASK:-{cpus}}}"
+{check}export RAYON_NUM_THREADS="${{SLURM_CPUS_PER_TASK:-{cpus}}}"
 exec "${{SWARM_BENCH:-{binary}}}" experiment run {file} --shard "$SLURM_ARRAY_TASK_ID/{n}"
 "#,
         runs = experiment.runs.len(),
@@ -53,7 +59,13 @@ exec "${{SWARM_BENCH:-{binary}}}" experiment run {file} --shard "$SLURM_ARRAY_TA
         last = o.shards - 1,
         cpus = o.cpus_per_task,
         time = o.time,
-        workdir = quote(&o.workdir),
-        binary = o.binary.replace('"', "\\\""),
+        workdir = o.workdir.as_deref().map_or_else(|| "\"${SLURM_SUBMIT_DIR:-.}\"".to_string(), quote),
+        check = match &o.binary {
+            Some(_) => String::new(),
+            None => format!(
+                "[ -x \"${{SWARM_BENCH:-{RELEASE_BINARY}}}\" ] || {{ echo \"build it first: cargo build --release --bin swarm-bench (in $PWD)\" >&2; exit 1; }}\n"
+            ),
+        },
+        binary = o.binary.as_deref().unwrap_or(RELEASE_BINARY).replace('"', "\\\""),
     )
 }
