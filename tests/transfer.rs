@@ -146,12 +146,18 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
         assert_eq!(random(r), random(f));
     }
     assert!(files.iter().any(|f| f.ends_with("transfer-mean-max-return-difference.svg")), "{files:?}");
+    // the two experiments' learning curves in one figure
+    let beside =
+        swarm_bench::experiment::report::curves_beside([&variable, &fixed], ["variable", "fixed"], &["mean/max"], "beside").unwrap();
+    assert_eq!(beside.len(), 2, "return and pair distance");
+    let svg = std::fs::read_to_string(dir.join("variable/beside-return-vs-env-steps.svg")).unwrap();
+    assert!(svg.contains("mean/max variable (2 seeds)") && svg.contains("mean/max fixed (2 seeds)"), "{svg}");
     // a grid of other episodes than the one it is compared with is refused by key
     let other = experiment_text(&dir, "other", MEAN_MAX, &format!("{}{against}", GRID.replace("episodes = 2", "episodes = 1")));
     std::fs::write(dir.join("other.toml"), other).unwrap();
     let other = Experiment::load(&dir.join("other.toml")).unwrap();
     run_experiment(&other, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
     let e = transfer(&other, &mut |_| {}).unwrap_err().to_string();
-    assert!(e.contains("transfer.against") && e.contains("with 1 episodes"), "{e}");
+    assert!(e.contains("transfer.against") && e.contains("other episodes than 1"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }

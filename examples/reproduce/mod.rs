@@ -5,6 +5,7 @@
 
 use clap::Parser;
 use std::path::PathBuf;
+use swarm_bench::experiment::report::curves_beside;
 use swarm_bench::experiment::{report, run_experiment, transfer, ExperimentOptions, Scale, Shard};
 
 /// The arguments of a reproduction example.
@@ -43,6 +44,12 @@ pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
         }
         let (mut files, summary) = report(&experiment)?;
         println!("{summary}");
+        if args.scale == Scale::Paper {
+            // the paper-scale curves beside the quick ones, by env steps
+            let quick = Scale::Quick.experiment(&root, name)?;
+            let policies: Vec<&str> = experiment.params.policies.iter().map(|p| p.name.as_str()).collect();
+            files.extend(curves_beside([&experiment, &quick], ["paper", "quick"], &policies, "beside-quick")?);
+        }
         if experiment.params.transfer.is_some() {
             let (more, grid) = transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?;
             println!("{grid}");

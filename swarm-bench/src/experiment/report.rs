@@ -399,6 +399,50 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
     Ok((written, summary))
 }
 
+/// The learning curves of `policies` in two experiments in one figure against env steps (the
+/// paper-scale runs beside the quick ones, say): one band per policy and experiment, labelled
+/// with `labels`, the random policy's eval distance as the baseline of the distance figure.
+/// Writes `<experiment out>/<name>-return-vs-env-steps.svg` and `...-pair-distance-...`;
+/// partial runs are drawn as far as they are.
+#[cfg(feature = "viz")]
+pub fn curves_beside(
+    experiments: [&Experiment; 2],
+    labels: [&str; 2],
+    policies: &[&str],
+    name: &str,
+) -> Result<Vec<PathBuf>, ExperimentError> {
+    use crate::viz::plot::{plot_bands, Band};
+    let gathered = [gather(experiments[0])?, gather(experiments[1])?];
+    let random = mean_std(&gathered.iter().flatten().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
+    type Column = fn(&LogRow) -> Option<f64>;
+    let columns: [(&str, &str, Column, Option<f64>, f64); 2] = [
+        ("return", "mean episode return", |r| r.return_mean, None, f64::NEG_INFINITY),
+        ("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random, 0.0),
+    ];
+    let mut written = Vec::new();
+    for (file, y_desc, column, baseline, floor) in columns {
+        let mut bands = Vec::new();
+        for policy in policies {
+            for (g, label) in gathered.iter().zip(labels) {
+                let mine: Vec<&RunCurve> = g.iter().filter(|(r, c)| r.policy == *policy && !c.rows.is_empty()).map(|(_, c)| c).collect();
+                let points = band(&mine, column, floor);
+                if !points.is_empty() {
+                    bands.push(Band { label: format!("{policy} {label} ({} seeds)", mine.len()), points });
+                }
+            }
+        }
+        if bands.is_empty() {
+            continue;
+        }
+        let out = experiments[0].out.join(format!("{name}-{file}-vs-env-steps.svg"));
+        let title = format!("{} beside {}: {y_desc}, mean and ± 2 std over seeds", experiments[0].params.name, experiments[1].params.name);
+        plot_bands(&bands, true, "env steps", y_desc, baseline.map(|b| (b, "random policy (eval)")), &title, &out)
+            .map_err(|e| ExperimentError::io(&out, e))?;
+        written.push(out);
+    }
+    Ok(written)
+}
+
 #[cfg(feature = "viz")]
 fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};

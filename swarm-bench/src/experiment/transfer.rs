@@ -244,7 +244,13 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
     write_csv(&csv_path, &rows)?;
     let mut written = vec![csv_path];
     let against = match &t.against {
-        Some(a) => Some((a, read_csv(&a.results.join("transfer.csv"))?)),
+        Some(a) => {
+            let path = a.results.join("transfer.csv");
+            if !path.exists() {
+                return Err(bad("against", format!("{} does not exist: run that experiment's transfer first", path.display())));
+            }
+            Some((a, read_csv(&path)?))
+        }
         None => None,
     };
     let mut md = format!(
@@ -295,16 +301,20 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
         }
         if let Some((a, theirs)) = &against {
             let other: Vec<&TransferRow> = theirs.iter().filter(|r| r.policy == a.policy).collect();
-            if other.iter().any(|r| r.episodes != t.episodes) || other.is_empty() {
+            if other.iter().any(|r| r.episodes != t.episodes) {
                 return Err(bad(
                     "against",
                     format!(
-                        "{} has no transfer rows of {:?} with {} episodes: run its transfer first",
+                        "{} holds {:?} rows of other episodes than {}: not the same episodes",
                         a.results.display(),
                         a.policy,
                         t.episodes
                     ),
                 ));
+            }
+            if other.is_empty() || grid.seeds == 0 {
+                md += &format!("\nAgainst {} {}: no finished runs on one side yet.\n", a.results.display(), a.policy);
+                continue;
             }
             let base = Grid::of(&other, &t.agents, &t.objects);
             let diff = grid.minus(&base);
