@@ -335,7 +335,8 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
             {
                 let slug = name.replace('/', "-");
                 let path = out.join(format!("transfer-{slug}-return-difference.svg"));
-                let title = format!("{name} minus {} {}: mean return", a.results.display(), a.policy);
+                let theirs = a.results.file_name().map_or_else(|| a.results.display().to_string(), |f| f.to_string_lossy().into_owned());
+                let title = format!("{} {name} minus {theirs} {}: mean return", experiment.params.name, a.policy);
                 diff.plot(|c| c.ret.0, None, true, &title, &path)?;
                 written.push(path);
             }
@@ -486,6 +487,9 @@ impl<'a> Grid<'a> {
 
     /// How many cells of a difference grid are more than 2 standard errors either way.
     fn verdict(&self) -> String {
+        if self.cells.iter().flatten().flatten().any(|c| c.seeds < 2) {
+            return "\nA side has one seed, so no spread over seeds: no cell is judged.\n".into();
+        }
         let count = |value: fn(&Cell) -> (f64, f64), up: bool| {
             self.cells
                 .iter()
