@@ -316,7 +316,7 @@ fn per_seed_table(experiment: &Experiment, rows: &[ResultRow], push: bool) -> St
     s
 }
 
-/// The baseline policy of [`reach_mlp`].
+/// The name of the baseline policy whose final return the summary measures the others against.
 pub const MLP_POLICY: &str = "mlp";
 
 /// Each policy's mean training return over its finished seeds, per iteration (iterations that
