@@ -194,14 +194,15 @@ fn training_cell(config: &TrainConfig) -> Option<(usize, usize)> {
 }
 
 /// Evaluates every finished run of the transfer's policies in every cell (and the random
-/// policy once per cell: its episodes do not depend on the run), and writes `transfer.csv`,
+/// policy once per cell scenario: its episodes do not depend on the run), and writes `transfer.csv`,
 /// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
 /// written and the summary. Runs not finished are left out and named in the summary.
 pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
-    let mut random: Vec<((usize, usize), (f64, f64))> = Vec::new();
+    // the random policy's results per cell scenario (a policy's overrides may change it)
+    let mut random: Vec<(crate::sim::scenario::Scenario, (f64, f64))> = Vec::new();
     for name in &t.policies {
         for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
             if !matches!(super::inspect(experiment, spec)?, super::RunState::Done(_)) {
@@ -212,12 +213,13 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
             for &a in &t.agents {
                 for &m in &t.objects {
                     let cfg = cell_config(&run.config, a, m, t.pair_reward)?;
-                    let r = match random.iter().find(|(c, _)| *c == (a, m)) {
+                    let scenario = cfg.env.scenario.clone().ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
+                    let r = match random.iter().find(|(s, _)| *s == scenario) {
                         Some((_, r)) => *r,
                         None => {
                             let e = evaluate(&cfg, EvalPolicy::Random, t.episodes, t.seed)?;
                             let r = (e.mean_return, e.mean_final_pair_distance.unwrap_or(f64::NAN));
-                            random.push(((a, m), r));
+                            random.push((scenario, r));
                             r
                         }
                     };
