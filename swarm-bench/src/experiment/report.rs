@@ -158,7 +158,8 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
         .collect()
 }
 
-fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
+/// Mean and sample standard deviation (n - 1; 0 for one value); `None` when empty.
+pub(super) fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
     if v.is_empty() {
         return None;
     }

@@ -385,12 +385,9 @@ struct Grid<'a> {
     seeds: usize,
 }
 
-/// Mean and sample standard deviation (n - 1).
+/// Mean and sample standard deviation over a cell's seeds (the cell has at least one).
 fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 { v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
-    (m, var.sqrt())
+    super::report::mean_std(v).unwrap_or((f64::NAN, f64::NAN))
 }
 
 impl<'a> Grid<'a> {
