@@ -91,6 +91,43 @@ fn four_iterations_equal_two_then_resume_then_two_with_counts_drawn_per_episode(
     assert_eq!(swarm_bench::rl::rollout::choose_recorded(4, 2, &mut rng).len(), 2);
 }
 
+/// The softmax temperatures kept before the first iteration and after the first two come out
+/// the same whether the run was resumed or not.
+#[test]
+fn four_iterations_equal_two_then_resume_then_two_with_temperature_snapshots() {
+    four_iterations_resumed_after_two(SMALL_SWARM, &["beta_snapshots=[1, 2]".into()], "betas");
+}
+
+#[test]
+fn temperature_snapshots_hold_every_beta_of_both_networks() {
+    use swarm_bench::train::{beta_changes, read_betas, BETAS_FILE};
+    let dir = tmp("betas");
+    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()]).unwrap();
+    let fresh = Trainer::new(config.clone()).unwrap();
+    let initial: Vec<f32> = fresh.policy().net().param("objects.beta").unwrap().iter().copied().collect();
+    run(fresh, &dir, quiet()).unwrap();
+    let rows = read_betas(&dir.join(BETAS_FILE)).unwrap();
+    // 8 object features (the only softmax set) of the policy and the value network, twice
+    assert_eq!(rows.len(), 2 * 2 * 8);
+    let of = |it: usize, network: &str| -> Vec<f32> {
+        rows.iter().filter(|r| r.iteration == it && r.network == network && r.set == "objects").map(|r| r.beta as f32).collect()
+    };
+    assert_eq!(of(0, "policy"), initial);
+    // the last snapshot is the final networks' temperatures
+    let policy = GaussianPolicy::<f32>::from_safetensors(&std::fs::read(dir.join("policy.safetensors")).unwrap()).unwrap();
+    let value = SetNetwork::<f32>::load(dir.join("value.safetensors")).unwrap();
+    assert_eq!(of(2, "policy"), policy.net().param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>());
+    assert_eq!(of(2, "value"), value.param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>());
+    let changes = beta_changes(&rows, 2);
+    assert_eq!(
+        changes.iter().map(|(k, v)| (k.0.as_str(), k.1.as_str(), v.len())).collect::<Vec<_>>(),
+        [("policy", "objects", 8), ("value", "objects", 8)]
+    );
+    // the value fit moves its temperatures
+    assert!(changes[1].1.iter().any(|d| *d != 0.0));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &str) {
     let straight = tmp(&format!("straight-{name}"));
     let config = TrainConfig::from_toml(base, overrides).unwrap();
@@ -115,6 +152,8 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
     let (la, lb) = (log_without_times(&straight), log_without_times(&split));
     assert_eq!(la.len(), 5, "header + 4 iterations");
     assert_eq!(la, lb);
+    let betas = |d: &std::path::Path| std::fs::read(d.join(swarm_bench::train::BETAS_FILE)).ok();
+    assert_eq!(betas(&straight), betas(&split), "the temperature snapshots differ after resume");
     // the softmax embedding's temperatures are logged for both networks
     assert!(la[0].iter().any(|h| h == "policy.objects.beta_median") && la[0].iter().any(|h| h == "value.objects.beta_max"));
     // and both final checkpoints (envs in mid-episode, random streams, Adam) continue alike
@@ -178,6 +217,8 @@ refused! {
     beta_init_beyond_f32: SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1e39)\": 1e39 is beyond the range of f32, the networks' float type";
     swarm_without_scenario: "[env]\nkind = \"swarm\"\n", [""; 0] => TrainConfigError::SwarmWithoutScenario, "env.kind = \"swarm\" needs an [env.scenario] table";
     pendulum_with_scenario: SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
+    beta_snapshot_zero: SMALL_SWARM, ["beta_snapshots=[0]"] => TrainConfigError::BetaSnapshot { iteration: 0, .. }, "beta_snapshots: iteration 0 is outside 1..=4 (the run's iterations)";
+    beta_snapshot_beyond_the_run: SMALL_SWARM, ["beta_snapshots=[2, 5]"] => TrainConfigError::BetaSnapshot { iteration: 5, iterations: 4 }, "beta_snapshots: iteration 5 is outside 1..=4 (the run's iterations)";
     pendulum_with_sets: "[env]\nkind = \"pendulum\"\n", [""; 0] => TrainConfigError::PendulumWithSets, "env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"";
 }
 
@@ -238,7 +279,7 @@ impl TrainEnv for Counter {
         self.t += 1;
         self.total += 1;
         let reward = if self.total >= self.nan_from { f64::NAN } else { 1.0 };
-        Ok(Feedback { reward, truncated: self.t == self.length, pair_distance: None })
+        Ok(Feedback { reward, truncated: self.t == self.length, metrics: None })
     }
     fn reset(&mut self) -> Result<(), SampleError> {
         self.t = 0;
@@ -482,4 +523,32 @@ fn push_runs_are_judged_by_their_return() {
         r.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r.len() - 1) as f64 / r.len() as f64
     };
     assert!((se - (var(&c.trained.returns) + var(&c.random.returns)).sqrt()).abs() < 1e-12);
+}
+
+/// A segregation run learns by its return, as a push run does, and by a final within-group
+/// spread below the random policy's; the eval reports both types' spreads per episode.
+#[test]
+fn segregation_runs_are_judged_by_their_return_and_their_spread() {
+    let two_types = SMALL_SWARM.replace(
+        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2",
+        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
+    );
+    assert_ne!(two_types, SMALL_SWARM);
+    let config = TrainConfig::from_toml(&two_types, &["env.scenario.task=segregate".into()]).unwrap();
+    let t = Trainer::new(config.clone()).unwrap();
+    let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
+    assert_eq!((c.task, c.assembled), (Some(swarm_bench::sim::task::Task::Segregate), None));
+    let (spread, random) = (c.trained.mean_final_within_group_spread.unwrap(), c.random.mean_final_within_group_spread.unwrap());
+    let by_return = c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * c.return_standard_error();
+    assert_eq!(c.learned, Some(by_return && spread < random));
+    assert_eq!(c.trained.final_type_spreads.len(), 6);
+    // the within-group spread is the mean over the objects: here, of the two types' spreads
+    let mean = c.trained.final_type_spreads.iter().map(|s| (s[0] + s[1]) / 2.0).sum::<f64>() / 6.0;
+    assert!((mean - spread).abs() < 1e-6, "{mean} {spread}");
+    assert!(c.summary().contains("within-group spread") && c.summary().contains("between the groups"), "{}", c.summary());
+    // an assembly eval has none of these
+    let assembly = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let e = swarm_bench::train::evaluate(&assembly, swarm_bench::train::EvalPolicy::Random, 2, 3).unwrap();
+    assert!(e.mean_final_within_group_spread.is_none() && e.final_type_spreads.is_empty());
+    assert!(!serde_json::to_string(&e).unwrap().contains("spread"));
 }

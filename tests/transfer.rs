@@ -56,7 +56,7 @@ fn mean_over_pairs_divides_the_assembly_reward_by_the_pairs() {
     assert!(!toml::to_string(&sum).unwrap().contains("pair_reward"));
     assert!(toml::to_string(&mean).unwrap().contains("pair_reward = \"mean-over-pairs\""));
     let e = Scenario::from_toml(&text("push", "pair_reward = \"mean-over-pairs\"")).unwrap_err().to_string();
-    assert!(e.contains("pair_reward") && e.contains("only the assemble task"), "{e}");
+    assert!(e.contains("pair_reward") && e.contains("only the assemble and segregate tasks"), "{e}");
     let e = Scenario::from_toml(&text("assemble", "pair_reward = \"median\"")).unwrap_err().to_string();
     assert!(e.contains("unknown variant `median`"), "{e}");
 }
@@ -159,5 +159,58 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     run_experiment(&other, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
     let e = transfer(&other, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("transfer.against") && e.contains("other episodes than 1"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A tiny segregation experiment: two `[[objects]]` groups (one per type) share each column's
+/// count, the rows carry the within-group spread and the distance between the groups against
+/// the random policy's, and the report has the segregation table and the temperatures.
+#[test]
+fn segregation_grids_split_the_objects_between_the_types() {
+    let dir = tmp("segregation");
+    let two_types = BASE.replace("task = \"assemble\"", "task = \"segregate\"\npair_reward = \"mean-over-pairs\"").replace(
+        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2",
+        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
+    );
+    assert!(two_types.contains("kind = 1") && two_types.contains("segregate"));
+    let grid = "[transfer]\npolicies = [\"softmax/softmax\"]\nagents = [2, 4]\nobjects = [2, 6]\nepisodes = 2\n";
+    let text = experiment_text(&dir, "sort", "[[policies]]\nname = \"softmax/softmax\"\n", grid)
+        .replace("seeds = [1, 2]", "seeds = [1, 2]\nset = [\"beta_snapshots=[1, 2]\"]");
+    // experiment_text wrote the assembly base: the segregation one replaces it
+    std::fs::write(dir.join("base.toml"), &two_types).unwrap();
+    let file = dir.join("sort.toml");
+    std::fs::write(&file, &text).unwrap();
+    let sort = Experiment::load(&file).unwrap();
+    // an odd count cannot be split between two types
+    let odd = ExperimentParams::from_toml(&text.replace("objects = [2, 6]", "objects = [2, 5]")).and_then(|p| p.check());
+    let e = odd.expect_err("refused").to_string();
+    assert!(e.contains("transfer.objects") && e.contains("5 objects") && e.contains("evenly"), "{e}");
+
+    run_experiment(&sort, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
+    let (_, md) = transfer(&sort, &mut |_| {}).unwrap();
+    let rows = read_csv(&dir.join("sort/transfer.csv")).unwrap();
+    assert_eq!(rows.len(), 2 * 4);
+    assert!(rows.iter().all(|r| r.spread.is_some() && r.random_spread.is_some() && r.between.is_some() && r.random_between.is_some()));
+    // the training cell counts the objects of both types
+    assert!(md.contains("Trained with 3 agents and 4 objects"), "{md}");
+    assert!(md.contains("within-group spread over the random policy's") && md.contains("between the group means"), "{md}");
+    assert!(md.contains("the original code's"), "{md}");
+    // each cell is the plain evaluation of a config whose two groups hold half the objects each
+    let run = load_run(&dir.join("sort/softmax-softmax/seed-1")).unwrap();
+    let cfg = cell_config(&run.config, 4, 6, PairReward::MeanOverPairs).unwrap();
+    let groups: Vec<_> = cfg.env.scenario.as_ref().unwrap().objects.iter().map(|o| (o.kind, o.count)).collect();
+    assert_eq!(groups, [(0, swarm_bench::sim::scenario::Count::Fixed(3)), (1, swarm_bench::sim::scenario::Count::Fixed(3))]);
+    let want = evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), 2, 2000).unwrap();
+    let got = rows.iter().find(|r| r.seed == 1 && r.agents == 4 && r.objects == 6).unwrap();
+    assert_eq!(
+        (got.return_mean, got.spread, got.between),
+        (want.mean_return, want.mean_final_within_group_spread, want.mean_final_between_group_distance)
+    );
+
+    let (_, summary) = swarm_bench::experiment::report(&sort).unwrap();
+    assert!(summary.contains("| softmax/softmax | 2/2 |") && summary.contains("within-group spread"), "{summary}");
+    assert!(summary.contains("looser type's final spread over the tighter type's"), "{summary}");
+    assert!(summary.contains("## softmax/softmax: softmax temperatures (2 seeds)") && summary.contains("| value | objects |"), "{summary}");
+    assert!(summary.contains("value / policy"), "{summary}");
     std::fs::remove_dir_all(dir).unwrap();
 }

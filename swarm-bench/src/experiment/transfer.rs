@@ -7,7 +7,7 @@
 //! [transfer]
 //! policies = ["mean/max"]
 //! agents = [5, 10, 15, 20, 25]          # the heat maps' rows
-//! objects = [2, 4, 6, 8, 10]            # their columns (the scenario's one [[objects]] group)
+//! objects = [2, 4, 6, 8, 10]            # their columns (split evenly over [[objects]] groups)
 //! episodes = 10                         # deterministic roll-outs per cell and run (default 10)
 //! seed = 2000                           # the episodes, the same in every cell (default 2000)
 //! pair_reward = "mean-over-pairs"       # the evaluation's reward (default: the paper's Fig. 12)
@@ -17,12 +17,16 @@
 //! The assembly reward sums over the `m (m - 1) / 2` object pairs, so its return grows with the
 //! object count; the paper's figure divides by the pairs, and so does the default here. The
 //! final pair distance is reported against the random policy's in the same cell, which needs
-//! no such care.
+//! no such care. Segregation grids (two `[[objects]]` groups, one per type, sharing each
+//! column's count) report the within-group spread and the distance between the group means
+//! against the random policy's instead.
 
 use super::file::Experiment;
 use super::ExperimentError;
 use crate::sim::scenario::{Count, PairReward, MAX_AGENTS, MAX_OBJECTS};
+use crate::sim::task::Task;
 use crate::store::write_atomic;
+use crate::train::EvalReport;
 use crate::train::{evaluate, load_run, with_counts, EvalPolicy, TrainConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -39,7 +43,7 @@ pub struct TransferParams {
     pub policies: Vec<String>,
     /// Agent counts, the rows of the heat maps.
     pub agents: Vec<usize>,
-    /// Object counts, the columns (of the scenario's one `[[objects]]` group).
+    /// Object counts, the columns (split evenly over the scenario's `[[objects]]` groups).
     pub objects: Vec<usize>,
     /// Deterministic roll-outs per cell and run. Default 10 (the paper's).
     #[serde(default = "default_episodes")]
@@ -97,6 +101,18 @@ pub struct TransferRow {
     pub random_return: f64,
     /// Its final mean pair distance.
     pub random_pair_distance: f64,
+    /// Segregation: the policy's final within-group spread (empty for other tasks).
+    #[serde(default)]
+    pub spread: Option<f64>,
+    /// Segregation: the random policy's.
+    #[serde(default)]
+    pub random_spread: Option<f64>,
+    /// Segregation: the policy's final distance between the group means.
+    #[serde(default)]
+    pub between: Option<f64>,
+    /// Segregation: the random policy's.
+    #[serde(default)]
+    pub random_between: Option<f64>,
 }
 
 fn bad(key: &str, reason: String) -> ExperimentError {
@@ -164,14 +180,11 @@ impl TransferParams {
                     format!("{p:?} is an MLP: its padded input takes no more agents or objects than it was trained on"),
                 ));
             }
-            if s.objects.len() != 1 {
+            if self.pair_reward != PairReward::Sum && !matches!(s.task, Task::Assemble | Task::Segregate) {
                 return Err(bad(
-                    "objects",
-                    format!("the scenario has {} [[objects]] groups; a transfer grid varies exactly one", s.objects.len()),
+                    "pair_reward",
+                    format!("{:?} weighs object pairs: only the assemble and segregate tasks have them", self.pair_reward),
                 ));
-            }
-            if self.pair_reward != PairReward::Sum && s.task != crate::sim::task::Task::Assemble {
-                return Err(bad("pair_reward", format!("{:?} weighs object pairs: only the assemble task has them", self.pair_reward)));
             }
             // the largest agent count with each object count: the object limits (the area the
             // placement square holds) do not depend on the agents
@@ -184,12 +197,36 @@ impl TransferParams {
     }
 }
 
-/// The cell a run was trained in, when its counts are fixed.
+/// The cell a run was trained in, when its counts are fixed (the objects of all groups).
 fn training_cell(config: &TrainConfig) -> Option<(usize, usize)> {
     let s = config.env.scenario.as_ref()?;
-    match (s.agents.count, s.objects.first().map(|o| o.count)) {
-        (Count::Fixed(a), Some(Count::Fixed(m))) => Some((a, m)),
-        _ => None,
+    let Count::Fixed(a) = s.agents.count else { return None };
+    let mut m = 0;
+    for o in &s.objects {
+        let Count::Fixed(n) = o.count else { return None };
+        m += n;
+    }
+    Some((a, m))
+}
+
+/// What a cell keeps of an evaluation: return, final pair distance, and for segregation the
+/// within-group spread and the distance between the groups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CellResult {
+    ret: f64,
+    pair_distance: f64,
+    spread: Option<f64>,
+    between: Option<f64>,
+}
+
+impl CellResult {
+    fn of(e: &EvalReport) -> Self {
+        CellResult {
+            ret: e.mean_return,
+            pair_distance: e.mean_final_pair_distance.unwrap_or(f64::NAN),
+            spread: e.mean_final_within_group_spread,
+            between: e.mean_final_between_group_distance,
+        }
     }
 }
 
@@ -202,7 +239,7 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
     // the random policy's results per cell scenario (a policy's overrides may change it)
-    let mut random: Vec<(crate::sim::scenario::Scenario, (f64, f64))> = Vec::new();
+    let mut random: Vec<(crate::sim::scenario::Scenario, CellResult)> = Vec::new();
     for name in &t.policies {
         for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
             if !matches!(super::inspect(experiment, spec)?, super::RunState::Done(_)) {
@@ -217,23 +254,26 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
                     let r = match random.iter().find(|(s, _)| *s == scenario) {
                         Some((_, r)) => *r,
                         None => {
-                            let e = evaluate(&cfg, EvalPolicy::Random, t.episodes, t.seed)?;
-                            let r = (e.mean_return, e.mean_final_pair_distance.unwrap_or(f64::NAN));
+                            let r = CellResult::of(&evaluate(&cfg, EvalPolicy::Random, t.episodes, t.seed)?);
                             random.push((scenario, r));
                             r
                         }
                     };
-                    let e = evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), t.episodes, t.seed)?;
+                    let e = CellResult::of(&evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), t.episodes, t.seed)?);
                     rows.push(TransferRow {
                         policy: name.clone(),
                         seed: spec.seed,
                         agents: a,
                         objects: m,
                         episodes: t.episodes,
-                        return_mean: e.mean_return,
-                        pair_distance: e.mean_final_pair_distance.unwrap_or(f64::NAN),
-                        random_return: r.0,
-                        random_pair_distance: r.1,
+                        return_mean: e.ret,
+                        pair_distance: e.pair_distance,
+                        random_return: r.ret,
+                        random_pair_distance: r.pair_distance,
+                        spread: e.spread,
+                        random_spread: r.spread,
+                        between: e.between,
+                        random_between: r.between,
                     });
                 }
             }
@@ -260,9 +300,11 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
         experiment.params.name,
         t.episodes,
         t.seed,
-        match t.pair_reward {
-            PairReward::Sum => "summed over object pairs",
-            PairReward::MeanOverPairs => "averaged over object pairs (the paper's Fig. 12)",
+        match (t.pair_reward, rows.iter().any(|r| r.spread.is_some())) {
+            (PairReward::Sum, false) => "summed over object pairs",
+            (PairReward::Sum, true) => "the paper's (each group's pair sum over the group's size)",
+            (PairReward::MeanOverPairs, false) => "averaged over object pairs (the paper's Fig. 12)",
+            (PairReward::MeanOverPairs, true) => "the original code's (each group's pair sum averaged over its pairs)",
         }
     );
     for name in &t.policies {
@@ -277,24 +319,48 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
         };
         md += &grid.section("Mean return (mean ± standard deviation over seeds)", |c| c.ret, marked);
         md += &grid.section(
-            "Final pair distance over the random policy's (mean ± standard deviation over seeds; below 1 is better)",
+            &format!(
+                "Final {} over the random policy's (mean ± standard deviation over seeds; below 1 is better)",
+                ratio_name(grid.segregate)
+            ),
             |c| c.ratio,
             marked,
         );
+        if grid.segregate {
+            md += &grid.section(
+                "Final distance between the group means over the random policy's (mean ± standard deviation over seeds; above 1 is better)",
+                |c| c.between,
+                marked,
+            );
+        }
         let random_rows: Vec<TransferRow> = mine
             .iter()
             .filter(|r| r.seed == mine[0].seed)
-            .map(|r| TransferRow { return_mean: r.random_return, pair_distance: r.random_pair_distance, ..(*r).clone() })
+            .map(|r| TransferRow {
+                return_mean: r.random_return,
+                pair_distance: r.random_pair_distance,
+                spread: r.random_spread,
+                between: r.random_between,
+                ..(*r).clone()
+            })
             .collect();
         let random_grid = Grid::of(&random_rows.iter().collect::<Vec<_>>(), &t.agents, &t.objects);
         md += &random_grid.section("The random policy's mean return (the same episodes; ± 0: one policy)", |c| c.ret, marked);
         #[cfg(feature = "viz")]
         if grid.seeds > 0 {
             let slug = name.replace('/', "-");
-            for (file, what, f) in [
-                ("return", "mean return", (|c: &Cell| c.ret.0) as fn(&Cell) -> f64),
-                ("distance-ratio", "final pair distance / random", |c: &Cell| c.ratio.0),
-            ] {
+            // (file, what it shows, the value of a cell)
+            type Map = (&'static str, &'static str, fn(&Cell) -> f64);
+            let maps: &[Map] = if grid.segregate {
+                &[
+                    ("return", "mean return", |c| c.ret.0),
+                    ("spread-ratio", "final within-group spread / random", |c| c.ratio.0),
+                    ("between-ratio", "final distance between groups / random", |c| c.between.0),
+                ]
+            } else {
+                &[("return", "mean return", |c| c.ret.0), ("distance-ratio", "final pair distance / random", |c| c.ratio.0)]
+            };
+            for &(file, what, f) in maps {
                 let path = out.join(format!("transfer-{slug}-{file}.svg"));
                 let title = format!("{} {name}: {what}, mean of {} seeds", experiment.params.name, grid.seeds);
                 grid.plot(f, marked, false, &title, &path)?;
@@ -328,7 +394,10 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
             );
             md += &diff.section("Mean return, this minus that (± the standard error of the difference over seeds)", |c| c.ret, None);
             md += &diff.section(
-                "Distance ratio, this minus that (± its standard error; below 0: this policy assembles more)",
+                &format!(
+                    "The {} ratio, this minus that (± its standard error; below 0: this policy gathers more)",
+                    ratio_name(grid.segregate)
+                ),
                 |c| c.ratio,
                 None,
             );
@@ -368,13 +437,16 @@ pub fn read_csv(path: &Path) -> Result<Vec<TransferRow>, ExperimentError> {
     r.deserialize().collect::<Result<Vec<TransferRow>, _>>().map_err(|e| ExperimentError::io(path, e))
 }
 
-/// One cell over seeds: (mean, spread) of the return and of the distance ratio. The spread is
-/// the sample standard deviation over seeds in a grid, the standard error of the difference in
-/// a difference grid.
+/// One cell over seeds: (mean, spread) of the return, of the ratio to the random policy of
+/// what the task gathers (the final pair distance; for segregation, the within-group spread),
+/// and (segregation) of the ratio of the distances between the group means. The spread is the
+/// sample standard deviation over seeds in a grid, the standard error of the difference in a
+/// difference grid.
 #[derive(Clone, Copy, Debug)]
 struct Cell {
     ret: (f64, f64),
     ratio: (f64, f64),
+    between: (f64, f64),
     seeds: usize,
 }
 
@@ -383,6 +455,17 @@ struct Grid<'a> {
     objects: &'a [usize],
     cells: Vec<Vec<Option<Cell>>>,
     seeds: usize,
+    /// Rows of a segregation task (they carry group metrics).
+    segregate: bool,
+}
+
+/// What a grid's ratio is of, in a segregation grid or another.
+fn ratio_name(segregate: bool) -> &'static str {
+    if segregate {
+        "within-group spread"
+    } else {
+        "pair distance"
+    }
 }
 
 /// Mean and sample standard deviation over a cell's seeds (the cell has at least one).
@@ -403,8 +486,16 @@ impl<'a> Grid<'a> {
                             return None;
                         }
                         let ret: Vec<f64> = here.iter().map(|r| r.return_mean).collect();
-                        let ratio: Vec<f64> = here.iter().map(|r| r.pair_distance / r.random_pair_distance).collect();
-                        Some(Cell { ret: mean_sd(&ret), ratio: mean_sd(&ratio), seeds: here.len() })
+                        let of = |t: Option<f64>, r: Option<f64>| t.zip(r).map_or(f64::NAN, |(t, r)| t / r);
+                        let ratio: Vec<f64> = here
+                            .iter()
+                            .map(|r| match r.spread {
+                                Some(_) => of(r.spread, r.random_spread),
+                                None => r.pair_distance / r.random_pair_distance,
+                            })
+                            .collect();
+                        let between: Vec<f64> = here.iter().map(|r| of(r.between, r.random_between)).collect();
+                        Some(Cell { ret: mean_sd(&ret), ratio: mean_sd(&ratio), between: mean_sd(&between), seeds: here.len() })
                     })
                     .collect()
             })
@@ -412,7 +503,8 @@ impl<'a> Grid<'a> {
         let mut seeds: Vec<u64> = rows.iter().map(|r| r.seed).collect();
         seeds.sort_unstable();
         seeds.dedup();
-        Grid { agents, objects, cells, seeds: seeds.len() }
+        let segregate = rows.iter().any(|r| r.spread.is_some());
+        Grid { agents, objects, cells, seeds: seeds.len(), segregate }
     }
 
     /// This grid minus `base`, cell by cell; the spread is the standard error of the difference
@@ -430,6 +522,7 @@ impl<'a> Grid<'a> {
                         (Some(a), Some(b)) => Some(Cell {
                             ret: (a.ret.0 - b.ret.0, se(a.ret, a.seeds, b.ret, b.seeds)),
                             ratio: (a.ratio.0 - b.ratio.0, se(a.ratio, a.seeds, b.ratio, b.seeds)),
+                            between: (a.between.0 - b.between.0, se(a.between, a.seeds, b.between, b.seeds)),
                             seeds: a.seeds.min(b.seeds),
                         }),
                         _ => None,
@@ -437,7 +530,7 @@ impl<'a> Grid<'a> {
                     .collect()
             })
             .collect();
-        Grid { agents: self.agents, objects: self.objects, cells, seeds: self.seeds.min(base.seeds) }
+        Grid { agents: self.agents, objects: self.objects, cells, seeds: self.seeds.min(base.seeds), segregate: self.segregate }
     }
 
     fn at(&self, a: usize, m: usize) -> Option<Cell> {
@@ -506,9 +599,10 @@ impl<'a> Grid<'a> {
         };
         let n = self.cells.iter().flatten().flatten().count();
         format!(
-            "\nOf {n} cells, the return is higher by more than 2 standard errors in {} and lower in {}; the distance ratio is lower (better) in {} and higher in {}.\n",
+            "\nOf {n} cells, the return is higher by more than 2 standard errors in {} and lower in {}; the {} ratio is lower (better) in {} and higher in {}.\n",
             count(|c| c.ret, true),
             count(|c| c.ret, false),
+            ratio_name(self.segregate),
             count(|c| c.ratio, false),
             count(|c| c.ratio, true),
         )

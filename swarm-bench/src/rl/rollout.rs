@@ -72,8 +72,8 @@ pub struct Feedback {
     pub reward: f64,
     /// The time limit ended the episode (as [`StepOutcome::truncated`](crate::sim::env::StepOutcome::truncated)).
     pub truncated: bool,
-    /// Mean pairwise object distance after the step (swarm tasks with objects).
-    pub pair_distance: Option<f64>,
+    /// How the objects lie after the step (swarm tasks with two or more objects).
+    pub metrics: Option<crate::sim::task::TaskMetrics>,
 }
 
 /// How a swarm agent's observation is laid out.
@@ -175,8 +175,8 @@ impl TrainEnv for SwarmTrainEnv {
         self.buf.clear();
         self.buf.extend(actions.chunks_exact(2).map(|a| [a[0], a[1]]));
         let out = self.env.advance(&self.buf)?;
-        let pair_distance = (self.env.world().objects().len() >= 2).then_some(out.metrics.mean_pairwise_distance as f64);
-        Ok(Feedback { reward: out.reward as f64, truncated: out.truncated, pair_distance })
+        let metrics = (self.env.world().objects().len() >= 2).then_some(out.metrics);
+        Ok(Feedback { reward: out.reward as f64, truncated: out.truncated, metrics })
     }
     fn reset(&mut self) -> Result<(), SampleError> {
         Ok(self.env.reset()?)
@@ -209,7 +209,7 @@ impl TrainEnv for PendulumTrainEnv {
     }
     fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
         let (reward, truncated) = self.0.step(actions[0] as f64);
-        Ok(Feedback { reward, truncated, pair_distance: None })
+        Ok(Feedback { reward, truncated, metrics: None })
     }
     fn reset(&mut self) -> Result<(), SampleError> {
         self.0.reset();
@@ -426,8 +426,8 @@ pub fn collect(
             if fb.truncated {
                 episode_returns.push(st.episode_return);
                 episode_lengths.push(st.episode_length);
-                if let Some(d) = fb.pair_distance {
-                    final_pair_distances.push(d);
+                if let Some(m) = fb.metrics {
+                    final_pair_distances.push(m.mean_pairwise_distance as f64);
                 }
                 let boot = match time_limit {
                     TimeLimit::Bootstrap => Some(bootstrap_input(slots[e].env.as_mut(), &slots[e].state.recorded, central)?),

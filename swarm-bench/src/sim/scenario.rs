@@ -159,13 +159,15 @@ pub struct Scenario {
     /// The objects, in groups.
     #[serde(default)]
     pub objects: Vec<ObjectsSpec>,
-    /// How the assembly reward weighs its object pairs: `"sum"` (default, the paper's
-    /// training reward) or `"mean-over-pairs"` (its transfer figure's). Assembly only.
+    /// How the reward weighs its object pairs: `"sum"` (default, the paper's formulas) or
+    /// `"mean-over-pairs"`. Assembly: the sum over pairs divided by their number (the paper's
+    /// transfer figure). Segregation: each group's pair sum divided by its number of pairs
+    /// instead of its size (what the original code trained with). Other tasks: an error.
     #[serde(default, skip_serializing_if = "PairReward::is_sum")]
     pub pair_reward: PairReward,
 }
 
-/// How the assembly reward weighs its object pairs.
+/// How the assembly and segregation rewards weigh their object pairs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PairReward {
@@ -173,8 +175,9 @@ pub enum PairReward {
     /// grows with the `m (m - 1) / 2` pairs of `m` objects.
     #[default]
     Sum,
-    /// The sum divided by the number of pairs (the paper's Fig. 12), so that returns of
-    /// different object counts compare; 0 with fewer than two objects.
+    /// Assembly: the sum divided by the number of pairs (the paper's Fig. 12), so that returns
+    /// of different object counts compare; 0 with fewer than two objects. Segregation: each
+    /// group's sum divided by its number of pairs (the original code's variant).
     MeanOverPairs,
 }
 
@@ -197,6 +200,8 @@ pub struct Layout {
 pub const MAX_AGENTS: usize = 512;
 /// Most objects of a scenario, all groups together.
 pub const MAX_OBJECTS: usize = 256;
+/// Object types (`kind` 0 or 1): agents observe an object's type as a one-hot of this size.
+pub const OBJECT_TYPES: u8 = 2;
 /// Most physics steps per env step.
 pub const MAX_SUBSTEPS: usize = 100;
 /// Longest episode, in env steps.
@@ -247,9 +252,12 @@ impl Scenario {
             }
             area += o.count.max() as f64 * self.object_shape(i)?.area() as f64;
             check_poses(&format!("objects[{i}].poses"), &o.poses, o.count)?;
+            if o.kind >= OBJECT_TYPES {
+                return Err(invalid(format!("objects[{i}].kind"), o.kind, "must be 0 or 1 (agents observe the type as one-hot of 2)"));
+            }
         }
-        if self.pair_reward != PairReward::Sum && self.task != Task::Assemble {
-            return Err(invalid("pair_reward", "\"mean-over-pairs\"", "only the assemble task weighs object pairs"));
+        if self.pair_reward != PairReward::Sum && !matches!(self.task, Task::Assemble | Task::Segregate) {
+            return Err(invalid("pair_reward", "\"mean-over-pairs\"", "only the assemble and segregate tasks weigh object pairs"));
         }
         let square = (2.0 * PLACEMENT_HALF as f64).powi(2);
         if area > MAX_OBJECT_AREA_SHARE * square {
@@ -265,12 +273,13 @@ impl Scenario {
     /// The reward of one env step from the objects `before` and `after` it: the task's, with
     /// the pair weighting of [`Scenario::pair_reward`].
     pub fn reward(&self, before: &[crate::sim::world::ObjectState], after: &[crate::sim::world::ObjectState]) -> f32 {
-        let r = self.task.reward(before, after);
+        use crate::sim::task::{segregation_reward, GroupWeight};
         let m = before.len();
-        match self.pair_reward {
-            PairReward::Sum => r,
-            PairReward::MeanOverPairs if m < 2 => 0.0,
-            PairReward::MeanOverPairs => r / (m * (m - 1) / 2) as f32,
+        match (self.pair_reward, self.task) {
+            (PairReward::Sum, task) => task.reward(before, after),
+            (PairReward::MeanOverPairs, Task::Segregate) => segregation_reward(before, after, GroupWeight::Pairs),
+            (PairReward::MeanOverPairs, _) if m < 2 => 0.0,
+            (PairReward::MeanOverPairs, task) => task.reward(before, after) / (m * (m - 1) / 2) as f32,
         }
     }
 

@@ -58,31 +58,7 @@ impl Task {
         match self {
             Task::Push => before.iter().zip(after).map(|(a, b)| dist(a, b)).sum(),
             Task::Assemble => pair_decrease(before, after, |_, _| true),
-            Task::Segregate => {
-                // r = 1.5 * (1/n) sum_g r_g + r_mu, r_g = (1/|g|) sum_{i<j in g} (d_t - d_t+1),
-                // r_mu = (1/n) sum_{g<h} (d(mu_g, mu_h)_t+1 - d(mu_g, mu_h)_t)
-                let gs = groups(before);
-                let n = gs.len() as f32;
-                if gs.is_empty() {
-                    return 0.0;
-                }
-                let mut r_groups = 0.0;
-                for &g in &gs {
-                    let size = before.iter().filter(|o| o.spec.kind == g).count() as f32;
-                    r_groups += pair_decrease(before, after, |a, b| a.spec.kind == g && b.spec.kind == g) / size;
-                }
-                let mut r_mu = 0.0;
-                for (i, &g) in gs.iter().enumerate() {
-                    for &h in &gs[i + 1..] {
-                        let d = |objs: &[ObjectState]| {
-                            let (a, b) = (group_mean(objs, g), group_mean(objs, h));
-                            ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
-                        };
-                        r_mu += d(after) - d(before);
-                    }
-                }
-                1.5 * r_groups / n + r_mu / n
-            }
+            Task::Segregate => segregation_reward(before, after, GroupWeight::Size),
             Task::MoveToCenter => before
                 .iter()
                 .zip(after)
@@ -93,6 +69,50 @@ impl Task {
                 .sum(),
         }
     }
+}
+
+/// What divides a group's sum of pair-distance decreases in the segregation reward.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GroupWeight {
+    /// The group's size `|g|`, as the paper writes it (Section 5.2).
+    Size,
+    /// The group's number of pairs `|g| (|g| - 1) / 2`: the mean over its pairs, as the
+    /// original code computed it.
+    Pairs,
+}
+
+/// The segregation reward (paper, Section 5.2): `r = 1.5 (1/n) sum_g r_g + r_mu` with
+/// `r_g = (1/w_g) sum_{i<j in g} (d_ij,t - d_ij,t+1)` (`w_g` from `weight`) and
+/// `r_mu = (1/n) sum_{g<h} (d(mu_g, mu_h)_t+1 - d(mu_g, mu_h)_t)` over the `n` types present.
+pub fn segregation_reward(before: &[ObjectState], after: &[ObjectState], weight: GroupWeight) -> f32 {
+    let gs = groups(before);
+    if gs.is_empty() {
+        return 0.0;
+    }
+    let n = gs.len() as f32;
+    let mut r_groups = 0.0;
+    for &g in &gs {
+        let size = before.iter().filter(|o| o.spec.kind == g).count() as f32;
+        let w = match weight {
+            GroupWeight::Size => size,
+            GroupWeight::Pairs => size * (size - 1.0) / 2.0,
+        };
+        // a group of one has no pairs and adds nothing
+        if w > 0.0 {
+            r_groups += pair_decrease(before, after, |a, b| a.spec.kind == g && b.spec.kind == g) / w;
+        }
+    }
+    let mut r_mu = 0.0;
+    for (i, &g) in gs.iter().enumerate() {
+        for &h in &gs[i + 1..] {
+            let d = |objs: &[ObjectState]| {
+                let (a, b) = (group_mean(objs, g), group_mean(objs, h));
+                ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt()
+            };
+            r_mu += d(after) - d(before);
+        }
+    }
+    1.5 * r_groups / n + r_mu / n
 }
 
 /// `sum over pairs i < j that pass `keep` of d_ij(before) - d_ij(after)`.
@@ -117,6 +137,9 @@ pub struct TaskMetrics {
     pub within_group_spread: f32,
     /// Mean distance between the group means (0 with one group).
     pub between_group_distance: f32,
+    /// The within-group spread of each type's objects on its own (types 0 and 1; 0 for a type
+    /// with no objects): which group a policy sorts first.
+    pub type_spread: [f32; 2],
 }
 
 impl TaskMetrics {
@@ -151,7 +174,16 @@ impl TaskMetrics {
                 gp += 1.0;
             }
         }
+        let mut type_spread = [0.0; 2];
+        for (t, spread) in type_spread.iter_mut().enumerate() {
+            let Ok(k) = gs.binary_search(&(t as u8)) else { continue };
+            let of_type: Vec<&ObjectState> = objects.iter().filter(|o| o.spec.kind as usize == t).collect();
+            let m = means[k];
+            *spread =
+                of_type.iter().map(|o| ((o.pose.x - m.0).powi(2) + (o.pose.y - m.1).powi(2)).sqrt()).sum::<f32>() / of_type.len() as f32;
+        }
         TaskMetrics {
+            type_spread,
             mean_pairwise_distance: if pairs > 0.0 { sum / pairs } else { 0.0 },
             within_group_spread: spread,
             between_group_distance: if gp > 0.0 { between / gp } else { 0.0 },

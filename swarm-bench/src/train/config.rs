@@ -162,6 +162,10 @@ pub struct TrainParams {
     /// Stop after this many iterations in a row with non-finite values. Default 3.
     #[serde(default = "d_failures")]
     pub max_failures: usize,
+    /// After these iterations (and before the first) every softmax temperature goes into the
+    /// run's `betas.csv` (the paper's Fig. 11: 50, 150 and 250). Default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub beta_snapshots: Vec<usize>,
     /// The environment.
     pub env: EnvConfig,
     /// Policy and value networks.
@@ -244,6 +248,14 @@ pub enum TrainConfigError {
     /// A `network.defect` this config cannot reproduce (the reason names the keys).
     #[error("{0}")]
     Defect(String),
+    /// A `beta_snapshots` iteration outside `1..=iterations`.
+    #[error("beta_snapshots: iteration {iteration} is outside 1..={iterations} (the run's iterations)")]
+    BetaSnapshot {
+        /// The iteration given.
+        iteration: usize,
+        /// The run's iterations.
+        iterations: usize,
+    },
     /// A batch (`envs x steps_per_env x record_agents` samples) beyond [`MAX_SAMPLES`].
     #[error("envs x steps_per_env x record_agents = {0} samples per iteration: at most 16,777,216")]
     BatchTooLarge(u128),
@@ -307,6 +319,9 @@ impl TrainParams {
         ];
         if let Some((_, e)) = counts.into_iter().find(|(v, _)| *v == 0) {
             return Err(e.into());
+        }
+        if let Some(&iteration) = self.beta_snapshots.iter().find(|&&k| k == 0 || k > self.iterations) {
+            return Err(E::BetaSnapshot { iteration, iterations: self.iterations }.into());
         }
         if self.envs > MAX_ENVS {
             return Err(E::TooManyEnvs(self.envs).into());

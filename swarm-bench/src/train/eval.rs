@@ -8,6 +8,7 @@ use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::SwarmObservation;
 use crate::sim::env::derive_seed;
 use crate::sim::scenario::Count;
+use crate::sim::task::Task;
 use dme::{NetworkInput, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -21,7 +22,9 @@ pub const LEARNED_RATIO: f64 = 0.7;
 
 /// A push run *learns* when its mean eval return exceeds the random policy's on the same
 /// episodes by more than this many standard errors of the difference of the two means
-/// (`sqrt(se_trained² + se_random²)`, each from the episodes' sample standard deviation).
+/// (`sqrt(se_trained² + se_random²)`, each from the episodes' sample standard deviation). A
+/// segregation run learns by the same test and a final within-group spread below the random
+/// policy's.
 pub const LEARNED_STANDARD_ERRORS: f64 = 3.0;
 
 /// A run *assembles* when its final mean pair distance is at most this (m): about what four
@@ -45,6 +48,17 @@ pub struct EvalReport {
     pub objects: Option<usize>,
     /// `"deterministic"` (the policy's mean) or `"random"`.
     pub policy: String,
+    /// Segregation: the mean distance of an object to its type's mean position at the
+    /// episodes' ends (absent for other tasks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_final_within_group_spread: Option<f64>,
+    /// Segregation: the distance between the two types' mean positions at the episodes' ends.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_final_between_group_distance: Option<f64>,
+    /// Segregation: every episode's final within-group spread of type 0 and of type 1 (which
+    /// type a policy sorts first).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub final_type_spreads: Vec<[f64; 2]>,
 }
 
 /// How to act in [`evaluate`].
@@ -55,7 +69,8 @@ pub enum EvalPolicy<'a> {
     Random,
 }
 
-/// A config with other agent / object counts (swarm; one `[[objects]]` group for `objects`).
+/// A config with other agent / object counts (swarm). With several `[[objects]]` groups (the
+/// two types of segregation), `objects` is split evenly between them and must divide.
 pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<usize>) -> Result<TrainConfig, TrainError> {
     if agents.is_none() && objects.is_none() {
         return Ok(config.clone());
@@ -67,11 +82,16 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
         s.agents.poses.clear();
     }
     if let Some(m) = objects {
-        if s.objects.len() != 1 {
-            return Err(TrainError::Config(format!("--objects needs exactly one [[objects]] group, the scenario has {}", s.objects.len())));
+        let groups = s.objects.len();
+        if groups == 0 || !m.is_multiple_of(groups) {
+            return Err(TrainError::Config(format!(
+                "--objects {m}: the scenario has {groups} [[objects]] groups, which must share the objects evenly"
+            )));
         }
-        s.objects[0].count = Count::Fixed(m);
-        s.objects[0].poses.clear();
+        for o in &mut s.objects {
+            o.count = Count::Fixed(m / groups);
+            o.poses.clear();
+        }
     }
     if config.network.architecture == Architecture::Mlp {
         let (a0, o0) = config.env.scenario.as_ref().map_or((0, 0), |s| s.max_counts());
@@ -98,11 +118,11 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
     let act_dim = config.act_dim();
     let results = (0..episodes)
         .into_par_iter()
-        .map(|k| -> Result<(f64, Option<f64>), TrainError> {
+        .map(|k| -> Result<(f64, Option<crate::sim::task::TaskMetrics>), TrainError> {
             let eseed = derive_seed(seed, k as u64);
             let mut env = config.make_env(eseed)?;
             let mut rng = ChaCha8Rng::seed_from_u64(eseed ^ 0x5EED);
-            let (mut ret, mut dist) = (0.0, None);
+            let (mut ret, mut metrics) = (0.0, None);
             let mut actions = Vec::new();
             let mut ws = Workspace::new();
             for _ in 0..length {
@@ -117,23 +137,33 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
                 }
                 let fb = env.step(&actions)?;
                 ret += fb.reward;
-                dist = fb.pair_distance;
+                metrics = fb.metrics;
                 if fb.truncated {
                     break;
                 }
             }
-            Ok((ret, dist))
+            Ok((ret, metrics))
         })
         .collect::<Result<Vec<_>, _>>()?;
     let returns: Vec<f64> = results.iter().map(|r| r.0).collect();
     let (m, sd, ..) = mean_std_min_max(&returns);
-    let dists: Vec<f64> = results.iter().filter_map(|r| r.1).collect();
+    let finals: Vec<crate::sim::task::TaskMetrics> = results.iter().filter_map(|r| r.1).collect();
+    let mean_of = |f: fn(&crate::sim::task::TaskMetrics) -> f32| {
+        (!finals.is_empty()).then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64)
+    };
     let s = config.env.scenario.as_ref();
+    let segregate = s.is_some_and(|s| s.task == crate::sim::task::Task::Segregate);
     Ok(EvalReport {
         mean_return: m.expect("episodes >= 1"),
         std_return: sd.expect("episodes >= 1"),
         returns,
-        mean_final_pair_distance: (!dists.is_empty()).then(|| dists.iter().sum::<f64>() / dists.len() as f64),
+        mean_final_pair_distance: mean_of(|m| m.mean_pairwise_distance),
+        mean_final_within_group_spread: mean_of(|m| m.within_group_spread).filter(|_| segregate),
+        mean_final_between_group_distance: mean_of(|m| m.between_group_distance).filter(|_| segregate),
+        final_type_spreads: match segregate {
+            true => finals.iter().map(|m| m.type_spread.map(|x| x as f64)).collect(),
+            false => vec![],
+        },
         agents: s.map(|s| s.max_counts().0),
         objects: s.map(|s| s.max_counts().1),
         policy: match policy {
@@ -160,8 +190,9 @@ pub struct Comparison {
     pub assembled: Option<bool>,
     /// The task evaluated: it says which criterion `learned` is (absent in files of
     /// swarm-bench 0.2: the distance criterion). Push runs learn by their return
-    /// ([`LEARNED_STANDARD_ERRORS`]) and are never said to assemble; the others by the final
-    /// pair distance ([`LEARNED_RATIO`]).
+    /// ([`LEARNED_STANDARD_ERRORS`]), segregation runs by their return and within-group spread,
+    /// and neither is said to assemble; the others learn by the final pair distance
+    /// ([`LEARNED_RATIO`]).
     #[serde(default)]
     pub task: Option<crate::sim::task::Task>,
     /// Episodes of each.
@@ -191,7 +222,18 @@ impl Comparison {
             "mean return {:.3} (random policy {:.3}, difference {:+.3})",
             self.trained.mean_return, self.random.mean_return, self.return_difference
         );
-        if self.task == Some(crate::sim::task::Task::Push) {
+        if self.task == Some(Task::Segregate) {
+            let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
+            s += &format!(" = {:.1} standard errors", self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE));
+            if let (Some(t), Some(r)) = (self.trained.mean_final_within_group_spread, self.random.mean_final_within_group_spread) {
+                s += &format!("; final within-group spread {t:.3} (random {r:.3})");
+            }
+            if let (Some(t), Some(r)) = (self.trained.mean_final_between_group_distance, self.random.mean_final_between_group_distance) {
+                s += &format!(", between the groups {t:.3} (random {r:.3})");
+            }
+            return s + &format!(": {verdict}");
+        }
+        if self.task == Some(Task::Push) {
             let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
             s += &format!(
                 " = {:.1} standard errors: {verdict}",
@@ -246,9 +288,20 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         iteration: None,
         task,
     };
-    if task == Some(crate::sim::task::Task::Push) {
-        c.learned = Some(c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
-        c.assembled = None;
+    match task {
+        Some(Task::Push) => {
+            c.learned = Some(c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
+            c.assembled = None;
+        }
+        Some(Task::Segregate) => {
+            let tighter = match (c.trained.mean_final_within_group_spread, c.random.mean_final_within_group_spread) {
+                (Some(t), Some(r)) => t < r,
+                _ => false,
+            };
+            c.learned = Some(tighter && c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
+            c.assembled = None;
+        }
+        _ => {}
     }
     Ok(c)
 }

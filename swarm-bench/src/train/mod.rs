@@ -13,6 +13,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod betas;
 mod checkpoint;
 mod config;
 pub mod defect;
@@ -22,6 +23,7 @@ mod models;
 mod run;
 mod trainer;
 
+pub use betas::{beta_changes, read_betas, BetaRow, BETAS_FILE};
 pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
 };

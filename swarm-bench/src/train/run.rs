@@ -64,8 +64,17 @@ impl RunLock {
 
 /// The files of a run folder that only the holder of its lock writes (atomically, through a
 /// temporary `.NAME.XXXXXX` beside them).
-const LOCKED_FILES: [&str; 8] =
-    ["config.toml", "log.csv", "policy.safetensors", "value.safetensors", "eval.json", "metadata.json", "curve.svg", "episode.gif"];
+const LOCKED_FILES: [&str; 9] = [
+    "config.toml",
+    "log.csv",
+    "policy.safetensors",
+    "value.safetensors",
+    "eval.json",
+    "metadata.json",
+    "curve.svg",
+    "episode.gif",
+    "betas.csv",
+];
 
 /// Removes what killed atomic writes of [`LOCKED_FILES`] left in `dir`: `.NAME.` and six
 /// letters or digits, the `atomic-write-file` crate's temporary names. Only the lock's holder
@@ -90,7 +99,8 @@ fn remove_stale_temporaries(dir: &Path) -> std::io::Result<()> {
 
 /// Runs `trainer` to its configured iterations in folder `out`: `config.toml`, `log.csv`
 /// (one row per iteration), `checkpoint/` every `checkpoint_every` iterations, at the end and
-/// when stopped, and `policy.safetensors` / `value.safetensors` of the final networks.
+/// when stopped, `betas.csv` at the config's `beta_snapshots`, and `policy.safetensors` /
+/// `value.safetensors` of the final networks.
 pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let cfg_path = out.join("config.toml");
@@ -103,6 +113,9 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
     let bar = progress_bar(options.progress, total, trainer.iteration);
     let mut last = None;
     let mut interrupted = false;
+    if trainer.iteration == 0 && !trainer.config.beta_snapshots.is_empty() {
+        super::betas::record(out, 0, trainer.policy.net(), &trainer.value)?;
+    }
     while trainer.iteration < total {
         if options.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
             interrupted = true;
@@ -125,6 +138,11 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
             log.steps_per_second,
             if log.rejected.is_empty() { String::new() } else { format!(" [{}]", log.rejected) }
         ));
+        if trainer.config.beta_snapshots.contains(&log.iteration) {
+            // the value network of this iteration's batch: its fit is still running
+            trainer.finish_value_fit()?;
+            super::betas::record(out, log.iteration, trainer.policy.net(), &trainer.value)?;
+        }
         if log.iteration.is_multiple_of(trainer.config.checkpoint_every) {
             trainer.save_checkpoint(out)?;
             bar.suspend(|| {

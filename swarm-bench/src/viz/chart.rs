@@ -142,6 +142,16 @@ fn legend_corner(
     boxes.into_iter().nth(best).expect("in range").0
 }
 
+/// How many finite `values` fall in each of `bins` bins of `width` from `lo` (the last bin
+/// takes the top edge).
+fn bin_counts(values: &[f64], lo: f64, width: f64, bins: usize) -> Vec<usize> {
+    let mut counts = vec![0usize; bins];
+    for v in values.iter().filter(|v| v.is_finite()) {
+        counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
+    }
+    counts
+}
+
 /// Draws a histogram of `values` in `bins` equal bins into an SVG at `out`.
 pub fn plot_histogram(values: &[f64], bins: usize, x_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
     let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
@@ -150,10 +160,7 @@ pub fn plot_histogram(values: &[f64], bins: usize, x_desc: &str, title: &str, ou
     }
     let (lo, hi) = finite.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
     let width = ((hi - lo) / bins as f64).max(1e-9);
-    let mut counts = vec![0usize; bins];
-    for v in &finite {
-        counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
-    }
+    let counts = bin_counts(&finite, lo, width, bins);
     let top = *counts.iter().max().expect("bins > 0") as f64;
     let mut svg = String::new();
     let root = SVGBackend::with_string(&mut svg, (760, 400)).into_drawing_area();
@@ -176,5 +183,65 @@ pub fn plot_histogram(values: &[f64], bins: usize, x_desc: &str, title: &str, ou
     drop(chart);
     root.present().map_err(|e| draw_err(&e))?;
     drop(root);
+    super::plot::write_svg(out, &svg)
+}
+
+/// One panel of [`plot_histogram_panels`]: a title and labelled series of values.
+pub type HistogramPanel = (String, Vec<(String, Vec<f64>)>);
+
+/// Draws panels side by side (two per row) into one SVG at `out`; in each, every series is a
+/// histogram outline over `bins` equal bins of the panel's range (0 included), so that series
+/// taken at different times compare.
+pub fn plot_histogram_panels(panels: &[HistogramPanel], bins: usize, x_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
+    if panels.is_empty() || bins == 0 {
+        return Err(PlotError::Draw("no panels to draw".into()));
+    }
+    let rows = panels.len().div_ceil(2);
+    let mut svg = String::new();
+    let frame = SVGBackend::with_string(&mut svg, (1000, 60 + 330 * rows as u32)).into_drawing_area();
+    frame.fill(&WHITE).map_err(|e| draw_err(&e))?;
+    let root = frame.titled(title, ("sans-serif", 18)).map_err(|e| draw_err(&e))?;
+    let areas = root.split_evenly((rows, 2));
+    for ((name, series), area) in panels.iter().zip(&areas) {
+        let finite = || series.iter().flat_map(|(_, v)| v.iter().copied().filter(|x| x.is_finite()));
+        let (lo, hi) = finite().fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        let width = ((hi - lo) / bins as f64).max(1e-9);
+        let counts: Vec<Vec<usize>> = series.iter().map(|(_, v)| bin_counts(v, lo, width, bins)).collect();
+        let top = counts.iter().flatten().copied().max().unwrap_or(1).max(1) as f64;
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 15))
+            .margin(10)
+            .x_label_area_size(34)
+            .y_label_area_size(48)
+            .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top * 1.1)
+            .map_err(|e| draw_err(&e))?;
+        chart.configure_mesh().x_desc(x_desc).y_desc("features").draw().map_err(|e| draw_err(&e))?;
+        for (k, ((label, _), c)) in series.iter().zip(&counts).enumerate() {
+            let colour = Palette99::pick(k).to_rgba();
+            // the outline of the bars: up and down at every bin edge
+            let mut outline = vec![(lo, 0.0)];
+            for (i, &n) in c.iter().enumerate() {
+                let x = lo + width * i as f64;
+                outline.extend([(x, n as f64), (x + width, n as f64)]);
+            }
+            outline.push((lo + width * bins as f64, 0.0));
+            chart
+                .draw_series(LineSeries::new(outline, colour.stroke_width(2)))
+                .map_err(|e| draw_err(&e))?
+                .label(label.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| draw_err(&e))?;
+    }
+    drop(areas);
+    drop(root);
+    frame.present().map_err(|e| draw_err(&e))?;
+    drop(frame);
     super::plot::write_svg(out, &svg)
 }

@@ -1,7 +1,11 @@
 //! Gathering an experiment's run folders: `results.csv` (one row per run, missing ones marked),
 //! `summary.md` (final metrics per policy over seeds) and, with the `viz` feature, learning
 //! curves with the mean and two standard deviations over seeds per policy, against iterations
-//! and against env steps.
+//! and against env steps. Segregation has its own table ([`segregation`]), and runs that kept
+//! their softmax temperatures their own section and histograms ([`temperatures`]).
+
+pub mod segregation;
+pub mod temperatures;
 
 use super::file::Experiment;
 use super::runner::{inspect, Metadata, RunState};
@@ -44,6 +48,21 @@ pub struct ResultRow {
     /// Env steps until the training episodes first ended at most `LEARNED_RATIO` times the
     /// random policy's distance (empty: never).
     pub take_off_env_steps: Option<u64>,
+    /// Segregation: the final within-group spread of the trained policy.
+    pub eval_spread: Option<f64>,
+    /// Segregation: the random policy's.
+    pub random_spread: Option<f64>,
+    /// Segregation: the final distance between the two types' means.
+    pub eval_between: Option<f64>,
+    /// Segregation: the random policy's.
+    pub random_between: Option<f64>,
+    /// Segregation: the looser type's mean final spread over the tighter type's
+    /// ([`segregation::preference`]).
+    pub preference: Option<f64>,
+    /// Segregation: the random policy's, on the same episodes.
+    pub random_preference: Option<f64>,
+    /// Segregation: the share of eval episodes in which type 0 ends the tighter.
+    pub type0_tighter: Option<f64>,
     /// Instruction sets of the sessions that ran it (`+`-joined when they differ).
     pub instruction_set: String,
     /// Commits of those sessions (`+`-joined when they differ).
@@ -149,6 +168,13 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                 learned: eval.and_then(|c| c.learned),
                 assembled: eval.and_then(|c| c.assembled),
                 take_off_env_steps: take_off,
+                eval_spread: eval.and_then(|c| c.trained.mean_final_within_group_spread),
+                random_spread: eval.and_then(|c| c.random.mean_final_within_group_spread),
+                eval_between: eval.and_then(|c| c.trained.mean_final_between_group_distance),
+                random_between: eval.and_then(|c| c.random.mean_final_between_group_distance),
+                preference: eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads)).map(|p| p.0),
+                random_preference: eval.and_then(|c| segregation::preference(&c.random.final_type_spreads)).map(|p| p.0),
+                type0_tighter: eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads)).map(|p| p.1),
                 instruction_set: joined(sessions.iter().map(|s| s.instruction_set.clone())),
                 commit: joined(sessions.iter().map(|s| s.commit.clone())),
                 wall_time_s: curve.wall_time,
@@ -174,7 +200,13 @@ pub(super) fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
 /// median take-off; a warning when runs used different instruction sets.
 pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     let push = is_push(experiment);
-    let criterion = if push {
+    let segregate = is_task(experiment, crate::sim::task::Task::Segregate);
+    let criterion = if segregate {
+        format!(
+            "A segregation run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference and its final within-group spread is below the random policy's",
+            crate::train::LEARNED_STANDARD_ERRORS
+        )
+    } else if push {
         format!(
             "A push run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference",
             crate::train::LEARNED_STANDARD_ERRORS
@@ -190,8 +222,16 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {criterion}.\n\n",
         experiment.params.name, experiment.params.eval.episodes, experiment.params.eval.seed,
     );
-    s += &if push { push_table(experiment, rows) } else { distance_table(experiment, rows) };
-    s += &per_seed_table(experiment, rows, push);
+    s += &match (segregate, push) {
+        (true, _) => segregation::table(experiment, rows),
+        (false, true) => push_table(experiment, rows),
+        (false, false) => distance_table(experiment, rows),
+    };
+    // segregation runs are judged by their return too
+    s += &per_seed_table(experiment, rows, push || segregate);
+    if segregate {
+        s += &segregation::preference_table(experiment, rows);
+    }
     let missing: Vec<String> =
         rows.iter().filter(|r| r.status != "done").map(|r| format!("{} seed {} ({})", r.policy, r.seed, r.status)).collect();
     if !missing.is_empty() {
@@ -209,7 +249,12 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
 
 /// Whether every run pushes (judged by return, not by pair distance).
 fn is_push(experiment: &Experiment) -> bool {
-    experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push))
+    is_task(experiment, crate::sim::task::Task::Push)
+}
+
+/// Whether every run has this task.
+fn is_task(experiment: &Experiment, task: crate::sim::task::Task) -> bool {
+    experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == task))
 }
 
 fn fmt_mean_std(v: &[f64]) -> String {
@@ -392,6 +437,9 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
     let rows: Vec<ResultRow> = gathered.iter().map(|(r, _)| r.clone()).collect();
     let mut summary = summary_markdown(experiment, &rows);
     summary += &reach_mlp(experiment, &gathered);
+    let (section, figures) = temperatures::report(experiment, &gathered)?;
+    summary += &section;
+    written.extend(figures);
     let md = experiment.out.join("summary.md");
     write_atomic(&md, summary.as_bytes()).map_err(|e| ExperimentError::io(&md, e))?;
     written.push(md);
@@ -447,7 +495,8 @@ pub fn curves_beside(
 #[cfg(feature = "viz")]
 fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
-    let push = is_push(experiment);
+    // pushing and segregation are judged by their return against the random policy's
+    let push = is_push(experiment) || is_task(experiment, crate::sim::task::Task::Segregate);
     let random =
         |f: fn(&ResultRow) -> Option<f64>| mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m);
     let mut written = Vec::new();
