@@ -269,7 +269,7 @@ fn a_final_policy_older_than_the_checkpoint_is_not_evaluated() {
 fn the_reproduction_experiments_check_at_every_scale() {
     use swarm_bench::experiment::Scale;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for name in ["push", "assembly"] {
+    for name in ["push", "assembly", "segregation"] {
         let quick = Scale::Quick.experiment(root, name).unwrap();
         let paper = Scale::Paper.experiment(root, name).unwrap();
         let smoke = Scale::Smoke.experiment(root, name).unwrap();
@@ -289,7 +289,7 @@ fn the_reproduction_experiments_check_at_every_scale() {
     assert_eq!(quick.params.transfer.as_ref().unwrap().against.as_ref().unwrap().results, root.join("results/assembly"));
     assert!(Scale::Paper.experiment(root, "assembly-variable").unwrap().out.ends_with("results/assembly-variable-paper"));
     // the committed job arrays are what `experiment slurm --portable` makes of the paper files
-    for name in ["push-paper", "assembly-paper", "assembly-variable-paper"] {
+    for name in ["push-paper", "assembly-paper", "assembly-variable-paper", "segregation-paper"] {
         let file = format!("experiments/{name}.toml");
         let e = Experiment::load(&root.join(&file)).unwrap();
         let o = swarm_bench::experiment::SlurmOptions {
