@@ -6,7 +6,7 @@
 use clap::Parser;
 use std::path::PathBuf;
 use swarm_bench::experiment::report::curves_beside;
-use swarm_bench::experiment::{report, run_experiment, transfer, ExperimentOptions, Scale, Shard};
+use swarm_bench::experiment::{report, run_experiment, transfer, transfer_report, ExperimentOptions, Scale, Shard};
 
 /// The arguments of a reproduction example.
 #[derive(Parser, Debug)]
@@ -21,7 +21,8 @@ pub struct Args {
     /// This machine's share of the runs, `I/N` (0-based), to split them between machines.
     #[arg(long, default_value = "0/1", value_parser = |s: &str| Shard::parse(s).map_err(|e| e.to_string()))]
     pub shard: Shard,
-    /// Only gather what is there into the report; train nothing.
+    /// Only gather what is there into the report (the transfer grid from its `transfer.csv`);
+    /// train and evaluate nothing.
     #[arg(long)]
     pub report_only: bool,
 }
@@ -51,9 +52,18 @@ pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
             files.extend(curves_beside([&experiment, &quick], ["paper", "quick"], &policies, "beside-quick")?);
         }
         if experiment.params.transfer.is_some() {
-            let (more, grid) = transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?;
-            println!("{grid}");
-            files.extend(more);
+            // the committed results keep no policy files: their grid is remade from transfer.csv
+            let grid = match args.report_only {
+                true => transfer_report(&experiment)?,
+                false => Some(transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?),
+            };
+            match grid {
+                Some((more, grid)) => {
+                    println!("{grid}");
+                    files.extend(more);
+                }
+                None => eprintln!("{name}: no transfer.csv yet, so no transfer grid"),
+            }
         }
         for f in files {
             eprintln!("wrote {}", f.display());

@@ -31,7 +31,7 @@ pub use report::{report, ResultRow};
 pub use runner::{inspect, is_running, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
 pub use scale::Scale;
 pub use slurm::{slurm_script, SlurmOptions};
-pub use transfer::{transfer, TransferParams, TransferRow};
+pub use transfer::{transfer, transfer_report, TransferParams, TransferRow};
 
 use crate::train::TrainError;
 use std::path::Path;

@@ -284,7 +284,37 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
     std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
     let csv_path = out.join("transfer.csv");
     write_csv(&csv_path, &rows)?;
-    let mut written = vec![csv_path];
+    let (mut written, md) = write_grids(experiment, &rows, &left_out)?;
+    written.insert(0, csv_path);
+    Ok((written, md))
+}
+
+/// The tables and heat maps of the experiment's `transfer.csv` as it is, evaluating nothing:
+/// the report of committed results, whose policy files are not kept. `None` when there is no
+/// `transfer.csv` yet.
+pub fn transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
+    let path = experiment.out.join("transfer.csv");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let rows = read_csv(&path)?;
+    let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
+    let mut left_out = Vec::new();
+    for name in &t.policies {
+        for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
+            if !rows.iter().any(|r| &r.policy == name && r.seed == spec.seed) {
+                left_out.push(format!("{name} seed {}", spec.seed));
+            }
+        }
+    }
+    write_grids(experiment, &rows, &left_out).map(Some)
+}
+
+/// `transfer.md` and the heat maps of `rows`; `left_out` names the runs not in them.
+fn write_grids(experiment: &Experiment, rows: &[TransferRow], left_out: &[String]) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+    let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
+    let out = &experiment.out;
+    let mut written = Vec::new();
     let against = match &t.against {
         Some(a) => {
             let path = a.results.join("transfer.csv");

@@ -56,7 +56,7 @@ fn rows_of(network: &str, net: &SetNetwork<f32>, iteration: usize) -> Vec<BetaRo
 }
 
 /// Adds the snapshot of `policy` and `value` at `iteration` to `DIR/betas.csv` (rewritten
-/// atomically). Rows of this or a later iteration are dropped first: a run resumed from an
+/// atomically; not written for networks without a softmax embedding). Rows of this or a later iteration are dropped first: a run resumed from an
 /// earlier checkpoint takes those snapshots again, and they come out the same.
 pub(super) fn record(dir: &Path, iteration: usize, policy: &SetNetwork<f32>, value: &SetNetwork<f32>) -> Result<(), TrainError> {
     let path = dir.join(BETAS_FILE);
@@ -64,6 +64,10 @@ pub(super) fn record(dir: &Path, iteration: usize, policy: &SetNetwork<f32>, val
     rows.retain(|r| r.iteration < iteration);
     rows.extend(rows_of("policy", policy, iteration));
     rows.extend(rows_of("value", value, iteration));
+    if rows.is_empty() {
+        // no softmax embedding: nothing to keep
+        return Ok(());
+    }
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in &rows {
         w.serialize(r).map_err(|e| io_err(&path, e))?;

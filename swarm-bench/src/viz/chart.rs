@@ -215,7 +215,13 @@ pub fn plot_histogram_panels(panels: &[HistogramPanel], bins: usize, x_desc: &st
             .y_label_area_size(48)
             .build_cartesian_2d(lo..lo + width * bins as f64, 0.0..top * 1.1)
             .map_err(|e| draw_err(&e))?;
-        chart.configure_mesh().x_desc(x_desc).y_desc("features").draw().map_err(|e| draw_err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc("features")
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(|e| draw_err(&e))?;
         for (k, ((label, _), c)) in series.iter().zip(&counts).enumerate() {
             let colour = Palette99::pick(k).to_rgba();
             // the outline of the bars: up and down at every bin edge

@@ -14,6 +14,11 @@ use std::path::PathBuf;
 /// The networks and sets in the order of the tables and panels.
 const PANELS: [(&str, &str); 4] = [("policy", "agents"), ("policy", "objects"), ("value", "agents"), ("value", "objects")];
 
+/// "1 seed", "5 seeds".
+fn seeds(n: usize) -> String {
+    format!("{n} seed{}", if n == 1 { "" } else { "s" })
+}
+
 /// Mean of |x|.
 fn mean_abs(v: &[f64]) -> f64 {
     v.iter().map(|x| x.abs()).sum::<f64>() / v.len() as f64
@@ -43,9 +48,9 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
         snapshots.dedup();
         let Some(&last) = snapshots.last() else { continue };
         s += &format!(
-            "\n## {}: softmax temperatures ({} seeds)\n\nEvery beta's change from its initial value after {} iterations, pooled over seeds: mean |delta beta| (share of negative changes, towards the mean).\n\n| network | set |",
+            "\n## {}: softmax temperatures ({})\n\nEvery beta's change from its initial value after {} iterations, pooled over seeds: mean |delta beta| (share of negative changes, towards the mean).\n\n| network | set |",
             p.name,
-            runs.len(),
+            seeds(runs.len()),
             snapshots.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", ")
         );
         for it in &snapshots {
@@ -101,7 +106,8 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
         #[cfg(feature = "viz")]
         {
             let path = experiment.out.join(format!("temperatures-{}.svg", p.name.replace('/', "-")));
-            let title = format!("{} {}: change of every beta from its initial value, {} seeds", experiment.params.name, p.name, runs.len());
+            let title =
+                format!("{} {}: change of every beta from its initial value, {}", experiment.params.name, p.name, seeds(runs.len()));
             crate::viz::chart::plot_histogram_panels(&panels, 24, "delta beta", &title, &path)
                 .map_err(|e| ExperimentError::io(&path, e))?;
             written.push(path);
