@@ -235,7 +235,7 @@ impl CellResult {
 /// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
 /// written and the summary. Runs not finished are left out and named in the summary.
 pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
-    let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
+    let t = transfer_params(experiment)?;
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
     // the random policy's results per cell scenario (a policy's overrides may change it)
@@ -298,7 +298,7 @@ pub fn transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, 
         return Ok(None);
     }
     let rows = read_csv(&path)?;
-    let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
+    let t = transfer_params(experiment)?;
     let mut left_out = Vec::new();
     for name in &t.policies {
         for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
@@ -310,9 +310,14 @@ pub fn transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, 
     write_grids(experiment, &rows, &left_out).map(Some)
 }
 
+/// The experiment's `[transfer]` table.
+fn transfer_params(experiment: &Experiment) -> Result<&TransferParams, ExperimentError> {
+    experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))
+}
+
 /// `transfer.md` and the heat maps of `rows`; `left_out` names the runs not in them.
 fn write_grids(experiment: &Experiment, rows: &[TransferRow], left_out: &[String]) -> Result<(Vec<PathBuf>, String), ExperimentError> {
-    let t = experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))?;
+    let t = transfer_params(experiment)?;
     let out = &experiment.out;
     let mut written = Vec::new();
     let against = match &t.against {

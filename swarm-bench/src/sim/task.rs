@@ -155,18 +155,18 @@ impl TaskMetrics {
         }
         let gs = groups(objects);
         let means: Vec<(f32, f32)> = gs.iter().map(|&g| group_mean(objects, g)).collect();
-        let spread = if objects.is_empty() {
-            0.0
-        } else {
-            objects
-                .iter()
-                .map(|o| {
-                    let m = means[gs.binary_search(&o.spec.kind).expect("present")];
-                    ((o.pose.x - m.0).powi(2) + (o.pose.y - m.1).powi(2)).sqrt()
-                })
-                .sum::<f32>()
-                / objects.len() as f32
-        };
+        // each object's distance to its type's mean, summed over all objects and per type
+        let (mut total, mut by_type, mut of_type) = (0.0f32, [0.0f32; 2], [0usize; 2]);
+        for o in objects {
+            let m = means[gs.binary_search(&o.spec.kind).expect("present")];
+            let d = ((o.pose.x - m.0).powi(2) + (o.pose.y - m.1).powi(2)).sqrt();
+            total += d;
+            if let Some(t) = by_type.get_mut(o.spec.kind as usize) {
+                *t += d;
+                of_type[o.spec.kind as usize] += 1;
+            }
+        }
+        let spread = if objects.is_empty() { 0.0 } else { total / objects.len() as f32 };
         let (mut between, mut gp) = (0.0, 0.0);
         for i in 0..means.len() {
             for j in i + 1..means.len() {
@@ -174,14 +174,7 @@ impl TaskMetrics {
                 gp += 1.0;
             }
         }
-        let mut type_spread = [0.0; 2];
-        for (t, spread) in type_spread.iter_mut().enumerate() {
-            let Ok(k) = gs.binary_search(&(t as u8)) else { continue };
-            let of_type: Vec<&ObjectState> = objects.iter().filter(|o| o.spec.kind as usize == t).collect();
-            let m = means[k];
-            *spread =
-                of_type.iter().map(|o| ((o.pose.x - m.0).powi(2) + (o.pose.y - m.1).powi(2)).sqrt()).sum::<f32>() / of_type.len() as f32;
-        }
+        let type_spread = [0, 1].map(|t| if of_type[t] > 0 { by_type[t] / of_type[t] as f32 } else { 0.0 });
         TaskMetrics {
             type_spread,
             mean_pairwise_distance: if pairs > 0.0 { sum / pairs } else { 0.0 },

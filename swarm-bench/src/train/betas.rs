@@ -92,14 +92,13 @@ pub fn read_betas(path: &Path) -> Result<Vec<BetaRow>, TrainError> {
 /// Per (network, set), in file order: every feature's beta at `iteration` minus its initial
 /// value (iteration 0). Features missing at either snapshot are left out.
 pub fn beta_changes(rows: &[BetaRow], iteration: usize) -> Vec<((String, String), Vec<f64>)> {
+    let initial: std::collections::HashMap<(&str, &str, usize), f64> =
+        rows.iter().filter(|r| r.iteration == 0).map(|r| ((r.network.as_str(), r.set.as_str(), r.feature), r.beta)).collect();
     let mut out: Vec<((String, String), Vec<f64>)> = Vec::new();
     for r in rows.iter().filter(|r| r.iteration == iteration) {
-        let Some(start) = rows.iter().find(|s| s.iteration == 0 && s.network == r.network && s.set == r.set && s.feature == r.feature)
-        else {
-            continue;
-        };
+        let Some(start) = initial.get(&(r.network.as_str(), r.set.as_str(), r.feature)) else { continue };
         let key = (r.network.clone(), r.set.clone());
-        let d = r.beta - start.beta;
+        let d = r.beta - start;
         match out.iter_mut().find(|(k, _)| *k == key) {
             Some((_, v)) => v.push(d),
             None => out.push((key, vec![d])),

@@ -8,7 +8,7 @@ use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::SwarmObservation;
 use crate::sim::env::derive_seed;
 use crate::sim::scenario::Count;
-use crate::sim::task::Task;
+use crate::sim::task::{Task, TaskMetrics};
 use dme::{NetworkInput, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -118,7 +118,7 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
     let act_dim = config.act_dim();
     let results = (0..episodes)
         .into_par_iter()
-        .map(|k| -> Result<(f64, Option<crate::sim::task::TaskMetrics>), TrainError> {
+        .map(|k| -> Result<(f64, Option<TaskMetrics>), TrainError> {
             let eseed = derive_seed(seed, k as u64);
             let mut env = config.make_env(eseed)?;
             let mut rng = ChaCha8Rng::seed_from_u64(eseed ^ 0x5EED);
@@ -147,12 +147,11 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
         .collect::<Result<Vec<_>, _>>()?;
     let returns: Vec<f64> = results.iter().map(|r| r.0).collect();
     let (m, sd, ..) = mean_std_min_max(&returns);
-    let finals: Vec<crate::sim::task::TaskMetrics> = results.iter().filter_map(|r| r.1).collect();
-    let mean_of = |f: fn(&crate::sim::task::TaskMetrics) -> f32| {
-        (!finals.is_empty()).then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64)
-    };
+    let finals: Vec<TaskMetrics> = results.iter().filter_map(|r| r.1).collect();
+    let mean_of =
+        |f: fn(&TaskMetrics) -> f32| (!finals.is_empty()).then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64);
     let s = config.env.scenario.as_ref();
-    let segregate = s.is_some_and(|s| s.task == crate::sim::task::Task::Segregate);
+    let segregate = s.is_some_and(|s| s.task == Task::Segregate);
     Ok(EvalReport {
         mean_return: m.expect("episodes >= 1"),
         std_return: sd.expect("episodes >= 1"),
@@ -194,7 +193,7 @@ pub struct Comparison {
     /// and neither is said to assemble; the others learn by the final pair distance
     /// ([`LEARNED_RATIO`]).
     #[serde(default)]
-    pub task: Option<crate::sim::task::Task>,
+    pub task: Option<Task>,
     /// Episodes of each.
     pub episodes: usize,
     /// Seed of the episodes.
@@ -222,7 +221,8 @@ impl Comparison {
             "mean return {:.3} (random policy {:.3}, difference {:+.3})",
             self.trained.mean_return, self.random.mean_return, self.return_difference
         );
-        if self.task == Some(Task::Segregate) {
+        // push and segregation runs are judged by their return (segregation by its spread too)
+        if matches!(self.task, Some(Task::Push | Task::Segregate)) {
             let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
             s += &format!(" = {:.1} standard errors", self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE));
             if let (Some(t), Some(r)) = (self.trained.mean_final_within_group_spread, self.random.mean_final_within_group_spread) {
@@ -232,14 +232,6 @@ impl Comparison {
                 s += &format!(", between the groups {t:.3} (random {r:.3})");
             }
             return s + &format!(": {verdict}");
-        }
-        if self.task == Some(Task::Push) {
-            let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
-            s += &format!(
-                " = {:.1} standard errors: {verdict}",
-                self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE)
-            );
-            return s;
         }
         if let (Some(t), Some(r), Some(q)) =
             (self.trained.mean_final_pair_distance, self.random.mean_final_pair_distance, self.distance_ratio)
@@ -288,9 +280,10 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         iteration: None,
         task,
     };
+    let by_return = c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error();
     match task {
         Some(Task::Push) => {
-            c.learned = Some(c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
+            c.learned = Some(by_return);
             c.assembled = None;
         }
         Some(Task::Segregate) => {
@@ -298,7 +291,7 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
                 (Some(t), Some(r)) => t < r,
                 _ => false,
             };
-            c.learned = Some(tighter && c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error());
+            c.learned = Some(tighter && by_return);
             c.assembled = None;
         }
         _ => {}

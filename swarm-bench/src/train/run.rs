@@ -73,7 +73,7 @@ const LOCKED_FILES: [&str; 9] = [
     "metadata.json",
     "curve.svg",
     "episode.gif",
-    "betas.csv",
+    super::BETAS_FILE,
 ];
 
 /// Removes what killed atomic writes of [`LOCKED_FILES`] left in `dir`: `.NAME.` and six

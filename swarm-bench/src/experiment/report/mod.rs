@@ -139,6 +139,7 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                 _ => None,
             };
             let random_distance = eval.and_then(|c| c.random.mean_final_pair_distance);
+            let preference = eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads));
             let take_off = random_distance.and_then(|r| {
                 curve
                     .rows
@@ -172,9 +173,9 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                 random_spread: eval.and_then(|c| c.random.mean_final_within_group_spread),
                 eval_between: eval.and_then(|c| c.trained.mean_final_between_group_distance),
                 random_between: eval.and_then(|c| c.random.mean_final_between_group_distance),
-                preference: eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads)).map(|p| p.0),
+                preference: preference.map(|p| p.0),
                 random_preference: eval.and_then(|c| segregation::preference(&c.random.final_type_spreads)).map(|p| p.0),
-                type0_tighter: eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads)).map(|p| p.1),
+                type0_tighter: preference.map(|p| p.1),
                 instruction_set: joined(sessions.iter().map(|s| s.instruction_set.clone())),
                 commit: joined(sessions.iter().map(|s| s.commit.clone())),
                 wall_time_s: curve.wall_time,
