@@ -5,12 +5,12 @@
 # one 64-sample tile per core, whose activations stay in cache, and, for comparison, over 4,096
 # samples on both threads), with the network's FLOPs beside them. Prints a markdown table.
 #   bash benches/iteration-floor.sh [ENV_STEPS]     # 16384 (quick scale, default) or 81920 (paper)
-# Build first: cargo build --release --bin swarm-bench --example profile_toy
+# Build first: cargo build --release --bin swarm-bench --bin profile_toy
 set -euo pipefail
 cd "$(dirname "$0")/.."
 env_steps=${1:-16384}
 bin=target/release/swarm-bench
-toy=target/release/examples/profile_toy
+toy=target/release/profile_toy
 rate() { "$@" | sed -E 's/.*: ([0-9.]+) ms per iteration.*/\1/'; }
 env_rate=$("$bin" bench-env | python3 -c 'import json,sys; print(json.load(sys.stdin)["vectorised"]["env_steps_per_s"])')
 fwd10=$(RAYON_NUM_THREADS=1 rate "$toy" swarm mean fwd 20000 10 max)

@@ -20,8 +20,16 @@ fn f32s(a: &Array2<f32>) -> RawTensor {
     RawTensor::from_scalars(a.shape().to_vec(), &a.iter().copied().collect::<Vec<_>>())
 }
 
+/// Writes a two-set network, its input and its output for PyTorch to check.
+#[derive(clap::Parser)]
+struct Args {
+    /// The folder to write into.
+    #[arg(default_value = "target/dme-export")]
+    out: std::path::PathBuf,
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "target/dme-export".into()));
+    let out = <Args as clap::Parser>::parse().out;
     std::fs::create_dir_all(&out)?;
     let spec: SetNetworkSpec = toml::from_str(
         r#"

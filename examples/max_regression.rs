@@ -80,8 +80,16 @@ fn train(pooling: &str, c: &Config, test: &(NetworkInput<f32>, Vec<f32>)) -> dme
     Ok((mae(&net, &test.0, &test.1), net))
 }
 
+/// Learns the maximum of a set of integers with each pooling.
+#[derive(clap::Parser)]
+struct Args {
+    /// 3,000 Adam steps instead of 20,000.
+    #[arg(long)]
+    quick: bool,
+}
+
 fn main() -> dme::Result<()> {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let quick = <Args as clap::Parser>::parse().quick;
     let c = Config { steps: if quick { 3000 } else { 20000 }, batch: 128, lr: 1e-3, test_sets: 4000, seed: 7 };
     let test = sample(c.test_sets, &mut StdRng::seed_from_u64(c.seed ^ 0xdead_beef));
     println!("max regression: sets of 1-10 integers in 1..=99, {} Adam steps of {} sets, test on {} sets", c.steps, c.batch, c.test_sets);

@@ -25,6 +25,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use swarm_bench::pointcloud::{CloudParams, CloudSampler, CloudSet, FolderDataset, PointCount, SET_NAME};
+use swarm_bench::rl::stats::mean_std;
 use swarm_bench::viz::chart::{plot_histogram, plot_lines_log_x, Line, YAxis};
 
 /// Every setting of the experiment; a TOML file given by `--config` overrides any of them.
@@ -187,12 +188,6 @@ fn predict(net: &SetNetwork<f32>, data: &CloudSet) -> Result<Vec<usize>, Error> 
     Ok(out)
 }
 
-fn mean_std(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let s = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt() } else { 0.0 };
-    (m, s)
-}
-
 /// One result row: a pooling, its training point counts, a seed and the test accuracies.
 #[derive(Serialize, Deserialize)]
 struct Run {
@@ -329,7 +324,7 @@ fn accuracy_table(c: &Config, runs: &[Run]) -> (Vec<Line>, MeanAccuracy) {
         for (k, n) in c.test_points.iter().enumerate() {
             let v: Vec<f64> =
                 runs.iter().filter(|r| &r.pooling == pooling && &r.training == training).map(|r| 100.0 * r.accuracy[k].1).collect();
-            let (m, s) = mean_std(&v);
+            let (m, s) = mean_std(&v).unwrap_or((f64::NAN, f64::NAN));
             print!(" {:>13}", format!("{m:.1} ± {s:.1}"));
             points.push((*n as f64, m, s));
             summary.insert((pooling.clone(), training.clone(), *n), m);

@@ -21,6 +21,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::path::PathBuf;
+use swarm_bench::rl::stats::mean_std;
 use swarm_bench::viz::chart::{plot_lines_log_x, Line, YAxis};
 
 /// Every setting of the experiment in one place.
@@ -120,12 +121,6 @@ fn train(c: &Config, pooling: &str, seed: u64) -> Result<SetNetwork<f32>, Error>
     Ok(net)
 }
 
-fn mean_std(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let s = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt() } else { 0.0 };
-    (m, s)
-}
-
 fn main() -> std::process::ExitCode {
     match run(Args::parse()) {
         Ok(true) => std::process::ExitCode::SUCCESS,
@@ -172,7 +167,14 @@ fn run(args: Args) -> Result<bool, Error> {
                 runs.push(serde_json::json!({ "pooling": pooling, "seed": seed, "size": n, "mae": m }));
             }
         }
-        let points = tests.iter().zip(&per_size).map(|((n, ..), v)| (*n as f64, mean_std(v).0, mean_std(v).1)).collect();
+        let points = tests
+            .iter()
+            .zip(&per_size)
+            .map(|((n, ..), v)| {
+                let (m, s) = mean_std(v).unwrap_or((f64::NAN, f64::NAN));
+                (*n as f64, m, s)
+            })
+            .collect();
         table.push(Line { label: pooling.to_string(), points });
     }
     table.push(Line {

@@ -1,10 +1,11 @@
 //! Crashes during a run's file writes: the process is aborted at every named crash point
-//! (`SWARM_BENCH_CRASH_AT`, see `swarm_bench::store::crash_point`) and killed with SIGKILL at
+//! (`SWARM_BENCH_CRASH_AT`, see `swarm_bench::crash::crash_point`) and killed with SIGKILL at
 //! seeded random moments; after each, the run is resumed (or, when it left nothing to resume,
 //! started again), and at the end its log lists every iteration once and its policy equals an
 //! uninterrupted run's bit for bit. Also: a second process on a run folder is refused, and a
 //! disk that fills up during a checkpoint leaves the previous checkpoint whole.
 
+use dme_suite::fixtures::{tmp, TinyRun};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -13,12 +14,7 @@ use swarm_bench::train::{run_file_in, RunLog};
 
 /// The shared tiny run, longer: 6 iterations of 32 env steps, checkpoints every 2.
 fn tiny() -> String {
-    dme_suite::fixtures::TINY_SWARM_RUN
-        .replace("seed = 3", "seed = 5")
-        .replace("iterations = 2", "iterations = 6")
-        .replace("steps_per_env = 8", "steps_per_env = 32")
-        .replace("episode_length = 6", "episode_length = 20")
-        .replace("value_minibatch = 4", "value_minibatch = 8")
+    TinyRun { seed: 5, iterations: 6, steps_per_env: 32, episode_length: 20, value_minibatch: 8, ..TinyRun::default() }.toml()
 }
 
 /// The swarm-bench binary cargo built beside this test (`target/*/swarm-bench`).
@@ -26,13 +22,6 @@ fn bin() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
     exe.ancestors().skip(1).take(3).map(|d| d.join(&name)).find(|p| p.exists()).expect("cargo builds the swarm-bench binary for tests")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-crash-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// `train` on `dir`: a resume when the folder holds a run, a new run otherwise (what a user, or
@@ -97,7 +86,7 @@ fn a_crash_at_any_named_point_resumes_to_the_same_run() {
     ];
     for (i, point) in points.iter().enumerate() {
         let dir = base.join(format!("run-{i}"));
-        let o = train(&dir, &config, &[]).env(swarm_bench::store::CRASH_AT, point).output().unwrap();
+        let o = train(&dir, &config, &[]).env(swarm_bench::crash::CRASH_AT, point).output().unwrap();
         assert!(!o.status.success(), "{point}: the crash point was not reached");
         assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("crash point {}", point.split('#').next().unwrap())));
         finish(&dir, &config);
@@ -193,7 +182,7 @@ fn a_crash_before_the_final_files_leaves_no_older_policy_to_evaluate() {
     let dir = base.join("run");
     let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = train(&dir, &config, &["--set", "iterations=6"]).env(swarm_bench::store::CRASH_AT, "final:before-files").output().unwrap();
+    let o = train(&dir, &config, &["--set", "iterations=6"]).env(swarm_bench::crash::CRASH_AT, "final:before-files").output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("crash point final:before-files"));
     assert!(policy_bits(&dir) != reference, "the final policy left behind is iteration 2's");
     let eval = |d: &Path| {

@@ -5,51 +5,35 @@
 //! resume and load; and their configs and experiment names are checked by key.
 
 use dme::{NetworkInput, SetNetwork};
+use dme_suite::fixtures::{tmp, TinyRun};
+use std::sync::LazyLock;
 use swarm_bench::rl::rollout::SwarmObservation;
 use swarm_bench::sim::observe::ObserveConfig;
 use swarm_bench::train::defect::{BatchDivisor, Defect, ORIGINAL_WORKER_BATCH};
 use swarm_bench::train::{load_run, run, RunOptions, TrainConfig, Trainer};
 
-const PUSH: &str = r#"
-seed = 3
-iterations = 2
-envs = 2
-steps_per_env = 24
-record_agents = 3
-checkpoint_every = 1
-
-[env]
-kind = "swarm"
-[env.scenario]
-task = "push"
-episode_length = 30
-[env.scenario.agents]
-count = 4
-[[env.scenario.objects]]
-shape = "square"
-size = 0.1
-count = 3
-
-[network]
-agents_pooling = "mean"
-objects_pooling = "mean"
-phi = [8]
-proprio = [8]
-head = [8]
-
-[trpo]
-value_minibatch = 16
-value_epochs = 2
-"#;
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-defects-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+/// Push with 2 envs of 4 agents and 3 squares, mean/mean, checkpoints every iteration.
+static PUSH: LazyLock<String> = LazyLock::new(|| {
+    TinyRun {
+        envs: 2,
+        steps_per_env: 24,
+        record_agents: 3,
+        checkpoint_every: 1,
+        task: "push",
+        episode_length: 30,
+        agents: 4,
+        objects: 3,
+        objects_pooling: "mean",
+        width: 8,
+        value_minibatch: 16,
+        value_epochs: 2,
+        ..TinyRun::default()
+    }
+    .toml()
+});
 
 fn config(extra: &[&str]) -> TrainConfig {
-    TrainConfig::from_toml(PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+    TrainConfig::from_toml(&PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
 }
 
 fn objects_scale(net: &SetNetwork<f32>) -> f64 {
@@ -104,7 +88,7 @@ fn batch_divisor_runs_act_with_one_envs_agents_and_resume_exactly() {
 }
 
 fn quiet() -> RunOptions<'static> {
-    RunOptions { progress: false, stop: None, label: None, quiet: true }
+    RunOptions::default()
 }
 
 /// Raw object rows: one input of one row per object, no feature layers, in the world's order,
@@ -149,7 +133,7 @@ fn raw_object_rows_feed_each_object_unembedded_in_order() {
 #[test]
 fn defect_configs_that_cannot_reproduce_the_original_are_refused_by_key() {
     let e =
-        |extra: &[&str]| TrainConfig::from_toml(PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_err().to_string();
+        |extra: &[&str]| TrainConfig::from_toml(&PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_err().to_string();
     let m = e(&["network.defect=batch-divisor"]);
     assert!(m.contains("unknown variant `batch-divisor`") && m.contains("network.defect"), "{m}");
     let m = e(&["network.defect=batch-divisor-mean", "network.objects_pooling=max"]);

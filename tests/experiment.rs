@@ -2,19 +2,13 @@
 //! and jobs give the same results as one plain run, finished runs are skipped, stopped ones
 //! resume, and bad files, shards and foreign or locked run folders are refused.
 
+use dme_suite::fixtures::tmp;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use swarm_bench::experiment::{report, run_experiment, status, Experiment, ExperimentError, ExperimentOptions, ExperimentParams, Shard};
 
 /// A run of a few seconds.
 const BASE: &str = include_str!("fixtures/tiny-assembly.toml");
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-experiment-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// An experiment file in `dir` whose runs go to `dir/<out>`.
 fn experiment(dir: &Path, name: &str, out: &str, extra: &str) -> PathBuf {

@@ -2,7 +2,7 @@
 //! every defect found so far) and then seeded mutants run in child processes under a 1 GiB
 //! address-space limit and a 10 s timeout per input; any panic, abort, hang or broken promise
 //! fails the test with the inputs that showed it. A long campaign:
-//! `cargo run --release --example fuzz -- --target T --inputs N`.
+//! `cargo run --release --bin fuzz -- --target T --inputs N`.
 
 use dme_suite::fuzz::{child_main, run_campaign, targets, Campaign, Target};
 use std::process::Command;

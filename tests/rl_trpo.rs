@@ -3,8 +3,8 @@
 //! entropy against numerical integration, GAE against hand values, the line search rejecting
 //! bad steps, and the sampler's trajectory links.
 
-use dme::network::{FlatSpec, HeadSpec};
 use dme::{Activation, EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
+use dme::{FlatSpec, HeadSpec};
 use ndarray::{array, Array2};
 use rand::{Rng, SeedableRng};
 use swarm_bench::rl::gae::{gae, Next};
@@ -338,17 +338,17 @@ fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
         let y = net.forward(&obs).unwrap();
         targets.iter().zip(y.iter()).map(|(t, &p)| (p as f64 - t).powi(2)).sum::<f64>() / n as f64
     };
-    assert_eq!(TrpoParams::default().check().unwrap().value_minibatch_for(n), 64);
+    assert_eq!(TrpoParams::default().check().unwrap().value_fit().minibatch_for(n), 64);
     let cfg = TrpoParams { value_epochs: 2, value_steps_per_epoch: Some(512), ..TrpoParams::default() }.check().unwrap();
-    assert_eq!(cfg.value_minibatch_for(n), 100);
-    assert_eq!(cfg.value_minibatch_for(1000), 64);
+    assert_eq!(cfg.value_fit().minibatch_for(n), 100);
+    assert_eq!(cfg.value_fit().minibatch_for(1000), 64);
     let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
-    fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
+    fit_value(&mut net, &mut adam, &obs, &targets, &cfg.value_fit(), &mut rng(13)).unwrap();
     assert_eq!(adam.steps(), 2 * 512);
     assert!(mse(&net) < 0.5 * mse(&net0), "{} against {}", mse(&net), mse(&net0));
     // the same minibatches drawn beforehand give the same parameters, bit for bit
     let (mut again, mut adam2) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
-    let epochs = shuffled_epochs(n, &cfg, &mut rng(13)).unwrap();
+    let epochs = shuffled_epochs(n, &cfg.value_fit(), &mut rng(13)).unwrap();
     fit_value_in_order(&mut again, &mut adam2, &obs, &targets, epochs).unwrap();
     assert_eq!(again.params(), net.params());
     // an explicit minibatch wins over the steps per epoch
@@ -356,7 +356,7 @@ fn the_value_fit_takes_512_steps_per_epoch_and_lowers_the_loss() {
         .check()
         .unwrap();
     let (mut net, mut adam) = (net0.clone(), Adam::new(AdamConfig::default(), net0.num_params()).unwrap());
-    fit_value(&mut net, &mut adam, &obs, &targets, &cfg, &mut rng(13)).unwrap();
+    fit_value(&mut net, &mut adam, &obs, &targets, &cfg.value_fit(), &mut rng(13)).unwrap();
     assert_eq!(adam.steps(), 10);
 }
 

@@ -4,19 +4,22 @@
 
 use swarm_bench::train::{run, run_file_in, RunLog, RunOptions, TrainConfig, Trainer};
 
-use dme_suite::fixtures::TINY_SWARM_RUN as TINY;
+use dme_suite::fixtures::TinyRun;
+use std::sync::LazyLock;
+
+static TINY: LazyLock<String> = LazyLock::new(|| TinyRun::default().toml());
 
 fn tiny_run(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("swarm-run-files-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let config = TrainConfig::from_toml(TINY, &[]).unwrap();
-    run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: None, label: None, quiet: true }).unwrap();
+    let config = TrainConfig::from_toml(&TINY, &[]).unwrap();
+    run(Trainer::new(config).unwrap(), &dir, RunOptions::default()).unwrap();
     dir
 }
 
 fn resume_to_4(dir: &std::path::Path) -> Result<(), String> {
     let t = Trainer::resume(dir, &["iterations=4".into()]).map_err(|e| e.to_string())?;
-    run(t, dir, RunOptions { progress: false, stop: None, label: None, quiet: true }).map(|_| ()).map_err(|e| e.to_string())
+    run(t, dir, RunOptions::default()).map(|_| ()).map_err(|e| e.to_string())
 }
 
 fn edit_log(dir: &std::path::Path, f: impl FnOnce(String) -> String) {

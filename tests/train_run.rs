@@ -3,8 +3,10 @@
 //! the Pendulum port.
 
 use dme::{NetworkInput, SetNetwork};
+use dme_suite::fixtures::{tmp, TinyRun};
 use ndarray::Array2;
 use rand::SeedableRng;
+use std::sync::LazyLock;
 use swarm_bench::rl::gae::Next;
 use swarm_bench::rl::pendulum::{angle_normalize, Pendulum};
 use swarm_bench::rl::policy::GaussianPolicy;
@@ -12,46 +14,26 @@ use swarm_bench::rl::rollout::{collect, Feedback, SampleError, Slot, SlotState, 
 use swarm_bench::rl::trpo::TimeLimit;
 use swarm_bench::train::{run, RunOptions, TrainConfig, TrainConfigError, TrainError, TrainParams, Trainer};
 
-const SMALL_SWARM: &str = r#"
-seed = 7
-iterations = 4
-envs = 2
-steps_per_env = 24
-record_agents = 2
-checkpoint_every = 2
-
-[env]
-kind = "swarm"
-[env.scenario]
-task = "assemble"
-episode_length = 20
-[env.scenario.agents]
-count = 3
-[[env.scenario.objects]]
-shape = "square"
-size = 0.1
-count = 2
-
-[network]
-agents_pooling = "mean"
-objects_pooling = "softmax"
-phi = [8]
-proprio = [8]
-head = [8]
-
-[trpo]
-value_minibatch = 16
-value_epochs = 2
-"#;
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-train-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+/// 2 envs of 3 agents and 2 squares, 24 env steps, 4 iterations, checkpoints every 2.
+static SMALL_SWARM: LazyLock<String> = LazyLock::new(|| {
+    TinyRun {
+        seed: 7,
+        iterations: 4,
+        envs: 2,
+        steps_per_env: 24,
+        episode_length: 20,
+        agents: 3,
+        objects: 2,
+        width: 8,
+        value_minibatch: 16,
+        value_epochs: 2,
+        ..TinyRun::default()
+    }
+    .toml()
+});
 
 fn quiet() -> RunOptions<'static> {
-    RunOptions { progress: false, stop: None, label: None, quiet: true }
+    RunOptions::default()
 }
 
 /// The log without its timing columns (which differ from run to run).
@@ -71,12 +53,12 @@ fn log_without_times(dir: &std::path::Path) -> Vec<Vec<String>> {
 
 #[test]
 fn four_iterations_equal_two_then_resume_then_two() {
-    four_iterations_resumed_after_two(SMALL_SWARM, &[], "local");
+    four_iterations_resumed_after_two(&SMALL_SWARM, &[], "local");
 }
 
 #[test]
 fn four_iterations_equal_two_then_resume_then_two_with_a_centralised_critic() {
-    four_iterations_resumed_after_two(SMALL_SWARM, &["network.critic=central".into()], "central");
+    four_iterations_resumed_after_two(&SMALL_SWARM, &["network.critic=central".into()], "central");
 }
 
 /// Counts drawn per episode: 1-4 agents (an episode of one agent records fewer than
@@ -84,7 +66,7 @@ fn four_iterations_equal_two_then_resume_then_two_with_a_centralised_critic() {
 #[test]
 fn four_iterations_equal_two_then_resume_then_two_with_counts_drawn_per_episode() {
     let variable = SMALL_SWARM.replace("size = 0.1\ncount = 2", "size = 0.1\ncount = [0, 3]");
-    assert_ne!(variable, SMALL_SWARM);
+    assert_ne!(variable, *SMALL_SWARM);
     four_iterations_resumed_after_two(&variable, &["env.scenario.agents.count=[1, 4]".into()], "variable");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     assert_eq!(swarm_bench::rl::rollout::choose_recorded(1, 2, &mut rng), [0]);
@@ -95,14 +77,14 @@ fn four_iterations_equal_two_then_resume_then_two_with_counts_drawn_per_episode(
 /// the same whether the run was resumed or not.
 #[test]
 fn four_iterations_equal_two_then_resume_then_two_with_temperature_snapshots() {
-    four_iterations_resumed_after_two(SMALL_SWARM, &["beta_snapshots=[1, 2]".into()], "betas");
+    four_iterations_resumed_after_two(&SMALL_SWARM, &["beta_snapshots=[1, 2]".into()], "betas");
 }
 
 #[test]
 fn temperature_snapshots_hold_every_beta_of_both_networks() {
     use swarm_bench::train::{beta_changes, read_betas, BETAS_FILE};
     let dir = tmp("betas");
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()]).unwrap();
     let fresh = Trainer::new(config.clone()).unwrap();
     let initial: Vec<f32> = fresh.policy().net().param("objects.beta").unwrap().iter().copied().collect();
     run(fresh, &dir, quiet()).unwrap();
@@ -170,7 +152,7 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=2".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=2".into()]).unwrap();
     let params = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
@@ -205,40 +187,40 @@ macro_rules! refused {
 }
 
 refused! {
-    iterations_zero: SMALL_SWARM, ["iterations=0"] => TrainConfigError::Iterations, "iterations = 0: must be >= 1";
-    envs_zero: SMALL_SWARM, ["envs=0"] => TrainConfigError::Envs, "envs = 0: must be >= 1";
-    steps_per_env_zero: SMALL_SWARM, ["steps_per_env=0"] => TrainConfigError::StepsPerEnv, "steps_per_env = 0: must be >= 1";
-    record_agents_zero: SMALL_SWARM, ["record_agents=0"] => TrainConfigError::RecordAgents, "record_agents = 0: must be >= 1";
-    checkpoint_every_zero: SMALL_SWARM, ["checkpoint_every=0"] => TrainConfigError::CheckpointEvery, "checkpoint_every = 0: must be >= 1";
-    max_failures_zero: SMALL_SWARM, ["max_failures=0"] => TrainConfigError::MaxFailures, "max_failures = 0: must be >= 1";
-    init_log_std_infinite: SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
-    init_log_std_beyond_f32: SMALL_SWARM, ["network.init_log_std=1e39"] => TrainConfigError::InitLogStd(_), "network.init_log_std = 1e39: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
-    mlp_activation_beyond_f32: SMALL_SWARM, ["network.architecture=mlp", "network.mlp_activation=elu(1e308)"] => TrainConfigError::BeyondF32 { .. }, "network.mlp_activation = \"elu(1e308)\": 1e308 is beyond the range of f32, the networks' float type";
-    beta_init_beyond_f32: SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1e39)\": 1e39 is beyond the range of f32, the networks' float type";
+    iterations_zero: &SMALL_SWARM, ["iterations=0"] => TrainConfigError::Iterations, "iterations = 0: must be >= 1";
+    envs_zero: &SMALL_SWARM, ["envs=0"] => TrainConfigError::Envs, "envs = 0: must be >= 1";
+    steps_per_env_zero: &SMALL_SWARM, ["steps_per_env=0"] => TrainConfigError::StepsPerEnv, "steps_per_env = 0: must be >= 1";
+    record_agents_zero: &SMALL_SWARM, ["record_agents=0"] => TrainConfigError::RecordAgents, "record_agents = 0: must be >= 1";
+    checkpoint_every_zero: &SMALL_SWARM, ["checkpoint_every=0"] => TrainConfigError::CheckpointEvery, "checkpoint_every = 0: must be >= 1";
+    max_failures_zero: &SMALL_SWARM, ["max_failures=0"] => TrainConfigError::MaxFailures, "max_failures = 0: must be >= 1";
+    init_log_std_infinite: &SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
+    init_log_std_beyond_f32: &SMALL_SWARM, ["network.init_log_std=1e39"] => TrainConfigError::InitLogStd(_), "network.init_log_std = 1e39: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
+    mlp_activation_beyond_f32: &SMALL_SWARM, ["network.architecture=mlp", "network.mlp_activation=elu(1e308)"] => TrainConfigError::BeyondF32 { .. }, "network.mlp_activation = \"elu(1e308)\": 1e308 is beyond the range of f32, the networks' float type";
+    beta_init_beyond_f32: &SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1e39)\": 1e39 is beyond the range of f32, the networks' float type";
     swarm_without_scenario: "[env]\nkind = \"swarm\"\n", [""; 0] => TrainConfigError::SwarmWithoutScenario, "env.kind = \"swarm\" needs an [env.scenario] table";
-    pendulum_with_scenario: SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
-    beta_snapshot_zero: SMALL_SWARM, ["beta_snapshots=[0]"] => TrainConfigError::BetaSnapshot { iteration: 0, .. }, "beta_snapshots: iteration 0 is outside 1..=4 (the run's iterations)";
-    beta_snapshot_beyond_the_run: SMALL_SWARM, ["beta_snapshots=[2, 5]"] => TrainConfigError::BetaSnapshot { iteration: 5, iterations: 4 }, "beta_snapshots: iteration 5 is outside 1..=4 (the run's iterations)";
+    pendulum_with_scenario: &SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
+    beta_snapshot_zero: &SMALL_SWARM, ["beta_snapshots=[0]"] => TrainConfigError::BetaSnapshot { iteration: 0, .. }, "beta_snapshots: iteration 0 is outside 1..=4 (the run's iterations)";
+    beta_snapshot_beyond_the_run: &SMALL_SWARM, ["beta_snapshots=[2, 5]"] => TrainConfigError::BetaSnapshot { iteration: 5, iterations: 4 }, "beta_snapshots: iteration 5 is outside 1..=4 (the run's iterations)";
     pendulum_with_sets: "[env]\nkind = \"pendulum\"\n", [""; 0] => TrainConfigError::PendulumWithSets, "env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"";
 }
 
 #[test]
 fn config_errors_name_the_key() {
-    let e = TrainConfig::from_toml(SMALL_SWARM, &["trpo.max_kll=0.1".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&SMALL_SWARM, &["trpo.max_kll=0.1".into()]).unwrap_err().to_string();
     assert!(e.contains("unknown field `max_kll`"), "{e}");
-    let e = TrainConfig::from_toml(SMALL_SWARM, &["trpo.gamma=1.5".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&SMALL_SWARM, &["trpo.gamma=1.5".into()]).unwrap_err().to_string();
     assert!(e.contains("trpo.gamma = 1.5") && e.contains("(0, 1]"), "{e}");
-    let e = TrainConfig::from_toml(SMALL_SWARM, &["envs=0".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&SMALL_SWARM, &["envs=0".into()]).unwrap_err().to_string();
     assert!(e.contains("envs = 0"), "{e}");
-    let e = TrainConfig::from_toml(SMALL_SWARM, &["network.agents_pooling=median".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&SMALL_SWARM, &["network.agents_pooling=median".into()]).unwrap_err().to_string();
     assert!(e.contains("agents_pooling"), "{e}");
     let e = TrainConfig::from_toml("[env]\nkind = \"pendulum\"\n", &[]).unwrap_err().to_string();
     assert!(e.contains("architecture = \"mlp\""), "{e}");
-    let e = TrainConfig::from_toml(SMALL_SWARM, &["seed".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&SMALL_SWARM, &["seed".into()]).unwrap_err().to_string();
     assert!(e.contains("expected key=value"), "{e}");
     // overrides reach nested tables and typed values
     let c = TrainConfig::from_toml(
-        SMALL_SWARM,
+        &SMALL_SWARM,
         &["trpo.time_limit=terminal".into(), "network.log_std=free".into(), "env.scenario.agents.count=5".into()],
     )
     .unwrap();
@@ -247,7 +229,7 @@ fn config_errors_name_the_key() {
     // a resumed run may not change what would make it a different run
     let dir = tmp("resume-keys");
     run(
-        Trainer::new(TrainConfig::from_toml(SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap()).unwrap(),
+        Trainer::new(TrainConfig::from_toml(&SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap()).unwrap(),
         &dir,
         quiet(),
     )
@@ -275,7 +257,7 @@ impl TrainEnv for Counter {
     fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
         Ok(NetworkInput::new(vec![], Some(Array2::from_elem((1, 3), self.t as f32))).unwrap())
     }
-    fn step(&mut self, _: &[f32]) -> Result<Feedback, SampleError> {
+    fn advance(&mut self, _: &[f32]) -> Result<Feedback, SampleError> {
         self.t += 1;
         self.total += 1;
         let reward = if self.total >= self.nan_from { f64::NAN } else { 1.0 };
@@ -334,7 +316,7 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
 /// trajectory of its env.
 #[test]
 fn a_centralised_critic_sees_one_global_state_per_env_step() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["network.critic=central".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["network.critic=central".into()]).unwrap();
     let spec = config.value_spec().unwrap();
     assert_eq!(spec.sets.iter().map(|s| s.input_dim).collect::<Vec<_>>(), vec![4, 4], "x, y, sin, cos in the world frame");
     assert!(spec.flat.is_none());
@@ -393,10 +375,10 @@ fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() 
 
 #[test]
 fn a_stop_request_checkpoints_and_ends_cleanly() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=50".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("stop");
-    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
+    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
     assert!(s.interrupted);
     assert_eq!(Trainer::resume(&dir, &[]).unwrap().iteration(), 0);
     std::fs::remove_dir_all(dir).unwrap();
@@ -406,10 +388,10 @@ fn a_stop_request_checkpoints_and_ends_cleanly() {
 /// a message that says which, before anything else of it is read.
 #[test]
 fn checkpoints_of_another_state_format_are_refused() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["iterations=50".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("format");
-    run(Trainer::new(config).unwrap(), &dir, RunOptions { progress: false, stop: Some(&stop), label: None, quiet: true }).unwrap();
+    run(Trainer::new(config).unwrap(), &dir, RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
     assert_eq!(bytes[0], 6, "format 6 as one varint byte");
@@ -447,7 +429,7 @@ fn pendulum_steps_like_gymnasium() {
 fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     use swarm_bench::train::{evaluate, with_counts, EvalPolicy};
     let config = TrainConfig::from_toml(
-        SMALL_SWARM,
+        &SMALL_SWARM,
         &["network.architecture=mlp".into(), "network.mlp_hidden=[16, 8]".into(), "network.log_std=free".into()],
     )
     .unwrap();
@@ -461,7 +443,7 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     let e = with_counts(&config, Some(4), None).unwrap_err().to_string();
     assert!(e.contains("MLP policy takes at most 3 agents"), "{e}");
     // a DME policy takes any count
-    let dme = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let dme = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
     let t = Trainer::new(dme.clone()).unwrap();
     let bigger = with_counts(&dme, Some(7), Some(1)).unwrap();
     assert!(evaluate(&bigger, EvalPolicy::Deterministic(t.policy()), 1, 5).unwrap().mean_return.is_finite());
@@ -472,7 +454,7 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
 /// gives the parameters and logs of letting it finish during the next sampling.
 #[test]
 fn when_the_value_fit_is_waited_for_changes_no_result() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
     let (mut eager, mut overlapped) = (Trainer::new(config.clone()).unwrap(), Trainer::new(config).unwrap());
     let mut logs = (Vec::new(), Vec::new());
     for _ in 0..3 {
@@ -494,7 +476,7 @@ fn when_the_value_fit_is_waited_for_changes_no_result() {
 /// with infinite entropy.
 #[test]
 fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["network.log_std=free".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["network.log_std=free".into()]).unwrap();
     let t = Trainer::new(config).unwrap();
     let bytes = t.policy().to_safetensors().unwrap();
     assert!(GaussianPolicy::<f32>::from_safetensors(&bytes).is_ok());
@@ -508,7 +490,7 @@ fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
 /// random policy on the same episodes; it is never said to assemble.
 #[test]
 fn push_runs_are_judged_by_their_return() {
-    let config = TrainConfig::from_toml(SMALL_SWARM, &["env.scenario.task=push".into()]).unwrap();
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["env.scenario.task=push".into()]).unwrap();
     let t = Trainer::new(config.clone()).unwrap();
     let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
     assert_eq!(c.task, Some(swarm_bench::sim::task::Task::Push));
@@ -533,7 +515,7 @@ fn segregation_runs_are_judged_by_their_return_and_their_spread() {
         "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2",
         "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
     );
-    assert_ne!(two_types, SMALL_SWARM);
+    assert_ne!(two_types, *SMALL_SWARM);
     let config = TrainConfig::from_toml(&two_types, &["env.scenario.task=segregate".into()]).unwrap();
     let t = Trainer::new(config.clone()).unwrap();
     let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
@@ -547,7 +529,7 @@ fn segregation_runs_are_judged_by_their_return_and_their_spread() {
     assert!((mean - spread).abs() < 1e-6, "{mean} {spread}");
     assert!(c.summary().contains("within-group spread") && c.summary().contains("between the groups"), "{}", c.summary());
     // an assembly eval has none of these
-    let assembly = TrainConfig::from_toml(SMALL_SWARM, &[]).unwrap();
+    let assembly = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
     let e = swarm_bench::train::evaluate(&assembly, swarm_bench::train::EvalPolicy::Random, 2, 3).unwrap();
     assert!(e.mean_final_within_group_spread.is_none() && e.final_type_spreads.is_empty());
     assert!(!serde_json::to_string(&e).unwrap().contains("spread"));

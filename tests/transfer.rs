@@ -1,7 +1,8 @@
 //! Transfer to other swarm sizes: the mean-over-pairs reward, transfer grids and their errors,
 //! a tiny experiment's grid against another's, and training on counts drawn per episode.
 
-use std::path::{Path, PathBuf};
+use dme_suite::fixtures::tmp;
+use std::path::Path;
 use swarm_bench::experiment::transfer::{cell_config, read_csv};
 use swarm_bench::experiment::{run_experiment, transfer, Experiment, ExperimentOptions, ExperimentParams, Shard};
 use swarm_bench::sim::scenario::{PairReward, Scenario};
@@ -13,13 +14,6 @@ use swarm_bench::train::{evaluate, load_run, EvalPolicy};
 const BASE: &str = include_str!("fixtures/tiny-assembly.toml");
 
 const GRID: &str = "[transfer]\npolicies = [\"mean/max\"]\nagents = [2, 4]\nobjects = [1, 3]\nepisodes = 2\n";
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("swarm-transfer-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// An experiment of `policies` (TOML) over seeds 1 and 2 with `extra` appended, runs in `dir/<name>`.
 fn experiment_text(dir: &Path, name: &str, policies: &str, extra: &str) -> String {

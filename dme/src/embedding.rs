@@ -1,17 +1,5 @@
 //! M-embeddings: a feature network phi applied to every element of a set, then a pooling
 //! (or a multi-pooling). The building block of [`crate::SetNetwork`] (Fig. 1 of the paper).
-//!
-//! ```
-//! use dme::{MEmbedding, EmbeddingSpec, SetBatch, pool::Pooling};
-//! use ndarray::array;
-//! use rand::SeedableRng;
-//! let spec = EmbeddingSpec::new("objects", 2, vec![16], vec![Pooling::Softmax]);
-//! let emb = MEmbedding::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
-//! let x = SetBatch::new(array![[1.0, 2.0], [3.0, 4.0], [0.5, 0.5]], vec![0, 2, 3])?;
-//! let m = emb.forward(&x)?;
-//! assert_eq!(m.dim(), (2, 16));
-//! # Ok::<(), dme::Error>(())
-//! ```
 
 use crate::error::Result;
 use crate::network::{NetworkInput, SetNetwork};
@@ -20,11 +8,26 @@ use crate::Scalar;
 use ndarray::{Array1, Array2};
 use rand::Rng;
 
+use crate::spec::EmbeddingSpec;
 use crate::spec::SetNetworkSpec;
-pub use crate::spec::{BetaInit, EmbeddingSpec};
 
 /// A single M-embedding with its own parameters: a [`SetNetwork`] with one set input and no
 /// head, so it shares every derivative, the flat parameters and safetensors I/O.
+///
+/// M-embeddings: a feature network phi applied to every element of a set, then a pooling
+/// (or a multi-pooling). The building block of [`crate::SetNetwork`] (Fig. 1 of the paper).
+///
+/// ```
+/// use dme::{EmbeddingSpec, MEmbedding, Pooling, SetBatch};
+/// use ndarray::array;
+/// use rand::SeedableRng;
+/// let spec = EmbeddingSpec::new("objects", 2, vec![16], vec![Pooling::Softmax]);
+/// let emb = MEmbedding::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
+/// let x = SetBatch::new(array![[1.0, 2.0], [3.0, 4.0], [0.5, 0.5]], vec![0, 2, 3])?;
+/// let m = emb.forward(&x)?;
+/// assert_eq!(m.dim(), (2, 16));
+/// # Ok::<(), dme::Error>(())
+/// ```
 #[derive(Clone, Debug)]
 pub struct MEmbedding<F> {
     net: SetNetwork<F>,

@@ -5,7 +5,8 @@
 //! `torch.nn.Linear` unchanged.
 //!
 //! ```
-//! use dme::layer::{Activation, Dense};
+//! use dme::layer::Dense;
+//! use dme::Activation;
 //! use ndarray::array;
 //! let w = array![[1.0, -1.0], [0.5, 2.0]];
 //! let b = array![0.0, -1.0];
@@ -22,7 +23,7 @@
 
 use crate::error::{Error, Result};
 use crate::kernel::{matmul, matmul_rows, Strides};
-pub use crate::spec::{Activation, Init};
+use crate::spec::Activation;
 use crate::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
@@ -357,6 +358,7 @@ impl<'a, F: Scalar> Dense<'a, F> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Init;
     use rand::SeedableRng;
 
     #[test]

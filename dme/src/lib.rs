@@ -14,8 +14,7 @@
 //! are `J^T M J v`.
 //!
 //! ```
-//! use dme::{pool::Pooling, EmbeddingSpec, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
-//! use dme::network::HeadSpec;
+//! use dme::{EmbeddingSpec, HeadSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
 //! use ndarray::array;
 //! use rand::SeedableRng;
 //!
@@ -38,20 +37,23 @@
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctest;
 
-pub mod embedding;
-pub mod error;
+// Every type is defined in one module and re-exported here, its one public path; the public
+// modules hold functions and the types only they use (the poolings' and layers' arithmetic,
+// losses, the optimiser, the parameter buffer, the size limits).
+mod embedding;
+mod error;
 pub mod fit;
 mod kernel;
 pub mod layer;
 pub mod limits;
 pub mod loss;
-pub mod network;
+mod network;
 pub mod optim;
 pub mod params;
 pub mod pool;
 mod scalar;
-pub mod set;
-pub mod spec;
+mod set;
+mod spec;
 mod sum;
 #[cfg(feature = "testing")]
 pub mod testing;
@@ -59,7 +61,7 @@ pub mod testing;
 pub use embedding::MEmbedding;
 pub use error::{Error, Result, SetError};
 pub use kernel::instruction_set;
-pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, SetNetworkSpec, Tape, Workspace};
+pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, Tape, Workspace, TILE_ROWS, TILE_SETS};
 pub use scalar::Scalar;
 pub use set::{SetBatch, SetBatchBuilder};
-pub use spec::{Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling};
+pub use spec::{shortest, Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};

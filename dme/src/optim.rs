@@ -87,7 +87,7 @@ impl Adam {
     }
     /// Checks a state read back from a file: valid settings, moments for `n` parameters, all
     /// finite, second moments not negative.
-    pub fn check(&self, n: usize) -> Result<()> {
+    pub fn validate_for(&self, n: usize) -> Result<()> {
         self.config.validate()?;
         if self.m.len() != n || self.v.len() != n {
             return Err(Error::Shape { what: "Adam moments".into(), expected: vec![n], found: vec![self.m.len(), self.v.len()] });

@@ -3,7 +3,7 @@
 //! poolings whose outputs are concatenated in list order, all computed from one feature pass.
 //!
 //! ```
-//! use dme::{pool::{self, Pooling}, SetBatch};
+//! use dme::{pool, Pooling, SetBatch};
 //! use ndarray::array;
 //! let x = SetBatch::new(array![[1.0, 4.0], [3.0, 2.0], [5.0, 5.0]], vec![0, 2, 3, 3])?;
 //! let y = pool::forward(&[Pooling::Mean, Pooling::Max], &x, None)?;
@@ -26,7 +26,7 @@
 
 use crate::error::{Error, Result};
 use crate::set::SetBatch;
-pub use crate::spec::Pooling;
+use crate::spec::Pooling;
 use crate::sum;
 use crate::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};

@@ -1,20 +1,4 @@
 //! Ragged set batches: the rows of all sets stacked into one matrix, plus offsets.
-//!
-//! Set `s` holds rows `offsets[s]..offsets[s + 1]`; `offsets` has `n_sets + 1` entries, so the
-//! number of sets is explicit and trailing empty sets are kept.
-//!
-//! ```
-//! use dme::SetBatch;
-//! use ndarray::array;
-//! // Two sets of 2-d points: {(1,2), (3,4)} and {} and {(5,6)}.
-//! let batch = SetBatch::new(array![[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]], vec![0, 2, 2, 3])?;
-//! assert_eq!(batch.n_sets(), 3);
-//! assert_eq!(batch.set_len(1), 0);
-//! // The same batch from a padded tensor and a mask.
-//! let (padded, mask) = batch.to_padded();
-//! assert_eq!(dme::SetBatch::from_padded(padded.view(), mask.view())?, batch);
-//! # Ok::<(), dme::Error>(())
-//! ```
 
 use crate::error::{Result, SetError};
 use crate::Scalar;
@@ -26,6 +10,24 @@ use ndarray::{Array2, Array3, ArrayView2, ArrayView3, Axis};
 /// last offset equals the number of rows, every value is finite, rows are at least one value
 /// wide, and the sizes are within [`crate::limits`] (at most `MAX_SETS` sets, `MAX_WIDTH`
 /// columns and `MAX_SET_SLOTS` sets x columns).
+///
+/// Ragged set batches: the rows of all sets stacked into one matrix, plus offsets.
+///
+/// Set `s` holds rows `offsets[s]..offsets[s + 1]`; `offsets` has `n_sets + 1` entries, so the
+/// number of sets is explicit and trailing empty sets are kept.
+///
+/// ```
+/// use dme::SetBatch;
+/// use ndarray::array;
+/// // Two sets of 2-d points: {(1,2), (3,4)} and {} and {(5,6)}.
+/// let batch = SetBatch::new(array![[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]], vec![0, 2, 2, 3])?;
+/// assert_eq!(batch.n_sets(), 3);
+/// assert_eq!(batch.set_len(1), 0);
+/// // The same batch from a padded tensor and a mask.
+/// let (padded, mask) = batch.to_padded();
+/// assert_eq!(dme::SetBatch::from_padded(padded.view(), mask.view())?, batch);
+/// # Ok::<(), dme::Error>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct SetBatch<F> {
     data: Array2<F>,

@@ -4,7 +4,7 @@
 //!
 //! ```
 //! use dme::testing::{assert_permutation_invariant, permute_within_sets};
-//! use dme::{pool::{self, Pooling}, SetBatch};
+//! use dme::{pool, Pooling, SetBatch};
 //! use ndarray::array;
 //! let x = SetBatch::new(array![[1.0, 2.0], [3.0, -1.0], [0.5, 0.0]], vec![0, 3])?;
 //! let sum = |b: &SetBatch<f64>| pool::forward(&[Pooling::Sum], b, None).unwrap();

@@ -7,11 +7,16 @@
 //! - [`train`]: a run — config, networks, loop, log, checkpoints, evaluation;
 //! - [`experiment`]: many runs (policies x seeds) from one file, sharded, resumable, reported;
 //! - [`pointcloud`]: meshes (OFF, PLY), synthetic shapes, surface sampling, labelled clouds;
-//! - [`viz`]: rendering of states and episodes, and learning-curve plots.
+//! - [`viz`]: rendering of states and episodes, learning curves, charts and heat maps, and what
+//!   a finished run learned.
+//!
+//! Beside them: [`store`] writes every file atomically, and [`crash`] names the points where the
+//! crash test stops a process.
 //!
 //! The `swarm-bench` binary exposes training, evaluation, roll-outs, rendering, plots and
 //! benchmarks.
 
+pub mod crash;
 pub mod experiment;
 pub mod pointcloud;
 pub mod rl;

@@ -186,7 +186,7 @@ fn a_stop_request_ends_a_long_iteration_within_the_grace_time() {
         .args(["train", "--quiet", "--set", "iterations=2", "--resume"])
         .arg(&run)
         .env("SWARM_BENCH_STOP_GRACE", "1")
-        .env(swarm_bench::store::STALL_AT, "iteration:start")
+        .env(swarm_bench::crash::STALL_AT, "iteration:start")
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -310,6 +310,6 @@ fn the_slurm_script_runs_every_run_once() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = bin().current_dir(&dir).args(["experiment", "run", "tiny.toml", "--shard", "4/4"]).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--shard 4/4: shards are 0-based"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("shard 4/4: shards are 0-based"));
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -1,41 +1,6 @@
 //! SetNetwork (Fig. 4 of the paper): any number of named set inputs, each through its own
 //! M-embedding; an optional flat input through its own MLP; the concatenation of all of them
 //! through a head MLP.
-//!
-//! ```
-//! use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
-//! use ndarray::array;
-//! use rand::SeedableRng;
-//! let spec: SetNetworkSpec = toml::from_str(r#"
-//!     [[sets]]
-//!     name = "agents"
-//!     input_dim = 2
-//!     phi = [16]
-//!     pooling = ["mean", "max"]
-//!     [flat]
-//!     input_dim = 3
-//!     widths = [8]
-//!     [head]
-//!     widths = [16]
-//!     output_dim = 1
-//! "#).unwrap();
-//! let net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7))?;
-//! // two samples: the first sees 2 agents, the second none
-//! let agents = SetBatch::new(array![[0.1, 0.2], [0.3, -0.4]], vec![0, 2, 2])?;
-//! let input = NetworkInput::new(vec![("agents", agents)], Some(array![[1.0, 0.0, 2.0], [0.5, 0.5, 0.5]]))?;
-//! let tape = net.forward_tape(&input)?;
-//! let grads = net.vjp(&tape, ndarray::Array2::ones((2, 1)).view(), false)?;
-//! assert_eq!(tape.output().dim(), (2, 1));
-//! assert_eq!(grads.params.len(), net.num_params());
-//! # Ok::<(), dme::Error>(())
-//! ```
-//!
-//! The computation runs over *tiles* of consecutive samples carried through the whole network,
-//! so every intermediate array stays in cache: [`TILE_SETS`] samples, or fewer when the sets are
-//! large, so that a tile holds about [`TILE_ROWS`] set elements (a batch of 32 point clouds of
-//! 1,024 points makes 8 tiles of 4 clouds). The tiling depends on the input alone. Tiles run in parallel (rayon);
-//! parameter gradients are summed per fixed group of tiles and the groups are added in order,
-//! so every result is bitwise the same whatever the thread count.
 
 mod chain;
 mod input;
@@ -45,7 +10,7 @@ mod schedule;
 mod tape;
 mod tiles;
 
-pub use crate::spec::{FlatSpec, HeadSpec, SetNetworkSpec};
+use crate::spec::SetNetworkSpec;
 pub use input::{Gradients, InputArrays, NetworkInput};
 pub use tape::{Tape, Workspace};
 
@@ -64,6 +29,45 @@ pub const TILE_SETS: usize = 64;
 pub const TILE_ROWS: usize = 4096;
 
 /// A set network with its parameters in one flat buffer (see [`crate::params`] for the order).
+///
+/// SetNetwork (Fig. 4 of the paper): any number of named set inputs, each through its own
+/// M-embedding; an optional flat input through its own MLP; the concatenation of all of them
+/// through a head MLP.
+///
+/// ```
+/// use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+/// use ndarray::array;
+/// use rand::SeedableRng;
+/// let spec: SetNetworkSpec = toml::from_str(r#"
+///     [[sets]]
+///     name = "agents"
+///     input_dim = 2
+///     phi = [16]
+///     pooling = ["mean", "max"]
+///     [flat]
+///     input_dim = 3
+///     widths = [8]
+///     [head]
+///     widths = [16]
+///     output_dim = 1
+/// "#).unwrap();
+/// let net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7))?;
+/// // two samples: the first sees 2 agents, the second none
+/// let agents = SetBatch::new(array![[0.1, 0.2], [0.3, -0.4]], vec![0, 2, 2])?;
+/// let input = NetworkInput::new(vec![("agents", agents)], Some(array![[1.0, 0.0, 2.0], [0.5, 0.5, 0.5]]))?;
+/// let tape = net.forward_tape(&input)?;
+/// let grads = net.vjp(&tape, ndarray::Array2::ones((2, 1)).view(), false)?;
+/// assert_eq!(tape.output().dim(), (2, 1));
+/// assert_eq!(grads.params.len(), net.num_params());
+/// # Ok::<(), dme::Error>(())
+/// ```
+///
+/// The computation runs over *tiles* of consecutive samples carried through the whole network,
+/// so every intermediate array stays in cache: [`TILE_SETS`] samples, or fewer when the sets are
+/// large, so that a tile holds about [`TILE_ROWS`] set elements (a batch of 32 point clouds of
+/// 1,024 points makes 8 tiles of 4 clouds). The tiling depends on the input alone. Tiles run in parallel (rayon);
+/// parameter gradients are summed per fixed group of tiles and the groups are added in order,
+/// so every result is bitwise the same whatever the thread count.
 #[derive(Clone, Debug)]
 pub struct SetNetwork<F> {
     spec: SetNetworkSpec,

@@ -1,10 +1,10 @@
 //! The plan of a network: where each layer's parameters sit in the flat buffer, where each
 //! embedding's output sits in the concatenation, and the initial draws of the parameters.
 
-use crate::layer::{Activation, DenseSlot, Init};
+use crate::layer::DenseSlot;
 use crate::params::ParamLayout;
-use crate::pool::Pooling;
 use crate::spec::SetNetworkSpec;
+use crate::spec::{Activation, Init, Pooling};
 use crate::Scalar;
 use rand::Rng;
 
@@ -61,7 +61,7 @@ pub(super) fn build_plan(spec: &SetNetworkSpec) -> (Plan, ParamLayout) {
     for s in &spec.sets {
         let (layers, d_phi) = push_mlp(&mut layout, &format!("{}.phi", s.name), s.input_dim, &s.phi, |_| s.activation);
         let beta = s.pooling.contains(&Pooling::Softmax).then(|| layout.push(format!("{}.beta", s.name), vec![d_phi]));
-        branches.push(Branch { layers, poolings: s.pooling.clone(), beta, din: s.input_dim, d_phi, col });
+        branches.push(Branch { layers, poolings: s.pooling.to_vec(), beta, din: s.input_dim, d_phi, col });
         col += s.pooling.len() * d_phi;
     }
     let flat = spec.flat.as_ref().map(|f| {

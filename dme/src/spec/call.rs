@@ -30,9 +30,9 @@ pub(crate) fn parse_call(what: &'static str, text: &str) -> Result<Call> {
 /// `1e39` rather than forty digits), both of which read back to the same f64.
 ///
 /// ```
-/// assert_eq!(dme::spec::shortest(0.2), "0.2");
-/// assert_eq!(dme::spec::shortest(1e39), "1e39");
-/// assert_eq!(dme::spec::shortest(-1e-5), "-1e-5");
+/// assert_eq!(dme::shortest(0.2), "0.2");
+/// assert_eq!(dme::shortest(1e39), "1e39");
+/// assert_eq!(dme::shortest(-1e-5), "-1e-5");
 /// ```
 pub fn shortest(v: f64) -> String {
     let (plain, exp) = (format!("{v}"), format!("{v:e}"));

@@ -1,6 +1,6 @@
 //! The spec of one M-embedding: a named set input, its feature network phi and its pooling(s).
 
-use super::{one_or_many_poolings, Activation, BetaInit, Init, Pooling};
+use super::{Activation, BetaInit, Init, Poolings};
 use serde::{Deserialize, Serialize};
 
 fn default_activation() -> Activation {
@@ -39,8 +39,7 @@ pub struct EmbeddingSpec {
     #[serde(default = "default_init")]
     pub init: Init,
     /// The pooling, or several whose outputs are concatenated.
-    #[serde(deserialize_with = "one_or_many_poolings")]
-    pub pooling: Vec<Pooling>,
+    pub pooling: Poolings,
     /// Initial softmax temperatures.
     #[serde(default)]
     pub beta_init: BetaInit,
@@ -48,14 +47,14 @@ pub struct EmbeddingSpec {
 
 impl EmbeddingSpec {
     /// A spec with the defaults (relu, normc(1.0), beta uniform in [0, 10)).
-    pub fn new(name: &str, input_dim: usize, phi: Vec<usize>, pooling: Vec<Pooling>) -> Self {
+    pub fn new(name: &str, input_dim: usize, phi: Vec<usize>, pooling: impl Into<Poolings>) -> Self {
         EmbeddingSpec {
             name: name.to_string(),
             input_dim,
             phi,
             activation: default_activation(),
             init: default_init(),
-            pooling,
+            pooling: pooling.into(),
             beta_init: BetaInit::default(),
         }
     }

@@ -76,8 +76,32 @@ impl HeadSpec {
     }
 }
 
-/// A whole network, as written in TOML or JSON (see [`crate::network`]). Unknown keys are
-/// rejected.
+/// A whole network, as written in TOML or JSON: its set inputs, each with its M-embedding, an
+/// optional flat input and the head ([`SetNetwork`](crate::SetNetwork) builds it). Unknown keys
+/// are rejected; the parts (activations, initialisers, poolings, softmax temperatures) are read
+/// from `name(arg)` strings, and [`SetNetworkSpec::validate`] checks the whole.
+///
+/// ```
+/// use dme::{Activation, Init, Pooling, SetNetworkSpec};
+/// let spec: SetNetworkSpec = toml::from_str(r#"
+///     [[sets]]
+///     name = "objects"
+///     input_dim = 4
+///     phi = [32]
+///     activation = "leaky_relu(0.2)"
+///     pooling = ["mean", "softmax"]
+///     [head]
+///     widths = [16]
+///     output_dim = 2
+///     output_init = "normc(0.01)"
+/// "#).unwrap();
+/// spec.validate()?;
+/// assert_eq!(spec.sets[0].activation, Activation::LEAKY_RELU);
+/// assert_eq!(spec.sets[0].pooling, vec![Pooling::Mean, Pooling::Softmax]);
+/// assert_eq!(spec.head.as_ref().unwrap().output_init, Init::NormalizedColumns(0.01));
+/// assert_eq!(spec.concat_dim(), 64);
+/// # Ok::<(), dme::Error>(())
+/// ```
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SetNetworkSpec {

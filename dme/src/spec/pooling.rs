@@ -45,20 +45,107 @@ pub(crate) fn validate_poolings(poolings: &[Pooling]) -> std::result::Result<(),
     Ok(())
 }
 
-/// Deserialises one pooling or a list of them (`pooling = "max"` or `pooling = ["mean", "max"]`)
-/// into a list; for `#[serde(deserialize_with = "dme::spec::one_or_many_poolings")]` in other
-/// crates' configs.
-pub fn one_or_many_poolings<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<Vec<Pooling>, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum OneOrMany {
-        One(Pooling),
-        Many(Vec<Pooling>),
+/// The poolings of one set: one, or several concatenated (a multi-pooling). Specs write one
+/// pooling or a list (`pooling = "max"` or `pooling = ["mean", "max"]`); it is written back as a
+/// list. Read it as a slice (`Deref`).
+///
+/// ```
+/// use dme::{Pooling, Poolings};
+/// let one: Poolings = serde_json::from_str(r#""max""#)?;
+/// let two: Poolings = serde_json::from_str(r#"["mean", "max"]"#)?;
+/// assert_eq!(one, [Pooling::Max]);
+/// assert_eq!(two[1], Pooling::Max);
+/// assert_eq!(serde_json::to_string(&one)?, r#"["max"]"#);
+/// # Ok::<(), serde_json::Error>(())
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash, Serialize)]
+#[serde(transparent)]
+pub struct Poolings(Vec<Pooling>);
+
+impl Poolings {
+    /// The list.
+    pub fn to_vec(&self) -> Vec<Pooling> {
+        self.0.clone()
     }
-    match OneOrMany::deserialize(d)
-        .map_err(|_| serde::de::Error::custom("pooling must be one of mean, max, softmax, sum, min, or a list of them"))?
-    {
-        OneOrMany::One(p) => Ok(vec![p]),
-        OneOrMany::Many(v) => Ok(v),
+}
+
+impl std::ops::Deref for Poolings {
+    type Target = [Pooling];
+    fn deref(&self) -> &[Pooling] {
+        &self.0
+    }
+}
+
+impl From<Vec<Pooling>> for Poolings {
+    fn from(v: Vec<Pooling>) -> Self {
+        Poolings(v)
+    }
+}
+
+impl From<Pooling> for Poolings {
+    fn from(p: Pooling) -> Self {
+        Poolings(vec![p])
+    }
+}
+
+impl<const N: usize> From<[Pooling; N]> for Poolings {
+    fn from(v: [Pooling; N]) -> Self {
+        Poolings(v.to_vec())
+    }
+}
+
+impl FromIterator<Pooling> for Poolings {
+    fn from_iter<I: IntoIterator<Item = Pooling>>(iter: I) -> Self {
+        Poolings(iter.into_iter().collect())
+    }
+}
+
+impl<'a> IntoIterator for &'a Poolings {
+    type Item = &'a Pooling;
+    type IntoIter = std::slice::Iter<'a, Pooling>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.iter()
+    }
+}
+
+impl PartialEq<Vec<Pooling>> for Poolings {
+    fn eq(&self, other: &Vec<Pooling>) -> bool {
+        &self.0 == other
+    }
+}
+
+impl<const N: usize> PartialEq<[Pooling; N]> for Poolings {
+    fn eq(&self, other: &[Pooling; N]) -> bool {
+        self.0 == other
+    }
+}
+
+impl<'de> Deserialize<'de> for Poolings {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum OneOrMany {
+            One(Pooling),
+            Many(Vec<Pooling>),
+        }
+        match OneOrMany::deserialize(d)
+            .map_err(|_| serde::de::Error::custom("pooling must be one of mean, max, softmax, sum, min, or a list of them"))?
+        {
+            OneOrMany::One(p) => Ok(Poolings(vec![p])),
+            OneOrMany::Many(v) => Ok(Poolings(v)),
+        }
+    }
+}
+
+impl fmt::Display for Poolings {
+    /// `mean+max`, as run labels write a multi-pooling.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, p) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str("+")?;
+            }
+            write!(f, "{p}")?;
+        }
+        Ok(())
     }
 }

@@ -304,7 +304,7 @@ impl ExperimentParams {
         }
         if let Some(t) = &self.transfer {
             let names: Vec<String> = self.policies.iter().map(|p| p.name.clone()).collect();
-            t.check(&names, &runs)?;
+            t.validate(&names, &runs)?;
         }
         Ok(Experiment { params: self, out, runs })
     }

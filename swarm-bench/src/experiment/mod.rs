@@ -59,8 +59,8 @@ pub enum ExperimentError {
         /// The known ones.
         known: &'static str,
     },
-    /// A bad `--shard`.
-    #[error("--shard {value}: {reason}")]
+    /// A bad shard (`I/N`).
+    #[error("shard {value}: {reason}")]
     Shard {
         /// As given.
         value: String,
@@ -87,19 +87,33 @@ pub enum ExperimentError {
     /// From a run.
     #[error(transparent)]
     Train(#[from] TrainError),
-    /// Reading or writing experiment files.
-    #[error("{path}: {message}")]
+    /// Reading or writing an experiment file failed.
+    #[error("{path}: {source}")]
     Io {
         /// The file.
         path: String,
-        /// What went wrong.
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file whose content is wrong (damaged, or of another format) or could not be made (a
+    /// table or a figure that failed to encode).
+    #[error("{path}: {message}")]
+    Content {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
         message: String,
     },
 }
 
 impl ExperimentError {
-    fn io(path: &Path, e: impl std::fmt::Display) -> ExperimentError {
-        ExperimentError::Io { path: path.display().to_string(), message: e.to_string() }
+    fn io(path: &Path, source: std::io::Error) -> ExperimentError {
+        ExperimentError::Io { path: path.display().to_string(), source }
+    }
+
+    fn content(path: &Path, message: impl std::fmt::Display) -> ExperimentError {
+        ExperimentError::Content { path: path.display().to_string(), message: message.to_string() }
     }
 
     fn in_file(self, path: &Path) -> ExperimentError {

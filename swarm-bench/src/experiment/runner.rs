@@ -83,7 +83,7 @@ pub enum RunState {
 fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
     let p = dir.join("metadata.json");
     match std::fs::read(&p) {
-        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|e| ExperimentError::io(&p, format!("damaged: {e}"))),
+        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|e| ExperimentError::content(&p, format!("damaged: {e}"))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(ExperimentError::io(&p, e)),
     }
@@ -113,7 +113,7 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
     let eval = dir.join("eval.json");
     if eval.exists() {
         let bytes = std::fs::read(&eval).map_err(|e| ExperimentError::io(&eval, e))?;
-        let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::io(&eval, format!("damaged: {e}")))?;
+        let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::content(&eval, format!("damaged: {e}")))?;
         // a current evaluation is all a finished run needs: its checkpoint may be gone, or of
         // an older format
         return Ok(match staleness(experiment, spec, &c) {
@@ -192,7 +192,7 @@ pub struct ExperimentSummary {
 /// Runs (or resumes) every run of the shard that is not finished, `jobs` at a time.
 pub fn run_experiment(experiment: &Experiment, options: ExperimentOptions<'_>) -> Result<ExperimentSummary, ExperimentError> {
     if options.jobs == 0 {
-        return Err(ExperimentError::Invalid { key: "--jobs".into(), reason: "must be at least 1".into() });
+        return Err(ExperimentError::Invalid { key: "jobs".into(), reason: "must be at least 1".into() });
     }
     let mine: Vec<&RunSpec> = experiment.runs.iter().filter(|r| options.shard.contains(r.index)).collect();
     // every folder is checked before any work starts: a foreign one stops the whole shard
@@ -305,7 +305,11 @@ fn run_one(
                 Trainer::new(spec.config.clone())?
             }
         };
-        let s = run(trainer, dir, RunOptions { progress: false, stop: options.stop, label: Some(&label), quiet: !options.verbose })?;
+        let s = run(
+            trainer,
+            dir,
+            RunOptions { progress_bar: false, stop: options.stop, label: Some(&label), checkpoint_lines: options.verbose },
+        )?;
         if s.interrupted {
             eprintln!("{label}: stopped at iteration {}, checkpoint written", s.iterations);
             return Ok(false);

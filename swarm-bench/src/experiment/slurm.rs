@@ -24,6 +24,20 @@ pub struct SlurmOptions {
     pub workdir: Option<String>,
 }
 
+impl SlurmOptions {
+    /// Options whose tasks run this process's binary in the current folder, or with `portable`
+    /// the release build of whichever clone `sbatch` is called in.
+    pub fn here(shards: usize, cpus_per_task: usize, time: String, portable: bool) -> std::io::Result<SlurmOptions> {
+        let abs = |p: &Path| std::path::absolute(p).map(|p| p.display().to_string());
+        let (binary, workdir) = if portable {
+            (None, None)
+        } else {
+            (Some(abs(&std::env::current_exe()?)?), Some(abs(Path::new("."))?.trim_end_matches("/.").to_string()))
+        };
+        Ok(SlurmOptions { shards, cpus_per_task, time, binary, workdir })
+    }
+}
+
 /// The release build a portable script runs, relative to the repository.
 pub const RELEASE_BINARY: &str = "target/release/swarm-bench";
 

@@ -38,7 +38,7 @@ pub enum PointCount {
 
 impl PointCount {
     /// Checks the bounds (1 to 2^24 points, `lo <= hi`).
-    pub fn check(self) -> Result<Self, PointCloudError> {
+    pub fn validate(self) -> Result<(), PointCloudError> {
         let (lo, hi) = match self {
             PointCount::Fixed(n) => (n, n),
             PointCount::Range(lo, hi) => (lo, hi),
@@ -50,7 +50,7 @@ impl PointCount {
                 why: "point counts are 1 to 2^24, with lo <= hi",
             });
         }
-        Ok(self)
+        Ok(())
     }
 
     /// The count of one cloud.
@@ -83,7 +83,7 @@ pub struct CloudSet {
 impl CloudSet {
     /// `per_class` synthetic clouds of each of the eight [`ShapeClass`]es.
     pub fn synthetic(sampler: &CloudSampler, per_class: usize, points: PointCount, seed: u64) -> Result<Self, PointCloudError> {
-        let points = points.check()?;
+        points.validate()?;
         let jobs: Vec<(usize, usize)> = (0..ShapeClass::ALL.len()).flat_map(|c| (0..per_class).map(move |i| (c, i))).collect();
         let clouds = jobs
             .par_iter()

@@ -143,7 +143,7 @@ impl FolderDataset {
         seed: u64,
         cache: Option<&Path>,
     ) -> Result<CloudSet, PointCloudError> {
-        let points = points.check()?;
+        points.validate()?;
         let entries: Vec<&(String, usize, PathBuf)> = self.files.iter().filter(|f| f.0 == split).collect();
         if entries.is_empty() {
             return Err(PointCloudError::Folder { path: self.root.display().to_string(), what: format!("no files in any CLASS/{split}/") });

@@ -59,7 +59,7 @@ pub enum PolicyError {
     /// A free log-std beyond [`MAX_LOG_STD`] in magnitude.
     #[error(
         "{key} = {}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} already overflows f32 actions once sampled)",
-        dme::spec::shortest(*.value)
+        dme::shortest(*.value)
     )]
     LogStd {
         /// Where it came from (`network.init_log_std`, `log_std[0]` of a policy file).
@@ -105,7 +105,7 @@ pub struct DiagGaussian {
 const HALF_LOG_2PI: f64 = 0.918_938_533_204_672_8;
 
 impl DiagGaussian {
-    fn check(&self, other: ArrayView2<f64>, what: &'static str) -> Result<(), PolicyError> {
+    fn check_shape(&self, other: ArrayView2<f64>, what: &'static str) -> Result<(), PolicyError> {
         if other.dim() != self.mean.dim() {
             return Err(PolicyError::Shape { what, expected: self.mean.shape().to_vec(), found: other.shape().to_vec() });
         }
@@ -114,7 +114,7 @@ impl DiagGaussian {
 
     /// Log-density of each row of `actions`, summed over action dimensions.
     pub fn log_prob(&self, actions: ArrayView2<f64>) -> Result<Vec<f64>, PolicyError> {
-        self.check(actions, "actions")?;
+        self.check_shape(actions, "actions")?;
         Ok((0..self.mean.nrows())
             .map(|i| {
                 let mut lp = 0.0;
@@ -136,8 +136,8 @@ impl DiagGaussian {
     /// `KL(self || other)` per sample:
     /// `sum_d [log σ₂/σ₁ + (σ₁² + (μ₁ - μ₂)²) / (2 σ₂²) - ½]`.
     pub fn kl(&self, other: &DiagGaussian) -> Result<Vec<f64>, PolicyError> {
-        self.check(other.mean.view(), "means of the other distribution")?;
-        self.check(other.log_std.view(), "log-stds of the other distribution")?;
+        self.check_shape(other.mean.view(), "means of the other distribution")?;
+        self.check_shape(other.log_std.view(), "log-stds of the other distribution")?;
         Ok((0..self.mean.nrows())
             .map(|i| {
                 let mut kl = 0.0;

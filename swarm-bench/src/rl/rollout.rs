@@ -46,8 +46,9 @@ pub trait TrainEnv: Send {
     /// Every agent's observation (sample i is agent i).
     fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError>;
     /// One step with `act_dim` values per agent (row-major): the reward and whether the time
-    /// limit ended the episode (then the state still shows the episode's end; the caller resets).
-    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError>;
+    /// limit ended the episode. Like [`Env::advance`] it never resets: at an episode's end the
+    /// state still shows it, and the caller calls [`TrainEnv::reset`].
+    fn advance(&mut self, actions: &[f32]) -> Result<Feedback, SampleError>;
     /// Starts the next episode.
     fn reset(&mut self) -> Result<(), SampleError>;
     /// The whole state as bytes.
@@ -171,7 +172,7 @@ impl TrainEnv for SwarmTrainEnv {
         let sets = self.env.observe()?;
         Ok(self.layout.arrange(sets, self.observe, self.max)?)
     }
-    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
+    fn advance(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
         self.buf.clear();
         self.buf.extend(actions.chunks_exact(2).map(|a| [a[0], a[1]]));
         let out = self.env.advance(&self.buf)?;
@@ -207,7 +208,7 @@ impl TrainEnv for PendulumTrainEnv {
         let o = self.0.observation().map(|x| x as f32);
         Ok(NetworkInput::new(vec![], Some(Array2::from_shape_vec((1, 3), o.to_vec()).expect("3 values")))?)
     }
-    fn step(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
+    fn advance(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
         let (reward, truncated) = self.0.step(actions[0] as f64);
         Ok(Feedback { reward, truncated, metrics: None })
     }
@@ -393,7 +394,7 @@ pub fn collect(
                     (dist.mean[[i, d]] + dist.log_std[[i, d]].exp() * eps[k]) as f32
                 })
                 .collect();
-            let feedback = s.env.step(&actions)?;
+            let feedback = s.env.advance(&actions)?;
             Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
         })?;
         let feedback: Vec<Feedback> = stepped.iter().map(|st| st.feedback).collect();

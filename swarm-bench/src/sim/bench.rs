@@ -4,8 +4,9 @@
 
 use super::env::{step_all, Env, EnvError};
 use super::scenario::Scenario;
+use super::scripted::random_actions;
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
 use std::time::Instant;
 use thiserror::Error;
@@ -41,12 +42,6 @@ pub struct EnvBenchReport {
     pub threads: usize,
     /// Env steps per second summed over all envs.
     pub vectorised_env_steps_per_s: f64,
-}
-
-/// Uniform random actions in `[-1, 1]^2` for `n` agents.
-pub fn random_actions(n: usize, rng: &mut impl Rng, out: &mut Vec<[f32; 2]>) {
-    out.clear();
-    out.extend((0..n).map(|_| [rng.random_range(-1.0f32..1.0), rng.random_range(-1.0f32..1.0)]));
 }
 
 struct Bench {

@@ -16,7 +16,7 @@
 //! assert_eq!(d, vec![(("value".to_string(), "objects".to_string()), vec![-0.5])]);
 //! ```
 
-use super::{io_err, TrainError};
+use super::{file_err, io_err, TrainError};
 use dme::{Pooling, SetNetwork};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -70,18 +70,18 @@ pub(super) fn record(dir: &Path, iteration: usize, policy: &SetNetwork<f32>, val
     }
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in &rows {
-        w.serialize(r).map_err(|e| io_err(&path, e))?;
+        w.serialize(r).map_err(|e| file_err(&path, e))?;
     }
-    let bytes = w.into_inner().map_err(|e| io_err(&path, e))?;
+    let bytes = w.into_inner().map_err(|e| file_err(&path, e))?;
     crate::store::write_atomic(&path, &bytes).map_err(|e| io_err(&path, e))
 }
 
 /// Reads a `betas.csv`.
 pub fn read_betas(path: &Path) -> Result<Vec<BetaRow>, TrainError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
-    let rows = r.deserialize().collect::<Result<Vec<BetaRow>, _>>().map_err(|e| io_err(path, e))?;
+    let mut r = csv::Reader::from_path(path).map_err(|e| file_err(path, e))?;
+    let rows = r.deserialize().collect::<Result<Vec<BetaRow>, _>>().map_err(|e| file_err(path, e))?;
     if let Some(bad) = rows.iter().find(|r| !r.beta.is_finite()) {
-        return Err(io_err(
+        return Err(file_err(
             path,
             format!("iteration {} {} {} feature {}: beta is not finite", bad.iteration, bad.network, bad.set, bad.feature),
         ));

@@ -2,7 +2,7 @@
 //! the trainer's state (iteration, random stream, Adam moments, config) and every env's state,
 //! episodes in progress included. A checkpoint replaces the last one atomically.
 
-use super::{io_err, TrainConfig, TrainError, Trainer};
+use super::{file_err, io_err, TrainConfig, TrainError, Trainer};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{SampleError, SlotState, TrainEnv};
 use dme::optim::Adam;
@@ -64,7 +64,7 @@ impl Trainer {
         let files: [(&str, Vec<u8>); 3] = [
             ("policy.safetensors", self.policy.to_safetensors()?),
             ("value.safetensors", self.value.to_safetensors()?),
-            ("state.bin", postcard::to_stdvec(&state).map_err(|e| io_err(&tmp, e))?),
+            ("state.bin", postcard::to_stdvec(&state).map_err(|e| file_err(&tmp, e))?),
         ];
         for (name, bytes) in files {
             let p = tmp.join(name);
@@ -73,13 +73,13 @@ impl Trainer {
             f.sync_all().map_err(|e| io_err(&p, e))?;
         }
         crate::store::sync_dir(&tmp.join("state.bin")).map_err(|e| io_err(&tmp, e))?;
-        crate::store::crash_point("checkpoint:written");
+        crate::crash::crash_point("checkpoint:written");
         if cur.exists() {
             if old.exists() {
                 std::fs::remove_dir_all(&old).map_err(|e| io_err(&old, e))?;
             }
             std::fs::rename(&cur, &old).map_err(|e| io_err(&cur, e))?;
-            crate::store::crash_point("checkpoint:between-renames");
+            crate::crash::crash_point("checkpoint:between-renames");
         }
         std::fs::rename(&tmp, &cur).map_err(|e| io_err(&tmp, e))?;
         crate::store::sync_dir(&cur).map_err(|e| io_err(&cur, e))?;
@@ -95,7 +95,7 @@ impl Trainer {
         [run.join("checkpoint"), run.join("checkpoint.old")]
             .into_iter()
             .find(|p| p.join("state.bin").exists())
-            .ok_or_else(|| io_err(run, "no checkpoint here (expected checkpoint/state.bin)"))
+            .ok_or_else(|| file_err(run, "no checkpoint here (expected checkpoint/state.bin)"))
     }
 
     /// Continues a run from its checkpoint (`checkpoint/`, or `checkpoint.old/` after a crash in
@@ -123,7 +123,7 @@ impl Trainer {
             let key = o.split('=').next().unwrap_or("").trim();
             if !["iterations", "checkpoint_every", "max_failures"].contains(&key) {
                 return Err(TrainError::Config(format!(
-                    "--set {key}: only iterations, checkpoint_every and max_failures can change when resuming"
+                    "override {key}: only iterations, checkpoint_every and max_failures can change when resuming"
                 )));
             }
         }
@@ -155,10 +155,10 @@ impl Trainer {
         t.policy.set_params(&policy.params())?;
         t.value.load_params_safetensors(&read("value.safetensors")?)?;
         if state.slots.len() != t.slots.len() {
-            return Err(io_err(&dir.join("state.bin"), format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
+            return Err(file_err(&dir.join("state.bin"), format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
         }
         let state_path = dir.join("state.bin");
-        let damaged = |m: String| io_err(&state_path, format!("{m}: the checkpoint is damaged"));
+        let damaged = |m: String| file_err(&state_path, format!("{m}: the checkpoint is damaged"));
         let (record, max_len) = (t.config.record_agents, crate::sim::scenario::MAX_EPISODE_LENGTH);
         for (i, (slot, (bytes, st))) in t.slots.iter_mut().zip(state.slots).enumerate() {
             slot.env.restore(&bytes)?;
@@ -174,7 +174,7 @@ impl Trainer {
             }
             slot.state = st;
         }
-        state.adam.check(t.value.num_params()).map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
+        state.adam.validate_for(t.value.num_params()).map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
         if state.wall.is_nan()
             || state.wall < 0.0
             || state.env_steps != (state.iteration as u64).saturating_mul((t.config.envs * t.config.steps_per_env) as u64)
@@ -201,11 +201,11 @@ impl Trainer {
 fn read_state(dir: &Path) -> Result<TrainerState, TrainError> {
     let p = dir.join("state.bin");
     let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-    let unreadable = |e: postcard::Error| io_err(&p, format!("cannot read the trainer state: {e}"));
+    let unreadable = |e: postcard::Error| file_err(&p, format!("cannot read the trainer state: {e}"));
     let format: u32 = postcard::take_from_bytes(&bytes).map(|(f, _)| f).map_err(unreadable)?;
     if format != STATE_FORMAT {
         let what = if format < STATE_FORMAT { "an older" } else { "a newer" };
-        return Err(io_err(
+        return Err(file_err(
             &p,
             format!("the checkpoint was written by {what} swarm-bench (state format {format}; this one reads {STATE_FORMAT}): resume it with that version"),
         ));

@@ -6,9 +6,9 @@ use super::TrainError;
 use crate::rl::pendulum::Pendulum;
 use crate::rl::policy::LogStd;
 use crate::rl::rollout::{PendulumTrainEnv, SwarmObservation, SwarmTrainEnv, TrainEnv};
-use crate::rl::trpo::{TrpoError, TrpoParams};
+use crate::rl::trpo::{TrpoConfig, TrpoError, TrpoParams};
 use crate::sim::scenario::Scenario;
-use dme::{Activation, BetaInit, Pooling};
+use dme::{Activation, BetaInit, Pooling, Poolings};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -59,36 +59,35 @@ pub enum Critic {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NetworkConfig {
-    /// `"dme"` or `"mlp"`.
+    /// `"dme"` or `"mlp"`. Default `"dme"`.
     pub architecture: Architecture,
     /// Pooling of the other-agents set (dme): `"mean"`, `"max"`, `"softmax"`, … or a list.
     /// Default `"mean"`.
-    #[serde(deserialize_with = "dme::spec::one_or_many_poolings")]
-    pub agents_pooling: Vec<Pooling>,
+    pub agents_pooling: Poolings,
     /// Pooling of the objects set (dme). Default `"max"`.
-    #[serde(deserialize_with = "dme::spec::one_or_many_poolings")]
-    pub objects_pooling: Vec<Pooling>,
-    /// Widths of each set's feature network phi (dme): `[64]`.
+    pub objects_pooling: Poolings,
+    /// Widths of each set's feature network phi (dme). Default `[64]`.
     pub phi: Vec<usize>,
-    /// Widths of the proprioception layers (dme): `[64]`.
+    /// Widths of the proprioception layers (dme). Default `[64]`.
     pub proprio: Vec<usize>,
-    /// Widths after the concatenation (dme): `[64]` (`[64, 64]` for segregation).
+    /// Widths after the concatenation (dme; `[64, 64]` for segregation). Default `[64]`.
     pub head: Vec<usize>,
-    /// Hidden widths of the MLP: `[100, 50, 25]`.
+    /// Hidden widths of the MLP. Default `[100, 50, 25]`.
     pub mlp_hidden: Vec<usize>,
-    /// Activation of the MLP: `"tanh"`.
+    /// Activation of the MLP. Default `"tanh"`.
     pub mlp_activation: Activation,
     /// `"state"` (log-std from the network, the original) or `"free"` (a parameter vector).
+    /// Default `"state"`.
     pub log_std: LogStd,
-    /// Initial free log-std.
+    /// Initial free log-std. Default 0.0.
     pub init_log_std: f64,
-    /// Initial softmax temperatures: `"uniform(0, 10)"`.
+    /// Initial softmax temperatures. Default `"uniform(0, 10)"`.
     pub beta_init: BetaInit,
     /// The value function's input: `"local"` (the agent's observation, the original code) or
     /// `"central"` (the global state). Default `"local"`.
     pub critic: Critic,
     /// A defect of the original code to reproduce: `"batch-divisor-mean"` or
-    /// `"raw-object-rows"` (see [`super::defect`]). Default `"none"`, the correct networks.
+    /// `"raw-object-rows"` (see [`super::defect`]); the correct networks by default. Default `"none"`.
     #[serde(skip_serializing_if = "Defect::is_none")]
     pub defect: Defect,
 }
@@ -97,8 +96,8 @@ impl Default for NetworkConfig {
     fn default() -> Self {
         NetworkConfig {
             architecture: Architecture::Dme,
-            agents_pooling: vec![Pooling::Mean],
-            objects_pooling: vec![Pooling::Max],
+            agents_pooling: Pooling::Mean.into(),
+            objects_pooling: Pooling::Max.into(),
             phi: vec![64],
             proprio: vec![64],
             head: vec![64],
@@ -163,7 +162,7 @@ pub struct TrainParams {
     #[serde(default = "d_failures")]
     pub max_failures: usize,
     /// After these iterations (and before the first) every softmax temperature goes into the
-    /// run's `betas.csv` (the paper's Fig. 11: 50, 150 and 250). Default none.
+    /// run's `betas.csv` (the paper's Fig. 11: 50, 150 and 250). Default `[]`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub beta_snapshots: Vec<usize>,
     /// The environment.
@@ -178,7 +177,8 @@ pub struct TrainParams {
 
 /// Sets `key=value` (dotted key, TOML value; a bare word is a string) in a TOML table.
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), TrainError> {
-    let (key, raw) = assignment.split_once('=').ok_or_else(|| TrainError::Config(format!("--set {assignment:?}: expected key=value")))?;
+    let (key, raw) =
+        assignment.split_once('=').ok_or_else(|| TrainError::Config(format!("override {assignment:?}: expected key=value")))?;
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
         Ok(mut t) => t.remove("v").expect("parsed"),
         Err(_) => toml::Value::String(raw.trim().to_string()),
@@ -190,7 +190,7 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Train
             .entry(p.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .ok_or_else(|| TrainError::Config(format!("--set {key}: {p} is not a table")))?;
+            .ok_or_else(|| TrainError::Config(format!("override {key}: {p} is not a table")))?;
     }
     t.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
@@ -220,7 +220,7 @@ pub enum TrainConfigError {
     MaxFailures,
     /// `network.init_log_std` must be finite and at most [`crate::rl::policy::MAX_LOG_STD`] in
     /// magnitude.
-    #[error("network.init_log_std = {}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", dme::spec::shortest(*.0))]
+    #[error("network.init_log_std = {}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", dme::shortest(*.0))]
     InitLogStd(f64),
     /// A number of the network config that is finite in the file but not in f32, the networks'
     /// float type (`network.mlp_activation = "elu(1e308)"`).
@@ -268,14 +268,19 @@ pub const MAX_ENVS: usize = 4096;
 pub const MAX_SAMPLES: usize = 1 << 24;
 
 /// A checked run config: every range and combination of its [`TrainParams`] holds (read them
-/// through `Deref`). Made only by [`TrainParams::check`] and [`TrainConfig::from_toml`].
+/// through `Deref`), and its `[trpo]` table is the checked [`TrpoConfig`] the algorithm takes.
+/// Made only by [`TrainParams::check`] and [`TrainConfig::from_toml`].
 #[derive(Clone, Debug, PartialEq)]
-pub struct TrainConfig(TrainParams);
+pub struct TrainConfig {
+    params: TrainParams,
+    /// The checked `[trpo]` table (the same values as `params().trpo`).
+    pub trpo: TrpoConfig,
+}
 
 impl std::ops::Deref for TrainConfig {
     type Target = TrainParams;
     fn deref(&self) -> &TrainParams {
-        &self.0
+        &self.params
     }
 }
 
@@ -287,7 +292,7 @@ impl TrainConfig {
 
     /// The parameters, unchecked again (to change some and check anew).
     pub fn params(&self) -> &TrainParams {
-        &self.0
+        &self.params
     }
 }
 
@@ -330,7 +335,7 @@ impl TrainParams {
         if samples > MAX_SAMPLES as u128 {
             return Err(E::BatchTooLarge(samples).into());
         }
-        self.trpo.clone().check().map_err(TrpoError::from)?;
+        let trpo = self.trpo.clone().check().map_err(TrpoError::from)?;
         let n = &self.network;
         if crate::rl::policy::check_log_std(String::new, n.init_log_std).is_err() {
             return Err(E::InitLogStd(n.init_log_std).into());
@@ -354,7 +359,7 @@ impl TrainParams {
         self.check_defect().map_err(E::Defect)?;
         // the specs check widths and poolings
         self.policy_spec()?.validate_for::<f32>()?;
-        Ok(TrainConfig(self))
+        Ok(TrainConfig { params: self, trpo })
     }
 
     pub(super) fn act_dim(&self) -> usize {

@@ -3,7 +3,7 @@
 //! rendering.
 
 use super::log::mean_std_min_max;
-use super::{io_err, Architecture, TrainConfig, TrainError, Trainer};
+use super::{file_err, io_err, Architecture, TrainConfig, TrainError, Trainer};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::SwarmObservation;
 use crate::sim::env::derive_seed;
@@ -76,7 +76,7 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
         return Ok(config.clone());
     }
     let mut c = config.params().clone();
-    let s = c.env.scenario.as_mut().ok_or_else(|| TrainError::Config("--agents / --objects need a swarm env".into()))?;
+    let s = c.env.scenario.as_mut().ok_or_else(|| TrainError::Config("other agent or object counts need a swarm env".into()))?;
     if let Some(a) = agents {
         s.agents.count = Count::Fixed(a);
         s.agents.poses.clear();
@@ -85,7 +85,7 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
         let groups = s.objects.len();
         if groups == 0 || !m.is_multiple_of(groups) {
             return Err(TrainError::Config(format!(
-                "--objects {m}: the scenario has {groups} [[objects]] groups, which must share the objects evenly"
+                "{m} objects: the scenario has {groups} [[objects]] groups, which must share the objects evenly"
             )));
         }
         for o in &mut s.objects {
@@ -135,7 +135,7 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
                     }
                     EvalPolicy::Random => actions.extend((0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0))),
                 }
-                let fb = env.step(&actions)?;
+                let fb = env.advance(&actions)?;
                 ret += fb.reward;
                 metrics = fb.metrics;
                 if fb.truncated {
@@ -253,7 +253,7 @@ impl Comparison {
     /// Writes the comparison as `DIR/eval.json` (atomically) and returns that path.
     pub fn write(&self, dir: &Path) -> Result<std::path::PathBuf, TrainError> {
         let path = dir.join("eval.json");
-        let json = serde_json::to_string_pretty(self).map_err(|e| io_err(&path, e))?;
+        let json = serde_json::to_string_pretty(self).map_err(|e| file_err(&path, e))?;
         crate::store::write_atomic(&path, json.as_bytes()).map_err(|e| io_err(&path, e))?;
         Ok(path)
     }
@@ -331,7 +331,7 @@ pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
         (Some((b, fi)), None) => (final_path, b, fi, None),
         (Some((b, Some(fi))), Some((ci, _))) if fi == ci => (final_path, b, Some(fi), None),
         (Some((_, Some(fi))), Some((ci, _))) if fi > ci => {
-            return Err(io_err(
+            return Err(file_err(
                 &final_path,
                 format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
             ))
@@ -349,11 +349,11 @@ pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
             let (p, b, it) = checkpoint_policy(ci, &dir)?;
             (p, b, it, None)
         }
-        (None, None) => return Err(io_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
+        (None, None) => return Err(file_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
     };
     let mut policy = GaussianPolicy::from_safetensors(&bytes)?;
     if policy.net().spec() != &config.policy_spec()? {
-        return Err(io_err(&path, "the policy does not match the run's config"));
+        return Err(file_err(&path, "the policy does not match the run's config"));
     }
     if let Some(b) = config.batch_divisor() {
         // the file holds the weights; the run's config says how its object mean acts
@@ -396,9 +396,9 @@ pub const FINAL_ITERATION_KEY: &str = "swarm_bench.iteration";
 
 /// The iteration a final file says it was written at (`None` for files of swarm-bench 0.2).
 pub fn final_iteration(path: &Path, bytes: &[u8]) -> Result<Option<usize>, TrainError> {
-    let meta = dme::params::read_metadata(bytes).map_err(|e| io_err(path, e))?;
+    let meta = dme::params::read_metadata(bytes).map_err(|e| file_err(path, e))?;
     meta.get(FINAL_ITERATION_KEY)
-        .map(|v| v.parse::<usize>().map_err(|_| io_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))))
+        .map(|v| v.parse::<usize>().map_err(|_| file_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))))
         .transpose()
 }
 

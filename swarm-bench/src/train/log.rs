@@ -1,7 +1,8 @@
 //! The CSV log of a run: one [`IterationLog`] row per iteration, appended as the run goes and
 //! cut back to the checkpoint when a run resumes.
 
-use super::{io_err, TrainError};
+use super::{file_err, io_err, TrainError};
+use crate::rl::trpo::StepTimes;
 use dme::{Pooling, SetNetwork};
 use serde::Serialize;
 use std::io::Write;
@@ -46,16 +47,28 @@ pub struct IterationLog {
     pub value_loss: f64,
     /// Per softmax embedding: `(column prefix, min, median, max)` of its temperatures.
     pub betas: Vec<(String, f64, f64, f64)>,
-    /// Seconds: sampling, values + GAE, gradient, FVP + CG, line search, and the value fit that
-    /// finished in this iteration (it runs on its own thread beside the previous policy step and
-    /// this sampling, so the parts overlap).
-    pub times: [f64; 6],
+    /// Seconds spent in the iteration's parts.
+    pub times: IterationTimes,
     /// Seconds of training so far (across resumes).
     pub wall_time: f64,
     /// Env steps per second in this iteration.
     pub steps_per_second: f64,
     /// Recorded samples trained on.
     pub samples: usize,
+}
+
+/// Seconds spent in the parts of an iteration (the `t_*` columns of the log). The value fit runs
+/// on its own thread beside the previous policy step and this sampling, so the parts overlap.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct IterationTimes {
+    /// Collecting the batch.
+    pub sampling: f64,
+    /// The value network over the batch and GAE(λ).
+    pub values_gae: f64,
+    /// The policy step's parts.
+    pub step: StepTimes,
+    /// The value fit that finished in this iteration.
+    pub value_fit: f64,
 }
 
 /// The columns that hold only finite numbers (or nothing).
@@ -107,7 +120,7 @@ struct FixedColumns<'a> {
 
 impl IterationLog {
     fn fixed(&self) -> FixedColumns<'_> {
-        let [t_sampling, t_values_gae, t_gradient, t_fvp_cg, t_line_search, t_value_fit] = self.times;
+        let t = &self.times;
         FixedColumns {
             iteration: self.iteration,
             env_steps: self.env_steps,
@@ -125,12 +138,12 @@ impl IterationLog {
             line_search_steps: self.line_search_steps,
             rejected: &self.rejected,
             value_loss: self.value_loss,
-            t_sampling,
-            t_values_gae,
-            t_gradient,
-            t_fvp_cg,
-            t_line_search,
-            t_value_fit,
+            t_sampling: t.sampling,
+            t_values_gae: t.values_gae,
+            t_gradient: t.step.gradient,
+            t_fvp_cg: t.step.fvp_cg,
+            t_line_search: t.step.line_search,
+            t_value_fit: t.value_fit,
             wall_time: self.wall_time,
             steps_per_s: self.steps_per_second,
             samples: self.samples,
@@ -174,7 +187,7 @@ pub(super) fn mean_std_min_max(x: &[f64]) -> (Option<f64>, Option<f64>, Option<f
     if x.is_empty() {
         return (None, None, None, None);
     }
-    let (m, var) = crate::rl::gae::mean_var(x);
+    let (m, var) = crate::rl::stats::mean_var(x);
     (Some(m), Some(var.sqrt()), x.iter().copied().reduce(f64::min), x.iter().copied().reduce(f64::max))
 }
 
@@ -189,9 +202,9 @@ pub(super) fn write_log(
     let records = |rows: &[&csv::StringRecord]| -> Result<Vec<u8>, TrainError> {
         let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         for r in rows {
-            w.write_record(*r).map_err(|e| io_err(path, e))?;
+            w.write_record(*r).map_err(|e| file_err(path, e))?;
         }
-        w.into_inner().map_err(|e| io_err(path, e))
+        w.into_inner().map_err(|e| file_err(path, e))
     };
     match rewrite {
         Some(log) => {
@@ -203,7 +216,7 @@ pub(super) fn write_log(
                     Some(c) => format!("column {} is {:?} where this run writes {:?}", c + 1, old[c], new[c]),
                     None => format!("{} columns where this run writes {}", old.len(), new.len()),
                 };
-                return Err(io_err(path, format!("line 1: {why}: the log is damaged")));
+                return Err(file_err(path, format!("line 1: {why}: the log is damaged")));
             }
             let all: Vec<&csv::StringRecord> = std::iter::once(header).chain(&log.rows).chain(std::iter::once(row)).collect();
             let bytes = records(&all)?;
@@ -214,7 +227,7 @@ pub(super) fn write_log(
             let mut f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_err(path, e))?;
             let half = bytes.len() / 2;
             f.write_all(&bytes[..half]).map_err(|e| io_err(path, e))?;
-            crate::store::crash_point("mid-append:log.csv");
+            crate::crash::crash_point("mid-append:log.csv");
             f.write_all(&bytes[half..]).and_then(|()| f.sync_data()).map_err(|e| io_err(path, e))
         }
     }
@@ -255,7 +268,7 @@ impl RunLog {
     pub fn read_until(path: &Path, iteration: usize) -> Result<RunLog, TrainError> {
         let log = Self::read_rows(path, iteration)?;
         if log.rows.len() < iteration {
-            return Err(io_err(
+            return Err(file_err(
                 path,
                 format!("the log ends at iteration {} but the checkpoint is at {iteration}: the log is damaged", log.rows.len()),
             ));
@@ -267,19 +280,19 @@ impl RunLog {
         let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
         let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
         let mut r = csv::ReaderBuilder::new().flexible(true).from_reader(&bytes[..complete]);
-        let header = r.headers().map_err(|e| io_err(path, e))?.clone();
+        let header = r.headers().map_err(|e| file_err(path, e))?.clone();
         if header.get(0) != Some("iteration") {
-            return Err(io_err(path, "line 1: not a training log (the first column is not \"iteration\")"));
+            return Err(file_err(path, "line 1: not a training log (the first column is not \"iteration\")"));
         }
         let mut rows = Vec::new();
         for rec in r.records() {
-            let rec = rec.map_err(|e| io_err(path, e))?;
+            let rec = rec.map_err(|e| file_err(path, e))?;
             let line = rec.position().map_or(0, |p| p.line());
             let expected = rows.len() + 1;
             if expected > until {
                 break;
             }
-            let damaged = |m: String| io_err(path, format!("line {line}: {m}: the log is damaged"));
+            let damaged = |m: String| file_err(path, format!("line {line}: {m}: the log is damaged"));
             if rec.len() != header.len() {
                 return Err(damaged(format!("{} columns where the header has {}", rec.len(), header.len())));
             }
@@ -321,7 +334,7 @@ impl RunLog {
     /// [`RunLog::column`] parsed as any type (counts as `u64`, say).
     pub fn parsed<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<(usize, Option<T>)>, TrainError> {
         let c = self.header.iter().position(|h| h == name).ok_or_else(|| {
-            io_err(&self.path, format!("no column {name:?}; the columns are {}", self.header.iter().collect::<Vec<_>>().join(", ")))
+            file_err(&self.path, format!("no column {name:?}; the columns are {}", self.header.iter().collect::<Vec<_>>().join(", ")))
         })?;
         self.rows
             .iter()
@@ -330,7 +343,7 @@ impl RunLog {
                 "" => Ok((i + 1, None)),
                 v => v.parse::<T>().map(|x| (i + 1, Some(x))).map_err(|_| {
                     let line = rec.position().map_or(0, |p| p.line());
-                    io_err(
+                    file_err(
                         &self.path,
                         format!("line {line}: column {name} is {v:?}, not a {}: the log is damaged", std::any::type_name::<T>()),
                     )

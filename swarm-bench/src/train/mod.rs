@@ -35,9 +35,11 @@ pub use log::{IterationLog, RunLog};
 pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};
 pub use trainer::Trainer;
 
+use crate::rl::gae::GaeError;
 use crate::rl::policy::PolicyError;
 use crate::rl::rollout::SampleError;
 use crate::rl::trpo::TrpoError;
+use crate::rl::value::ValueFitError;
 use crate::sim::scenario::ScenarioError;
 use std::path::Path;
 use thiserror::Error;
@@ -54,9 +56,15 @@ pub enum TrainError {
     /// From the scenario.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// From the algorithm.
+    /// From the policy update.
     #[error(transparent)]
     Trpo(#[from] TrpoError),
+    /// From the advantage estimation.
+    #[error(transparent)]
+    Gae(#[from] GaeError),
+    /// From the value fit.
+    #[error(transparent)]
+    ValueFit(#[from] ValueFitError),
     /// From the policy.
     #[error(transparent)]
     Policy(#[from] PolicyError),
@@ -66,14 +74,27 @@ pub enum TrainError {
     /// From a network.
     #[error(transparent)]
     Network(#[from] dme::Error),
-    /// Reading or writing run files.
-    #[error("{path}: {message}")]
+    /// Reading or writing a run file failed.
+    #[error("{path}: {source}")]
     Io {
         /// The file.
         path: String,
-        /// What went wrong.
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A run file that was read but holds something else than it should (damaged, of another
+    /// format, or not matching the run).
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
         message: String,
     },
+    /// A thread of the run panicked (a bug: please report it).
+    #[error("{0} panicked")]
+    Panicked(&'static str),
     /// Another process is training in this run folder.
     #[error("{path} is in use by another process (it holds run.lock)")]
     Locked {
@@ -90,6 +111,10 @@ pub enum TrainError {
     },
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io { path: path.display().to_string(), message: e.to_string() }
+fn io_err(path: &Path, source: std::io::Error) -> TrainError {
+    TrainError::Io { path: path.display().to_string(), source }
+}
+
+fn file_err(path: &Path, message: impl std::fmt::Display) -> TrainError {
+    TrainError::File { path: path.display().to_string(), message: message.to_string() }
 }

@@ -5,13 +5,13 @@
 use super::{Architecture, Critic, TrainError, TrainParams};
 use crate::rl::policy::LogStd;
 use crate::rl::rollout::{raw_object_names, SwarmTrainEnv};
-use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, SetNetworkSpec};
+use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};
 
 impl TrainParams {
     fn spec(&self, output_dim: usize, output_init: Init, is_value: bool) -> Result<SetNetworkSpec, TrainError> {
         let n = &self.network;
         // mean and softmax features use leaky ReLU (slope 0.2), max uses ReLU
-        let embedding = |name: &str, dim: usize, pooling: Vec<Pooling>| {
+        let embedding = |name: &str, dim: usize, pooling: Poolings| {
             let act = if pooling.iter().all(|p| *p == Pooling::Max) { Activation::Relu } else { Activation::LEAKY_RELU };
             EmbeddingSpec::new(name, dim, n.phi.clone(), pooling).with_activation(act).with_beta_init(n.beta_init)
         };

@@ -7,15 +7,16 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Options of [`run`].
+#[derive(Clone, Copy, Default)]
 pub struct RunOptions<'a> {
     /// Show an indicatif progress bar (with the `cli` feature; ignored without it).
-    pub progress: bool,
+    pub progress_bar: bool,
     /// Set (for example by a SIGINT handler) to checkpoint after the current iteration and stop.
     pub stop: Option<&'a AtomicBool>,
     /// Put before every line printed (which run it is, when several print at once).
     pub label: Option<&'a str>,
-    /// No line per checkpoint.
-    pub quiet: bool,
+    /// Print a line (return, KL, speed) at every checkpoint.
+    pub checkpoint_lines: bool,
 }
 
 /// How a run ended.
@@ -110,7 +111,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
     let mut rewrite =
         Some(if trainer.iteration == 0 { RunLog::empty(&log_path) } else { RunLog::read_until(&log_path, trainer.iteration)? });
     let total = trainer.config.iterations;
-    let bar = progress_bar(options.progress, total, trainer.iteration);
+    let bar = progress_bar(options.progress_bar, total, trainer.iteration);
     let mut last = None;
     let mut interrupted = false;
     if trainer.iteration == 0 && !trainer.config.beta_snapshots.is_empty() {
@@ -146,7 +147,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         if log.iteration.is_multiple_of(trainer.config.checkpoint_every) {
             trainer.save_checkpoint(out)?;
             bar.suspend(|| {
-                if options.quiet {
+                if !options.checkpoint_lines {
                     return;
                 }
                 eprintln!(
@@ -172,7 +173,7 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         ("policy.safetensors", trainer.policy.to_safetensors_with_metadata(meta())?),
         ("value.safetensors", trainer.value.to_safetensors_with_metadata(meta())?),
     ];
-    crate::store::crash_point("final:before-files");
+    crate::crash::crash_point("final:before-files");
     for (name, bytes) in files {
         let p = out.join(name);
         crate::store::write_atomic(&p, &bytes).map_err(|e| io_err(&p, e))?;

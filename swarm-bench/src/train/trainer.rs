@@ -5,13 +5,14 @@
 //! it starts from the same values and draws its minibatches where it would have in line.
 
 use super::defect::{BatchDivisor, OBJECTS};
-use super::log::{beta_summary, mean_std_min_max};
+use super::log::{beta_summary, mean_std_min_max, IterationTimes};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
-use crate::rl::gae::{explained_variance, gae};
+use crate::rl::gae::gae;
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
-use crate::rl::trpo::{policy_step_scaled, Rejection, StepMeanScales, TrpoError};
-use crate::rl::value::{fit_value_in_order, shuffled_epochs};
+use crate::rl::stats::explained_variance;
+use crate::rl::trpo::{policy_step_scaled, Rejection, StepMeanScales};
+use crate::rl::value::{fit_value_in_order, shuffled_epochs, ValueFitError};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
 use dme::{SetNetwork, Workspace};
@@ -38,7 +39,7 @@ pub struct Trainer {
 }
 
 /// What the value-fit thread hands back: the fitted network, Adam, the mean loss, seconds.
-type FitOutcome = (SetNetwork<f32>, Adam, Result<f64, TrpoError>, f64);
+type FitOutcome = (SetNetwork<f32>, Adam, Result<f64, ValueFitError>, f64);
 
 /// A finished value fit, logged in the row of the iteration it finished in (the next one).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -116,7 +117,7 @@ impl Trainer {
     /// going into the next log row.
     pub fn finish_value_fit(&mut self) -> Result<(), TrainError> {
         let Some(handle) = self.pending_fit.take() else { return Ok(()) };
-        let (net, adam, loss, seconds) = handle.join().map_err(|_| TrainError::Config("the value fit thread panicked".into()))?;
+        let (net, adam, loss, seconds) = handle.join().map_err(|_| TrainError::Panicked("the value fit thread"))?;
         self.fit_report = Some(match loss {
             Ok(l) if l.is_finite() && net.params().iter().all(|p| p.is_finite()) => {
                 self.value = net;
@@ -142,16 +143,16 @@ impl Trainer {
     /// they touch (parameters restored, the reason logged under `rejected`); after
     /// `max_failures` such iterations in a row it returns [`TrainError::Diverged`].
     pub fn iterate(&mut self) -> Result<IterationLog, TrainError> {
-        crate::store::crash_point("iteration:start");
+        crate::crash::crash_point("iteration:start");
         let start = Instant::now();
-        let cfg = self.config.trpo.clone().check().map_err(TrpoError::from)?;
-        let mut times = [0.0; 6];
+        let cfg = self.config.trpo.clone();
+        let mut times = IterationTimes::default();
         let mut fault: Option<String> = None;
 
         let central = self.config.network.critic == Critic::Central;
         let (steps, record) = (self.config.steps_per_env, self.config.record_agents);
         let batch = collect(&mut self.slots, &self.policy, steps, record, cfg.time_limit, central, &mut self.rng)?;
-        times[0] = start.elapsed().as_secs_f64();
+        times.sampling = start.elapsed().as_secs_f64();
         self.env_steps += batch.env_steps as u64;
 
         // the previous batch's value fit ran beside this sampling; the values need it now
@@ -191,7 +192,7 @@ impl Trainer {
             }
             None => (std::borrow::Cow::Borrowed(&batch.obs), ret.clone()),
         };
-        times[1] = t.elapsed().as_secs_f64();
+        times.values_gae = t.elapsed().as_secs_f64();
 
         let finite = adv.iter().chain(&ret).all(|x| x.is_finite());
         let mut report = None;
@@ -204,14 +205,14 @@ impl Trainer {
             // next batch's sampling does not need it: it runs on its own thread beside the policy
             // step and the next sampling, and the next iteration collects it before its GAE.
             // Its minibatch orders are drawn here, where a fit in line would have drawn them.
-            let epochs = shuffled_epochs(fit_input.batch_size(), &cfg, &mut self.rng)?;
+            let epochs = shuffled_epochs(fit_input.batch_size(), &cfg.value_fit(), &mut self.rng)?;
             let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
             let (input, targets) = (fit_input.into_owned(), fit_targets);
             let divisor = self.config.batch_divisor();
             self.pending_fit = Some(std::thread::spawn(move || {
                 let t = Instant::now();
                 let scaled = |net: &mut SetNetwork<f32>, b: Option<usize>| match b {
-                    Some(b) => BatchDivisor::apply(net, b).map_err(TrpoError::from),
+                    Some(b) => BatchDivisor::apply(net, b).map_err(ValueFitError::from),
                     None => Ok(()),
                 };
                 // The fit's tiles run one after the other on this thread: beside the policy step
@@ -237,9 +238,7 @@ impl Trainer {
             if let Some(b) = divisor {
                 BatchDivisor::apply_policy(&mut self.policy, b.acting)?;
             }
-            times[2] = st.gradient;
-            times[3] = st.fvp_cg;
-            times[4] = st.line_search;
+            times.step = st;
             if matches!(r.rejected, Some(Rejection::NonFiniteGradient | Rejection::BadCurvature)) {
                 fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
             }
@@ -254,7 +253,7 @@ impl Trainer {
             }
             None => (f64::NAN, 0.0),
         };
-        times[5] = t_fit;
+        times.value_fit = t_fit;
 
         self.iteration += 1;
         let elapsed = start.elapsed().as_secs_f64();

@@ -12,7 +12,11 @@
 //! ```
 
 use crate::sim::env::{Env, EnvError};
+use crate::sim::scenario::Scenario;
+use crate::sim::scripted::ScriptedPolicy;
 use crate::sim::world::{World, AGENT_RADIUS, ARENA_HALF};
+use crate::train::SwarmActor;
+use rand::SeedableRng;
 use std::path::Path;
 use thiserror::Error;
 
@@ -56,6 +60,10 @@ pub enum RenderError {
     /// A size outside the supported range.
     #[error("image size {0} must be in 16..=2048 pixels")]
     Size(usize),
+    /// The trained policy could not act (the episode was rendered to its end with the agents
+    /// standing still from there on).
+    #[error("the policy failed: {0}")]
+    Policy(String),
 }
 
 struct Canvas {
@@ -148,6 +156,8 @@ pub fn write_png(path: &Path, pixels: &[u8], size: usize) -> Result<(), RenderEr
 /// What [`render_episode`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSummary {
+    /// Env steps run.
+    pub steps: usize,
     /// Frames written.
     pub frames: usize,
     /// Sum of the rewards over the rendered steps.
@@ -203,5 +213,70 @@ pub fn render_episode(
     }
     let file = enc.into_inner().map_err(|e| io_err(gif_path, e))?;
     file.commit().map_err(|e| io_err(gif_path, e))?;
-    Ok(RenderSummary { frames, total_reward: total })
+    Ok(RenderSummary { steps, frames, total_reward: total })
+}
+
+/// Who acts in a rendered episode.
+pub enum Actor {
+    /// A trained run's policy, its mean action ([`SwarmActor`]).
+    Trained(Box<SwarmActor>),
+    /// A scripted policy; random actions are drawn from the episode's seed.
+    Scripted(ScriptedPolicy),
+}
+
+/// How [`render_scenario`] renders an episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeOptions {
+    /// Env steps. Default: one episode of the scenario.
+    pub steps: Option<usize>,
+    /// A frame every this many env steps. Default 4.
+    pub every: usize,
+    /// Image side in pixels (16 to 2048). Default 400.
+    pub size: usize,
+    /// Seed of the env and of the random policy. Default: the scenario's seed.
+    pub seed: Option<u64>,
+}
+
+impl Default for EpisodeOptions {
+    fn default() -> Self {
+        EpisodeOptions { steps: None, every: 4, size: 400, seed: None }
+    }
+}
+
+/// An episode of `scenario` with `actor` acting, as an animated GIF at `gif_path` (and numbered
+/// PNG frames in `frames_dir`), 8 hundredths of a second per frame.
+pub fn render_scenario(
+    scenario: &Scenario,
+    actor: Actor,
+    o: &EpisodeOptions,
+    gif_path: &Path,
+    frames_dir: Option<&Path>,
+) -> Result<RenderSummary, RenderError> {
+    let seed = o.seed.unwrap_or(scenario.seed);
+    let steps = o.steps.unwrap_or(scenario.episode_length);
+    let mut env = Env::new(scenario, seed)?;
+    // the random policy's own stream, apart from the env's
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+    let mut actor = actor;
+    let mut failure = None;
+    let mut hook = |e: &Env| -> Vec<[f32; 2]> {
+        let n = e.world().agents().len();
+        let mut a = Vec::new();
+        match &mut actor {
+            Actor::Trained(trained) => match trained.act(e.world()) {
+                Ok(x) => a = x,
+                Err(err) => {
+                    failure.get_or_insert(err.to_string());
+                    a.resize(n, [0.0, 0.0]);
+                }
+            },
+            Actor::Scripted(scripted) => scripted.actions(n, &mut rng, &mut a),
+        }
+        a
+    };
+    let summary = render_episode(&mut env, &mut hook, steps, o.every, o.size, 8, gif_path, frames_dir)?;
+    match failure {
+        Some(f) => Err(RenderError::Policy(f)),
+        None => Ok(summary),
+    }
 }

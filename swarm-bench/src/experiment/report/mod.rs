@@ -10,6 +10,7 @@ pub mod temperatures;
 use super::file::Experiment;
 use super::runner::{inspect, Metadata, RunState};
 use super::ExperimentError;
+use crate::rl::stats::mean_std;
 use crate::store::write_atomic;
 use serde::Serialize;
 use std::collections::BTreeSet;
@@ -107,8 +108,8 @@ fn read_curve(dir: &Path) -> Result<RunCurve, ExperimentError> {
         .zip(&ret)
         .zip(&dist)
         .map(|((&(iteration, env_steps), &(_, return_mean)), &(_, final_pair_distance))| {
-            let env_steps =
-                env_steps.ok_or_else(|| ExperimentError::io(&path, format!("iteration {iteration}: no env_steps: the log is damaged")))?;
+            let env_steps = env_steps
+                .ok_or_else(|| ExperimentError::content(&path, format!("iteration {iteration}: no env_steps: the log is damaged")))?;
             Ok(LogRow { iteration, env_steps, return_mean, final_pair_distance })
         })
         .collect::<Result<_, ExperimentError>>()?;
@@ -183,17 +184,6 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
             Ok((row, curve))
         })
         .collect()
-}
-
-/// Mean and sample standard deviation (n - 1; 0 for one value); `None` when empty.
-pub(super) fn mean_std(v: &[f64]) -> Option<(f64, f64)> {
-    if v.is_empty() {
-        return None;
-    }
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 { v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
-    Some((m, var.sqrt()))
 }
 
 /// `summary.md`: per policy, runs done, learned, assembled, final pair distance and return
@@ -430,9 +420,9 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
     let csv_path = experiment.out.join("results.csv");
     let mut w = csv::Writer::from_writer(Vec::new());
     for (row, _) in &gathered {
-        w.serialize(row).map_err(|e| ExperimentError::io(&csv_path, e))?;
+        w.serialize(row).map_err(|e| ExperimentError::content(&csv_path, e))?;
     }
-    let bytes = w.into_inner().map_err(|e| ExperimentError::io(&csv_path, e))?;
+    let bytes = w.into_inner().map_err(|e| ExperimentError::content(&csv_path, e))?;
     write_atomic(&csv_path, &bytes).map_err(|e| ExperimentError::io(&csv_path, e))?;
     written.push(csv_path);
     let rows: Vec<ResultRow> = gathered.iter().map(|(r, _)| r.clone()).collect();
@@ -487,7 +477,7 @@ pub fn curves_beside(
         let out = experiments[0].out.join(format!("{name}-{file}-vs-env-steps.svg"));
         let title = format!("{} beside {}: {y_desc}, mean and ± 2 std over seeds", experiments[0].params.name, experiments[1].params.name);
         plot_bands(&bands, true, "env steps", y_desc, baseline.map(|b| (b, "random policy (eval)")), &title, &out)
-            .map_err(|e| ExperimentError::io(&out, e))?;
+            .map_err(|e| ExperimentError::content(&out, e))?;
         written.push(out);
     }
     Ok(written)
@@ -538,7 +528,7 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
                 let title = format!("{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)", experiment.params.name);
                 let by_steps = x == "env-steps";
                 let baseline = baseline.map(|b| (b, "random policy (eval)"));
-                plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::io(&out, e))?;
+                plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::content(&out, e))?;
                 written.push(out);
             }
         }

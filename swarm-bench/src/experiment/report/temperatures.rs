@@ -8,6 +8,7 @@
 use super::{ResultRow, RunCurve};
 use crate::experiment::file::Experiment;
 use crate::experiment::ExperimentError;
+use crate::rl::stats::mean_std;
 use crate::train::{beta_changes, read_betas, BetaRow, BETAS_FILE};
 use std::path::PathBuf;
 
@@ -100,7 +101,7 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
                 share.map_or("-".into(), |v| format!("{:.0} %", 100.0 * v))
             );
         }
-        if let (Some((r, rsd)), Some((v, vsd))) = (super::mean_std(&ratios), super::mean_std(&shares)) {
+        if let (Some((r, rsd)), Some((v, vsd))) = (mean_std(&ratios), mean_std(&shares)) {
             s += &format!("| mean ± std | {r:.1} ± {rsd:.1} | {:.0} ± {:.0} % |\n", 100.0 * v, 100.0 * vsd);
         }
         #[cfg(feature = "viz")]
@@ -109,7 +110,7 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
             let title =
                 format!("{} {}: change of every beta from its initial value, {}", experiment.params.name, p.name, seeds(runs.len()));
             crate::viz::chart::plot_histogram_panels(&panels, 24, "delta beta", &title, &path)
-                .map_err(|e| ExperimentError::io(&path, e))?;
+                .map_err(|e| ExperimentError::content(&path, e))?;
             written.push(path);
         }
         #[cfg(not(feature = "viz"))]

@@ -5,7 +5,7 @@
 //! 65,536 rows (sums inside a tile) and once over 65,536 sets of one row (sums across 1,024
 //! tiles and their groups). A running f32 sum is off by about 6e-4 there.
 
-use dme::layer::Activation;
+use dme::Activation;
 use dme::{BetaInit, EmbeddingSpec, Init, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
 use ndarray::Array2;
 use rand::{Rng, SeedableRng};

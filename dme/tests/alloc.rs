@@ -70,7 +70,7 @@ fn warm_forward_with_allocates_nothing() {
         } else {
             // Workspace::new hands products above 256 rows to gemm, which allocates its packing
             // buffers (two per product); dme itself allocates nothing per tile.
-            let tiles = batch.div_ceil(dme::network::TILE_SETS);
+            let tiles = batch.div_ceil(dme::TILE_SETS);
             assert!(after - before <= 20 * tiles * 6 * 2, "batch {batch}: {} allocations in 20 warm calls", after - before);
         }
     }

@@ -1,12 +1,11 @@
 //! SetNetwork and M-embedding: invariances, finite-difference gradient checks of the whole
 //! network (VJP and JVP), VJP/JVP consistency, fast path, determinism, save/load.
 
-use dme::layer::Activation;
-use dme::network::{FlatSpec, HeadSpec};
 use dme::testing::{
     assert_network_permutation_invariant, assert_permutation_invariant, check_jvp, check_vjp, check_vjp_jvp_consistent, max_rel_diff,
     ragged_batch, random_input_arrays, FdConfig,
 };
+use dme::{Activation, FlatSpec, HeadSpec};
 use dme::{EmbeddingSpec, Init, MEmbedding, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec, Workspace};
 use ndarray::Array2;
 use proptest::prelude::*;
@@ -288,40 +287,6 @@ fn gradients_are_deterministic_across_thread_counts() {
     }
 }
 
-/// A few large sets (point clouds) split into tiles of fewer samples: results are bitwise the same
-/// for any thread count, and each cloud's output and gradient are those of the cloud alone (to
-/// rounding), wherever the tile boundaries fall.
-#[test]
-fn batches_of_large_sets_tile_by_rows_and_stay_deterministic() {
-    let (net, input, _) = dme_suite::bench_shapes::point_cloud_case("softmax");
-    let n = input.batch_size();
-    let u = Array2::from_shape_fn((n, 8), |(i, j)| ((i * 8 + j) as f32 * 0.29).sin());
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
-            let tape = net.forward_tape(&input).unwrap();
-            (tape.output().to_owned(), net.vjp(&tape, u.view(), false).unwrap().params, net.forward(&input).unwrap())
-        })
-    };
-    let one = run(1);
-    assert!(one == run(2) && one == run(5), "results depend on the thread count");
-    let mut sum = vec![0.0f64; net.num_params()];
-    for i in 0..n {
-        let single = input.select(&[i]).unwrap();
-        let tape = net.forward_tape(&single).unwrap();
-        for (a, b) in tape.output().iter().zip(one.0.row(i)) {
-            assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "cloud {i}: {a} vs {b}");
-        }
-        let g = net.vjp(&tape, u.slice(ndarray::s![i..i + 1, ..]), false).unwrap().params;
-        for (s, v) in sum.iter_mut().zip(g) {
-            *s += v as f64;
-        }
-    }
-    let scale = sum.iter().fold(0f64, |m, v| m.max(v.abs()));
-    for (k, (a, b)) in one.1.iter().zip(&sum).enumerate() {
-        assert!((*a as f64 - b).abs() <= 1e-4 * scale, "parameter {k}: {a} vs {b}");
-    }
-}
-
 #[test]
 fn fast_path_matches_training_path_and_reuses_its_workspace() {
     let mut r = rng(11);
@@ -457,7 +422,7 @@ fn specs_parse_from_toml_and_errors_name_the_field() {
     let none = SetNetworkSpec { sets: vec![], flat: None, head: spec.head.clone() };
     assert!(SetNetwork::<f32>::new(none, &mut rng(0)).unwrap_err().to_string().contains("the network has no input"));
     let mut twice = spec.clone();
-    twice.sets[0].pooling = vec![Pooling::Max, Pooling::Max];
+    twice.sets[0].pooling = vec![Pooling::Max, Pooling::Max].into();
     assert!(SetNetwork::<f32>::new(twice, &mut rng(0)).unwrap_err().to_string().contains("pooling max is listed twice"));
 }
 

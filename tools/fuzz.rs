@@ -1,8 +1,8 @@
 //! A long fuzz campaign on one target (or all), beyond the CI budget of `tests/fuzz.rs`:
 //!
 //! ```text
-//! cargo run --release --example fuzz -- --target safetensors --inputs 100000 [--seed 7]
-//! cargo run --release --example fuzz -- --target all --inputs 5000
+//! cargo run --release --bin fuzz -- --target safetensors --inputs 100000 [--seed 7]
+//! cargo run --release --bin fuzz -- --target all --inputs 5000
 //! ```
 //!
 //! Prints per target the inputs run, how many were accepted and rejected, and every distinct

@@ -1,7 +1,8 @@
 //! Activations and dense layers: derivatives against finite differences, VJP/JVP transposition.
 
-use dme::layer::{Activation, Dense};
+use dme::layer::Dense;
 use dme::testing::max_rel_diff;
+use dme::Activation;
 use ndarray::{Array1, Array2};
 use proptest::prelude::*;
 

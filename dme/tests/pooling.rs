@@ -1,8 +1,8 @@
 //! Invariances, limits and exact derivatives of every pooling (proptest).
 
-use dme::pool::{self, Pooling};
 use dme::testing::{max_rel_diff, nonempty_ragged_batch, permute_within_sets, ragged_batch, repeat_elements};
 use dme::SetBatch;
+use dme::{pool, Pooling};
 use ndarray::{Array1, Array2};
 use proptest::prelude::*;
 

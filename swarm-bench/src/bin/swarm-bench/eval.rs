@@ -1,0 +1,43 @@
+//! `swarm-bench eval`: a run's policy, or the random one, on fresh episodes.
+
+use crate::print_out;
+use clap::Args;
+use std::path::PathBuf;
+use swarm_bench::train::{evaluate, load_run, with_counts, EvalPolicy, LoadedRun};
+
+/// Evaluates a run's policy deterministically (its mean action); prints JSON with
+/// `mean_return`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The run folder.
+    #[arg(long)]
+    run: PathBuf,
+    /// Agents per episode (swarm; DME policies take any count).
+    #[arg(long)]
+    agents: Option<usize>,
+    /// Objects per episode (swarm, one object group).
+    #[arg(long)]
+    objects: Option<usize>,
+    /// Episodes.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Seed of the evaluation episodes.
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
+    /// Uniform random actions instead of the policy (the baseline to beat).
+    #[arg(long)]
+    random: bool,
+}
+
+impl EvalArgs {
+    pub fn run(self) -> Result<(), Box<dyn std::error::Error>> {
+        let LoadedRun { config, policy, stale_final, .. } = load_run(&self.run)?;
+        if let Some(note) = stale_final {
+            eprintln!("note: {note}");
+        }
+        let config = with_counts(&config, self.agents, self.objects)?;
+        let how = if self.random { EvalPolicy::Random } else { EvalPolicy::Deterministic(&policy) };
+        let report = evaluate(&config, how, self.episodes, self.seed)?;
+        print_out(&serde_json::to_string_pretty(&report)?)
+    }
+}

@@ -1,0 +1,341 @@
+//! Transfer to other swarm sizes (the paper's Fig. 12): every finished run of some policies,
+//! evaluated with its mean action over a grid of agent and object counts, beside the random
+//! policy on the same episodes; heat maps of the mean over seeds, and optionally the difference
+//! from another experiment's grid, cell by cell.
+//!
+//! ```toml
+//! [transfer]
+//! policies = ["mean/max"]
+//! agents = [5, 10, 15, 20, 25]          # the heat maps' rows
+//! objects = [2, 4, 6, 8, 10]            # their columns (split evenly over [[objects]] groups)
+//! episodes = 10                         # deterministic roll-outs per cell and run (default 10)
+//! seed = 2000                           # the episodes, the same in every cell (default 2000)
+//! pair_reward = "mean-over-pairs"       # the evaluation's reward (default: the paper's Fig. 12)
+//! against = { results = "results/assembly", policy = "mean/max" }   # optional
+//! ```
+//!
+//! The assembly reward sums over the `m (m - 1) / 2` object pairs, so its return grows with the
+//! object count; the paper's figure divides by the pairs, and so does the default here. The
+//! final pair distance is reported against the random policy's in the same cell, which needs
+//! no such care. Segregation grids (two `[[objects]]` groups, one per type, sharing each
+//! column's count) report the within-group spread and the distance between the group means
+//! against the random policy's instead.
+
+mod grid;
+
+use super::file::Experiment;
+use super::ExperimentError;
+use crate::sim::scenario::{Count, PairReward, MAX_AGENTS, MAX_OBJECTS};
+use crate::sim::task::Task;
+use crate::store::write_atomic;
+use crate::train::EvalReport;
+use crate::train::{evaluate, load_run, run_policies, with_counts, EvalPolicy, TrainConfig};
+use grid::write_grids;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Most cells of a transfer grid.
+pub const MAX_CELLS: usize = 1024;
+
+/// `[transfer]` of an experiment file, as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferParams {
+    /// The policies to transfer, by name: DME policies (an MLP's padded input takes at most the
+    /// counts it was trained on).
+    pub policies: Vec<String>,
+    /// Agent counts, the rows of the heat maps.
+    pub agents: Vec<usize>,
+    /// Object counts, the columns (split evenly over the scenario's `[[objects]]` groups).
+    pub objects: Vec<usize>,
+    /// Deterministic roll-outs per cell and run. Default 10 (the paper's).
+    #[serde(default = "default_episodes")]
+    pub episodes: usize,
+    /// Seed of the episodes; the same in every cell and for every run and experiment, so that
+    /// grids compare on the same episodes. Default 2000.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// The reward of the evaluation. Default `"mean-over-pairs"` (the paper's Fig. 12).
+    #[serde(default = "default_reward")]
+    pub pair_reward: PairReward,
+    /// Another experiment's transfer results to subtract, cell by cell.
+    #[serde(default)]
+    pub against: Option<AgainstParams>,
+}
+
+/// `against`: the grid of another experiment to compare with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgainstParams {
+    /// That experiment's results folder (where its `transfer.csv` is).
+    pub results: PathBuf,
+    /// Its policy to compare with.
+    pub policy: String,
+}
+
+fn default_episodes() -> usize {
+    10
+}
+fn default_seed() -> u64 {
+    2000
+}
+fn default_reward() -> PairReward {
+    PairReward::MeanOverPairs
+}
+
+/// One cell of one run (a row of `transfer.csv`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransferRow {
+    /// The policy's name.
+    pub policy: String,
+    /// The run's training seed.
+    pub seed: u64,
+    /// Agents of the cell.
+    pub agents: usize,
+    /// Objects of the cell.
+    pub objects: usize,
+    /// Roll-outs.
+    pub episodes: usize,
+    /// Mean return of the policy's mean action.
+    pub return_mean: f64,
+    /// Its final mean pair distance.
+    pub pair_distance: f64,
+    /// The random policy's mean return on the same episodes.
+    pub random_return: f64,
+    /// Its final mean pair distance.
+    pub random_pair_distance: f64,
+    /// Segregation: the policy's final within-group spread (empty for other tasks).
+    #[serde(default)]
+    pub spread: Option<f64>,
+    /// Segregation: the random policy's.
+    #[serde(default)]
+    pub random_spread: Option<f64>,
+    /// Segregation: the policy's final distance between the group means.
+    #[serde(default)]
+    pub between: Option<f64>,
+    /// Segregation: the random policy's.
+    #[serde(default)]
+    pub random_between: Option<f64>,
+}
+
+fn bad(key: &str, reason: String) -> ExperimentError {
+    ExperimentError::Invalid { key: format!("transfer.{key}"), reason }
+}
+
+/// The config of one cell: a run's config with other counts and the evaluation's reward.
+pub fn cell_config(
+    config: &TrainConfig,
+    agents: usize,
+    objects: usize,
+    reward: PairReward,
+) -> Result<TrainConfig, crate::train::TrainError> {
+    let c = with_counts(config, Some(agents), Some(objects))?;
+    let mut p = c.params().clone();
+    if let Some(s) = p.env.scenario.as_mut() {
+        s.pair_reward = reward;
+    }
+    p.check()
+}
+
+impl TransferParams {
+    /// Checks the grid against the experiment's runs: every cell must be a scenario the runs'
+    /// configs accept; the error names the key.
+    pub fn validate(&self, experiment_policies: &[String], runs: &[super::RunSpec]) -> Result<(), ExperimentError> {
+        if self.policies.is_empty() {
+            return Err(bad("policies", "at least one policy".into()));
+        }
+        for p in &self.policies {
+            if !experiment_policies.contains(p) {
+                return Err(bad("policies", format!("{p:?} is not one of the experiment's policies")));
+            }
+        }
+        let list = |key: &str, v: &[usize], min: usize, max: usize| {
+            if v.is_empty() {
+                return Err(bad(key, "at least one count".into()));
+            }
+            if let Some(n) = v.iter().find(|&&n| n < min || n > max) {
+                return Err(bad(key, format!("{n} is outside the scenario limits {min}..={max}")));
+            }
+            if let Some(k) = (1..v.len()).find(|&k| v[..k].contains(&v[k])) {
+                return Err(bad(key, format!("{} appears twice", v[k])));
+            }
+            Ok(())
+        };
+        list("agents", &self.agents, 1, MAX_AGENTS)?;
+        list("objects", &self.objects, 0, MAX_OBJECTS)?;
+        if self.agents.len() * self.objects.len() > MAX_CELLS {
+            return Err(bad("agents", format!("{} x {} cells: at most {MAX_CELLS}", self.agents.len(), self.objects.len())));
+        }
+        if self.episodes == 0 {
+            return Err(bad("episodes", "must be at least 1".into()));
+        }
+        if let Some(a) = &self.against {
+            if a.policy.is_empty() {
+                return Err(bad("against.policy", "a policy name".into()));
+            }
+        }
+        for p in &self.policies {
+            let run = runs.iter().find(|r| &r.policy == p).expect("every policy has runs");
+            let s = run.config.env.scenario.as_ref().ok_or_else(|| bad("policies", format!("{p:?} is not a swarm policy")))?;
+            if run.config.network.architecture == crate::train::Architecture::Mlp {
+                return Err(bad(
+                    "policies",
+                    format!("{p:?} is an MLP: its padded input takes no more agents or objects than it was trained on"),
+                ));
+            }
+            if self.pair_reward != PairReward::Sum && !matches!(s.task, Task::Assemble | Task::Segregate) {
+                return Err(bad(
+                    "pair_reward",
+                    format!("{:?} weighs object pairs: only the assemble and segregate tasks have them", self.pair_reward),
+                ));
+            }
+            // the largest agent count with each object count: the object limits (the area the
+            // placement square holds) do not depend on the agents
+            let most = *self.agents.iter().max().expect("checked non-empty");
+            for &m in &self.objects {
+                cell_config(&run.config, most, m, self.pair_reward).map_err(|e| bad("objects", format!("{m} objects: {e}")))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The cell a run was trained in, when its counts are fixed (the objects of all groups).
+fn training_cell(config: &TrainConfig) -> Option<(usize, usize)> {
+    let s = config.env.scenario.as_ref()?;
+    let Count::Fixed(a) = s.agents.count else { return None };
+    let mut m = 0;
+    for o in &s.objects {
+        let Count::Fixed(n) = o.count else { return None };
+        m += n;
+    }
+    Some((a, m))
+}
+
+/// What a cell keeps of an evaluation: return, final pair distance, and for segregation the
+/// within-group spread and the distance between the groups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct CellResult {
+    ret: f64,
+    pair_distance: f64,
+    spread: Option<f64>,
+    between: Option<f64>,
+}
+
+impl CellResult {
+    fn of(e: &EvalReport) -> Self {
+        CellResult {
+            ret: e.mean_return,
+            pair_distance: e.mean_final_pair_distance.unwrap_or(f64::NAN),
+            spread: e.mean_final_within_group_spread,
+            between: e.mean_final_between_group_distance,
+        }
+    }
+}
+
+/// Evaluates every finished run of the transfer's policies in every cell (and the random
+/// policy once per cell scenario: its episodes do not depend on the run), and writes `transfer.csv`,
+/// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
+/// written and the summary. Runs not finished, and finished runs whose folder keeps no policy
+/// file, are left out and named in the summary.
+pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+    let t = transfer_params(experiment)?;
+    let mut rows = Vec::new();
+    let mut left_out = Vec::new();
+    // the random policy's results per cell scenario (a policy's overrides may change it)
+    let mut random: Vec<(crate::sim::scenario::Scenario, CellResult)> = Vec::new();
+    for name in &t.policies {
+        for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
+            if !matches!(super::inspect(experiment, spec)?, super::RunState::Done(_)) {
+                left_out.push(format!("{name} seed {}", spec.seed));
+                continue;
+            }
+            // a clone holds no policy files but those kept for the figures
+            let policies = run_policies(&spec.dir)?;
+            if policies.final_file.is_none() && policies.checkpoint.is_none() {
+                left_out.push(format!("{name} seed {} (no policy file in {})", spec.seed, spec.dir.display()));
+                continue;
+            }
+            let run = load_run(&spec.dir)?;
+            for &a in &t.agents {
+                for &m in &t.objects {
+                    let cfg = cell_config(&run.config, a, m, t.pair_reward)?;
+                    let scenario = cfg.env.scenario.clone().ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
+                    let r = match random.iter().find(|(s, _)| *s == scenario) {
+                        Some((_, r)) => *r,
+                        None => {
+                            let r = CellResult::of(&evaluate(&cfg, EvalPolicy::Random, t.episodes, t.seed)?);
+                            random.push((scenario, r));
+                            r
+                        }
+                    };
+                    let e = CellResult::of(&evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), t.episodes, t.seed)?);
+                    rows.push(TransferRow {
+                        policy: name.clone(),
+                        seed: spec.seed,
+                        agents: a,
+                        objects: m,
+                        episodes: t.episodes,
+                        return_mean: e.ret,
+                        pair_distance: e.pair_distance,
+                        random_return: r.ret,
+                        random_pair_distance: r.pair_distance,
+                        spread: e.spread,
+                        random_spread: r.spread,
+                        between: e.between,
+                        random_between: r.between,
+                    });
+                }
+            }
+            progress(&format!("{name} seed {}: {} cells", spec.seed, t.agents.len() * t.objects.len()));
+        }
+    }
+    let out = &experiment.out;
+    std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
+    let csv_path = out.join("transfer.csv");
+    write_csv(&csv_path, &rows)?;
+    let (mut written, md) = write_grids(experiment, &rows, &left_out)?;
+    written.insert(0, csv_path);
+    Ok((written, md))
+}
+
+/// The tables and heat maps of the experiment's `transfer.csv` as it is, evaluating nothing:
+/// the report of committed results, whose policy files are not kept. `None` when there is no
+/// `transfer.csv` yet.
+pub fn transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
+    let path = experiment.out.join("transfer.csv");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let rows = read_csv(&path)?;
+    let t = transfer_params(experiment)?;
+    let mut left_out = Vec::new();
+    for name in &t.policies {
+        for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
+            if !rows.iter().any(|r| &r.policy == name && r.seed == spec.seed) {
+                left_out.push(format!("{name} seed {}", spec.seed));
+            }
+        }
+    }
+    write_grids(experiment, &rows, &left_out).map(Some)
+}
+
+/// The experiment's `[transfer]` table.
+fn transfer_params(experiment: &Experiment) -> Result<&TransferParams, ExperimentError> {
+    experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))
+}
+
+fn write_csv(path: &Path, rows: &[TransferRow]) -> Result<(), ExperimentError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| ExperimentError::content(path, e))?;
+    }
+    let bytes = w.into_inner().map_err(|e| ExperimentError::content(path, e))?;
+    write_atomic(path, &bytes).map_err(|e| ExperimentError::io(path, e))
+}
+
+/// Reads a `transfer.csv`.
+pub fn read_csv(path: &Path) -> Result<Vec<TransferRow>, ExperimentError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| ExperimentError::content(path, e))?;
+    r.deserialize().collect::<Result<Vec<TransferRow>, _>>().map_err(|e| ExperimentError::content(path, e))
+}
