@@ -45,7 +45,7 @@ pub(super) fn write_grids(
         let mine: Vec<&TransferRow> = rows.iter().filter(|r| &r.policy == name).collect();
         let marked = training_cell(&spec.config);
         let grid = Grid::of(&mine, &t.agents, &t.objects);
-        md += &format!("\n## {name} ({} seeds)\n\n", grid.seeds);
+        md += &format!("\n## {name} ({})\n\n", seeds(grid.seeds));
         md += &match marked {
             Some((a, m)) => format!("Trained with {a} agents and {m} objects (the marked cell).\n"),
             None => "Trained on counts drawn per episode (no single training cell).\n".to_string(),
@@ -95,7 +95,7 @@ pub(super) fn write_grids(
             };
             for &(file, what, f) in maps {
                 let path = out.join(format!("transfer-{slug}-{file}.svg"));
-                let title = format!("{} {name}: {what}, mean of {} seeds", experiment.params.name, grid.seeds);
+                let title = format!("{} {name}: {what}, mean of {}", experiment.params.name, seeds(grid.seeds));
                 grid.plot(f, marked, false, &title, &path)?;
                 written.push(path);
             }
@@ -120,10 +120,10 @@ pub(super) fn write_grids(
             let base = Grid::of(&other, &t.agents, &t.objects);
             let diff = grid.minus(&base);
             md += &format!(
-                "\n### Against {} {} ({} seeds), cell by cell on the same episodes\n\n",
+                "\n### Against {} {} ({}), cell by cell on the same episodes\n\n",
                 a.results.display(),
                 a.policy,
-                base.seeds
+                seeds(base.seeds)
             );
             md += &diff.section("Mean return, this minus that (± the standard error of the difference over seeds)", |c| c.ret, None);
             md += &diff.section(
@@ -344,4 +344,9 @@ impl<'a> Grid<'a> {
         };
         crate::viz::heatmap::plot_heatmap(&map, "objects", "agents", title, path).map_err(|e| ExperimentError::content(path, e))
     }
+}
+
+/// `1 seed`, `5 seeds`.
+fn seeds(n: usize) -> String {
+    format!("{n} seed{}", if n == 1 { "" } else { "s" })
 }
