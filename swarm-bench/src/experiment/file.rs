@@ -92,7 +92,7 @@ pub struct EvalParams {
 
 impl Default for EvalParams {
     fn default() -> Self {
-        EvalParams { episodes: 20, seed: 1000 }
+        EvalParams { episodes: 20, seed: crate::train::EVAL_SEED }
     }
 }
 

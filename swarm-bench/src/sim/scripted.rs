@@ -12,7 +12,8 @@
 //! assert!(actions.len() == 2 && actions.iter().flatten().all(|a| a.abs() <= 1.0));
 //! ```
 
-use rand::Rng;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 
 /// A policy that ignores what the agents see.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,6 +35,11 @@ impl ScriptedPolicy {
             }
         }
     }
+}
+
+/// The random policy's own stream for an episode of env seed `seed`, apart from the env's.
+pub fn policy_rng(seed: u64) -> StdRng {
+    StdRng::seed_from_u64(seed ^ 0x5eed)
 }
 
 /// Uniform random actions in `[-1, 1]^2` for `n` agents.

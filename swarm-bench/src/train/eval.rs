@@ -69,6 +69,10 @@ pub enum EvalPolicy<'a> {
     Random,
 }
 
+/// The seed of the evaluation episodes: `train`'s final evaluation, `eval`'s and the experiment
+/// files' default.
+pub const EVAL_SEED: u64 = 1000;
+
 /// A config with other agent / object counts (swarm). With several `[[objects]]` groups (the
 /// two types of segregation), `objects` is split evenly between them and must divide.
 pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<usize>) -> Result<TrainConfig, TrainError> {

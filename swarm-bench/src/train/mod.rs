@@ -29,7 +29,7 @@ pub use config::{
 };
 pub use eval::{
     compare, evaluate, final_iteration, load_run, run_policies, with_counts, Comparison, EvalPolicy, EvalReport, LoadedRun, RunPolicies,
-    SwarmActor, ASSEMBLED_DISTANCE, FINAL_ITERATION_KEY, LEARNED_RATIO, LEARNED_STANDARD_ERRORS,
+    SwarmActor, ASSEMBLED_DISTANCE, EVAL_SEED, FINAL_ITERATION_KEY, LEARNED_RATIO, LEARNED_STANDARD_ERRORS,
 };
 pub use log::{IterationLog, RunLog};
 pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};

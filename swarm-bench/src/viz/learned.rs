@@ -4,12 +4,9 @@
 
 use super::plot::{plot_runs, PlotError};
 use super::render::{render_scenario, Actor, EpisodeOptions, RenderError};
-use crate::train::{compare, load_run, Comparison, LoadedRun, SwarmActor, TrainError};
+use crate::train::{compare, load_run, Comparison, LoadedRun, SwarmActor, TrainError, EVAL_SEED};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
-
-/// The seed of the evaluation episodes (the experiment files' default too).
-pub const EVAL_SEED: u64 = 1000;
 
 /// Errors of [`show_what_it_learned`].
 #[derive(Debug, Error)]

@@ -13,10 +13,9 @@
 
 use crate::sim::env::{Env, EnvError};
 use crate::sim::scenario::Scenario;
-use crate::sim::scripted::ScriptedPolicy;
+use crate::sim::scripted::{policy_rng, ScriptedPolicy};
 use crate::sim::world::{World, AGENT_RADIUS, ARENA_HALF};
 use crate::train::SwarmActor;
-use rand::SeedableRng;
 use std::path::Path;
 use thiserror::Error;
 
@@ -255,8 +254,7 @@ pub fn render_scenario(
     let seed = o.seed.unwrap_or(scenario.seed);
     let steps = o.steps.unwrap_or(scenario.episode_length);
     let mut env = Env::new(scenario, seed)?;
-    // the random policy's own stream, apart from the env's
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+    let mut rng = policy_rng(seed);
     let mut actor = actor;
     let mut failure = None;
     let mut hook = |e: &Env| -> Vec<[f32; 2]> {

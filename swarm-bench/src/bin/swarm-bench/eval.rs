@@ -3,7 +3,7 @@
 use crate::print_out;
 use clap::Args;
 use std::path::PathBuf;
-use swarm_bench::train::{evaluate, load_run, with_counts, EvalPolicy, LoadedRun};
+use swarm_bench::train::{evaluate, load_run, with_counts, EvalPolicy, LoadedRun, EVAL_SEED};
 
 /// Evaluates a run's policy deterministically (its mean action); prints JSON with
 /// `mean_return`.
@@ -22,7 +22,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 10)]
     episodes: usize,
     /// Seed of the evaluation episodes.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = EVAL_SEED)]
     seed: u64,
     /// Uniform random actions instead of the policy (the baseline to beat).
     #[arg(long)]

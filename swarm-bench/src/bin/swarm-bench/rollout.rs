@@ -2,9 +2,9 @@
 
 use crate::scripted::{load_scenario, parse_action, PolicyName};
 use clap::Args;
-use rand::SeedableRng;
 use std::path::PathBuf;
 use swarm_bench::sim::env::Env;
+use swarm_bench::sim::scripted::policy_rng;
 use swarm_bench::sim::trace::write_rollout;
 use swarm_bench::store::AtomicFile;
 
@@ -37,8 +37,7 @@ impl RolloutArgs {
         let scenario = load_scenario(&self.scenario)?;
         let seed = self.seed.unwrap_or(scenario.seed);
         let mut env = Env::new(&scenario, seed)?;
-        // the random policy's own stream, apart from the env's
-        let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed);
+        let mut rng = policy_rng(seed);
         let policy = self.policy.with(self.action);
         let out = &self.out;
         let mut f = AtomicFile::create(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;

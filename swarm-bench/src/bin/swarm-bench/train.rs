@@ -5,8 +5,9 @@ use crate::{Outcome, Usage};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
+use swarm_bench::train::EVAL_SEED;
 use swarm_bench::train::{run, run_file_in, RunLock, RunOptions, TrainConfig, Trainer};
-use swarm_bench::viz::learned::{show_what_it_learned, EVAL_SEED};
+use swarm_bench::viz::learned::show_what_it_learned;
 
 /// Trains a policy with TRPO: progress bar, `log.csv`, checkpoints and the final
 /// `policy.safetensors` in the output folder. Ctrl-C checkpoints and stops cleanly.
