@@ -21,7 +21,7 @@ fn close(a: &[f32], b: &[f32]) -> bool {
 fn hand_computed_rows() {
     let agents = [agent(0.0, 0.0, FRAC_PI_2), agent(0.0, 0.1, FRAC_PI_2)];
     let objects = [object(0.1, 0.0, 0.0, 1)];
-    let cfg = ObserveConfig { velocities: true, object_types: true };
+    let cfg = ObserveConfig { velocities: true, object_types: true, ..ObserveConfig::default() };
     let obs = Observer::new(cfg).observe(&agents, &objects).unwrap();
     // agent 0 faces +y: agent 1 is 0.1 m straight ahead with the same heading
     assert!(close(agent_set(&obs, 0).row(0).as_slice().unwrap(), &[0.1, 0.0, 1.0, 0.0, 1.0, 0.004, -0.3]));
@@ -43,7 +43,7 @@ fn random_state(seed: u64, n: usize, m: usize) -> (Vec<AgentState>, Vec<ObjectSt
 
 #[test]
 fn moving_the_whole_world_leaves_the_sets_unchanged() {
-    let cfg = ObserveConfig { velocities: false, object_types: true };
+    let cfg = ObserveConfig { velocities: false, object_types: true, ..ObserveConfig::default() };
     for seed in 0..20 {
         let (agents, objects) = random_state(seed, 10, 4);
         let (phi, tx, ty) = (0.3 + seed as f32, 0.2, -0.1);
@@ -87,7 +87,7 @@ fn relabelling_agents_only_permutes_the_sets() {
 
 #[test]
 fn single_agent_and_no_objects_give_empty_sets() {
-    let mut ob = Observer::new(ObserveConfig { velocities: true, object_types: false });
+    let mut ob = Observer::new(ObserveConfig { velocities: true, object_types: false, ..ObserveConfig::default() });
     let obs = ob.observe(&[agent(0.1, 0.2, 0.3)], &[]).unwrap();
     assert_eq!(obs.batch_size(), 1);
     assert_eq!((obs.sets()[0].n_sets(), obs.sets()[0].n_rows(), obs.sets()[0].dim()), (1, 0, 7));

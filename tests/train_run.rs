@@ -394,8 +394,8 @@ fn checkpoints_of_another_state_format_are_refused() {
     run(Trainer::new(config).unwrap(), &dir, RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
-    assert_eq!(bytes[0], 6, "format 6 as one varint byte");
-    for (version, word) in [(1u8, "an older"), (5, "an older"), (7, "a newer")] {
+    assert_eq!(bytes[0], 7, "format 7 as one varint byte");
+    for (version, word) in [(1u8, "an older"), (6, "an older"), (8, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();

@@ -67,6 +67,9 @@ pub fn derive_seed(base: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The index [`derive_seed`] turns an env's seed into its sensing stream's seed with.
+const SENSING_STREAM: u64 = u64::MAX;
+
 /// One environment.
 pub struct Env {
     scenario: Scenario,
@@ -100,7 +103,7 @@ impl Env {
             t: 0,
             episode: 0,
             before: Vec::new(),
-            observer: Observer::new(observe),
+            observer: Observer::seeded(observe, derive_seed(seed, SENSING_STREAM)),
         })
     }
 
@@ -165,13 +168,19 @@ impl Env {
     }
 
     /// The env's whole state as bytes: the random stream before this episode's layout was
-    /// drawn, the actions of the episode so far and the episode count. An env of the same
+    /// drawn, the actions of the episode so far, the episode count and the sensing stream. An env of the same
     /// scenario restored from them rebuilds the world by drawing the layout again and replaying
     /// the actions, so it continues bit for bit on the same build, and nothing of the physics
     /// engine's internal state is ever read from a file (docs/reliability.md, "Checkpoints are
     /// data"). A snapshot holds `t x agents` actions: at most an episode's.
     pub fn snapshot(&self) -> Result<Vec<u8>, EnvError> {
-        let state = EnvStateRef { episode_rng: &self.episode_rng, episode: self.episode, t: self.t, actions: &self.actions };
+        let state = EnvStateRef {
+            episode_rng: &self.episode_rng,
+            episode: self.episode,
+            t: self.t,
+            actions: &self.actions,
+            sensing: self.observer.stream(),
+        };
         let body = postcard::to_stdvec(&state).map_err(|e| EnvError::Snapshot(e.to_string()))?;
         // a checksum tells accidental damage (a cut or flipped file) from a replay that merely
         // goes elsewhere
@@ -212,6 +221,7 @@ impl Env {
         self.actions = state.actions;
         self.t = state.t;
         self.episode = state.episode;
+        self.observer.set_stream(state.sensing);
         Ok(())
     }
 }
@@ -228,6 +238,7 @@ struct EnvStateRef<'a> {
     episode: u64,
     t: usize,
     actions: &'a [[f32; 2]],
+    sensing: &'a rand_chacha::ChaCha8Rng,
 }
 
 #[derive(serde::Deserialize)]
@@ -236,6 +247,7 @@ struct EnvState {
     episode: u64,
     t: usize,
     actions: Vec<[f32; 2]>,
+    sensing: rand_chacha::ChaCha8Rng,
 }
 
 /// Many envs of one scenario stepped in parallel.

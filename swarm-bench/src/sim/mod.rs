@@ -1,6 +1,6 @@
 //! The simulator: a [`scenario`] file samples an episode's bodies; the [`world`] (the only user
 //! of rapier2d) steps them with the original simulator's dynamics; [`observe`] turns the state
-//! into each agent's dme sets; [`task`] scores each step from the objects before and after it;
+//! into each agent's dme sets, as far as its [`sensing`] reaches; [`task`] scores each step from the objects before and after it;
 //! [`env`](mod@env) ties these together per episode and steps many of them in parallel.
 //! [`scripted`] policies drive [`trace`] (roll-outs as CSV) and [`bench`](mod@bench) (env throughput).
 
@@ -9,6 +9,7 @@ pub mod env;
 pub mod observe;
 pub mod scenario;
 pub mod scripted;
+pub mod sensing;
 pub mod task;
 pub mod trace;
 pub mod world;

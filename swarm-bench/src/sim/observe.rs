@@ -6,33 +6,44 @@
 //!   matter (segregation);
 //! - proprioception in world coordinates: `x, y, sin θi, cos θi` (+ `v, w`).
 //!
+//! In the `kilobot` sensing mode ([`SensingMode::Kilobot`]) an agent row is `r_ij` alone (+
+//! `v_j, w_j`, which a neighbour can send in its message) and the proprioception is the agent's
+//! own commanded `v, w`; object rows are unchanged. A sensing range, noise and drops
+//! ([`crate::sim::sensing`]) decide which rows a set holds and what they read.
+//!
 //! [`flat_padded`] gives the original's fixed-size layout for the MLP baseline, and
 //! [`global_state`] the whole world in its own frame for a centralised critic.
 //!
 //! No trigonometry per pair: the offset rotated into the agent's frame and divided by `r` is
 //! the bearing's cosine and sine, and angle differences follow from each body's sin and cos.
 
+use crate::sim::sensing::{Sensing, SensingMode};
 use crate::sim::world::{AgentState, ObjectState};
 use dme::{NetworkInput, SetBatchBuilder};
 use ndarray::Array2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 /// What the observation holds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct ObserveConfig {
     /// Add the other agents' commanded `(v, w)` and one's own (double integrator).
     pub velocities: bool,
     /// Add a one-hot object type of 2 values (segregation).
     pub object_types: bool,
+    /// What an agent senses (default: the whole arena, exactly).
+    pub sensing: Sensing,
 }
 
 impl ObserveConfig {
+    fn kilobot(&self) -> bool {
+        self.sensing.mode == SensingMode::Kilobot
+    }
     /// Width of an agent-set row.
     pub fn agent_dim(&self) -> usize {
-        if self.velocities {
-            7
-        } else {
-            5
-        }
+        let base = if self.kilobot() { 1 } else { 5 };
+        base + if self.velocities { 2 } else { 0 }
     }
     /// Width of an object-set row.
     pub fn object_dim(&self) -> usize {
@@ -44,7 +55,11 @@ impl ObserveConfig {
     }
     /// Width of an agent row of the global state: `x, y, sin θ, cos θ` (+ `v, w`).
     pub fn global_agent_dim(&self) -> usize {
-        self.proprio_dim()
+        if self.velocities {
+            6
+        } else {
+            4
+        }
     }
     /// Width of an object row of the global state: `x, y, sin θ, cos θ` (+ the one-hot type).
     pub fn global_object_dim(&self) -> usize {
@@ -54,12 +69,12 @@ impl ObserveConfig {
             4
         }
     }
-    /// Width of the proprioception.
+    /// Width of the proprioception: `x, y, sin θ, cos θ` (+ `v, w`), or `v, w` for a Kilobot.
     pub fn proprio_dim(&self) -> usize {
-        if self.velocities {
-            6
+        if self.kilobot() {
+            2
         } else {
-            4
+            self.global_agent_dim()
         }
     }
 }
@@ -72,6 +87,8 @@ pub struct Observer {
     objects: SetBatchBuilder<f32>,
     proprio: Vec<f32>,
     row: Vec<f32>,
+    /// The stream of sensing noise and drops (untouched when the sensing draws nothing).
+    stream: ChaCha8Rng,
 }
 
 /// Distance, bearing (cos, sin) seen from a body at `(x, y)` with heading `(c, s)`.
@@ -86,15 +103,51 @@ fn polar(dx: f32, dy: f32, c: f32, s: f32) -> (f32, f32, f32) {
 }
 
 impl Observer {
-    /// Buffers for observations of this layout.
+    /// Buffers for observations of this layout, with sensing stream 0.
     pub fn new(config: ObserveConfig) -> Self {
+        Self::seeded(config, 0)
+    }
+
+    /// Buffers for observations of this layout, the sensing noise and drops drawn from a stream
+    /// seeded by `seed`.
+    pub fn seeded(config: ObserveConfig, seed: u64) -> Self {
         Observer {
             config,
             agents: SetBatchBuilder::new(config.agent_dim()),
             objects: SetBatchBuilder::new(config.object_dim()),
             proprio: Vec::new(),
             row: Vec::new(),
+            stream: ChaCha8Rng::seed_from_u64(seed),
         }
+    }
+
+    /// The sensing stream as it stands (for a snapshot).
+    pub fn stream(&self) -> &ChaCha8Rng {
+        &self.stream
+    }
+
+    /// Continues from a saved sensing stream.
+    pub fn set_stream(&mut self, stream: ChaCha8Rng) {
+        self.stream = stream;
+    }
+
+    /// What agent-frame polar coordinates `(r, cos a, sin a)` of a neighbour read as, or `None`
+    /// when it is out of range or missed ([`crate::sim::sensing`]); `bearing` says whether the
+    /// bearing is read at all (so that its noise is drawn only then).
+    fn sense(&mut self, (r, c, s): (f32, f32, f32), bearing: bool) -> Option<(f32, f32, f32)> {
+        let cfg = self.config.sensing;
+        if cfg.range.is_some_and(|range| r > range) {
+            return None;
+        }
+        if cfg.drop > 0.0 && self.stream.random::<f32>() < cfg.drop {
+            return None;
+        }
+        let r = if cfg.distance_noise > 0.0 { (r + cfg.distance_noise * self.stream.sample::<f32, _>(StandardNormal)).max(0.0) } else { r };
+        if bearing && cfg.bearing_noise > 0.0 {
+            let (se, ce) = (cfg.bearing_noise * self.stream.sample::<f32, _>(StandardNormal)).sin_cos();
+            return Some((r, c * ce - s * se, s * ce + c * se));
+        }
+        Some((r, c, s))
     }
 
     /// The layout.
@@ -111,16 +164,23 @@ impl Observer {
         let cfg = self.config;
         let trig: Vec<(f32, f32)> = agents.iter().map(|a| (a.pose.theta.cos(), a.pose.theta.sin())).collect();
         let otrig: Vec<(f32, f32)> = objects.iter().map(|o| (o.pose.theta.cos(), o.pose.theta.sin())).collect();
+        let kilobot = cfg.kilobot();
         for (i, a) in agents.iter().enumerate() {
             let (c, s) = trig[i];
             for (j, b) in agents.iter().enumerate() {
                 if j == i {
                     continue;
                 }
-                let (r, ca, sa) = polar(b.pose.x - a.pose.x, b.pose.y - a.pose.y, c, s);
+                let Some((r, ca, sa)) = self.sense(polar(b.pose.x - a.pose.x, b.pose.y - a.pose.y, c, s), !kilobot) else {
+                    continue;
+                };
                 let (cj, sj) = trig[j];
                 self.row.clear();
-                self.row.extend_from_slice(&[r, sa, ca, sj * c - cj * s, cj * c + sj * s]);
+                if kilobot {
+                    self.row.push(r);
+                } else {
+                    self.row.extend_from_slice(&[r, sa, ca, sj * c - cj * s, cj * c + sj * s]);
+                }
                 if cfg.velocities {
                     self.row.extend_from_slice(&[b.v, b.w]);
                 }
@@ -128,7 +188,9 @@ impl Observer {
             }
             self.agents.finish_set();
             for (k, o) in objects.iter().enumerate() {
-                let (r, ca, sa) = polar(o.pose.x - a.pose.x, o.pose.y - a.pose.y, c, s);
+                let Some((r, ca, sa)) = self.sense(polar(o.pose.x - a.pose.x, o.pose.y - a.pose.y, c, s), true) else {
+                    continue;
+                };
                 let (ck, sk) = otrig[k];
                 self.row.clear();
                 self.row.extend_from_slice(&[r, sa, ca, sk * c - ck * s, ck * c + sk * s]);
@@ -139,9 +201,13 @@ impl Observer {
                 self.objects.push_row(&self.row)?;
             }
             self.objects.finish_set();
-            self.proprio.extend_from_slice(&[a.pose.x, a.pose.y, s, c]);
-            if cfg.velocities {
+            if kilobot {
                 self.proprio.extend_from_slice(&[a.v, a.w]);
+            } else {
+                self.proprio.extend_from_slice(&[a.pose.x, a.pose.y, s, c]);
+                if cfg.velocities {
+                    self.proprio.extend_from_slice(&[a.v, a.w]);
+                }
             }
         }
         let flat = Array2::from_shape_vec((agents.len(), cfg.proprio_dim()), self.proprio.clone()).expect("whole rows");
@@ -196,18 +262,25 @@ pub fn object_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_
 /// Width of [`flat_padded`]'s rows for a layout padded to `max_agents` agents and
 /// `max_objects` objects (the original's: 74 for 10 agents, 4 objects, velocity agents).
 pub fn flat_padded_dim(config: ObserveConfig, max_agents: usize, max_objects: usize) -> usize {
-    config.agent_dim() * max_agents.saturating_sub(1) + (config.object_dim() + 1) * max_objects + config.proprio_dim() + 1
+    agent_slot(config) * max_agents.saturating_sub(1) + (config.object_dim() + 1) * max_objects + config.proprio_dim() + 1
+}
+
+/// Width of an agent slot of [`flat_padded`]: the row, and a valid flag when sensing is partial.
+fn agent_slot(config: ObserveConfig) -> usize {
+    config.agent_dim() + usize::from(config.sensing.is_partial())
 }
 
 /// The original's flat per-agent layout for the MLP baseline, from the sets of `input` (as
 /// made by [`Observer::observe`]): the other agents' rows padded with zeros to `max_agents - 1`
-/// slots, the objects' rows each followed by a valid flag (1) and padded with zero slots to
+/// slots (each row followed by a valid flag (1) when the sensing is partial: a range or drops,
+/// [`Sensing::is_partial`]), the objects' rows each followed by a valid flag (1) and padded with zero slots to
 /// `max_objects`, the proprioception, and the number of objects. Fails when a set is larger
 /// than its padding.
 pub fn flat_padded(input: &NetworkInput<f32>, config: ObserveConfig, max_agents: usize, max_objects: usize) -> dme::Result<Array2<f32>> {
     let n = input.batch_size();
     let width = flat_padded_dim(config, max_agents, max_objects);
     let (ad, od) = (config.agent_dim(), config.object_dim());
+    let (slot, flagged) = (agent_slot(config), config.sensing.is_partial());
     let mut out = Array2::zeros((n, width));
     let flat = input.flat().ok_or_else(|| dme::Error::Input("observations need the proprioception".into()))?;
     for i in 0..n {
@@ -224,9 +297,12 @@ pub fn flat_padded(input: &NetworkInput<f32>, config: ObserveConfig, max_agents:
         let mut row = out.row_mut(i);
         let row = row.as_slice_mut().expect("standard layout");
         for (j, r) in others.rows().into_iter().enumerate() {
-            row[j * ad..(j + 1) * ad].copy_from_slice(r.as_slice().expect("standard"));
+            row[j * slot..j * slot + ad].copy_from_slice(r.as_slice().expect("standard"));
+            if flagged {
+                row[j * slot + ad] = 1.0;
+            }
         }
-        let base = ad * max_agents.saturating_sub(1);
+        let base = slot * max_agents.saturating_sub(1);
         for (k, r) in objs.rows().into_iter().enumerate() {
             let at = base + k * (od + 1);
             row[at..at + od].copy_from_slice(r.as_slice().expect("standard"));

@@ -19,6 +19,7 @@
 //! # Ok::<(), swarm_bench::sim::scenario::ScenarioError>(())
 //! ```
 
+use crate::sim::sensing::Sensing;
 use crate::sim::task::Task;
 use crate::sim::world::{AgentKind, ObjectShape, ObjectSpec, Pose, WorldConfig, ARENA_HALF};
 use rand::Rng;
@@ -165,6 +166,10 @@ pub struct Scenario {
     /// instead of its size (what the original code trained with). Other tasks: an error.
     #[serde(default, skip_serializing_if = "PairReward::is_sum")]
     pub pair_reward: PairReward,
+    /// What an agent senses ([`crate::sim::sensing`]): a range, noise, drops and the `kilobot`
+    /// mode. Default: the paper's global view, exact.
+    #[serde(default, skip_serializing_if = "Sensing::is_global")]
+    pub sensing: Sensing,
 }
 
 /// How the assembly and segregation rewards weigh their object pairs.
@@ -259,6 +264,7 @@ impl Scenario {
         if self.pair_reward != PairReward::Sum && !matches!(self.task, Task::Assemble | Task::Segregate) {
             return Err(invalid("pair_reward", "\"mean-over-pairs\"", "only the assemble and segregate tasks weigh object pairs"));
         }
+        self.sensing.validate()?;
         let square = (2.0 * PLACEMENT_HALF as f64).powi(2);
         if area > MAX_OBJECT_AREA_SHARE * square {
             return Err(invalid(
@@ -315,11 +321,12 @@ impl Scenario {
     }
 
     /// What an agent observes in this scenario: velocities for double integrators, object
-    /// types for segregation.
+    /// types for segregation, and the scenario's sensing.
     pub fn observe_config(&self) -> Result<crate::sim::observe::ObserveConfig, ScenarioError> {
         Ok(crate::sim::observe::ObserveConfig {
             velocities: self.agents.kind == AgentKind::Acceleration,
             object_types: self.task == crate::sim::task::Task::Segregate,
+            sensing: self.sensing,
         })
     }
 

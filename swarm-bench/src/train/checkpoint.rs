@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 /// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage,
 /// version 3 no record of the value fit that runs beside the next sampling, version 4 env
 /// snapshots without their checksum, version 5 the physics engine's sets themselves (now each
-/// env's episode is its random stream and its actions, replayed on resume); a run resumed from
-/// any of them would not continue as it started.
-pub const STATE_FORMAT: u32 = 6;
+/// env's episode is its random stream and its actions, replayed on resume), version 6 env
+/// snapshots without the sensing stream; a run resumed from any of them would not continue as
+/// it started.
+pub const STATE_FORMAT: u32 = 7;
 
 /// The trainer's state in a checkpoint (beside the two safetensors files). `format` comes
 /// first, so any version's file can be told apart before the rest is read.
