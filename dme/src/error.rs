@@ -161,6 +161,15 @@ pub enum Error {
         /// The limit's name in [`crate::limits`].
         name: &'static str,
     },
+    /// A network the integer path ([`crate::quant`]) cannot run, or that does not fit a
+    /// target: names the layer (or set) and the figure.
+    #[error("integer network: {layer}: {reason}")]
+    Quantize {
+        /// The layer or set, `agents.phi.0` say.
+        layer: String,
+        /// What does not fit, with the figure.
+        reason: String,
+    },
     /// File I/O.
     #[error("i/o error on {path}: {source}")]
     Io {

@@ -51,6 +51,7 @@ mod network;
 pub mod optim;
 pub mod params;
 pub mod pool;
+pub mod quant;
 mod scalar;
 mod set;
 mod spec;
