@@ -4,6 +4,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod bench_shapes;
+pub mod c_harness;
 pub mod fixtures;
 pub mod fuzz;
 

@@ -6,6 +6,7 @@
 //! - [`rl`]: policy, rollouts, the TRPO update with GAE and the value fit, Pendulum as a sanity env;
 //! - [`train`]: a run — config, networks, loop, log, checkpoints, evaluation;
 //! - [`experiment`]: many runs (policies x seeds) from one file, sharded, resumable, reported;
+//! - [`export`]: a trained policy in integers, as C for a Kilobot's microcontroller;
 //! - [`pointcloud`]: meshes (OFF, PLY), synthetic shapes, surface sampling, labelled clouds;
 //! - [`viz`]: rendering of states and episodes, learning curves, charts and heat maps, and what
 //!   a finished run learned.
@@ -18,6 +19,7 @@
 
 pub mod crash;
 pub mod experiment;
+pub mod export;
 pub mod pointcloud;
 pub mod rl;
 pub mod sim;

@@ -195,6 +195,40 @@ impl<F: Scalar> SetNetwork<F> {
         self.layout.view(&self.params, name)
     }
 
+    /// The same network computing only the outputs `cols` (its output layer cut to those rows):
+    /// a policy's mean without its log-std, say. Errors: no head, or columns beyond the output.
+    ///
+    /// ```
+    /// use dme::{HeadSpec, SetNetwork, SetNetworkSpec};
+    /// use rand::SeedableRng;
+    /// let net = SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![8], dme::Activation::Tanh, 4), &mut rand::rngs::StdRng::seed_from_u64(0))?;
+    /// let mean = net.with_outputs(0..2)?;
+    /// let x = ndarray::array![[0.1, 0.2, 0.3]];
+    /// let input = dme::NetworkInput::new(vec![], Some(x))?;
+    /// assert_eq!(mean.forward(&input)?, net.forward(&input)?.slice(ndarray::s![.., 0..2]));
+    /// assert!(net.with_outputs(3..5).is_err());
+    /// # Ok::<(), dme::Error>(())
+    /// ```
+    pub fn with_outputs(&self, cols: std::ops::Range<usize>) -> Result<Self> {
+        let Some(head) = &self.spec.head else {
+            return Err(Error::Input("with_outputs: the network has no head whose outputs could be cut".into()));
+        };
+        if cols.is_empty() || cols.end > head.output_dim {
+            return Err(Error::Input(format!("with_outputs({cols:?}): the network has outputs 0..{}", head.output_dim)));
+        }
+        let last = self.plan.head.last().expect("a head has an output layer");
+        let mut spec = self.spec.clone();
+        spec.head.as_mut().expect("checked").output_dim = cols.len();
+        let mut params = Vec::with_capacity(self.params.len());
+        params.extend_from_slice(&self.params[..last.weight]);
+        params.extend_from_slice(&self.params[last.weight + cols.start * last.din..last.weight + cols.end * last.din]);
+        params.extend_from_slice(&self.params[last.bias + cols.start..last.bias + cols.end]);
+        params.extend_from_slice(&self.params[last.bias + last.dout..]);
+        let mut net = SetNetwork::from_params(spec, params)?;
+        net.mean_scales = self.mean_scales.clone();
+        Ok(net)
+    }
+
     pub(super) fn check_input(&self, input: &NetworkInput<F>) -> Result<()> {
         if input.sets.len() != self.plan.branches.len() {
             return Err(Error::Input(format!(

@@ -163,8 +163,12 @@ impl QuantizedNetwork {
         let mut c = String::new();
         writeln!(c, "/* {p}.c: exported by dme {}; integer only, static buffers, no recursion. */", env!("CARGO_PKG_VERSION")).unwrap();
         writeln!(c, "#include \"{p}.h\"\n").unwrap();
-        c.push_str(PRELUDE);
-        writeln!(c, "typedef {idx} dme_idx;\n").unwrap();
+        c.push_str(GLUE);
+        // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
+        let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
+        let acc = if acc24 { "__int24" } else { "int32_t" };
+        writeln!(c, "typedef {idx} dme_idx;\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif\n").unwrap();
+        c.push_str(PRIMITIVES);
         for l in self.layers() {
             let n = c_name(&l.name);
             writeln!(c, "/* {}: {} x {}, {:?} */", l.name, l.dout, l.din, l.act).unwrap();
@@ -271,15 +275,25 @@ impl QuantizedNetwork {
     }
 }
 
-/// Target glue and the three integer primitives, the same as [`super::Requant::apply`],
-/// [`super::mean_of`] and [`QuantDense::forward`].
-const PRELUDE: &str = r#"#ifdef __AVR__
+/// Target glue: weights in flash on AVR.
+const GLUE: &str = r#"#ifdef __AVR__
 #include <avr/pgmspace.h>
 #define DME_ROM PROGMEM
 #define DME_I8(p) ((int8_t)pgm_read_byte(p))
 #define DME_U8(p) ((uint8_t)pgm_read_byte(p))
 #define DME_I32(p) ((int32_t)pgm_read_dword(p))
+/* the next weight, the pointer moved on: one `lpm r, Z+` */
+static inline int8_t dme_next_weight(const int8_t **p) {
+    uint8_t v;
+    const int8_t *z = *p;
+    __asm__ ("lpm %0, Z+" : "=r" (v), "+z" (z));
+    *p = z;
+    return (int8_t)v;
+}
 #else
+static inline int8_t dme_next_weight(const int8_t **p) {
+    return *(*p)++;
+}
 #define DME_ROM
 #define DME_I8(p) (*(p))
 #define DME_U8(p) (*(p))
@@ -290,14 +304,31 @@ const PRELUDE: &str = r#"#ifdef __AVR__
 #define DME_RELU 1
 #define DME_LEAKY 2
 
-/* sat8(floor((acc * m + 2^(k-1)) / 2^k)); the product fits int32 by construction, and the
-   shift of a negative value is written so that it floors on every compiler */
+"#;
+
+/// The three integer primitives, the same as [`super::Requant::apply`], [`super::mean_of`] and
+/// [`QuantDense::forward`].
+const PRIMITIVES: &str = r#"/* floor(v / 2^s) for either sign, the same on every compiler (C99 leaves the right shift of a
+   negative value to the implementation) */
+static inline int32_t floor_shift(int32_t v, uint8_t s) {
+    return v >= 0 ? (v >> s) : ~(~v >> s);
+}
+
+static inline int16_t floor_shift16(int16_t v, uint8_t s) {
+    return v >= 0 ? (v >> s) : ~(~v >> s);
+}
+
+/* sat8(floor((acc * m + 2^(k-1)) / 2^k)), computed as floor((floor(acc * m / 2^(k-1)) + 1) / 2)
+   (the same number, without a variable 2^(k-1)); the product fits int32 by construction. For
+   k > 17 (the usual case) the last shifts run in 16 bits: after the first 16 the value fits. */
 static int8_t requant(int32_t acc, int32_t m, uint8_t k) {
     int32_t v = acc * m;
-    if (k > 0) {
-        v += (int32_t)1 << (k - 1);
-        v = v >= 0 ? (v >> k) : ~(~v >> k);
+    if (k > 17) {
+        int16_t h = floor_shift16((int16_t)floor_shift(v, 16), k - 17);
+        h = floor_shift16(h + 1, 1);
+        return h > 127 ? 127 : (h < -127 ? -127 : (int8_t)h);
     }
+    if (k > 0) v = floor_shift(floor_shift(v, k - 1) + 1, 1);
     return v > 127 ? 127 : (v < -127 ? -127 : (int8_t)v);
 }
 
@@ -307,16 +338,23 @@ static int8_t mean_of(int16_t sum, uint8_t n) {
     return sum >= 0 ? (int8_t)((sum + half) / n) : (int8_t)(-((-sum + half) / n));
 }
 
+/* y = act(W x + b), W [dout, din] row-major; two products of int8 values fit int16
+   (2 x 127 x 127 = 32258), so they are added in pairs before the wide accumulator */
 static void dense(const int8_t *w, const int32_t *b, const int32_t *m, const int32_t *mn, const uint8_t *k,
-                  uint16_t din, uint16_t dout, uint8_t act, const int8_t *x, int8_t *y) {
-    uint16_t o, i;
+                  dme_idx din, dme_idx dout, uint8_t act, const int8_t *x, int8_t *y) {
+    dme_idx o, i;
     for (o = 0; o < dout; o++) {
-        const int8_t *row = w + (uint32_t)o * din;
-        int32_t acc = DME_I32(b + o);
-        for (i = 0; i < din; i++) acc += (int16_t)DME_I8(row + i) * x[i];
+        const int8_t *xp = x;
+        dme_acc acc = (dme_acc)DME_I32(b + o);
+        for (i = din >> 1; i; i--) {
+            int16_t pair = (int16_t)(dme_next_weight(&w) * *xp++);
+            pair += (int16_t)(dme_next_weight(&w) * *xp++);
+            acc += pair;
+        }
+        if (din & 1) acc += (int16_t)(dme_next_weight(&w) * *xp);
         if (acc < 0 && act == DME_RELU) y[o] = 0;
-        else if (acc < 0 && act == DME_LEAKY) y[o] = requant(acc, DME_I32(mn + o), DME_U8(k + o));
-        else y[o] = requant(acc, DME_I32(m + o), DME_U8(k + o));
+        else if (acc < 0 && act == DME_LEAKY) y[o] = requant((int32_t)acc, DME_I32(mn + o), DME_U8(k + o));
+        else y[o] = requant((int32_t)acc, DME_I32(m + o), DME_U8(k + o));
     }
 }
 

@@ -67,6 +67,9 @@ pub enum EvalPolicy<'a> {
     Deterministic(&'a GaussianPolicy<f32>),
     /// Uniform actions in `[-1, 1]` (the baseline a trained swarm policy must beat).
     Random,
+    /// A policy's mean action computed in integers ([`crate::export`]): an int8 network of the
+    /// mean outputs alone.
+    Integer(&'a dme::quant::QuantizedNetwork),
 }
 
 /// The seed of the evaluation episodes: `train`'s final evaluation, `eval`'s and the experiment
@@ -138,6 +141,10 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
                         actions.extend(d.mean.iter().map(|&m| m as f32));
                     }
                     EvalPolicy::Random => actions.extend((0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0))),
+                    EvalPolicy::Integer(q) => {
+                        let obs: NetworkInput<f32> = env.observe()?;
+                        actions.extend(q.forward_f32(&obs)?.iter().copied());
+                    }
                 }
                 let fb = env.advance(&actions)?;
                 ret += fb.reward;
@@ -171,6 +178,7 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
         objects: s.map(|s| s.max_counts().1),
         policy: match policy {
             EvalPolicy::Deterministic(_) => "deterministic".into(),
+            EvalPolicy::Integer(_) => "integer".into(),
             EvalPolicy::Random => "random".into(),
         },
     })

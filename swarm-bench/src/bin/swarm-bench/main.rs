@@ -1,10 +1,11 @@
-//! The `swarm-bench` command line: TRPO training, evaluation and rendering of trained
-//! policies, scripted roll-outs, env benchmarks, and point-cloud shape data. Each subcommand is
+//! The `swarm-bench` command line: TRPO training, evaluation, rendering and integer export of
+//! trained policies, scripted roll-outs, env benchmarks, and point-cloud shape data. Each subcommand is
 //! one `clap` struct with its own `run`, in the file of its name; the work is the library's.
 
 mod bench_env;
 mod eval;
 mod experiment;
+mod export;
 mod plot;
 mod render;
 mod rollout;
@@ -53,6 +54,7 @@ enum Command {
     Render(render::RenderArgs),
     #[command(subcommand)]
     Experiment(experiment::ExperimentCommand),
+    Export(export::ExportArgs),
     #[command(subcommand)]
     Shapes(shapes::ShapesCommand),
     BenchEnv(bench_env::BenchEnvArgs),
@@ -98,6 +100,7 @@ fn main() -> std::process::ExitCode {
         Command::Rollout(a) => done(a.run()),
         Command::Render(a) => done(a.run()),
         Command::Experiment(c) => c.run(),
+        Command::Export(a) => done(a.run()),
         Command::Shapes(c) => done(c.run()),
         Command::BenchEnv(a) => done(a.run()),
     };
