@@ -110,6 +110,7 @@ impl QuantizedNetwork {
             .flat_map(|l| [l.din, l.dout])
             .chain(self.sets.iter().map(|s| s.din))
             .chain(self.flat.iter().map(|f| f.din))
+            .chain([self.concat_dim])
             .max()
             .unwrap_or(1);
         let accumulators: usize = self
@@ -131,7 +132,7 @@ impl QuantizedNetwork {
         }
         let p = c_name(prefix);
         let up = p.to_ascii_uppercase();
-        let idx = if widest.max(self.concat_dim) <= 255 { "uint8_t" } else { "uint16_t" };
+        let idx = if widest <= 255 { "uint8_t" } else { "uint16_t" };
 
         let mut hdr = String::new();
         writeln!(hdr, "/* {p}.h: an int8 M-embedding network exported by dme {}. */", env!("CARGO_PKG_VERSION")).unwrap();
@@ -168,7 +169,17 @@ impl QuantizedNetwork {
         let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
         let acc = if acc24 { "__int24" } else { "int32_t" };
         writeln!(c, "typedef {idx} dme_idx;\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif\n").unwrap();
-        c.push_str(PRIMITIVES);
+        // only what the network uses: -Wall -Werror refuses unused static functions
+        let layers = self.layers().next().is_some();
+        if layers || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
+            c.push_str(REQUANT);
+        }
+        if self.sets.iter().any(|s| s.poolings.contains(&Pooling::Mean)) {
+            c.push_str(MEAN);
+        }
+        if layers {
+            c.push_str(DENSE);
+        }
         for l in self.layers() {
             let n = c_name(&l.name);
             writeln!(c, "/* {}: {} x {}, {:?} */", l.name, l.dout, l.din, l.act).unwrap();
@@ -306,9 +317,8 @@ static inline int8_t dme_next_weight(const int8_t **p) {
 
 "#;
 
-/// The three integer primitives, the same as [`super::Requant::apply`], [`super::mean_of`] and
-/// [`QuantDense::forward`].
-const PRIMITIVES: &str = r#"/* floor(v / 2^s) for either sign, the same on every compiler (C99 leaves the right shift of a
+/// The integer primitives, each the same as its Rust reference: [`super::Requant::apply`].
+const REQUANT: &str = r#"/* floor(v / 2^s) for either sign, the same on every compiler (C99 leaves the right shift of a
    negative value to the implementation) */
 static inline int32_t floor_shift(int32_t v, uint8_t s) {
     return v >= 0 ? (v >> s) : ~(~v >> s);
@@ -332,13 +342,19 @@ static int8_t requant(int32_t acc, int32_t m, uint8_t k) {
     return v > 127 ? 127 : (v < -127 ? -127 : (int8_t)v);
 }
 
-/* the mean of n int8 values from their sum, rounded half away from zero */
+"#;
+
+/// [`super::mean_of`].
+const MEAN: &str = r#"/* the mean of n int8 values from their sum, rounded half away from zero */
 static int8_t mean_of(int16_t sum, uint8_t n) {
     int16_t half = n / 2;
     return sum >= 0 ? (int8_t)((sum + half) / n) : (int8_t)(-((-sum + half) / n));
 }
 
-/* y = act(W x + b), W [dout, din] row-major; two products of int8 values fit int16
+"#;
+
+/// [`QuantDense::forward`].
+const DENSE: &str = r#"/* y = act(W x + b), W [dout, din] row-major; two products of int8 values fit int16
    (2 x 127 x 127 = 32258), so they are added in pairs before the wide accumulator */
 static void dense(const int8_t *w, const int32_t *b, const int32_t *m, const int32_t *mn, const uint8_t *k,
                   dme_idx din, dme_idx dout, uint8_t act, const int8_t *x, int8_t *y) {

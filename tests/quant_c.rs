@@ -1,0 +1,95 @@
+//! The C export of integer networks of every shape the integer path takes (each pooling, sum
+//! requantised, phi-less sets, no flat input, a flat-only MLP, no head), built with the host's
+//! `cc -std=c99 -Wall -Werror`: outputs bit for bit those of the Rust integer reference, empty
+//! sets included.
+
+use dme::quant::{QuantizedNetwork, HOST};
+use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+use dme_suite::c_harness::{host_outputs, require, samples};
+use dme_suite::fixtures::tmp;
+use ndarray::Array2;
+use rand::{Rng, SeedableRng};
+
+const SHAPES: [&str; 4] = [
+    r#"
+    [[sets]]
+    name = "points"
+    input_dim = 3
+    phi = [16, 8]
+    activation = "leaky_relu(0.1)"
+    pooling = ["mean", "max", "min", "sum"]
+    [[sets]]
+    name = "raw"
+    input_dim = 2
+    phi = []
+    pooling = ["max", "mean"]
+    [head]
+    widths = [12]
+    output_dim = 3
+    "#,
+    r#"
+    [[sets]]
+    name = "summed"
+    input_dim = 2
+    phi = []
+    pooling = "sum"
+    [flat]
+    input_dim = 3
+    widths = []
+    [head]
+    widths = [6, 5]
+    activation = "relu"
+    output_dim = 2
+    "#,
+    r#"
+    [flat]
+    input_dim = 7
+    widths = [9]
+    activation = "relu"
+    [head]
+    widths = [4]
+    output_dim = 2
+    "#,
+    r#"
+    [[sets]]
+    name = "only"
+    input_dim = 4
+    phi = [5]
+    pooling = ["max", "min"]
+    "#,
+];
+
+fn inputs(net: &SetNetwork<f32>, batch: usize, seed: u64) -> NetworkInput<f32> {
+    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
+    let s = net.spec();
+    let sets: Vec<(&str, SetBatch<f32>)> = s
+        .sets
+        .iter()
+        .map(|e| {
+            let lengths: Vec<usize> = (0..batch).map(|_| r.random_range(0..=12)).collect();
+            let x = Array2::from_shape_fn((lengths.iter().sum(), e.input_dim), |_| r.random_range(-2.0f32..2.0));
+            (e.name.as_str(), SetBatch::from_lengths(x, &lengths).unwrap())
+        })
+        .collect();
+    let flat = s.flat.as_ref().map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-1.0f32..1.0)));
+    NetworkInput::new(sets, flat).unwrap()
+}
+
+#[test]
+fn exported_c_matches_the_integer_reference_bit_for_bit() {
+    if !require(&["cc"], "the host C build of exported networks") {
+        return;
+    }
+    for (k, text) in SHAPES.iter().enumerate() {
+        let spec: SetNetworkSpec = toml::from_str(text).unwrap();
+        let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(k as u64)).unwrap();
+        let q = QuantizedNetwork::quantize(&net, &[inputs(&net, 300, 10 + k as u64)]).unwrap();
+        let x = q.quantize_input(&inputs(&net, 400, 20 + k as u64)).unwrap();
+        let want: Vec<Vec<i8>> = q.forward(&x).unwrap().rows().into_iter().map(|r| r.to_vec()).collect();
+        let dir = tmp(&format!("quant-c-{k}"));
+        let c = q.to_c("net", &HOST).unwrap();
+        let got = host_outputs(&q, &c, "net", &samples(&x), &dir);
+        assert_eq!(got, want, "shape {k}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
