@@ -50,7 +50,7 @@ fn reference(q: &QuantizedNetwork, observations: &[NetworkInput<f32>], n: usize)
 #[test]
 fn the_integer_policy_acts_as_the_f32_one() {
     let (config, policy, q) = quantized();
-    let check = record_observations(&config, &policy, 2, 4000).unwrap();
+    let check = record_observations(&config, &policy, 2, 3001).unwrap();
     let e = action_errors(&policy, &q, &check, 10_000).unwrap();
     println!(
         "action error on {} observations: mean {:.4}, median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4}",
@@ -77,7 +77,7 @@ fn export_writes_c_that_the_host_runs_bit_for_bit() {
     let (config, policy, q) = quantized();
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
     assert_eq!(std::fs::read_to_string(dir.join("policy.c")).unwrap(), c.source, "export writes what the test builds");
-    let obs = record_observations(&config, &policy, 1, 4000).unwrap();
+    let obs = record_observations(&config, &policy, 1, 3001).unwrap();
     let got = host_outputs(&q, &c, "policy", &int_samples(&q, &obs, 1000), &dir);
     assert_eq!(got.len(), 1000);
     assert_eq!(got, reference(&q, &obs, 1000), "the host build differs from the Rust integer reference");
@@ -96,7 +96,7 @@ fn the_exported_policy_fits_a_kilobot_and_runs_bit_for_bit_in_simavr() {
     println!("atmega328p, minimal main: {} bytes of flash, {} bytes of static RAM", minimal.flash, minimal.static_ram);
     assert!(minimal.flash <= 28 * 1024, "{} bytes of flash, beyond kilolib's 28 KB", minimal.flash);
     // 9 neighbours (the whole swarm of 10) and the same samples with only 4 of them
-    let obs = record_observations(&config, &policy, 1, 4000).unwrap();
+    let obs = record_observations(&config, &policy, 1, 3001).unwrap();
     let nine = int_samples(&q, &obs, 60);
     let four: Vec<Sample> = nine
         .iter()

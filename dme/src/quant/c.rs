@@ -63,7 +63,15 @@ fn list<T: std::fmt::Display>(xs: impl IntoIterator<Item = T>) -> String {
 }
 
 fn table_bytes(l: &QuantDense) -> usize {
-    l.weights.len() + l.dout * (4 + 4 + 1) + l.requant_neg.len() * 4
+    l.table_bytes()
+}
+
+impl QuantDense {
+    /// Bytes of its constant tables in the exported C: int8 weights, int32 biases and
+    /// multipliers, a shift byte per output, and the negative multipliers of leaky relu.
+    pub fn table_bytes(&self) -> usize {
+        self.weights.len() + self.dout * (4 + 4 + 1) + self.requant_neg.len() * 4
+    }
 }
 
 impl QuantizedNetwork {

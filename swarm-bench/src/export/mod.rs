@@ -96,6 +96,8 @@ pub struct ExportReport {
     pub input_scales: Vec<(String, f64)>,
     /// The scale of the int8 actions.
     pub output_scale: f64,
+    /// Every layer, in the order they run: its name, `[outputs, inputs]` and bytes of tables.
+    pub layers: Vec<(String, [usize; 2], usize)>,
 }
 
 /// The int8 network of `policy`'s mean action, calibrated on `calibration`.
@@ -141,6 +143,7 @@ pub fn export_run(run: &Path, out: &Path, params: &ExportParams) -> Result<Expor
         calibration_samples,
         input_scales,
         output_scale: q.output_scale(),
+        layers: q.layers().map(|l| (l.name.clone(), [l.dout, l.din], l.table_bytes())).collect(),
     };
     let json = serde_json::to_string_pretty(&report).expect("a report serialises");
     for (path, text) in [(&header, &c.header), (&source, &c.source), (&out.join("export.json"), &json)] {
