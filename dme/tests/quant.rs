@@ -92,7 +92,7 @@ fn the_integer_network_follows_the_float_one() {
 fn integer_outputs_are_exactly_permutation_invariant_and_empty_sets_pool_to_zero() {
     let n = net(POOLINGS, 1);
     let x = inputs(&n, 50, 9, 7);
-    let q = QuantizedNetwork::quantize(&n, &[x.clone()]).unwrap();
+    let q = QuantizedNetwork::quantize(&n, std::slice::from_ref(&x)).unwrap();
     let qx = q.quantize_input(&x).unwrap();
     let y = q.forward(&qx).unwrap();
     // reverse every set's rows
@@ -168,7 +168,7 @@ fn a_bias_beyond_int32_is_refused_with_its_figure() {
 fn a_multiplier_with_too_few_bits_is_refused() {
     let mut n = net(POLICY, 0);
     let x = inputs(&n, 20, 4, 1);
-    let q = QuantizedNetwork::quantize(&n, &[x.clone()]).unwrap();
+    let q = QuantizedNetwork::quantize(&n, std::slice::from_ref(&x)).unwrap();
     let out = &q.head()[1];
     // a bias of 2^27 int32 units bounds the accumulator so high that the multiplier keeps
     // 31 - 27 = 4 bits
@@ -183,7 +183,7 @@ fn a_multiplier_with_too_few_bits_is_refused() {
 fn inputs_that_do_not_fit_are_errors() {
     let n = net(POLICY, 0);
     let x = inputs(&n, 10, 4, 1);
-    let q = QuantizedNetwork::quantize(&n, &[x.clone()]).unwrap();
+    let q = QuantizedNetwork::quantize(&n, std::slice::from_ref(&x)).unwrap();
     let mut qx = q.quantize_input(&x).unwrap();
     qx.sets[0].offsets[3] = 1000;
     assert!(q.forward(&qx).unwrap_err().to_string().contains("offsets that must start at 0, never decrease"));

@@ -158,6 +158,21 @@ fn train_eval_render_and_resume_a_run() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("trpo.max_kl = -1"), "{}", String::from_utf8_lossy(&o.stderr));
+    // export as integer C: the run's policy with its three files, and the refusals by name
+    let c = dir.join("c");
+    let o = bin().args(["export", "--calibration-episodes", "1", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("integer against f32 on"));
+    for f in ["policy.h", "policy.c", "export.json"] {
+        assert!(c.join(f).exists(), "{f} missing");
+    }
+    let o = bin().args(["export", "--target", "pdp11", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown target \"pdp11\" (known: atmega328p, host)"));
+    let o = bin().args(["export", "--prefix", "9lives", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("C prefix \"9lives\""), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin().args(["export", "--calibration-episodes", "0", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
     // raw-row embeddings (phi = []) train: their Fisher-vector products once panicked
     let o = bin()
         .args(["train", "--quiet", "--set", "network.phi=[]", "--set", "iterations=1", "--config"])

@@ -36,7 +36,7 @@
 //! "#).unwrap();
 //! let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7))?;
 //! let x = NetworkInput::new(vec![("agents", SetBatch::new(array![[0.1, 0.2], [0.3, -0.4], [0.5, 0.0]], vec![0, 2, 3])?)], None)?;
-//! let q = QuantizedNetwork::quantize(&net, &[x.clone()])?;
+//! let q = QuantizedNetwork::quantize(&net, std::slice::from_ref(&x))?;
 //! let (real, int) = (net.forward(&x)?, q.forward_f32(&x)?);
 //! assert!((&real - &int).iter().all(|e| e.abs() < 0.05 * real.iter().fold(0.0f32, |m, v| m.max(v.abs()))));
 //! # Ok::<(), dme::Error>(())
