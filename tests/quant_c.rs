@@ -1,11 +1,11 @@
 //! The C export of integer networks of every shape the integer path takes (each pooling, sum
 //! requantised, phi-less sets, no flat input, a flat-only MLP, no head), built with the host's
-//! `cc -std=c99 -Wall -Werror`: outputs bit for bit those of the Rust integer reference, empty
-//! sets included.
+//! `cc -std=c99 -Wall -Werror` and with avr-gcc (run in simavr): outputs bit for bit those of
+//! the Rust integer reference, empty sets included.
 
 use dme::quant::{QuantizedNetwork, HOST};
 use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
-use dme_suite::c_harness::{host_outputs, require, samples};
+use dme_suite::c_harness::{avr_run, host_outputs, require, samples};
 use dme_suite::fixtures::tmp;
 use ndarray::Array2;
 use rand::{Rng, SeedableRng};
@@ -90,6 +90,11 @@ fn exported_c_matches_the_integer_reference_bit_for_bit() {
         let c = q.to_c("net", &HOST).unwrap();
         let got = host_outputs(&q, &c, "net", &samples(&x), &dir);
         assert_eq!(got, want, "shape {k}");
+        // the AVR build (its own inner loop in assembly) in simavr, on the first 40 samples
+        if require(&["avr-gcc", "avr-size", "simavr"], "the ATmega328P build of exported networks") {
+            let avr = avr_run(&q, &c, "net", &samples(&x)[..40], &dir);
+            assert_eq!(avr.outputs, want[..40], "shape {k} on the ATmega328P");
+        }
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

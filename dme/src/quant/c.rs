@@ -176,7 +176,7 @@ impl QuantizedNetwork {
         // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
         let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
         let acc = if acc24 { "__int24" } else { "int32_t" };
-        writeln!(c, "typedef {idx} dme_idx;\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif\n").unwrap();
+        writeln!(c, "typedef {idx} dme_idx;\n#define DME_ACC24 {}\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif\n", acc24 as u8).unwrap();
         // only what the network uses: -Wall -Werror refuses unused static functions
         let layers = self.layers().next().is_some();
         if layers || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
@@ -370,11 +370,41 @@ static void dense(const int8_t *w, const int32_t *b, const int32_t *m, const int
     for (o = 0; o < dout; o++) {
         const int8_t *xp = x;
         dme_acc acc = (dme_acc)DME_I32(b + o);
+#if defined(__AVR__) && DME_ACC24
+        /* the same sums in 13 cycles a product: two products into r23:r22, then the pair into
+           the 24-bit accumulator (its top byte decremented for a negative pair: sign extension) */
+        i = din >> 1;
+        if (i) {
+            __asm__ volatile (
+                "1:\n\t"
+                "lpm r24, Z+\n\t"
+                "ld r25, X+\n\t"
+                "muls r24, r25\n\t"
+                "movw r22, r0\n\t"
+                "lpm r24, Z+\n\t"
+                "ld r25, X+\n\t"
+                "muls r24, r25\n\t"
+                "add r22, r0\n\t"
+                "adc r23, r1\n\t"
+                "clr r1\n\t"
+                "add %A[acc], r22\n\t"
+                "adc %B[acc], r23\n\t"
+                "adc %C[acc], r1\n\t"
+                "sbrc r23, 7\n\t"
+                "dec %C[acc]\n\t"
+                "dec %[n]\n\t"
+                "brne 1b\n\t"
+                : [acc] "+r" (acc), [n] "+r" (i), "+z" (w), "+x" (xp)
+                :
+                : "r0", "r22", "r23", "r24", "r25", "memory");
+        }
+#else
         for (i = din >> 1; i; i--) {
             int16_t pair = (int16_t)(dme_next_weight(&w) * *xp++);
             pair += (int16_t)(dme_next_weight(&w) * *xp++);
             acc += pair;
         }
+#endif
         if (din & 1) acc += (int16_t)(dme_next_weight(&w) * *xp);
         if (acc < 0 && act == DME_RELU) y[o] = 0;
         else if (acc < 0 && act == DME_LEAKY) y[o] = requant((int32_t)acc, DME_I32(mn + o), DME_U8(k + o));
