@@ -319,6 +319,13 @@ static inline int8_t dme_next_weight(const int8_t **p) {
 #define DME_I32(p) (*(p))
 #endif
 
+/* requantisation runs once per output: a call costs more than the code it saves */
+#ifdef __GNUC__
+#define DME_INLINE inline __attribute__((always_inline))
+#else
+#define DME_INLINE inline
+#endif
+
 #define DME_IDENTITY 0
 #define DME_RELU 1
 #define DME_LEAKY 2
@@ -339,7 +346,7 @@ static inline int16_t floor_shift16(int16_t v, uint8_t s) {
 /* sat8(floor((acc * m + 2^(k-1)) / 2^k)), computed as floor((floor(acc * m / 2^(k-1)) + 1) / 2)
    (the same number, without a variable 2^(k-1)); the product fits int32 by construction. For
    k > 17 (the usual case) the last shifts run in 16 bits: after the first 16 the value fits. */
-static int8_t requant(int32_t acc, int32_t m, uint8_t k) {
+static DME_INLINE int8_t requant(int32_t acc, int32_t m, uint8_t k) {
     int32_t v = acc * m;
     if (k > 17) {
         int16_t h = floor_shift16((int16_t)floor_shift(v, 16), k - 17);
