@@ -229,6 +229,7 @@ mod tests {
             widths = [4]
             [head]
             widths = [5]
+            activation = "leaky_relu(0.2)"
             output_dim = 3
         "#,
         )
@@ -243,6 +244,6 @@ mod tests {
         let got = float.record(&x, &mut ranges).unwrap();
         let want = net.forward(&x).unwrap();
         assert!((&got - &want).iter().all(|e| e.abs() < 1e-5), "{got} vs {want}");
-        assert!(ranges.concat > 0.0 && ranges.head_layers.iter().all(|&m| m > 0.0));
+        assert!(ranges.concat > 0.0 && ranges.head_layers.iter().all(|&m| m > 0.0), "{:?} {:?}", ranges.concat, ranges.head_layers);
     }
 }

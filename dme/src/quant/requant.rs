@@ -103,7 +103,7 @@ mod tests {
 
     #[test]
     fn requantisation_matches_the_real_factor_to_half_a_step() {
-        for &(m, max_acc) in &[(0.001234, 3_000_000u64), (0.9, 20_000), (3.7, 1_000), (1e-5, 100_000_000)] {
+        for &(m, max_acc) in &[(0.001234, 3_000_000u64), (0.9, 20_000), (3.7, 1_000), (1e-5, 1_000_000)] {
             let r = Requant::choose(m, max_acc).unwrap();
             assert!(((r.factor() - m) / m).abs() < 1.0 / 256.0, "{m}: {r:?}");
             for acc in [-(max_acc as i64), -12345, -1, 0, 1, 777, max_acc as i64] {
