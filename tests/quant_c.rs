@@ -4,11 +4,10 @@
 //! the Rust integer reference, empty sets included.
 
 use dme::quant::{QuantizedNetwork, HOST};
-use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+use dme::{NetworkInput, SetNetwork, SetNetworkSpec};
 use dme_suite::c_harness::{avr_run, host_outputs, require, samples};
 use dme_suite::fixtures::tmp;
-use ndarray::Array2;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 const SHAPES: [&str; 4] = [
     r#"
@@ -60,19 +59,7 @@ const SHAPES: [&str; 4] = [
 ];
 
 fn inputs(net: &SetNetwork<f32>, batch: usize, seed: u64) -> NetworkInput<f32> {
-    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
-    let s = net.spec();
-    let sets: Vec<(&str, SetBatch<f32>)> = s
-        .sets
-        .iter()
-        .map(|e| {
-            let lengths: Vec<usize> = (0..batch).map(|_| r.random_range(0..=12)).collect();
-            let x = Array2::from_shape_fn((lengths.iter().sum(), e.input_dim), |_| r.random_range(-2.0f32..2.0));
-            (e.name.as_str(), SetBatch::from_lengths(x, &lengths).unwrap())
-        })
-        .collect();
-    let flat = s.flat.as_ref().map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-1.0f32..1.0)));
-    NetworkInput::new(sets, flat).unwrap()
+    dme::testing::random_input(net, batch, 12, 2.0, seed)
 }
 
 #[test]

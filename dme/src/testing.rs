@@ -286,3 +286,33 @@ pub fn random_input_arrays<R: rand::Rng>(input: &NetworkInput<f64>, rng: &mut R)
         flat: input.flat().map(|f| fill(f.nrows(), f.ncols())),
     }
 }
+
+/// A random batch of `batch` samples for `net`'s inputs: every set of 0..=`max_rows` rows and
+/// every value uniform in `[-scale, scale)`, drawn from `seed` (what the quantisation tests
+/// calibrate and check on).
+///
+/// ```
+/// use dme::{testing::random_input, SetNetwork, SetNetworkSpec};
+/// use rand::SeedableRng;
+/// let spec: SetNetworkSpec = toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"max\"\n").unwrap();
+/// let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
+/// let x = random_input(&net, 10, 5, 1.0, 7);
+/// assert_eq!(x.batch_size(), 10);
+/// # Ok::<(), dme::Error>(())
+/// ```
+pub fn random_input(net: &SetNetwork<f32>, batch: usize, max_rows: usize, scale: f32, seed: u64) -> NetworkInput<f32> {
+    use rand::Rng;
+    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
+    let s = net.spec();
+    let sets: Vec<(&str, SetBatch<f32>)> = s
+        .sets
+        .iter()
+        .map(|e| {
+            let lengths: Vec<usize> = (0..batch).map(|_| r.random_range(0..=max_rows)).collect();
+            let x = Array2::from_shape_fn((lengths.iter().sum(), e.input_dim), |_| r.random_range(-scale..scale));
+            (e.name.as_str(), SetBatch::from_lengths(x, &lengths).expect("whole rows"))
+        })
+        .collect();
+    let flat = s.flat.as_ref().map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-scale..scale)));
+    NetworkInput::new(sets, flat).expect("the network's own inputs")
+}

@@ -4,7 +4,7 @@
 use dme::quant::{QuantizedNetwork, ATMEGA328P, HOST, MAX_ROWS};
 use dme::{Error, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
 use ndarray::Array2;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 fn spec(text: &str) -> SetNetworkSpec {
     toml::from_str(text).unwrap()
@@ -57,20 +57,7 @@ fn net(text: &str, seed: u64) -> SetNetwork<f32> {
 
 /// A batch of `batch` samples of random sets (0 to `most` rows each) for `net`'s inputs.
 fn inputs(net: &SetNetwork<f32>, batch: usize, most: usize, seed: u64) -> NetworkInput<f32> {
-    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
-    let s = net.spec();
-    let sets: Vec<(&str, SetBatch<f32>)> = s
-        .sets
-        .iter()
-        .map(|e| {
-            let lengths: Vec<usize> = (0..batch).map(|_| r.random_range(0..=most)).collect();
-            let rows: usize = lengths.iter().sum();
-            let x = Array2::from_shape_fn((rows, e.input_dim), |_| r.random_range(-1.0f32..1.0));
-            (e.name.as_str(), SetBatch::from_lengths(x, &lengths).unwrap())
-        })
-        .collect();
-    let flat = s.flat.as_ref().map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-1.0f32..1.0)));
-    NetworkInput::new(sets, flat).unwrap()
+    dme::testing::random_input(net, batch, most, 1.0, seed)
 }
 
 #[test]

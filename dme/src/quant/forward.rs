@@ -35,15 +35,7 @@ struct Pools {
 impl QuantizedNetwork {
     /// Quantises real inputs at the network's input scales (rounded, saturated to ±127).
     pub fn quantize_input(&self, input: &NetworkInput<f32>) -> Result<IntInput> {
-        if input.sets().len() != self.sets.len() || input.flat().is_some() != self.flat.is_some() {
-            return Err(Error::Input(format!(
-                "the integer network takes {} set inputs and {} flat input; the input has {} and {}",
-                self.sets.len(),
-                if self.flat.is_some() { "a" } else { "no" },
-                input.sets().len(),
-                if input.flat().is_some() { "one" } else { "none" }
-            )));
-        }
+        self.check_parts(input.sets().len(), input.flat().is_some())?;
         let sets = self
             .sets
             .iter()
@@ -81,16 +73,21 @@ impl QuantizedNetwork {
         Ok(out)
     }
 
-    fn check(&self, input: &IntInput) -> Result<usize> {
-        if input.sets.len() != self.sets.len() || input.flat.is_some() != self.flat.is_some() {
+    /// The number of set inputs and the presence of a flat input against the network's.
+    fn check_parts(&self, sets: usize, flat: bool) -> Result<()> {
+        if sets != self.sets.len() || flat != self.flat.is_some() {
             return Err(Error::Input(format!(
-                "the integer network takes {} set inputs and {} flat input; the input has {} and {}",
+                "the integer network takes {} set inputs and {} flat input; the input has {sets} and {}",
                 self.sets.len(),
                 if self.flat.is_some() { "a" } else { "no" },
-                input.sets.len(),
-                if input.flat.is_some() { "one" } else { "none" }
+                if flat { "one" } else { "none" }
             )));
         }
+        Ok(())
+    }
+
+    fn check(&self, input: &IntInput) -> Result<usize> {
+        self.check_parts(input.sets.len(), input.flat.is_some())?;
         let mut batch = input.flat.as_ref().map(|f| f.nrows());
         for (s, x) in self.sets.iter().zip(&input.sets) {
             let n = x.offsets.len().checked_sub(1).ok_or_else(|| Error::Input(format!("set input {:?}: offsets are empty", s.name)))?;
