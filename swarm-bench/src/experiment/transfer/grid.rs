@@ -7,7 +7,9 @@ use crate::experiment::file::Experiment;
 use crate::experiment::ExperimentError;
 use crate::sim::scenario::PairReward;
 use crate::store::write_atomic;
-use std::path::{Path, PathBuf};
+#[cfg(feature = "viz")]
+use std::path::Path;
+use std::path::PathBuf;
 
 /// `transfer.md` and the heat maps of `rows`; `left_out` names the runs not in them.
 pub(super) fn write_grids(
