@@ -121,8 +121,22 @@ pub fn quantize_run(run: &Path, params: &ExportParams) -> Result<(TrainConfig, G
 /// Exports a run's policy as C99 into `out` (`PREFIX.h`, `PREFIX.c`, `export.json`), each
 /// file written atomically.
 pub fn export_run(run: &Path, out: &Path, params: &ExportParams) -> Result<ExportReport, ExportError> {
-    let limits = target(&params.target)?;
+    target(&params.target)?;
     let (config, _, q, calibration_samples) = quantize_run(run, params)?;
+    write_c(run, out, params, &config, &q, calibration_samples)
+}
+
+/// Writes an already quantised run's policy as C99 into `out` (what [`export_run`] does after
+/// quantising), so that a caller who also checks the integer policy calibrates once.
+pub fn write_c(
+    run: &Path,
+    out: &Path,
+    params: &ExportParams,
+    config: &TrainConfig,
+    q: &QuantizedNetwork,
+    calibration_samples: usize,
+) -> Result<ExportReport, ExportError> {
+    let limits = target(&params.target)?;
     let c = q.to_c(&params.prefix, &limits)?;
     std::fs::create_dir_all(out).map_err(|source| ExportError::Io { path: out.to_path_buf(), source })?;
     let header = out.join(format!("{}.h", params.prefix));

@@ -3,7 +3,7 @@
 use crate::Usage;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use swarm_bench::export::{action_errors, export_run, quantize_run, record_observations, ExportParams};
+use swarm_bench::export::{action_errors, quantize_run, record_observations, target, write_c, ExportParams};
 use swarm_bench::train::{evaluate, EvalPolicy, EVAL_SEED};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -55,7 +55,10 @@ impl ExportArgs {
             calibration_episodes: self.calibration_episodes,
             calibration_seed: self.calibration_seed,
         };
-        let report = export_run(&self.run, &self.out, &params)?;
+        target(&params.target)?;
+        // one calibration serves the files and the check below
+        let (config, policy, q, samples) = quantize_run(&self.run, &params)?;
+        let report = write_c(&self.run, &self.out, &params, &config, &q, samples)?;
         println!(
             "wrote {} ({} mode, {} parameters): {} bytes of tables, {} bytes of buffers, calibrated on {} observations",
             report.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and "),
@@ -65,7 +68,6 @@ impl ExportArgs {
             report.buffer_bytes,
             report.calibration_samples
         );
-        let (config, policy, q, _) = quantize_run(&self.run, &params)?;
         let check = record_observations(&config, &policy, 2, params.calibration_seed + 1)?;
         let e = action_errors(&policy, &q, &check, 10_000)?;
         println!(
