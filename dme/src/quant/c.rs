@@ -39,6 +39,8 @@ pub struct CSource {
     pub source: String,
     /// Bytes of the constant tables (weights, biases, multipliers, shifts).
     pub table_bytes: usize,
+    /// The same per layer, in the order of [`QuantizedNetwork::layers`].
+    pub layer_table_bytes: Vec<(String, usize)>,
     /// Bytes of the static buffers.
     pub buffer_bytes: usize,
 }
@@ -62,17 +64,17 @@ fn list<T: std::fmt::Display>(xs: impl IntoIterator<Item = T>) -> String {
     out
 }
 
-fn table_bytes(l: &QuantDense) -> usize {
-    l.table_bytes()
+/// Bytes of a layer's constant tables in the exported C: int8 weights, int32 biases, and per
+/// output (and per negative output of leaky relu) either a 32-bit multiplier with the shift
+/// folded in (`req24`) or a 16-bit multiplier and a shift byte.
+fn table_bytes(l: &QuantDense, req24: bool) -> usize {
+    let mults = l.dout + l.requant_neg.len();
+    l.weights.len() + l.dout * 4 + if req24 { mults * 4 } else { mults * 2 + l.dout }
 }
 
-impl QuantDense {
-    /// Bytes of its constant tables in the exported C: int8 weights, int32 biases and
-    /// multipliers, a shift byte per output, and the negative multipliers of leaky relu.
-    pub fn table_bytes(&self) -> usize {
-        self.weights.len() + self.dout * (4 + 4 + 1) + self.requant_neg.len() * 4
-    }
-}
+/// The shifts for which the exported C folds `2^(24-k)` into a multiplier that stays within 24
+/// bits (`M * 2^(24-k) < 2^24` for a 16-bit `M`), so that the shift is by 24: a choice of bytes.
+const REQ24_SHIFTS: std::ops::RangeInclusive<u8> = 16..=24;
 
 impl QuantizedNetwork {
     /// The C99 header and source of this network for `target`, its symbols starting with
@@ -99,9 +101,12 @@ impl QuantizedNetwork {
                 reason: format!("it is {} wide, beyond the {} of {}", self.concat_dim, target.max_width, target.name),
             });
         }
-        let tables: usize = self.layers().map(table_bytes).sum();
+        // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
+        let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
+        let req24 = acc24 && self.layers().all(|l| l.requant.iter().chain(&l.requant_neg).all(|r| REQ24_SHIFTS.contains(&r.shift)));
+        let tables: usize = self.layers().map(|l| table_bytes(l, req24)).sum();
         if tables > target.flash_bytes {
-            let biggest = self.layers().max_by_key(|l| table_bytes(l)).expect("a network with tables has layers");
+            let biggest = self.layers().max_by_key(|l| table_bytes(l, req24)).expect("a network with tables has layers");
             return Err(Error::Quantize {
                 layer: biggest.name.clone(),
                 reason: format!(
@@ -109,7 +114,7 @@ impl QuantizedNetwork {
                     target.flash_bytes,
                     target.name,
                     biggest.name,
-                    table_bytes(biggest)
+                    table_bytes(biggest, req24)
                 ),
             });
         }
@@ -173,14 +178,17 @@ impl QuantizedNetwork {
         writeln!(c, "/* {p}.c: exported by dme {}; integer only, static buffers, no recursion. */", env!("CARGO_PKG_VERSION")).unwrap();
         writeln!(c, "#include \"{p}.h\"\n").unwrap();
         c.push_str(GLUE);
-        // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
-        let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
         let acc = if acc24 { "__int24" } else { "int32_t" };
-        writeln!(c, "typedef {idx} dme_idx;\n#define DME_ACC24 {}\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif\n", acc24 as u8).unwrap();
+        writeln!(c, "typedef {idx} dme_idx;\n#define DME_IDX8 {}\n#define DME_ACC24 {}\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif", (widest <= 255) as u8, acc24 as u8).unwrap();
+        let (mult, read) = if req24 { ("uint32_t", "DME_I32") } else { ("uint16_t", "DME_U16") };
+        writeln!(c, "#define DME_REQ24 {}\ntypedef {mult} dme_mult;\n#define DME_MULT(p) ((dme_mult){read}(p))\n", req24 as u8).unwrap();
         // only what the network uses: -Wall -Werror refuses unused static functions
         let layers = self.layers().next().is_some();
         if layers || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
             c.push_str(REQUANT);
+        }
+        if layers && req24 {
+            c.push_str(REQUANT24);
         }
         if self.sets.iter().any(|s| s.poolings.contains(&Pooling::Mean)) {
             c.push_str(MEAN);
@@ -193,17 +201,16 @@ impl QuantizedNetwork {
             writeln!(c, "/* {}: {} x {}, {:?} */", l.name, l.dout, l.din, l.act).unwrap();
             writeln!(c, "static const int8_t {n}_w[{}] DME_ROM = {{\n    {}}};", l.weights.len(), list(&l.weights)).unwrap();
             writeln!(c, "static const int32_t {n}_b[{}] DME_ROM = {{\n    {}}};", l.dout, list(&l.bias)).unwrap();
-            writeln!(c, "static const int32_t {n}_m[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(|r| r.multiplier)))
-                .unwrap();
-            writeln!(c, "static const uint8_t {n}_k[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(|r| r.shift))).unwrap();
+            // with req24 the table holds M * 2^(24-k) and there is no shift table
+            let folded = |r: &super::Requant| if req24 { (r.multiplier as i64) << (24 - r.shift) } else { r.multiplier as i64 };
+            writeln!(c, "static const dme_mult {n}_m[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(folded))).unwrap();
+            if !req24 {
+                writeln!(c, "static const uint8_t {n}_k[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(|r| r.shift)))
+                    .unwrap();
+            }
             if l.act == IntActivation::LeakyRelu {
-                writeln!(
-                    c,
-                    "static const int32_t {n}_mn[{}] DME_ROM = {{\n    {}}};",
-                    l.dout,
-                    list(l.requant_neg.iter().map(|r| r.multiplier))
-                )
-                .unwrap();
+                writeln!(c, "static const dme_mult {n}_mn[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant_neg.iter().map(folded)))
+                    .unwrap();
             }
             let act = match l.act {
                 IntActivation::Identity => "DME_IDENTITY",
@@ -211,7 +218,8 @@ impl QuantizedNetwork {
                 IntActivation::LeakyRelu => "DME_LEAKY",
             };
             let neg = if l.act == IntActivation::LeakyRelu { format!("{n}_mn") } else { "0".into() };
-            writeln!(c, "#define {n}(x, y) dense({n}_w, {n}_b, {n}_m, {neg}, {n}_k, {}, {}, {act}, x, y)\n", l.din, l.dout).unwrap();
+            let k = if req24 { "0".to_string() } else { format!("{n}_k") };
+            writeln!(c, "#define {n}(x, y) dense({n}_w, {n}_b, {n}_m, {neg}, {k}, {}, {}, {act}, x, y)\n", l.din, l.dout).unwrap();
         }
         writeln!(c, "static int8_t buf_a[{widest}], buf_b[{widest}], concat[{}];", self.concat_dim.max(1)).unwrap();
         // a chain of layers from buf_a: returns the buffer that holds the result
@@ -266,14 +274,18 @@ impl QuantizedNetwork {
             writeln!(body, "        }}\n    }}").unwrap();
             for (k, (pool, rq)) in s.poolings.iter().zip(&s.pool_requant).enumerate() {
                 let value = match pool {
-                    Pooling::Mean => format!("mean_of({n}_sum[j], n_{n})"),
+                    Pooling::Mean => {
+                        writeln!(body, "    uint8_t {n}_mean_l = 0;").unwrap();
+                        writeln!(body, "    uint16_t {n}_mean_r = n_{n} ? mean_reciprocal(n_{n}, &{n}_mean_l) : 0;").unwrap();
+                        format!("mean_of({n}_sum[j], n_{n}, {n}_mean_r, {n}_mean_l)")
+                    }
                     Pooling::Max => format!("{n}_max[j]"),
                     Pooling::Min => format!("{n}_min[j]"),
                     Pooling::Sum => format!("{n}_sum[j]"),
                     Pooling::Softmax => unreachable!("refused by quantize"),
                 };
                 let value = match rq {
-                    Some(r) => format!("requant((int32_t){value}, {}L, {})", r.multiplier, r.shift),
+                    Some(r) => format!("requant((dme_acc){value}, {}u, {})", r.multiplier, r.shift),
                     None => format!("(int8_t)({value})"),
                 };
                 writeln!(body, "    for (j = 0; j < {d}; j++) concat[{} + j] = n_{n} ? {value} : 0;", s.col + k * d).unwrap();
@@ -290,7 +302,8 @@ impl QuantizedNetwork {
         writeln!(body, "    for (j = 0; j < {}; j++) out[j] = {h}[j];", self.output_dim).unwrap();
         writeln!(c, "\nvoid {p}_act({}) {{\n    dme_idx j;\n    uint8_t r;\n{body}}}", args.join(", ")).unwrap();
         let c = c.replace("    uint8_t r;\n", if self.sets.is_empty() { "" } else { "    uint8_t r;\n" });
-        Ok(CSource { header: hdr, source: c, table_bytes: tables, buffer_bytes: buffers })
+        let layer_table_bytes = self.layers().map(|l| (l.name.clone(), table_bytes(l, req24))).collect();
+        Ok(CSource { header: hdr, source: c, table_bytes: tables, layer_table_bytes, buffer_bytes: buffers })
     }
 }
 
@@ -301,6 +314,7 @@ const GLUE: &str = r#"#ifdef __AVR__
 #define DME_I8(p) ((int8_t)pgm_read_byte(p))
 #define DME_U8(p) ((uint8_t)pgm_read_byte(p))
 #define DME_I32(p) ((int32_t)pgm_read_dword(p))
+#define DME_U16(p) ((uint16_t)pgm_read_word(p))
 /* the next weight, the pointer moved on: one `lpm r, Z+` */
 static inline int8_t dme_next_weight(const int8_t **p) {
     uint8_t v;
@@ -317,6 +331,7 @@ static inline int8_t dme_next_weight(const int8_t **p) {
 #define DME_I8(p) (*(p))
 #define DME_U8(p) (*(p))
 #define DME_I32(p) (*(p))
+#define DME_U16(p) (*(p))
 #endif
 
 /* requantisation runs once per output: a call costs more than the code it saves */
@@ -343,11 +358,54 @@ static inline int16_t floor_shift16(int16_t v, uint8_t s) {
     return v >= 0 ? (v >> s) : ~(~v >> s);
 }
 
+/* acc * m, which fits int32 by construction (m has 16 bits and is chosen for the layer's largest
+   accumulator). On AVR a 24-bit accumulator takes six byte products, only those that land in
+   the low 32 bits, instead of libgcc's 32 x 32-bit multiplication: the top byte a2 is signed,
+   its products are taken unsigned, so m0 * 2^24 comes off when it is negative. */
+static DME_INLINE int32_t mul_acc(dme_acc acc, uint16_t m) {
+#if defined(__AVR__) && DME_ACC24
+    int32_t p;
+    uint8_t zero;
+    __asm__ (
+        "mul %A[a], %A[m]\n\t"
+        "mov %A[p], r0\n\t"
+        "mov %B[p], r1\n\t"
+        "clr %C[p]\n\t"
+        "clr %D[p]\n\t"
+        "clr %[z]\n\t"
+        "mul %A[a], %B[m]\n\t"
+        "add %B[p], r0\n\t"
+        "adc %C[p], r1\n\t"
+        "adc %D[p], %[z]\n\t"
+        "mul %B[a], %A[m]\n\t"
+        "add %B[p], r0\n\t"
+        "adc %C[p], r1\n\t"
+        "adc %D[p], %[z]\n\t"
+        "mul %B[a], %B[m]\n\t"
+        "add %C[p], r0\n\t"
+        "adc %D[p], r1\n\t"
+        "mul %C[a], %A[m]\n\t"
+        "add %C[p], r0\n\t"
+        "adc %D[p], r1\n\t"
+        "mul %C[a], %B[m]\n\t"
+        "add %D[p], r0\n\t"
+        "sbrc %C[a], 7\n\t"
+        "sub %D[p], %A[m]\n\t"
+        "clr r1\n\t"
+        : [p] "=&r" (p), [z] "=&r" (zero)
+        : [a] "r" (acc), [m] "r" (m)
+        : "r0");
+    return p;
+#else
+    return (int32_t)acc * (int32_t)m;
+#endif
+}
+
 /* sat8(floor((acc * m + 2^(k-1)) / 2^k)), computed as floor((floor(acc * m / 2^(k-1)) + 1) / 2)
-   (the same number, without a variable 2^(k-1)); the product fits int32 by construction. For
-   k > 17 (the usual case) the last shifts run in 16 bits: after the first 16 the value fits. */
-static DME_INLINE int8_t requant(int32_t acc, int32_t m, uint8_t k) {
-    int32_t v = acc * m;
+   (the same number, without a variable 2^(k-1)). For k > 17 (the usual case) the last shifts
+   run in 16 bits: after the first 16 the value fits. */
+static DME_INLINE int8_t requant(dme_acc acc, uint16_t m, uint8_t k) {
+    int32_t v = mul_acc(acc, m);
     if (k > 17) {
         int16_t h = floor_shift16((int16_t)floor_shift(v, 16), k - 17);
         h = floor_shift16(h + 1, 1);
@@ -359,49 +417,134 @@ static DME_INLINE int8_t requant(int32_t acc, int32_t m, uint8_t k) {
 
 "#;
 
-/// [`super::mean_of`].
-const MEAN: &str = r#"/* the mean of n int8 values from their sum, rounded half away from zero */
-static int8_t mean_of(int16_t sum, uint8_t n) {
-    int16_t half = n / 2;
-    return sum >= 0 ? (int8_t)((sum + half) / n) : (int8_t)(-((-sum + half) / n));
+/// [`super::Requant::apply`] for shifts in [`REQ24_SHIFTS`], the multiplier `M * 2^(24-k)`.
+const REQUANT24: &str = r#"/* requant with the shift folded into the multiplier, m = M * 2^(24-k) < 2^24 for k in 16..24:
+   sat8(floor((acc * m + 2^23) / 2^24)) is requant's number (numerator and denominator times
+   2^(24-k)), and the shift by 24 is a choice of bytes. On AVR the 48-bit product of the 24-bit
+   accumulator and m takes nine byte products: the lowest byte never carries, the signed top byte
+   of acc is multiplied unsigned and m comes off bytes 3-5 when it is negative, and the rounding
+   2^23 is bit 7 of byte 2 carried into byte 3. */
+static DME_INLINE int8_t requant24(dme_acc acc, uint32_t m) {
+#if defined(__AVR__)
+    __int24 h;
+    uint8_t p1, p2, z;
+    __asm__ (
+        "clr %[z]\n\t"
+        "mul %A[a], %A[m]\n\t"
+        "mov %[p1], r1\n\t"
+        "clr %[p2]\n\t"
+        "clr %A[h]\n\t"
+        "clr %B[h]\n\t"
+        "clr %C[h]\n\t"
+        "mul %A[a], %B[m]\n\t"
+        "add %[p1], r0\n\t"
+        "adc %[p2], r1\n\t"
+        "mul %B[a], %A[m]\n\t"
+        "add %[p1], r0\n\t"
+        "adc %[p2], r1\n\t"
+        "adc %A[h], %[z]\n\t"
+        "mul %A[a], %C[m]\n\t"
+        "add %[p2], r0\n\t"
+        "adc %A[h], r1\n\t"
+        "adc %B[h], %[z]\n\t"
+        "mul %B[a], %B[m]\n\t"
+        "add %[p2], r0\n\t"
+        "adc %A[h], r1\n\t"
+        "adc %B[h], %[z]\n\t"
+        "mul %C[a], %A[m]\n\t"
+        "add %[p2], r0\n\t"
+        "adc %A[h], r1\n\t"
+        "adc %B[h], %[z]\n\t"
+        "mul %B[a], %C[m]\n\t"
+        "add %A[h], r0\n\t"
+        "adc %B[h], r1\n\t"
+        "adc %C[h], %[z]\n\t"
+        "mul %C[a], %B[m]\n\t"
+        "add %A[h], r0\n\t"
+        "adc %B[h], r1\n\t"
+        "adc %C[h], %[z]\n\t"
+        "mul %C[a], %C[m]\n\t"
+        "add %B[h], r0\n\t"
+        "adc %C[h], r1\n\t"
+        "sbrs %C[a], 7\n\t"
+        "rjmp 1f\n\t"
+        "sub %A[h], %A[m]\n\t"
+        "sbc %B[h], %B[m]\n\t"
+        "sbc %C[h], %C[m]\n\t"
+        "1:\n\t"
+        "lsl %[p2]\n\t"
+        "adc %A[h], %[z]\n\t"
+        "adc %B[h], %[z]\n\t"
+        "adc %C[h], %[z]\n\t"
+        "clr r1\n\t"
+        : [h] "=&r" (h), [p1] "=&r" (p1), [p2] "=&r" (p2), [z] "=&r" (z)
+        : [a] "r" (acc), [m] "r" (m)
+        : "r0");
+#else
+    int64_t v = (int64_t)acc * (int64_t)m + ((int64_t)1 << 23);
+    int64_t h = v >= 0 ? v >> 24 : ~(~v >> 24);
+#endif
+    return h > 127 ? 127 : (h < -127 ? -127 : (int8_t)h);
 }
 
+"#;
+
+/// [`super::mean_of`].
+const MEAN: &str = r#"/* the mean of n int8 values from their sum, rounded half away from zero: (|sum| + n/2) / n,
+   the division as a multiplication by 2^16 + r, r = floor(2^(16+l) / n) + 1 - 2^16 with
+   l = ceil(log2 n), and a shift by 16 + l. That is exact for every dividend below 2^15
+   (|sum| + n/2 is at most 127 * 255 + 127; dme's tests check every n). r, found once per set,
+   fits 16 bits, and the shift by 16 is a choice of bytes. */
+static uint16_t mean_reciprocal(uint8_t n, uint8_t *l) {
+    uint8_t b = 0;
+    while ((1u << b) < n) b++;
+    *l = b;
+    return (uint16_t)((1UL << (16 + b)) / n + 1 - 65536UL);
+}
+
+static int8_t mean_of(int16_t sum, uint8_t n, uint16_t r, uint8_t l) {
+    uint16_t x = (uint16_t)(sum >= 0 ? sum : -sum) + n / 2;
+    uint16_t q = (uint16_t)((uint16_t)(((uint32_t)x * r) >> 16) + x) >> l;
+    return sum >= 0 ? (int8_t)q : (int8_t)(-(int16_t)q);
+}
 "#;
 
 /// [`QuantDense::forward`].
 const DENSE: &str = r#"/* y = act(W x + b), W [dout, din] row-major; two products of int8 values fit int16
    (2 x 127 x 127 = 32258), so they are added in pairs before the wide accumulator */
-static void dense(const int8_t *w, const int32_t *b, const int32_t *m, const int32_t *mn, const uint8_t *k,
+#if defined(__AVR__) && DME_ACC24 && DME_IDX8
+#define DME_PAIR \
+    "lpm r24, Z+\n\t" "ld r25, X+\n\t" "muls r24, r25\n\t" "movw r22, r0\n\t" \
+    "lpm r24, Z+\n\t" "ld r25, X+\n\t" "muls r24, r25\n\t" "add r22, r0\n\t" "adc r23, r1\n\t" \
+    "clr r1\n\t" "add %A[acc], r22\n\t" "adc %B[acc], r23\n\t" "adc %C[acc], r1\n\t" \
+    "sbrc r23, 7\n\t" "dec %C[acc]\n\t"
+#endif
+static void dense(const int8_t *w, const int32_t *b, const dme_mult *m, const dme_mult *mn, const uint8_t *k,
                   dme_idx din, dme_idx dout, uint8_t act, const int8_t *x, int8_t *y) {
     dme_idx o, i;
     for (o = 0; o < dout; o++) {
         const int8_t *xp = x;
         dme_acc acc = (dme_acc)DME_I32(b + o);
-#if defined(__AVR__) && DME_ACC24
-        /* the same sums in 13 cycles a product: two products into r23:r22, then the pair into
-           the 24-bit accumulator (its top byte decremented for a negative pair: sign extension) */
-        i = din >> 1;
+#if defined(__AVR__) && DME_ACC24 && DME_IDX8
+        /* the same sums in about 12 cycles a product: two products into r23:r22, then the pair
+           into the 24-bit accumulator (its top byte decremented for a negative pair: sign
+           extension); four products a turn of the loop, then the last pair */
+        i = din >> 2;
         if (i) {
             __asm__ volatile (
                 "1:\n\t"
-                "lpm r24, Z+\n\t"
-                "ld r25, X+\n\t"
-                "muls r24, r25\n\t"
-                "movw r22, r0\n\t"
-                "lpm r24, Z+\n\t"
-                "ld r25, X+\n\t"
-                "muls r24, r25\n\t"
-                "add r22, r0\n\t"
-                "adc r23, r1\n\t"
-                "clr r1\n\t"
-                "add %A[acc], r22\n\t"
-                "adc %B[acc], r23\n\t"
-                "adc %C[acc], r1\n\t"
-                "sbrc r23, 7\n\t"
-                "dec %C[acc]\n\t"
+                DME_PAIR
+                DME_PAIR
                 "dec %[n]\n\t"
                 "brne 1b\n\t"
                 : [acc] "+r" (acc), [n] "+r" (i), "+z" (w), "+x" (xp)
+                :
+                : "r0", "r22", "r23", "r24", "r25", "memory");
+        }
+        if (din & 2) {
+            __asm__ volatile (
+                DME_PAIR
+                : [acc] "+r" (acc), "+z" (w), "+x" (xp)
                 :
                 : "r0", "r22", "r23", "r24", "r25", "memory");
         }
@@ -414,8 +557,13 @@ static void dense(const int8_t *w, const int32_t *b, const int32_t *m, const int
 #endif
         if (din & 1) acc += (int16_t)(dme_next_weight(&w) * *xp);
         if (acc < 0 && act == DME_RELU) y[o] = 0;
-        else if (acc < 0 && act == DME_LEAKY) y[o] = requant((int32_t)acc, DME_I32(mn + o), DME_U8(k + o));
-        else y[o] = requant((int32_t)acc, DME_I32(m + o), DME_U8(k + o));
+#if DME_REQ24
+        else if (acc < 0 && act == DME_LEAKY) y[o] = requant24(acc, DME_MULT(mn + o));
+        else y[o] = requant24(acc, DME_MULT(m + o));
+#else
+        else if (acc < 0 && act == DME_LEAKY) y[o] = requant(acc, DME_MULT(mn + o), DME_U8(k + o));
+        else y[o] = requant(acc, DME_MULT(m + o), DME_U8(k + o));
+#endif
     }
 }
 

@@ -49,7 +49,7 @@ mod requant;
 
 pub use c::{CSource, TargetLimits, ATMEGA328P, HOST};
 pub use forward::{IntInput, IntSets};
-pub use requant::{mean_of, quantize, Requant, MIN_MULTIPLIER_BITS, Q_MAX};
+pub use requant::{mean_of, quantize, Requant, MAX_MULTIPLIER, MIN_MULTIPLIER_BITS, Q_MAX};
 
 use crate::error::{Error, Result};
 use crate::spec::{Activation, Pooling};
@@ -293,7 +293,7 @@ impl QuantizedNetwork {
 
 fn requant_error(what: &str, e: RequantError) -> Error {
     match e {
-        RequantError::TooLarge => refuse(what, "its requantisation multiplier does not fit int32 for the accumulators it can get".into()),
+        RequantError::TooLarge => refuse(what, format!("its factor has no requantisation multiplier of at most {MAX_MULTIPLIER} whose products with the accumulators it can get fit int32")),
         RequantError::TooFewBits(b) => refuse(
             what,
             format!(

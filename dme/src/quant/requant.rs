@@ -6,7 +6,10 @@
 //!
 //! (round half up). `M` and `k` are chosen per output channel so that `acc * M + 2^(k-1)` never
 //! leaves int32 for any accumulator the layer can produce: the whole computation runs in 32-bit
-//! integers, on a PC and on an 8-bit microcontroller alike, with the same result.
+//! integers, on a PC and on an 8-bit microcontroller alike, with the same result. `M` has at
+//! most 16 bits ([`MAX_MULTIPLIER`]): an 8-bit microcontroller then multiplies a 24-bit
+//! accumulator by it in six byte products instead of a 32 x 32-bit multiplication, and 16 bits
+//! keep `M / 2^k` within 2^-15 of `m`, far below an int8 step.
 
 /// The largest magnitude of an int8 value: values are symmetric, `-127..=127`.
 pub const Q_MAX: i32 = 127;
@@ -15,10 +18,13 @@ pub const Q_MAX: i32 = 127;
 /// 2^-8, under a third of an int8 step.
 pub const MIN_MULTIPLIER_BITS: u32 = 9;
 
+/// The largest multiplier: 16 bits, unsigned.
+pub const MAX_MULTIPLIER: i32 = u16::MAX as i32;
+
 /// One requantisation: `y = sat8(floor((acc * multiplier + 2^(shift-1)) / 2^shift))`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Requant {
-    /// `M`.
+    /// `M`, in `1..=`[`MAX_MULTIPLIER`].
     pub multiplier: i32,
     /// `k`, in `0..=31`.
     pub shift: u8,
@@ -27,7 +33,8 @@ pub struct Requant {
 /// Why a factor has no requantisation that fits int32.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum RequantError {
-    /// Even with `k = 0` the product of the largest accumulator and `round(m)` leaves int32.
+    /// Even with `k = 0` the product of the largest accumulator and `round(m)` leaves int32,
+    /// or `round(m)` is beyond [`MAX_MULTIPLIER`].
     TooLarge,
     /// The multiplier that fits has fewer than [`MIN_MULTIPLIER_BITS`] bits.
     TooFewBits(u32),
@@ -35,12 +42,13 @@ pub(crate) enum RequantError {
 
 impl Requant {
     /// The multiplier and shift for the real factor `m > 0` and accumulators of magnitude at
-    /// most `max_acc`: the largest shift (the most precise multiplier) whose products fit int32.
+    /// most `max_acc`: the largest shift (the most precise multiplier up to [`MAX_MULTIPLIER`])
+    /// whose products fit int32.
     pub(crate) fn choose(m: f64, max_acc: u64) -> Result<Requant, RequantError> {
         let limit = i32::MAX as u128;
         for shift in (0..=31u8).rev() {
             let mult = (m * (1u64 << shift) as f64).round();
-            if mult < 1.0 || mult > i32::MAX as f64 {
+            if mult < 1.0 || mult > MAX_MULTIPLIER as f64 {
                 continue;
             }
             let half = if shift == 0 { 0 } else { 1u128 << (shift - 1) };
@@ -103,7 +111,7 @@ mod tests {
 
     #[test]
     fn requantisation_matches_the_real_factor_to_half_a_step() {
-        for &(m, max_acc) in &[(0.001234, 3_000_000u64), (0.9, 20_000), (3.7, 1_000), (1e-5, 1_000_000)] {
+        for &(m, max_acc) in &[(0.001234, 3_000_000u64), (0.9, 20_000), (3.7, 1_000), (1e-5, 1_000_000), (0.02, 100), (60_000.0, 1)] {
             let r = Requant::choose(m, max_acc).unwrap();
             assert!(((r.factor() - m) / m).abs() < 1.0 / 256.0, "{m}: {r:?}");
             for acc in [-(max_acc as i64), -12345, -1, 0, 1, 777, max_acc as i64] {
@@ -114,6 +122,7 @@ mod tests {
                 // no intermediate leaves int32
                 let wide = acc as i64 * r.multiplier as i64 + if r.shift > 0 { 1i64 << (r.shift - 1) } else { 0 };
                 assert!(wide.abs() <= i32::MAX as i64);
+                assert!((1..=MAX_MULTIPLIER).contains(&r.multiplier), "{m}: {r:?}");
             }
         }
     }
@@ -121,7 +130,26 @@ mod tests {
     #[test]
     fn factors_without_an_int32_form_are_refused() {
         assert_eq!(Requant::choose(5000.0, 1 << 20), Err(RequantError::TooLarge));
+        assert_eq!(Requant::choose(70_000.0, 1), Err(RequantError::TooLarge));
         assert!(matches!(Requant::choose(1e-9, 1 << 30), Err(RequantError::TooFewBits(_)) | Err(RequantError::TooLarge)));
+    }
+
+    /// The exported C divides for the mean by a multiplication (`MEAN` in c.rs): it must give
+    /// `mean_of` for every set size and every sum.
+    #[test]
+    fn the_c_mean_by_reciprocal_is_mean_of() {
+        for n in 1..=crate::quant::MAX_ROWS as u32 {
+            let l = 32 - (n - 1).leading_zeros();
+            let r = ((1u64 << (16 + l)) / n as u64 + 1).checked_sub(1 << 16).expect("2^16 <= r");
+            assert!(r <= u16::MAX as u64, "n {n}: r {r}");
+            let bound = Q_MAX * n as i32;
+            for sum in -bound..=bound {
+                let x = sum.unsigned_abs() as u64 + n as u64 / 2;
+                let q = ((((x * r) >> 16) + x) >> l) as i32;
+                let c = if sum >= 0 { q } else { -q };
+                assert_eq!(c, mean_of(sum, n as usize) as i32, "n {n}, sum {sum}");
+            }
+        }
     }
 
     #[test]

@@ -157,7 +157,7 @@ pub fn write_c(
         calibration_samples,
         input_scales,
         output_scale: q.output_scale(),
-        layers: q.layers().map(|l| (l.name.clone(), [l.dout, l.din], l.table_bytes())).collect(),
+        layers: q.layers().zip(&c.layer_table_bytes).map(|(l, (_, bytes))| (l.name.clone(), [l.dout, l.din], *bytes)).collect(),
     };
     let json = serde_json::to_string_pretty(&report).expect("a report serialises");
     for (path, text) in [(&header, &c.header), (&source, &c.source), (&out.join("export.json"), &json)] {
