@@ -1,9 +1,10 @@
-//! The trained assembly policy committed under results/ (mean/max, seed 102, the full
-//! observation) from `export` to a Kilobot's microcontroller: its integer actions against f32
-//! on 10,000 recorded observations, the integer policy driving the simulator, the exported C
-//! bit for bit against the Rust integer reference on the host and in simavr, and what it costs
-//! the ATmega328P in flash, RAM and cycles. Every figure is printed (`--nocapture`) and the
-//! numbers of docs/on-robot.md come from this test.
+//! Two trained assembly policies committed under results/ (mean/max: seed 102 with the full
+//! observation, and seed 202 of the sensing experiment with the `kilobot` observation) from
+//! `export` to a Kilobot's microcontroller: the integer actions against f32 on 10,000 recorded
+//! observations, the integer policy driving the simulator, the exported C bit for bit against
+//! the Rust integer reference on the host and in simavr, and what it costs the ATmega328P in
+//! flash, RAM and cycles. Every figure is printed (`--nocapture`) and the numbers of
+//! docs/on-robot.md come from this test.
 
 use dme::quant::{QuantizedNetwork, ATMEGA328P};
 use dme::NetworkInput;
@@ -13,10 +14,12 @@ use std::path::Path;
 use swarm_bench::export::{action_errors, export_run, quantize_run, record_observations, ExportParams};
 use swarm_bench::train::{evaluate, EvalPolicy, EVAL_SEED};
 
-const FIXTURE: &str = "results/assembly/mean-max/seed-102";
+/// The committed runs and their observation modes.
+const FIXTURES: [(&str, &str); 2] =
+    [("results/assembly/mean-max/seed-102", "full"), ("results/sensing/kilobot-mean-max/seed-202", "kilobot")];
 
-fn quantized() -> (swarm_bench::train::TrainConfig, swarm_bench::rl::policy::GaussianPolicy<f32>, QuantizedNetwork) {
-    let (config, policy, q, samples) = quantize_run(Path::new(FIXTURE), &ExportParams::default()).unwrap();
+fn quantized(fixture: &str) -> (swarm_bench::train::TrainConfig, swarm_bench::rl::policy::GaussianPolicy<f32>, QuantizedNetwork) {
+    let (config, policy, q, samples) = quantize_run(Path::new(fixture), &ExportParams::default()).unwrap();
     assert_eq!(samples, 4 * 512 * 10, "4 calibration episodes of 512 steps, 10 agents");
     (config, policy, q)
 }
@@ -49,11 +52,17 @@ fn reference(q: &QuantizedNetwork, observations: &[NetworkInput<f32>], n: usize)
 
 #[test]
 fn the_integer_policy_acts_as_the_f32_one() {
-    let (config, policy, q) = quantized();
+    for (fixture, mode) in FIXTURES {
+        integer_against_f32(fixture, mode);
+    }
+}
+
+fn integer_against_f32(fixture: &str, mode: &str) {
+    let (config, policy, q) = quantized(fixture);
     let check = record_observations(&config, &policy, 2, 3001).unwrap();
     let e = action_errors(&policy, &q, &check, 10_000).unwrap();
     println!(
-        "action error on {} observations: mean {:.4}, median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4}",
+        "{mode} mode: action error on {} observations: mean {:.4}, median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4}",
         e.samples, e.mean, e.p50, e.p90, e.p99, e.max
     );
     assert_eq!(e.samples, 10_000);
@@ -61,7 +70,7 @@ fn the_integer_policy_acts_as_the_f32_one() {
     let distance = |how| evaluate(&config, how, 20, EVAL_SEED).unwrap().mean_final_pair_distance.unwrap();
     let (int, real, random) =
         (distance(EvalPolicy::Integer(&q)), distance(EvalPolicy::Deterministic(&policy)), distance(EvalPolicy::Random));
-    println!("final pair distance on the 20 evaluation episodes: integer {int:.4}, f32 {real:.4}, random {random:.4}");
+    println!("{mode} mode: final pair distance on the 20 evaluation episodes: integer {int:.4}, f32 {real:.4}, random {random:.4}");
     assert!((int - real).abs() <= 0.1 * real, "the integer policy's {int} is not within 10 % of the f32 policy's {real}");
     assert!(int < 0.7 * random, "the integer policy's {int} is not below 0.7 x the random policy's {random}");
 }
@@ -71,10 +80,16 @@ fn export_writes_c_that_the_host_runs_bit_for_bit() {
     if !require(&["cc"], "the host C build of the exported policy") {
         return;
     }
-    let dir = tmp("export-host");
-    let report = export_run(Path::new(FIXTURE), &dir, &ExportParams::default()).unwrap();
-    assert_eq!(report.sensing_mode, "full");
-    let (config, policy, q) = quantized();
+    for (fixture, mode) in FIXTURES {
+        host_bit_for_bit(fixture, mode);
+    }
+}
+
+fn host_bit_for_bit(fixture: &str, mode: &str) {
+    let dir = tmp(&format!("export-host-{mode}"));
+    let report = export_run(Path::new(fixture), &dir, &ExportParams::default()).unwrap();
+    assert_eq!(report.sensing_mode, mode);
+    let (config, policy, q) = quantized(fixture);
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
     assert_eq!(std::fs::read_to_string(dir.join("policy.c")).unwrap(), c.source, "export writes what the test builds");
     let obs = record_observations(&config, &policy, 1, 3001).unwrap();
@@ -89,13 +104,20 @@ fn the_exported_policy_fits_a_kilobot_and_runs_bit_for_bit_in_simavr() {
     if !require(&["avr-gcc", "avr-size", "simavr"], "the ATmega328P build of the exported policy") {
         return;
     }
-    let (config, policy, q) = quantized();
+    for (fixture, mode) in FIXTURES {
+        on_the_atmega328p(fixture, mode);
+    }
+}
+
+fn on_the_atmega328p(fixture: &str, mode: &str) {
+    let (config, policy, q) = quantized(fixture);
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
-    let dir = tmp("export-avr");
+    let dir = tmp(&format!("export-avr-{mode}"));
     let minimal = avr_minimal(&q, &c, "policy", &dir);
-    println!("atmega328p, minimal main: {} bytes of flash, {} bytes of static RAM", minimal.flash, minimal.static_ram);
+    println!("{mode} mode on the atmega328p, minimal main: {} bytes of flash, {} bytes of static RAM", minimal.flash, minimal.static_ram);
     assert!(minimal.flash <= 28 * 1024, "{} bytes of flash, beyond kilolib's 28 KB", minimal.flash);
     // 9 neighbours (the whole swarm of 10) and the same samples with only 4 of them
+    let dims: Vec<usize> = q.sets().iter().map(|s| s.din).collect();
     let obs = record_observations(&config, &policy, 1, 3001).unwrap();
     let nine = int_samples(&q, &obs, 60);
     let four: Vec<Sample> = nine
@@ -103,7 +125,7 @@ fn the_exported_policy_fits_a_kilobot_and_runs_bit_for_bit_in_simavr() {
         .map(|s| {
             let mut s = s.clone();
             s.counts[0] = s.counts[0].min(4);
-            s.sets[0].truncate(4 * 5);
+            s.sets[0].truncate(4 * dims[0]);
             s
         })
         .collect();
@@ -120,12 +142,13 @@ fn the_exported_policy_fits_a_kilobot_and_runs_bit_for_bit_in_simavr() {
                     .sets
                     .iter()
                     .zip(&s.counts)
-                    .map(|(rows, &n)| dme::quant::IntSets {
-                        rows: ndarray::Array2::from_shape_vec((n, 5), rows.clone()).unwrap(),
+                    .zip(&dims)
+                    .map(|((rows, &n), &d)| dme::quant::IntSets {
+                        rows: ndarray::Array2::from_shape_vec((n, d), rows.clone()).unwrap(),
                         offsets: vec![0, n],
                     })
                     .collect(),
-                flat: Some(ndarray::Array2::from_shape_vec((1, 4), s.flat.clone()).unwrap()),
+                flat: Some(ndarray::Array2::from_shape_vec((1, s.flat.len()), s.flat.clone()).unwrap()),
             };
             q.forward(&input).unwrap().row(0).to_vec()
         })
@@ -133,8 +156,17 @@ fn the_exported_policy_fits_a_kilobot_and_runs_bit_for_bit_in_simavr() {
     assert_eq!(run.outputs, rust, "simavr differs from the Rust integer reference");
     let mean = |c: &[u32]| c.iter().map(|&v| v as f64).sum::<f64>() / c.len() as f64;
     let (c9, c4) = (mean(&run.cycles[..60]), mean(&run.cycles[60..]));
-    println!("cycles per action: {c9:.0} with 9 neighbours ({:.1} ms at 8 MHz), {c4:.0} with 4 ({:.1} ms)", c9 / 8e3, c4 / 8e3);
-    println!("deepest stack {} bytes; static RAM {} + stack = {} bytes", run.stack, minimal.static_ram, minimal.static_ram + run.stack);
+    println!(
+        "{mode} mode: cycles per action: {c9:.0} with 9 neighbours ({:.1} ms at 8 MHz), {c4:.0} with 4 ({:.1} ms)",
+        c9 / 8e3,
+        c4 / 8e3
+    );
+    println!(
+        "{mode} mode: deepest stack {} bytes; static RAM {} + stack = {} bytes",
+        run.stack,
+        minimal.static_ram,
+        minimal.static_ram + run.stack
+    );
     assert!(minimal.static_ram + run.stack <= 1536, "static RAM {} + stack {} beyond 1.5 KB", minimal.static_ram, run.stack);
     std::fs::remove_dir_all(dir).unwrap();
 }
