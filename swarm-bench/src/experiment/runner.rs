@@ -217,7 +217,8 @@ pub fn run_experiment(experiment: &Experiment, options: ExperimentOptions<'_>) -
     let threads = (rayon::current_num_threads() / options.jobs).max(1);
     let queue = Mutex::new(todo.into_iter());
     let outcome = Mutex::new((0usize, false, None::<ExperimentError>));
-    let total = summary.runs;
+    // a run's label numbers it among all the experiment's runs, whichever shard runs it
+    let total = experiment.runs.len();
     std::thread::scope(|scope| {
         for _ in 0..options.jobs.min(summary.runs - summary.skipped) {
             scope.spawn(|| {
