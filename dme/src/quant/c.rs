@@ -104,17 +104,15 @@ impl QuantizedNetwork {
         // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
         let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
         let req24 = acc24 && self.layers().all(|l| l.requant.iter().chain(&l.requant_neg).all(|r| REQ24_SHIFTS.contains(&r.shift)));
-        let tables: usize = self.layers().map(|l| table_bytes(l, req24)).sum();
+        let layer_table_bytes: Vec<(String, usize)> = self.layers().map(|l| (l.name.clone(), table_bytes(l, req24))).collect();
+        let tables: usize = layer_table_bytes.iter().map(|(_, b)| b).sum();
         if tables > target.flash_bytes {
-            let biggest = self.layers().max_by_key(|l| table_bytes(l, req24)).expect("a network with tables has layers");
+            let (biggest, biggest_bytes) = layer_table_bytes.iter().max_by_key(|(_, b)| *b).expect("a network with tables has layers");
             return Err(Error::Quantize {
-                layer: biggest.name.clone(),
+                layer: biggest.clone(),
                 reason: format!(
                     "the tables take {tables} bytes, beyond the {} of flash of {} ({} takes {} of them)",
-                    target.flash_bytes,
-                    target.name,
-                    biggest.name,
-                    table_bytes(biggest, req24)
+                    target.flash_bytes, target.name, biggest, biggest_bytes
                 ),
             });
         }
@@ -184,7 +182,8 @@ impl QuantizedNetwork {
         writeln!(c, "#define DME_REQ24 {}\ntypedef {mult} dme_mult;\n#define DME_MULT(p) ((dme_mult){read}(p))\n", req24 as u8).unwrap();
         // only what the network uses: -Wall -Werror refuses unused static functions
         let layers = self.layers().next().is_some();
-        if layers || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
+        // the general requantisation: dense layers without req24, and requantised poolings
+        if (layers && !req24) || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
             c.push_str(REQUANT);
         }
         if layers && req24 {
@@ -302,7 +301,6 @@ impl QuantizedNetwork {
         writeln!(body, "    for (j = 0; j < {}; j++) out[j] = {h}[j];", self.output_dim).unwrap();
         writeln!(c, "\nvoid {p}_act({}) {{\n    dme_idx j;\n    uint8_t r;\n{body}}}", args.join(", ")).unwrap();
         let c = c.replace("    uint8_t r;\n", if self.sets.is_empty() { "" } else { "    uint8_t r;\n" });
-        let layer_table_bytes = self.layers().map(|l| (l.name.clone(), table_bytes(l, req24))).collect();
         Ok(CSource { header: hdr, source: c, table_bytes: tables, layer_table_bytes, buffer_bytes: buffers })
     }
 }
