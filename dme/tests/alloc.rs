@@ -1,23 +1,39 @@
 //! The fast inference path allocates nothing once its workspace is warm (a counting global
 //! allocator in this test binary checks it).
+//!
+//! Only the threads that run dme's work are counted: the test's own thread and rayon's workers.
+//! The test harness's main thread allocates while it waits for the test (its timeout queue and
+//! channel registration); on a loaded machine that can fall inside a measured window.
 
 use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec, Workspace};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // const-initialised without a destructor: reading it never allocates
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.with(Cell::get) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -28,6 +44,9 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn warm_forward_with_allocates_nothing() {
     use rand::SeedableRng;
+    // every worker is started (and marked) before anything is measured
+    COUNTED.with(|c| c.set(true));
+    rayon::broadcast(|_| COUNTED.with(|c| c.set(true)));
     let spec: SetNetworkSpec = toml::from_str(
         r#"
         [[sets]]
