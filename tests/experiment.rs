@@ -1,6 +1,7 @@
 //! The experiment runner on a tiny experiment (2 policies x 2 seeds of a few seconds): shards
 //! and jobs give the same results as one plain run, finished runs are skipped, stopped ones
-//! resume, and bad files, shards and foreign or locked run folders are refused.
+//! resume, bad files, shards and foreign or locked run folders are refused, and the report
+//! names a run it cannot read instead of failing.
 
 use dme_suite::fixtures::tmp;
 use std::path::{Path, PathBuf};
@@ -79,6 +80,24 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     std::fs::remove_dir_all(&plain.runs[3].dir).unwrap();
     let (_, summary) = report(&plain).unwrap();
     assert!(summary.contains("Not finished: free-std seed 2 (missing)"), "{summary}");
+    // a partial run whose checkpoint another swarm-bench wrote is named, and the report goes on
+    let old = &plain.runs[1].dir;
+    for f in ["eval.json", "policy.safetensors", "value.safetensors"] {
+        std::fs::remove_file(old.join(f)).unwrap();
+    }
+    let state = old.join("checkpoint/state.bin");
+    let mut bytes = std::fs::read(&state).unwrap();
+    bytes[0] = 6;
+    std::fs::write(&state, bytes).unwrap();
+    let (_, summary) = report(&plain).unwrap();
+    assert!(summary.contains("mean/max seed 2 (unreadable: ") && summary.contains("an older swarm-bench"), "{summary}");
+    assert!(summary.contains("| mean/max | 1/2 |"), "the other seed still counts: {summary}");
+    let rows = results_without_timing(&dir.join("plain"));
+    let col = rows[0].iter().position(|h| h == "status").unwrap();
+    assert_eq!(rows[2][col], "unreadable", "{:?}", rows[2]);
+    assert!(status(&plain).unwrap().contains("an older swarm-bench"));
+    let e = run_experiment(&plain, options(Shard::ALL, 1)).unwrap_err().to_string();
+    assert!(e.contains("an older swarm-bench") && e.contains("resume it with that version"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

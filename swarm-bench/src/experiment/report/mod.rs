@@ -24,8 +24,13 @@ pub struct ResultRow {
     pub policy: String,
     /// The training seed.
     pub seed: u64,
-    /// `done`, `trained` (not evaluated), `partial` or `missing`.
+    /// `done`, `trained` (not evaluated), `partial`, `stale` (evaluated under other settings),
+    /// `missing` or `unreadable`.
     pub status: &'static str,
+    /// Why the run's folder could not be read (status `unreadable`: a checkpoint of another
+    /// state format, a damaged log, another run's files); the report goes on without it.
+    #[serde(skip)]
+    pub unreadable: Option<String>,
     /// Iterations logged.
     pub iterations: usize,
     /// Env steps at the last logged iteration.
@@ -125,18 +130,22 @@ fn joined(values: impl Iterator<Item = String>) -> String {
     }
 }
 
-/// Every run's row and curve, in the experiment's run order.
-pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, ExperimentError> {
+/// Every run's row and curve, in the experiment's run order. A run folder that cannot be read
+/// is a row of status `unreadable` that says why ([`ResultRow::unreadable`]).
+pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
     experiment
         .runs
         .iter()
         .map(|spec| {
-            let state = inspect(experiment, spec)?;
-            let curve = read_curve(&spec.dir)?;
+            // one unreadable run folder is named in the report, not instead of it
+            let (state, curve, unreadable) = match inspect(experiment, spec).and_then(|s| Ok((s, read_curve(&spec.dir)?))) {
+                Ok((s, c)) => (Some(s), c, None),
+                Err(e) => (None, read_curve(&spec.dir).unwrap_or_default(), Some(e.to_string())),
+            };
             let meta: Option<Metadata> = std::fs::read(spec.dir.join("metadata.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
             let sessions = meta.map(|m| m.sessions).unwrap_or_default();
             let eval = match &state {
-                RunState::Done(c) => Some(c.as_ref()),
+                Some(RunState::Done(c)) => Some(c.as_ref()),
                 _ => None,
             };
             let random_distance = eval.and_then(|c| c.random.mean_final_pair_distance);
@@ -153,12 +162,14 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                 policy: spec.policy.clone(),
                 seed: spec.seed,
                 status: match state {
-                    RunState::NotStarted => "missing",
-                    RunState::Partial(_) => "partial",
-                    RunState::Trained => "trained",
-                    RunState::Done(_) => "done",
-                    RunState::Stale { .. } => "stale",
+                    None => "unreadable",
+                    Some(RunState::NotStarted) => "missing",
+                    Some(RunState::Partial(_)) => "partial",
+                    Some(RunState::Trained) => "trained",
+                    Some(RunState::Done(_)) => "done",
+                    Some(RunState::Stale { .. }) => "stale",
                 },
+                unreadable,
                 iterations: last.map_or(0, |r| r.iteration),
                 env_steps: last.map_or(0, |r| r.env_steps),
                 eval_return: eval.map(|c| c.trained.mean_return),
@@ -181,7 +192,7 @@ pub fn gather(experiment: &Experiment) -> Result<Vec<(ResultRow, RunCurve)>, Exp
                 commit: joined(sessions.iter().map(|s| s.commit.clone())),
                 wall_time_s: curve.wall_time,
             };
-            Ok((row, curve))
+            (row, curve)
         })
         .collect()
 }
@@ -223,8 +234,14 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     if segregate {
         s += &segregation::preference_table(experiment, rows);
     }
-    let missing: Vec<String> =
-        rows.iter().filter(|r| r.status != "done").map(|r| format!("{} seed {} ({})", r.policy, r.seed, r.status)).collect();
+    let missing: Vec<String> = rows
+        .iter()
+        .filter(|r| r.status != "done")
+        .map(|r| match &r.unreadable {
+            Some(why) => format!("{} seed {} (unreadable: {why})", r.policy, r.seed),
+            None => format!("{} seed {} ({})", r.policy, r.seed, r.status),
+        })
+        .collect();
     if !missing.is_empty() {
         s += &format!("\nNot finished: {}.\n", missing.join(", "));
     }
@@ -414,7 +431,7 @@ pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>, floor: f64
 /// Writes `results.csv`, `summary.md` and (with `viz`) the curves into the experiment's folder;
 /// returns the files written.
 pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), ExperimentError> {
-    let gathered = gather(experiment)?;
+    let gathered = gather(experiment);
     std::fs::create_dir_all(&experiment.out).map_err(|e| ExperimentError::io(&experiment.out, e))?;
     let mut written = Vec::new();
     let csv_path = experiment.out.join("results.csv");
@@ -452,7 +469,7 @@ pub fn curves_beside(
     name: &str,
 ) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
-    let gathered = [gather(experiments[0])?, gather(experiments[1])?];
+    let gathered = [gather(experiments[0]), gather(experiments[1])];
     let random = mean_std(&gathered.iter().flatten().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
     type Column = fn(&LogRow) -> Option<f64>;
     let columns: [(&str, &str, Column, Option<f64>, f64); 2] = [
