@@ -138,10 +138,10 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
         .iter()
         .map(|spec| {
             // one unreadable run folder is named in the report, not instead of it
-            let (state, curve, unreadable) = match inspect(experiment, spec).and_then(|s| Ok((s, read_curve(&spec.dir)?))) {
-                Ok((s, c)) => (Some(s), c, None),
-                Err(e) => (None, read_curve(&spec.dir).unwrap_or_default(), Some(e.to_string())),
-            };
+            let (state, curve) = (inspect(experiment, spec), read_curve(&spec.dir));
+            let unreadable = state.as_ref().err().or(curve.as_ref().err()).map(ToString::to_string);
+            let state = state.ok().filter(|_| unreadable.is_none());
+            let curve = curve.unwrap_or_default();
             let meta: Option<Metadata> = std::fs::read(spec.dir.join("metadata.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
             let sessions = meta.map(|m| m.sessions).unwrap_or_default();
             let eval = match &state {
