@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use swarm_bench::rl::policy::GaussianPolicy;
-use swarm_bench::train::{run_file_in, RunLog};
+use swarm_bench::train::{RunDir, RunLog};
 
 /// The shared tiny run, longer: 6 iterations of 32 env steps, checkpoints every 2.
 fn tiny() -> String {
@@ -29,7 +29,7 @@ fn bin() -> PathBuf {
 fn train(dir: &Path, config: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(bin());
     c.args(["train", "--quiet", "--eval-episodes", "2"]).args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
-    match run_file_in(dir) {
+    match RunDir::new(dir).run_file() {
         Some(_) => c.arg("--resume").arg(dir),
         None => c.arg("--config").arg(config).arg("--out").arg(dir),
     };
@@ -44,7 +44,7 @@ fn finish(dir: &Path, config: &Path) {
 }
 
 fn iterations(config: &Path) -> usize {
-    swarm_bench::train::TrainConfig::from_toml(&std::fs::read_to_string(config).unwrap(), &[]).unwrap().iterations
+    swarm_bench::train::TrainConfig::from_toml(&std::fs::read_to_string(config).unwrap(), &[]).unwrap().iterations()
 }
 
 fn policy_bits(dir: &Path) -> Vec<u32> {
@@ -167,7 +167,7 @@ fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
     assert_eq!(o.status.code(), Some(1), "the full disk was not noticed");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("checkpoint.tmp"), "{err}");
-    assert_eq!(swarm_bench::train::Trainer::checkpoint_iteration(&dir).unwrap(), 2, "the previous checkpoint is whole");
+    assert_eq!(RunDir::new(&dir).checkpoint_iteration().unwrap(), 2, "the previous checkpoint is whole");
     finish(&dir, &config);
     assert_complete(&dir, &config, &reference, "after a full disk");
     std::fs::remove_dir_all(base).unwrap();

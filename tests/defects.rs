@@ -10,7 +10,7 @@ use std::sync::LazyLock;
 use swarm_bench::rl::rollout::SwarmObservation;
 use swarm_bench::sim::observe::ObserveConfig;
 use swarm_bench::train::defect::{BatchDivisor, Defect, ORIGINAL_WORKER_BATCH};
-use swarm_bench::train::{load_run, run, RunOptions, TrainConfig, Trainer};
+use swarm_bench::train::{RunDir, RunOptions, TrainConfig, Trainer};
 
 /// Push with 2 envs of 4 agents and 3 squares, mean/mean, checkpoints every iteration.
 static PUSH: LazyLock<String> = LazyLock::new(|| {
@@ -46,11 +46,14 @@ fn objects_scale(net: &SetNetwork<f32>) -> f64 {
 #[test]
 fn the_batch_divisor_follows_the_original_call_sizes() {
     let c = config(&["network.defect=batch-divisor-mean"]);
-    assert_eq!(c.network.defect, Defect::BatchDivisorMean);
-    assert_eq!(c.batch_divisor(), Some(BatchDivisor { acting: 4, policy_step: ORIGINAL_WORKER_BATCH, fisher: 6554, value_fit: 16 }));
+    assert_eq!(c.network().defect, Defect::BatchDivisorMean);
+    assert_eq!(
+        c.defect_scales().batch_divisor(),
+        Some(BatchDivisor { acting: 4, policy_step: ORIGINAL_WORKER_BATCH, fisher: 6554, value_fit: 16 })
+    );
     let c = config(&["network.defect=batch-divisor-mean", "trpo.fvp_every=3"]);
-    assert_eq!(c.batch_divisor().unwrap().fisher, 10923);
-    assert_eq!(config(&[]).batch_divisor(), None);
+    assert_eq!(c.defect_scales().batch_divisor().unwrap().fisher, 10923);
+    assert_eq!(config(&[]).defect_scales().batch_divisor(), None);
     // the correct network writes no defect key, so the configs of earlier runs still match
     assert!(!config(&[]).to_toml().contains("defect"));
     assert!(config(&["network.defect=batch-divisor-mean"]).to_toml().contains("defect = \"batch-divisor-mean\""));
@@ -75,13 +78,13 @@ fn batch_divisor_runs_act_with_one_envs_agents_and_resume_exactly() {
     assert_ne!(t.policy().params(), correct.policy().params(), "the scale changes the step");
 
     let straight = tmp("bd-straight");
-    run(Trainer::new(c.clone()).unwrap(), &straight, quiet()).unwrap();
+    Trainer::new(c.clone()).unwrap().run_in(&RunDir::new(&straight), quiet()).unwrap();
     let split = tmp("bd-split");
-    run(Trainer::new(config(&["network.defect=batch-divisor-mean", "iterations=1"])).unwrap(), &split, quiet()).unwrap();
-    run(Trainer::resume(&split, &["iterations=2".into()]).unwrap(), &split, quiet()).unwrap();
-    let loaded = load_run(&straight).unwrap();
+    Trainer::new(config(&["network.defect=batch-divisor-mean", "iterations=1"])).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
+    Trainer::resume(&RunDir::new(&split), &["iterations=2".into()]).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
+    let loaded = RunDir::new(&straight).load().unwrap();
     assert_eq!(objects_scale(loaded.policy.net()), 0.25);
-    assert_eq!(loaded.policy.params(), load_run(&split).unwrap().policy.params());
+    assert_eq!(loaded.policy.params(), RunDir::new(&split).load().unwrap().policy.params());
     for d in [straight, split] {
         std::fs::remove_dir_all(d).unwrap();
     }
@@ -96,13 +99,13 @@ fn quiet() -> RunOptions<'static> {
 #[test]
 fn raw_object_rows_feed_each_object_unembedded_in_order() {
     let c = config(&["network.objects_pooling=softmax", "network.defect=raw-object-rows"]);
-    let spec = c.policy_spec().unwrap();
+    let spec = c.policy_spec().clone();
     let names: Vec<&str> = spec.sets.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(names, ["agents", "object0", "object1", "object2"]);
     assert!(spec.sets[1..].iter().all(|s| s.phi.is_empty()));
 
     let mut observer = swarm_bench::sim::observe::Observer::new(ObserveConfig::default());
-    let env = swarm_bench::sim::env::Env::new(c.env.scenario.as_ref().unwrap(), 5).unwrap();
+    let env = swarm_bench::sim::env::Env::new(c.env().scenario.as_ref().unwrap(), 5).unwrap();
     let (agents, objects) = (env.world().agents().to_vec(), env.world().objects().to_vec());
     let sets = observer.observe(&agents, &objects).unwrap();
     let raw = SwarmObservation::RawObjectRows.arrange(sets.clone(), ObserveConfig::default(), (4, 3)).unwrap();

@@ -65,7 +65,7 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     let again = run_experiment(&plain, options(Shard::ALL, 1)).unwrap();
     assert_eq!((again.finished, again.skipped), (0, 4));
     // a run resumed on a machine with another instruction set is flagged in the report
-    let meta_path = plain.runs[1].dir.join("metadata.json");
+    let meta_path = plain.runs[1].dir.file("metadata.json");
     let mut meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&meta_path).unwrap()).unwrap();
     let mut other = meta["sessions"][0].clone();
     other["instruction_set"] = "elsewhere".into();
@@ -83,9 +83,9 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     // a partial run whose checkpoint another swarm-bench wrote is named, and the report goes on
     let old = &plain.runs[1].dir;
     for f in ["eval.json", "policy.safetensors", "value.safetensors"] {
-        std::fs::remove_file(old.join(f)).unwrap();
+        std::fs::remove_file(old.file(f)).unwrap();
     }
-    let state = old.join("checkpoint/state.bin");
+    let state = old.file("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
     bytes[0] = 6;
     std::fs::write(&state, bytes).unwrap();
@@ -110,7 +110,7 @@ fn a_stopped_experiment_resumes_and_ends_as_an_uninterrupted_one() {
     std::thread::scope(|s| {
         s.spawn(|| {
             // stop once the first run has written its first checkpoint
-            while !e.runs[0].dir.join("checkpoint/state.bin").exists() {
+            while !e.runs[0].dir.file("checkpoint/state.bin").exists() {
                 std::thread::yield_now();
             }
             stop.store(true, std::sync::atomic::Ordering::SeqCst);
@@ -181,8 +181,8 @@ fn bad_experiment_files_name_the_key() {
     // a known name may end in a defect of the original, which its runs' configs carry
     let text = format!("name = \"x\"\nbase = \"{base}\"\nseeds = [1]\n[[policies]]\nname = \"max/mean/batch-divisor-mean\"\n");
     let runs = ExperimentParams::from_toml(&text).unwrap().check().unwrap().runs;
-    assert_eq!(runs[0].config.network.defect, swarm_bench::train::defect::Defect::BatchDivisorMean);
-    assert!(runs[0].dir.ends_with("max-mean-batch-divisor-mean/seed-1"), "{}", runs[0].dir.display());
+    assert_eq!(runs[0].config.network().defect, swarm_bench::train::defect::Defect::BatchDivisorMean);
+    assert!(runs[0].dir.path().ends_with("max-mean-batch-divisor-mean/seed-1"), "{}", runs[0].dir.path().display());
     for (shard, why) in [("2/2", "0-based"), ("0/0", "at least 1"), ("1", "I/N"), ("a/2", "not a number")] {
         let e = Shard::parse(shard).expect_err("refused").to_string();
         assert!(e.contains(why), "{shard}: {e}");
@@ -195,11 +195,11 @@ fn run_folders_of_another_experiment_and_locked_runs_are_refused() {
     let dir = tmp("foreign");
     let first = Experiment::load(&experiment(&dir, "first", "shared", "")).unwrap();
     run_experiment(&first, options(Shard { index: 0, count: 4 }, 1)).unwrap();
-    let log = std::fs::read(first.runs[0].dir.join("log.csv")).unwrap();
+    let log = std::fs::read(first.runs[0].dir.file("log.csv")).unwrap();
     let second = Experiment::load(&experiment(&dir, "second", "shared", "")).unwrap();
     let err = run_experiment(&second, options(Shard::ALL, 1)).expect_err("refused").to_string();
     assert!(err.contains("of experiment \"first\""), "{err}");
-    assert_eq!(std::fs::read(first.runs[0].dir.join("log.csv")).unwrap(), log, "left untouched");
+    assert_eq!(std::fs::read(first.runs[0].dir.file("log.csv")).unwrap(), log, "left untouched");
     // the same experiment with another config for its runs
     let changed = Experiment::load(&experiment(&dir, "first", "shared", "iterations = 5")).unwrap();
     let err = run_experiment(&changed, options(Shard::ALL, 1)).expect_err("refused").to_string();
@@ -207,7 +207,7 @@ fn run_folders_of_another_experiment_and_locked_runs_are_refused() {
     // two writers: the lock is held by someone else
     let spec = &first.runs[1];
     std::fs::create_dir_all(&spec.dir).unwrap();
-    let held = std::fs::File::create(spec.dir.join("run.lock")).unwrap();
+    let held = std::fs::File::create(spec.dir.file("run.lock")).unwrap();
     held.lock().unwrap();
     let err = run_experiment(&first, options(Shard { index: 1, count: 4 }, 1)).expect_err("refused");
     assert!(matches!(err, ExperimentError::Locked { .. }), "{err}");
@@ -216,10 +216,10 @@ fn run_folders_of_another_experiment_and_locked_runs_are_refused() {
     // a folder holding a run that no experiment made
     let other = &first.runs[2];
     std::fs::create_dir_all(&other.dir).unwrap();
-    std::fs::write(other.dir.join("log.csv"), "iteration\n").unwrap();
+    std::fs::write(other.dir.file("log.csv"), "iteration\n").unwrap();
     let err = run_experiment(&first, options(Shard { index: 2, count: 4 }, 1)).expect_err("refused").to_string();
     assert!(err.contains("no metadata.json"), "{err}");
-    assert_eq!(std::fs::read_to_string(other.dir.join("log.csv")).unwrap(), "iteration\n");
+    assert_eq!(std::fs::read_to_string(other.dir.file("log.csv")).unwrap(), "iteration\n");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -240,7 +240,7 @@ fn evaluations_made_with_other_settings_are_stale_until_made_again() {
     assert!(summary.contains("| mean/max | 0/2 |"), "{summary}");
     let again = run_experiment(&e3, options(Shard::ALL, 1)).unwrap();
     assert_eq!((again.finished, again.skipped), (4, 0));
-    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(e3.runs[0].dir.join("eval.json")).unwrap()).unwrap();
+    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(e3.runs[0].dir.file("eval.json")).unwrap()).unwrap();
     assert_eq!((c["episodes"].as_u64(), c["iteration"].as_u64()), (Some(3), Some(2)));
     assert!(status(&e3).unwrap().contains("4 of 4 runs done"));
     std::fs::remove_dir_all(dir).unwrap();
@@ -254,25 +254,25 @@ fn a_final_policy_older_than_the_checkpoint_is_not_evaluated() {
     let e = Experiment::load(&experiment(&dir, "tiny", "runs", "")).unwrap();
     run_experiment(&e, options(Shard::ALL, 1)).unwrap();
     let run = &e.runs[0].dir;
-    let eval_before = std::fs::read(run.join("eval.json")).unwrap();
-    std::fs::remove_file(run.join("eval.json")).unwrap();
+    let eval_before = std::fs::read(run.file("eval.json")).unwrap();
+    std::fs::remove_file(run.file("eval.json")).unwrap();
     // the final policy claims iteration 1, the checkpoint is of iteration 2
-    let policy = std::fs::read(run.join("policy.safetensors")).unwrap();
+    let policy = std::fs::read(run.file("policy.safetensors")).unwrap();
     let n = u64::from_le_bytes(policy[..8].try_into().unwrap()) as usize;
     let header =
         std::str::from_utf8(&policy[8..8 + n]).unwrap().replace("\"swarm_bench.iteration\":\"2\"", "\"swarm_bench.iteration\":\"1\"");
     let older = [&(header.len() as u64).to_le_bytes()[..], header.as_bytes(), &policy[8 + n..]].concat();
     assert_ne!(older, policy, "the final file says its iteration");
-    std::fs::write(run.join("policy.safetensors"), &older).unwrap();
+    std::fs::write(run.file("policy.safetensors"), &older).unwrap();
     let st = status(&e).unwrap();
     assert!(st.lines().next().unwrap().contains("iteration 2 of 2"), "{st}");
     let again = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
     assert_eq!((again.finished, again.skipped), (1, 3));
     let params = |b: &[u8]| swarm_bench::rl::policy::GaussianPolicy::<f32>::from_safetensors(b).unwrap().params();
-    let rewritten = std::fs::read(run.join("policy.safetensors")).unwrap();
+    let rewritten = std::fs::read(run.file("policy.safetensors")).unwrap();
     assert_eq!(params(&rewritten), params(&policy), "the final files are written again");
-    assert_eq!(swarm_bench::train::final_iteration(run, &rewritten).unwrap(), Some(2));
-    assert_eq!(std::fs::read(run.join("eval.json")).unwrap(), eval_before, "the same evaluation as before");
+    assert_eq!(swarm_bench::train::final_iteration(run.path(), &rewritten).unwrap(), Some(2));
+    assert_eq!(std::fs::read(run.file("eval.json")).unwrap(), eval_before, "the same evaluation as before");
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -288,10 +288,10 @@ fn the_reproduction_experiments_check_at_every_scale() {
         let smoke = Scale::Smoke.experiment(root, name).unwrap();
         assert_eq!(smoke.runs.len(), smoke.params.policies.len(), "{name}: one run per policy");
         assert!(smoke.out.starts_with(root.join("target/smoke")), "{name}: {}", smoke.out.display());
-        assert!(smoke.runs.iter().all(|r| r.config.iterations == 1 && r.config.envs == 2));
+        assert!(smoke.runs.iter().all(|r| r.config.iterations() == 1 && r.config.envs() == 2));
         let names = |e: &Experiment| e.params.policies.iter().map(|p| p.name.clone()).collect::<Vec<_>>();
         assert_eq!(names(&paper), names(&quick), "{name}: the paper scale runs the same policies");
-        assert!(paper.runs[0].config.envs * paper.runs[0].config.steps_per_env >= 80_000, "{name}: the original's batch");
+        assert!(paper.runs[0].config.envs() * paper.runs[0].config.steps_per_env() >= 80_000, "{name}: the original's batch");
         assert!(quick.out.ends_with(format!("results/{name}")) && paper.out.ends_with(format!("results/{name}-paper")));
     }
     // the variable-size study: its smoke grid is compared with the assembly's smoke grid

@@ -15,8 +15,8 @@ const SCENARIO: &str =
 fn the_paper_scale_config_is_inside_the_limits() {
     let text = std::fs::read_to_string("configs/assembly-paper.toml").unwrap();
     let c = TrainConfig::from_toml(&text, &[]).unwrap();
-    let samples = c.envs * c.steps_per_env * c.record_agents;
-    assert_eq!(c.envs * c.steps_per_env, 81_920);
+    let samples = c.envs() * c.steps_per_env() * c.record_agents();
+    assert_eq!(c.envs() * c.steps_per_env(), 81_920);
     assert!(samples <= swarm_bench::train::MAX_SAMPLES, "{samples}");
     Trainer::new(c).unwrap();
 }

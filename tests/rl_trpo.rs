@@ -9,9 +9,7 @@ use ndarray::{array, Array2};
 use rand::{Rng, SeedableRng};
 use swarm_bench::rl::gae::{gae, Next};
 use swarm_bench::rl::policy::{DiagGaussian, GaussianPolicy, LogStd};
-use swarm_bench::rl::trpo::{
-    conjugate_gradient, line_search, policy_step, policy_step_scaled, Rejection, StepMeanScales, TrpoParams, TrpoParamsError,
-};
+use swarm_bench::rl::trpo::{conjugate_gradient, line_search, policy_step, Rejection, StepMeanScales, TrpoParams, TrpoParamsError};
 
 fn rng(seed: u64) -> rand::rngs::StdRng {
     rand::rngs::StdRng::seed_from_u64(seed)
@@ -234,7 +232,7 @@ fn a_bad_step_is_rejected_and_the_parameters_restored() {
         }
         policy.set_params(&theta0).unwrap();
         // a real TRPO step improves the surrogate within the trust region
-        let (r, _) = policy_step(&mut policy, &obs, actions.view(), &adv, &cfg).unwrap();
+        let (r, _) = policy_step(&mut policy, &obs, actions.view(), &adv, &cfg, None).unwrap();
         assert_eq!(r.rejected, None, "{mode:?}: {r:?}");
         assert!(r.surrogate_gain > 0.0 && r.kl > 0.0 && r.kl <= 1.5 * cfg.max_kl, "{r:?}");
         let after = policy.dist(&obs).unwrap();
@@ -251,7 +249,7 @@ fn non_finite_advantages_reject_the_step() {
     adv[2] = f64::NAN;
     let theta0 = policy.params();
     let cfg = TrpoParams { normalize_advantages: false, ..TrpoParams::default() }.check().unwrap();
-    let (r, _) = policy_step(&mut policy, &obs, actions.view(), &adv, &cfg).unwrap();
+    let (r, _) = policy_step(&mut policy, &obs, actions.view(), &adv, &cfg, None).unwrap();
     assert_eq!(r.rejected, Some(Rejection::NonFiniteGradient));
     assert_eq!(policy.params(), theta0);
 }
@@ -379,19 +377,20 @@ fn a_scaled_policy_step_sets_the_step_and_fisher_scales() {
     let obs = tiny_obs(53);
     let (actions, adv) = batch_for(&policy, &obs, 54);
     let cfg = TrpoParams { normalize_advantages: false, fvp_every: 2, ..TrpoParams::default() }.check().unwrap();
-    let scales = |fisher| StepMeanScales { set: "s".into(), step: 0.25, fisher };
+    let scales = |fisher| StepMeanScales { set: "s".into(), step: 0.25, fisher, acting: 0.5 };
     let mut a = policy.clone();
-    let (ra, _) = policy_step_scaled(&mut a, &obs, actions.view(), &adv, &cfg, Some(&scales(0.25))).unwrap();
+    let (ra, _) = policy_step(&mut a, &obs, actions.view(), &adv, &cfg, Some(&scales(0.25))).unwrap();
     assert_eq!(ra.rejected, None, "{ra:?}");
-    assert_eq!(a.net().mean_scale(0), Some(0.25));
+    assert_eq!(a.net().mean_scale(0), Some(0.5), "the step leaves the acting scale");
+    a.set_mean_scale("s", 0.25).unwrap();
     let mut b = policy.clone();
     b.set_mean_scale("s", 0.25).unwrap();
-    policy_step(&mut b, &obs, actions.view(), &adv, &cfg).unwrap();
+    policy_step(&mut b, &obs, actions.view(), &adv, &cfg, None).unwrap();
     assert_eq!(a.params(), b.params());
     let mut c = policy.clone();
-    policy_step_scaled(&mut c, &obs, actions.view(), &adv, &cfg, Some(&scales(0.01))).unwrap();
+    policy_step(&mut c, &obs, actions.view(), &adv, &cfg, Some(&scales(0.01))).unwrap();
     assert_ne!(c.params(), a.params(), "the Fisher products use their own scale");
     let mut plain = policy.clone();
-    policy_step(&mut plain, &obs, actions.view(), &adv, &cfg).unwrap();
+    policy_step(&mut plain, &obs, actions.view(), &adv, &cfg, None).unwrap();
     assert_ne!(plain.params(), a.params(), "the scale changes the step");
 }

@@ -2,7 +2,7 @@
 //! an error naming its line, never repaired silently), a row cut mid-append is dropped, and every
 //! file is replaced atomically.
 
-use swarm_bench::train::{run, run_file_in, RunLog, RunOptions, TrainConfig, Trainer};
+use swarm_bench::train::{RunDir, RunLog, RunOptions, TrainConfig, Trainer};
 
 use dme_suite::fixtures::TinyRun;
 use std::sync::LazyLock;
@@ -13,13 +13,13 @@ fn tiny_run(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("swarm-run-files-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let config = TrainConfig::from_toml(&TINY, &[]).unwrap();
-    run(Trainer::new(config).unwrap(), &dir, RunOptions::default()).unwrap();
+    Trainer::new(config).unwrap().run_in(&RunDir::new(&dir), RunOptions::default()).unwrap();
     dir
 }
 
 fn resume_to_4(dir: &std::path::Path) -> Result<(), String> {
-    let t = Trainer::resume(dir, &["iterations=4".into()]).map_err(|e| e.to_string())?;
-    run(t, dir, RunOptions::default()).map(|_| ()).map_err(|e| e.to_string())
+    let t = Trainer::resume(&RunDir::new(dir), &["iterations=4".into()]).map_err(|e| e.to_string())?;
+    t.run_in(&RunDir::new(dir), RunOptions::default()).map(|_| ()).map_err(|e| e.to_string())
 }
 
 fn edit_log(dir: &std::path::Path, f: impl FnOnce(String) -> String) {
@@ -95,13 +95,13 @@ fn a_row_cut_mid_append_after_the_checkpoint_is_dropped_on_resume() {
 #[test]
 fn every_file_a_crash_can_leave_marks_a_folder_as_holding_a_run() {
     let dir = tiny_run("marks");
-    assert_eq!(run_file_in(&dir), Some("config.toml"));
+    assert_eq!(RunDir::new(&dir).run_file(), Some("config.toml"));
     let empty = dir.join("empty");
     std::fs::create_dir(&empty).unwrap();
-    assert_eq!(run_file_in(&empty), None);
+    assert_eq!(RunDir::new(&empty).run_file(), None);
     // between the checkpoint swap's two renames only checkpoint.old and checkpoint.tmp exist
     std::fs::create_dir(empty.join("checkpoint.old")).unwrap();
-    assert_eq!(run_file_in(&empty), Some("checkpoint.old"));
+    assert_eq!(RunDir::new(&empty).run_file(), Some("checkpoint.old"));
     // no temporary files are left beside the run's files
     let names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(names.iter().all(|n| !n.starts_with('.') && !n.ends_with(".tmp")), "{names:?}");
@@ -147,7 +147,7 @@ fn temporaries_of_killed_writes_are_removed_when_the_folder_is_next_locked() {
     for n in names {
         std::fs::write(dir.join(n), b"partial").unwrap();
     }
-    drop(swarm_bench::train::RunLock::acquire(&dir).unwrap());
+    drop(RunDir::new(&dir).lock().unwrap());
     let left: Vec<bool> = names.iter().map(|n| dir.join(n).exists()).collect();
     assert_eq!(left, [false, false, false, true, true, true], "{names:?}");
     assert!(dir.join("log.csv").exists() && dir.join("policy.safetensors").exists());

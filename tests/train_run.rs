@@ -12,7 +12,7 @@ use swarm_bench::rl::pendulum::{angle_normalize, Pendulum};
 use swarm_bench::rl::policy::GaussianPolicy;
 use swarm_bench::rl::rollout::{collect, Feedback, SampleError, Slot, SlotState, TrainEnv};
 use swarm_bench::rl::trpo::TimeLimit;
-use swarm_bench::train::{run, RunOptions, TrainConfig, TrainConfigError, TrainError, TrainParams, Trainer};
+use swarm_bench::train::{RunDir, RunOptions, TrainConfig, TrainConfigError, TrainError, TrainParams, Trainer};
 
 /// 2 envs of 3 agents and 2 squares, 24 env steps, 4 iterations, checkpoints every 2.
 static SMALL_SWARM: LazyLock<String> = LazyLock::new(|| {
@@ -82,13 +82,13 @@ fn four_iterations_equal_two_then_resume_then_two_with_temperature_snapshots() {
 
 #[test]
 fn temperature_snapshots_hold_every_beta_of_both_networks() {
-    use swarm_bench::train::{beta_changes, read_betas, BETAS_FILE};
+    use swarm_bench::train::{beta_changes, read_betas, RunDir};
     let dir = tmp("betas");
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()]).unwrap();
     let fresh = Trainer::new(config.clone()).unwrap();
     let initial: Vec<f32> = fresh.policy().net().param("objects.beta").unwrap().iter().copied().collect();
-    run(fresh, &dir, quiet()).unwrap();
-    let rows = read_betas(&dir.join(BETAS_FILE)).unwrap();
+    fresh.run_in(&RunDir::new(&dir), quiet()).unwrap();
+    let rows = read_betas(&dir.join(RunDir::BETAS)).unwrap();
     // 8 object features (the only softmax set) of the policy and the value network, twice
     assert_eq!(rows.len(), 2 * 2 * 8);
     let of = |it: usize, network: &str| -> Vec<f32> {
@@ -113,15 +113,15 @@ fn temperature_snapshots_hold_every_beta_of_both_networks() {
 fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &str) {
     let straight = tmp(&format!("straight-{name}"));
     let config = TrainConfig::from_toml(base, overrides).unwrap();
-    run(Trainer::new(config.clone()).unwrap(), &straight, quiet()).unwrap();
+    Trainer::new(config.clone()).unwrap().run_in(&RunDir::new(&straight), quiet()).unwrap();
 
     let split = tmp(&format!("split-{name}"));
     let half = TrainConfig::from_toml(base, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
-    run(Trainer::new(half).unwrap(), &split, quiet()).unwrap();
+    Trainer::new(half).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
     // episodes are 20 steps, iterations 24: the checkpoint holds worlds in mid-episode
-    let resumed = Trainer::resume(&split, &["iterations=4".into()]).unwrap();
+    let resumed = Trainer::resume(&RunDir::new(&split), &["iterations=4".into()]).unwrap();
     assert_eq!(resumed.iteration(), 2);
-    run(resumed, &split, quiet()).unwrap();
+    resumed.run_in(&RunDir::new(&split), quiet()).unwrap();
 
     // (the files' metadata order may differ: safetensors keeps it in a HashMap)
     let policy = |d: &std::path::Path| {
@@ -134,13 +134,13 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
     let (la, lb) = (log_without_times(&straight), log_without_times(&split));
     assert_eq!(la.len(), 5, "header + 4 iterations");
     assert_eq!(la, lb);
-    let betas = |d: &std::path::Path| std::fs::read(d.join(swarm_bench::train::BETAS_FILE)).ok();
+    let betas = |d: &std::path::Path| std::fs::read(d.join(swarm_bench::train::RunDir::BETAS)).ok();
     assert_eq!(betas(&straight), betas(&split), "the temperature snapshots differ after resume");
     // the softmax embedding's temperatures are logged for both networks
     assert!(la[0].iter().any(|h| h == "policy.objects.beta_median") && la[0].iter().any(|h| h == "value.objects.beta_max"));
     // and both final checkpoints (envs in mid-episode, random streams, Adam) continue alike
     let next = |d: &std::path::Path| {
-        let mut t = Trainer::resume(d, &["iterations=5".into()]).unwrap();
+        let mut t = Trainer::resume(&RunDir::new(d), &["iterations=5".into()]).unwrap();
         let log = t.iterate().unwrap();
         (bits(t.policy().params()), bits(t.value().params().to_vec()), log.return_mean, log.kl)
     };
@@ -224,17 +224,15 @@ fn config_errors_name_the_key() {
         &["trpo.time_limit=terminal".into(), "network.log_std=free".into(), "env.scenario.agents.count=5".into()],
     )
     .unwrap();
-    assert_eq!(c.trpo.time_limit, TimeLimit::Terminal);
-    assert_eq!(c.env.scenario.as_ref().unwrap().max_counts().0, 5);
+    assert_eq!(c.trpo().time_limit, TimeLimit::Terminal);
+    assert_eq!(c.env().scenario.as_ref().unwrap().max_counts().0, 5);
     // a resumed run may not change what would make it a different run
     let dir = tmp("resume-keys");
-    run(
-        Trainer::new(TrainConfig::from_toml(&SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap()).unwrap(),
-        &dir,
-        quiet(),
-    )
-    .unwrap();
-    let e = Trainer::resume(&dir, &["trpo.max_kl=0.1".into()]).err().unwrap().to_string();
+    Trainer::new(TrainConfig::from_toml(&SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap())
+        .unwrap()
+        .run_in(&RunDir::new(&dir), quiet())
+        .unwrap();
+    let e = Trainer::resume(&RunDir::new(&dir), &["trpo.max_kl=0.1".into()]).err().unwrap().to_string();
     assert!(e.contains("only iterations, checkpoint_every and max_failures"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -317,7 +315,7 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
 #[test]
 fn a_centralised_critic_sees_one_global_state_per_env_step() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["network.critic=central".into()]).unwrap();
-    let spec = config.value_spec().unwrap();
+    let spec = config.value_spec().clone();
     assert_eq!(spec.sets.iter().map(|s| s.input_dim).collect::<Vec<_>>(), vec![4, 4], "x, y, sin, cos in the world frame");
     assert!(spec.flat.is_none());
     let mut trainer = Trainer::new(config.clone()).unwrap();
@@ -356,7 +354,7 @@ fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() 
         (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
     let trainer = Trainer::with_envs(config, envs).unwrap();
     let dir = tmp("faults");
-    let err = run(trainer, &dir, quiet()).unwrap_err();
+    let err = trainer.run_in(&RunDir::new(&dir), quiet()).unwrap_err();
     assert!(matches!(err, TrainError::Diverged { count: 2, .. }), "{err}");
     assert!(err.to_string().contains("last good checkpoint is intact"), "{err}");
     let log = log_without_times(&dir);
@@ -367,7 +365,7 @@ fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() 
     // the checkpoint after the faulty (rejected, restored) iteration is still a good one
     let envs: Vec<Box<dyn TrainEnv>> =
         (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
-    let resumed = Trainer::resume_with_envs(&dir, &[], envs).unwrap();
+    let resumed = Trainer::resume_with_envs(&RunDir::new(&dir), &[], envs).unwrap();
     assert_eq!(resumed.iteration(), 3);
     assert!(resumed.policy().params().iter().all(|p| p.is_finite()));
     std::fs::remove_dir_all(dir).unwrap();
@@ -378,9 +376,9 @@ fn a_stop_request_checkpoints_and_ends_cleanly() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("stop");
-    let s = run(Trainer::new(config).unwrap(), &dir, RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
+    let s = Trainer::new(config).unwrap().run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
     assert!(s.interrupted);
-    assert_eq!(Trainer::resume(&dir, &[]).unwrap().iteration(), 0);
+    assert_eq!(Trainer::resume(&RunDir::new(&dir), &[]).unwrap().iteration(), 0);
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -391,14 +389,14 @@ fn checkpoints_of_another_state_format_are_refused() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("format");
-    run(Trainer::new(config).unwrap(), &dir, RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
+    Trainer::new(config).unwrap().run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
     assert_eq!(bytes[0], 7, "format 7 as one varint byte");
     for (version, word) in [(1u8, "an older"), (6, "an older"), (8, "a newer")] {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
-        let e = Trainer::resume(&dir, &[]).err().expect("refused").to_string();
+        let e = Trainer::resume(&RunDir::new(&dir), &[]).err().expect("refused").to_string();
         assert!(e.contains(&format!("written by {word} swarm-bench (state format {version}")), "{e}");
     }
     std::fs::remove_dir_all(dir).unwrap();
@@ -434,7 +432,7 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     )
     .unwrap();
     // 3 agents, 2 objects, velocity agents: 2 x 5 + 2 x 6 + 4 + 1 = 27 padded values
-    assert_eq!(config.policy_spec().unwrap().flat.unwrap().input_dim, swarm_bench::sim::observe::flat_padded_dim(Default::default(), 3, 2));
+    assert_eq!(config.policy_spec().flat.as_ref().unwrap().input_dim, swarm_bench::sim::observe::flat_padded_dim(Default::default(), 3, 2));
     let mut t = Trainer::new(config.clone()).unwrap();
     let log = t.iterate().unwrap();
     assert!(log.kl.is_finite() && log.samples == 2 * 24 * 2);

@@ -8,7 +8,7 @@ use swarm_bench::experiment::{run_experiment, transfer, Experiment, ExperimentOp
 use swarm_bench::sim::scenario::{PairReward, Scenario};
 use swarm_bench::sim::task::Task;
 use swarm_bench::sim::world::{ObjectShape, ObjectSpec, ObjectState, Pose};
-use swarm_bench::train::{evaluate, load_run, EvalPolicy};
+use swarm_bench::train::{evaluate, EvalPolicy, RunDir};
 
 /// A run of a few seconds.
 const BASE: &str = include_str!("fixtures/tiny-assembly.toml");
@@ -106,7 +106,7 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     assert!(md.contains("Trained with 3 agents and 2 objects") && !md.contains("training cell"), "{md}");
     // each row is the plain evaluation of that run in that cell, and the random policy's
     // episodes are the same for every run
-    let run = load_run(&dir.join("fixed/mean-max/seed-2")).unwrap();
+    let run = RunDir::new(dir.join("fixed/mean-max/seed-2")).load().unwrap();
     let cfg = cell_config(&run.config, 4, 3, PairReward::MeanOverPairs).unwrap();
     let want = evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), 2, 2000).unwrap();
     let got = rows.iter().find(|r| r.seed == 2 && r.agents == 4 && r.objects == 3).unwrap();
@@ -190,9 +190,9 @@ fn segregation_grids_split_the_objects_between_the_types() {
     assert!(md.contains("within-group spread over the random policy's") && md.contains("between the group means"), "{md}");
     assert!(md.contains("the original code's"), "{md}");
     // each cell is the plain evaluation of a config whose two groups hold half the objects each
-    let run = load_run(&dir.join("sort/softmax-softmax/seed-1")).unwrap();
+    let run = RunDir::new(dir.join("sort/softmax-softmax/seed-1")).load().unwrap();
     let cfg = cell_config(&run.config, 4, 6, PairReward::MeanOverPairs).unwrap();
-    let groups: Vec<_> = cfg.env.scenario.as_ref().unwrap().objects.iter().map(|o| (o.kind, o.count)).collect();
+    let groups: Vec<_> = cfg.env().scenario.as_ref().unwrap().objects.iter().map(|o| (o.kind, o.count)).collect();
     assert_eq!(groups, [(0, swarm_bench::sim::scenario::Count::Fixed(3)), (1, swarm_bench::sim::scenario::Count::Fixed(3))]);
     let want = evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), 2, 2000).unwrap();
     let got = rows.iter().find(|r| r.seed == 1 && r.agents == 4 && r.objects == 6).unwrap();

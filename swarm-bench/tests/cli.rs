@@ -222,7 +222,7 @@ fn a_stop_request_ends_a_long_iteration_within_the_grace_time() {
     assert_eq!(status.code(), Some(130), "{err}");
     assert!(err.contains("did not finish within 1 s"), "{err}");
     assert!(t.elapsed().as_secs() < 30, "the stop took {:?}", t.elapsed());
-    assert_eq!(swarm_bench::train::Trainer::checkpoint_iteration(&run).unwrap(), 1, "the last checkpoint is kept");
+    assert_eq!(swarm_bench::train::RunDir::new(&run).checkpoint_iteration().unwrap(), 1, "the last checkpoint is kept");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -34,7 +34,7 @@
 //! ```
 
 use super::ExperimentError;
-use crate::train::TrainConfig;
+use crate::train::{RunDir, TrainConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -162,7 +162,7 @@ pub struct RunSpec {
     /// The training seed.
     pub seed: u64,
     /// The run folder.
-    pub dir: PathBuf,
+    pub dir: RunDir,
     /// The checked config.
     pub config: TrainConfig,
 }
@@ -298,7 +298,7 @@ impl ExperimentParams {
                 }
                 let config = TrainConfig::from_toml(&base, &overrides)
                     .map_err(|e| bad(&format!("policies[{k}] ({}), seed {seed}", p.name), e.to_string()))?;
-                let dir = out.join(p.name.replace('/', "-")).join(format!("seed-{seed}"));
+                let dir = RunDir::new(out.join(p.name.replace('/', "-")).join(format!("seed-{seed}")));
                 runs.push(RunSpec { index: runs.len(), policy: p.name.clone(), seed, dir, config });
             }
         }

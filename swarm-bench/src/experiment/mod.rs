@@ -28,7 +28,7 @@ pub mod transfer;
 
 pub use file::{Experiment, ExperimentParams, PolicyParams, RunSpec, Shard};
 pub use report::{report, ResultRow};
-pub use runner::{inspect, is_running, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
+pub use runner::{inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
 pub use scale::Scale;
 pub use slurm::{slurm_script, SlurmOptions};
 pub use transfer::{transfer, transfer_report, TransferParams, TransferRow};

@@ -1,7 +1,7 @@
 //! Running an experiment's runs: each in its own folder with a lock and its metadata, finished
 //! ones skipped, interrupted ones resumed from their checkpoint, several at once with `jobs`.
 //!
-//! A run folder holds, besides the training files of [`crate::train::run`], `metadata.json`
+//! A run folder ([`RunDir`]) holds, besides the training files of [`Trainer::run_in`], `metadata.json`
 //! (the experiment, the run, its config and every session that worked on it: crate version,
 //! commit, instruction set, threads) and, once the run is finished, `eval.json` (the trained
 //! policy against the random one on the same episodes). Results do not depend on `jobs`: each
@@ -10,9 +10,8 @@
 use super::file::{Experiment, RunSpec, Shard};
 use super::ExperimentError;
 use crate::store::write_atomic;
-use crate::train::{compare, run, Comparison, RunOptions, Trainer};
+use crate::train::{compare, Comparison, RunDir, RunOptions, Trainer};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -80,8 +79,8 @@ pub enum RunState {
     },
 }
 
-fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
-    let p = dir.join("metadata.json");
+fn read_metadata(dir: &RunDir) -> Result<Option<Metadata>, ExperimentError> {
+    let p = dir.file(RunDir::METADATA);
     match std::fs::read(&p) {
         Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|e| ExperimentError::content(&p, format!("damaged: {e}"))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
@@ -92,10 +91,10 @@ fn read_metadata(dir: &Path) -> Result<Option<Metadata>, ExperimentError> {
 /// Checks that `spec.dir` is this experiment's run (or empty) and says where it stands.
 pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, ExperimentError> {
     let dir = &spec.dir;
-    let foreign = |reason: String| ExperimentError::ForeignRun { path: dir.display().to_string(), reason };
+    let foreign = |reason: String| ExperimentError::ForeignRun { path: dir.path().display().to_string(), reason };
     let Some(meta) = read_metadata(dir)? else {
-        if let Some(f) = crate::train::run_file_in(dir) {
-            return Err(foreign(format!("it holds {f} but no metadata.json: not a run of an experiment")));
+        if let Some(f) = dir.run_file() {
+            return Err(foreign(format!("it holds {f} but no {}: not a run of an experiment", RunDir::METADATA)));
         }
         return Ok(RunState::NotStarted);
     };
@@ -110,7 +109,7 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
             "its config differs from what the experiment file now gives this run (delete the folder to start it anew)".into(),
         ));
     }
-    let eval = dir.join("eval.json");
+    let eval = dir.file(RunDir::EVAL);
     if eval.exists() {
         let bytes = std::fs::read(&eval).map_err(|e| ExperimentError::io(&eval, e))?;
         let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::content(&eval, format!("damaged: {e}")))?;
@@ -129,8 +128,8 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
 /// says its iteration). Trained when the final files are of the checkpoint's iteration, the
 /// last one; or, with no checkpoint (kept results), when they are of the last iteration.
 fn training_state(spec: &RunSpec) -> Result<RunState, ExperimentError> {
-    let last = spec.config.iterations;
-    let files = crate::train::run_policies(&spec.dir)?;
+    let last = spec.config.iterations();
+    let files = spec.dir.policies()?;
     let checkpoint = files.checkpoint.map(|(it, _)| it);
     let final_file = files.final_file.map(|(_, it)| it);
     Ok(match (checkpoint, final_file) {
@@ -152,10 +151,10 @@ fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<
             c.episodes, c.seed, want.episodes, want.seed
         ));
     }
-    let push = spec.config.env.scenario.as_ref().is_some_and(|s| s.task == crate::sim::task::Task::Push);
+    let push = spec.config.scenario().is_some_and(|s| s.task == crate::sim::task::Task::Push);
     match c.iteration {
-        Some(it) if it != spec.config.iterations => {
-            Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations))
+        Some(it) if it != spec.config.iterations() => {
+            Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations()))
         }
         // push runs are judged by their return: an evaluation that does not say its task was
         // judged by the distance
@@ -265,10 +264,10 @@ fn run_one(
     total: usize,
 ) -> Result<bool, ExperimentError> {
     let dir = &spec.dir;
-    std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
-    let _lock = match crate::train::RunLock::acquire(dir) {
+    std::fs::create_dir_all(dir.path()).map_err(|e| ExperimentError::io(dir.path(), e))?;
+    let _lock = match dir.lock() {
         Ok(l) => l,
-        Err(crate::train::TrainError::Locked { .. }) => return Err(ExperimentError::Locked { path: dir.display().to_string() }),
+        Err(crate::train::TrainError::Locked { .. }) => return Err(ExperimentError::Locked { path: dir.path().display().to_string() }),
         Err(e) => return Err(e.into()),
     };
     // inspected again under the lock: another process may have moved it on
@@ -291,46 +290,37 @@ fn run_one(
         sessions: Vec::new(),
     });
     meta.sessions.push(Session::now(threads));
-    let meta_path = dir.join("metadata.json");
+    let meta_path = dir.file(RunDir::METADATA);
     write_atomic(&meta_path, serde_json::to_string_pretty(&meta).expect("metadata serialises").as_bytes())
         .map_err(|e| ExperimentError::io(&meta_path, e))?;
     let t = Instant::now();
     if !matches!(state, RunState::Trained) {
         let trainer = match state {
-            RunState::Partial(done) if Trainer::checkpoint_dir(dir).is_ok() => {
-                eprintln!("{label}: resuming at iteration {done} of {}", spec.config.iterations);
+            RunState::Partial(done) if dir.checkpoint().is_ok() => {
+                eprintln!("{label}: resuming at iteration {done} of {}", spec.config.iterations());
                 Trainer::resume(dir, &[])?
             }
             _ => {
-                eprintln!("{label}: starting ({} iterations)", spec.config.iterations);
+                eprintln!("{label}: starting ({} iterations)", spec.config.iterations());
                 Trainer::new(spec.config.clone())?
             }
         };
-        let s = run(
-            trainer,
-            dir,
-            RunOptions { progress_bar: false, stop: options.stop, label: Some(&label), checkpoint_lines: options.verbose },
-        )?;
+        let s = trainer
+            .run_in(dir, RunOptions { progress_bar: false, stop: options.stop, label: Some(&label), checkpoint_lines: options.verbose })?;
         if s.interrupted {
             eprintln!("{label}: stopped at iteration {}, checkpoint written", s.iterations);
             return Ok(false);
         }
     }
-    let loaded = crate::train::load_run(dir)?;
+    let loaded = dir.load()?;
     if let Some(note) = &loaded.stale_final {
         eprintln!("{label}: {note}");
     }
     let mut c = compare(&loaded.config, &loaded.policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
     c.iteration = loaded.iteration;
-    c.write(dir)?;
+    c.write(dir.path())?;
     eprintln!("{label}: done in {:.0} s: {}", t.elapsed().as_secs_f64(), c.summary());
     Ok(true)
-}
-
-/// Whether another process holds the run's lock now.
-pub fn is_running(spec: &RunSpec) -> bool {
-    let Ok(f) = std::fs::File::open(spec.dir.join("run.lock")) else { return false };
-    matches!(f.try_lock(), Err(std::fs::TryLockError::WouldBlock))
 }
 
 /// One line per run for `experiment status`: where it stands, and the counts.
@@ -349,7 +339,7 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
         };
         let what = match &state {
             RunState::NotStarted => "not started".to_string(),
-            RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations),
+            RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations()),
             RunState::Trained => "trained, not evaluated".into(),
             RunState::Stale { reason, .. } => format!("stale evaluation ({reason}): `experiment run` evaluates it again"),
             RunState::Done(c) => {
@@ -357,7 +347,7 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
                 format!("done: {}", c.summary())
             }
         };
-        let live = !matches!(state, RunState::Done(_)) && is_running(spec);
+        let live = !matches!(state, RunState::Done(_)) && spec.dir.is_locked();
         running += usize::from(live);
         lines.push(format!(
             "{:>4}  {:<w$} seed {:<5} {}{}",

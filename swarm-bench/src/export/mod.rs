@@ -15,7 +15,7 @@ pub use record::{action_errors, record_observations, ActionErrors};
 
 use crate::rl::policy::GaussianPolicy;
 use crate::sim::sensing::SensingMode;
-use crate::train::{load_run, TrainConfig, TrainError};
+use crate::train::{RunDir, TrainConfig, TrainError};
 use dme::quant::{QuantizedNetwork, TargetLimits, ATMEGA328P, HOST};
 use dme::NetworkInput;
 use serde::{Deserialize, Serialize};
@@ -111,7 +111,7 @@ pub fn quantize_run(run: &Path, params: &ExportParams) -> Result<(TrainConfig, G
     if params.calibration_episodes == 0 {
         return Err(ExportError::Params("calibration_episodes must be >= 1".into()));
     }
-    let loaded = load_run(run)?;
+    let loaded = RunDir::new(run).load()?;
     let calibration = record_observations(&loaded.config, &loaded.policy, params.calibration_episodes, params.calibration_seed)?;
     let samples = calibration.iter().map(|c| c.batch_size()).sum();
     let q = quantize_policy(&loaded.policy, &calibration)?;
@@ -145,7 +145,7 @@ pub fn write_c(
     if let Some(f) = q.flat() {
         input_scales.push(("flat".into(), f.in_scale));
     }
-    let mode = config.env.scenario.as_ref().map_or(SensingMode::Full, |s| s.sensing.mode);
+    let mode = config.scenario().map_or(SensingMode::Full, |s| s.sensing.mode);
     let report = ExportReport {
         run: run.to_path_buf(),
         target: params.target.clone(),

@@ -29,6 +29,9 @@ pub enum ValueFitError {
     Batch(String),
 }
 
+/// The samples of one value minibatch in the original (per MPI worker): the default.
+pub const ORIGINAL_MINIBATCH: usize = 64;
+
 /// The value fit's settings (checked with the rest of the `[trpo]` table).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueFitConfig {
@@ -57,7 +60,6 @@ impl ValueFitConfig {
     /// # Ok::<(), swarm_bench::rl::trpo::TrpoParamsError>(())
     /// ```
     pub fn minibatch_for(&self, samples: usize) -> usize {
-        const ORIGINAL_MINIBATCH: usize = 64;
         match (self.minibatch, self.steps_per_epoch) {
             (Some(m), _) => m,
             (None, Some(steps)) => (samples / steps).max(ORIGINAL_MINIBATCH),

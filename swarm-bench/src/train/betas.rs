@@ -16,13 +16,10 @@
 //! assert_eq!(d, vec![(("value".to_string(), "objects".to_string()), vec![-0.5])]);
 //! ```
 
-use super::{file_err, io_err, TrainError};
+use super::{file_err, io_err, RunDir, TrainError};
 use dme::{Pooling, SetNetwork};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// The file a run's snapshots go to.
-pub const BETAS_FILE: &str = "betas.csv";
 
 /// One temperature at one snapshot (a row of `betas.csv`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -58,8 +55,8 @@ fn rows_of(network: &str, net: &SetNetwork<f32>, iteration: usize) -> Vec<BetaRo
 /// Adds the snapshot of `policy` and `value` at `iteration` to `DIR/betas.csv` (rewritten
 /// atomically; not written for networks without a softmax embedding). Rows of this or a later iteration are dropped first: a run resumed from an
 /// earlier checkpoint takes those snapshots again, and they come out the same.
-pub(super) fn record(dir: &Path, iteration: usize, policy: &SetNetwork<f32>, value: &SetNetwork<f32>) -> Result<(), TrainError> {
-    let path = dir.join(BETAS_FILE);
+pub(super) fn record(dir: &RunDir, iteration: usize, policy: &SetNetwork<f32>, value: &SetNetwork<f32>) -> Result<(), TrainError> {
+    let path = dir.file(RunDir::BETAS);
     let mut rows = if iteration > 0 && path.exists() { read_betas(&path)? } else { vec![] };
     rows.retain(|r| r.iteration < iteration);
     rows.extend(rows_of("policy", policy, iteration));

@@ -2,13 +2,13 @@
 //! the trainer's state (iteration, random stream, Adam moments, config) and every env's state,
 //! episodes in progress included. A checkpoint replaces the last one atomically.
 
-use super::{file_err, io_err, TrainConfig, TrainError, Trainer};
+use super::{file_err, io_err, RunDir, TrainConfig, TrainError, Trainer};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{SampleError, SlotState, TrainEnv};
 use dme::optim::Adam;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The version of `state.bin`'s layout. Older versions are refused: version 1 (swarm-bench
 /// 0.1) has the 0.1 config and env layout, version 2 (0.2) worlds without the settle stage,
@@ -40,11 +40,10 @@ impl Trainer {
     /// state.bin) atomically: the files go into a fresh folder that then replaces the old one,
     /// so a crash leaves the previous checkpoint whole (as `checkpoint/` or `checkpoint.old/`).
     /// The running value fit is waited for first.
-    pub fn save_checkpoint(&mut self, dir: &Path) -> Result<(), TrainError> {
+    pub fn save_checkpoint(&mut self, dir: &RunDir) -> Result<(), TrainError> {
         self.finish_value_fit()?;
-        let tmp = dir.join("checkpoint.tmp");
-        let cur = dir.join("checkpoint");
-        let old = dir.join("checkpoint.old");
+        let tmp = dir.checkpoint_tmp();
+        let [cur, old] = dir.checkpoint_slots();
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
         }
@@ -63,9 +62,9 @@ impl Trainer {
             fit_report: self.fit_report.clone(),
         };
         let files: [(&str, Vec<u8>); 3] = [
-            ("policy.safetensors", self.policy.to_safetensors()?),
-            ("value.safetensors", self.value.to_safetensors()?),
-            ("state.bin", postcard::to_stdvec(&state).map_err(|e| file_err(&tmp, e))?),
+            (RunDir::POLICY, self.policy.to_safetensors()?),
+            (RunDir::VALUE, self.value.to_safetensors()?),
+            (RunDir::STATE, postcard::to_stdvec(&state).map_err(|e| file_err(&tmp, e))?),
         ];
         for (name, bytes) in files {
             let p = tmp.join(name);
@@ -73,7 +72,7 @@ impl Trainer {
             std::io::Write::write_all(&mut f, &bytes).map_err(|e| io_err(&p, e))?;
             f.sync_all().map_err(|e| io_err(&p, e))?;
         }
-        crate::store::sync_dir(&tmp.join("state.bin")).map_err(|e| io_err(&tmp, e))?;
+        crate::store::sync_dir(&tmp.join(RunDir::STATE)).map_err(|e| io_err(&tmp, e))?;
         crate::crash::crash_point("checkpoint:written");
         if cur.exists() {
             if old.exists() {
@@ -90,36 +89,22 @@ impl Trainer {
         Ok(())
     }
 
-    /// The checkpoint folder of a run (`checkpoint/`, or `checkpoint.old/` after a crash while
-    /// replacing it).
-    pub fn checkpoint_dir(run: &Path) -> Result<PathBuf, TrainError> {
-        [run.join("checkpoint"), run.join("checkpoint.old")]
-            .into_iter()
-            .find(|p| p.join("state.bin").exists())
-            .ok_or_else(|| file_err(run, "no checkpoint here (expected checkpoint/state.bin)"))
-    }
-
     /// Continues a run from its checkpoint (`checkpoint/`, or `checkpoint.old/` after a crash in
     /// the swap); a run that stopped before its first checkpoint starts again from its
     /// `config.toml`. Every part of the state is checked against the config first. `overrides`
     /// may change only `iterations`, `checkpoint_every` and `max_failures` (anything else would
     /// change the run).
-    pub fn resume(run: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+    pub fn resume(run: &RunDir, overrides: &[String]) -> Result<Self, TrainError> {
         Self::resume_impl(run, overrides, None)
     }
 
     /// [`Trainer::resume`] for a run on envs of your own ([`Trainer::with_envs`]); their states
     /// are restored from the checkpoint.
-    pub fn resume_with_envs(run: &Path, overrides: &[String], envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
+    pub fn resume_with_envs(run: &RunDir, overrides: &[String], envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
         Self::resume_impl(run, overrides, Some(envs))
     }
 
-    /// The iteration a run's checkpoint was written after (read without building the run).
-    pub fn checkpoint_iteration(run: &Path) -> Result<usize, TrainError> {
-        Ok(read_state(&Self::checkpoint_dir(run)?)?.iteration)
-    }
-
-    fn resume_impl(run: &Path, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
+    fn resume_impl(run: &RunDir, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
         for o in overrides {
             let key = o.split('=').next().unwrap_or("").trim();
             if !["iterations", "checkpoint_every", "max_failures"].contains(&key) {
@@ -128,12 +113,12 @@ impl Trainer {
                 )));
             }
         }
-        let dir = match Self::checkpoint_dir(run) {
+        let dir = match run.checkpoint() {
             Ok(d) => d,
             // a run that stopped before its first checkpoint starts again from its config (the
             // same seed: the same run)
             Err(e) => {
-                let cfg = run.join("config.toml");
+                let cfg = run.file(RunDir::CONFIG);
                 let Ok(text) = std::fs::read_to_string(&cfg) else { return Err(e) };
                 let config = TrainConfig::from_toml(&text, overrides)?;
                 return match envs {
@@ -152,15 +137,15 @@ impl Trainer {
             let p = dir.join(name);
             std::fs::read(&p).map_err(|e| io_err(&p, e))
         };
-        let policy = GaussianPolicy::from_safetensors(&read("policy.safetensors")?)?;
+        let policy = GaussianPolicy::from_safetensors(&read(RunDir::POLICY)?)?;
         t.policy.set_params(&policy.params())?;
-        t.value.load_params_safetensors(&read("value.safetensors")?)?;
+        t.value.load_params_safetensors(&read(RunDir::VALUE)?)?;
+        let state_path = dir.join(RunDir::STATE);
         if state.slots.len() != t.slots.len() {
-            return Err(file_err(&dir.join("state.bin"), format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
+            return Err(file_err(&state_path, format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
         }
-        let state_path = dir.join("state.bin");
         let damaged = |m: String| file_err(&state_path, format!("{m}: the checkpoint is damaged"));
-        let (record, max_len) = (t.config.record_agents, crate::sim::scenario::MAX_EPISODE_LENGTH);
+        let (record, max_len) = (t.config.record_agents(), crate::sim::scenario::MAX_EPISODE_LENGTH);
         for (i, (slot, (bytes, st))) in t.slots.iter_mut().zip(state.slots).enumerate() {
             slot.env.restore(&bytes)?;
             // what the sampler indexes with must fit the env it was restored into
@@ -178,7 +163,7 @@ impl Trainer {
         state.adam.validate_for(t.value.num_params()).map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
         if state.wall.is_nan()
             || state.wall < 0.0
-            || state.env_steps != (state.iteration as u64).saturating_mul((t.config.envs * t.config.steps_per_env) as u64)
+            || state.env_steps != (state.iteration as u64).saturating_mul((t.config.envs() * t.config.steps_per_env()) as u64)
         {
             return Err(damaged(format!("iteration {}, {} env steps, {} s", state.iteration, state.env_steps, state.wall)));
         }
@@ -198,9 +183,14 @@ impl Trainer {
     }
 }
 
+/// The iteration the checkpoint in folder `dir` was written after.
+pub(super) fn iteration_of(dir: &Path) -> Result<usize, TrainError> {
+    Ok(read_state(dir)?.iteration)
+}
+
 /// `state.bin` of a checkpoint folder, its format checked first.
 fn read_state(dir: &Path) -> Result<TrainerState, TrainError> {
-    let p = dir.join("state.bin");
+    let p = dir.join(RunDir::STATE);
     let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
     let unreadable = |e: postcard::Error| file_err(&p, format!("cannot read the trainer state: {e}"));
     let format: u32 = postcard::take_from_bytes(&bytes).map(|(f, _)| f).map_err(unreadable)?;

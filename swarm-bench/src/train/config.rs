@@ -1,14 +1,14 @@
 //! The TOML config of a run ([`TrainConfig`]): every key with its default, `--set key=value`
 //! overrides, and the checks of every range and combination.
 
-use super::defect::Defect;
+use super::defect::{Defect, DefectScales};
 use super::TrainError;
 use crate::rl::pendulum::Pendulum;
 use crate::rl::policy::LogStd;
 use crate::rl::rollout::{PendulumTrainEnv, SwarmObservation, SwarmTrainEnv, TrainEnv};
 use crate::rl::trpo::{TrpoConfig, TrpoError, TrpoParams};
 use crate::sim::scenario::Scenario;
-use dme::{Activation, BetaInit, Pooling, Poolings};
+use dme::{Activation, BetaInit, Pooling, Poolings, SetNetworkSpec};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -267,21 +267,26 @@ pub const MAX_ENVS: usize = 4096;
 /// paper-scale config has 655,360).
 pub const MAX_SAMPLES: usize = 1 << 24;
 
-/// A checked run config: every range and combination of its [`TrainParams`] holds (read them
-/// through `Deref`), and its `[trpo]` table is the checked [`TrpoConfig`] the algorithm takes.
-/// Made only by [`TrainParams::check`] and [`TrainConfig::from_toml`].
+/// A checked run config: every range and combination of its [`TrainParams`] holds, and what
+/// follows from them is computed once here: the checked `[trpo]` table the algorithm takes, the
+/// policy and value networks' specs, the observation layout and the scales of the original's
+/// defect. Made only by [`TrainParams::check`] and [`TrainConfig::from_toml`], and read-only
+/// after that: to change a value, change the [`TrainParams`] and check them again, so the run
+/// trains with what its `config.toml` says.
+///
+/// ```compile_fail
+/// let mut config = swarm_bench::train::TrainConfig::from_toml(
+///     &std::fs::read_to_string("configs/assembly-quick.toml").unwrap(), &[]).unwrap();
+/// config.trpo().max_kl = 0.5; // the trust region is fixed once checked
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainConfig {
     params: TrainParams,
-    /// The checked `[trpo]` table (the same values as `params().trpo`).
-    pub trpo: TrpoConfig,
-}
-
-impl std::ops::Deref for TrainConfig {
-    type Target = TrainParams;
-    fn deref(&self) -> &TrainParams {
-        &self.params
-    }
+    trpo: TrpoConfig,
+    policy_spec: SetNetworkSpec,
+    value_spec: SetNetworkSpec,
+    observation: SwarmObservation,
+    defect_scales: DefectScales,
 }
 
 impl TrainConfig {
@@ -293,6 +298,106 @@ impl TrainConfig {
     /// The parameters, unchecked again (to change some and check anew).
     pub fn params(&self) -> &TrainParams {
         &self.params
+    }
+
+    /// The config as TOML (what a run folder keeps).
+    pub fn to_toml(&self) -> String {
+        self.params.to_toml()
+    }
+
+    /// Seed of everything.
+    pub fn seed(&self) -> u64 {
+        self.params.seed
+    }
+    /// TRPO iterations.
+    pub fn iterations(&self) -> usize {
+        self.params.iterations
+    }
+    /// Parallel envs.
+    pub fn envs(&self) -> usize {
+        self.params.envs
+    }
+    /// Env steps per env per iteration.
+    pub fn steps_per_env(&self) -> usize {
+        self.params.steps_per_env
+    }
+    /// Agents recorded per env and episode.
+    pub fn record_agents(&self) -> usize {
+        self.params.record_agents
+    }
+    /// Iterations between checkpoints.
+    pub fn checkpoint_every(&self) -> usize {
+        self.params.checkpoint_every
+    }
+    /// Faulty iterations in a row before the run stops.
+    pub fn max_failures(&self) -> usize {
+        self.params.max_failures
+    }
+    /// Iterations after which the softmax temperatures are kept.
+    pub fn beta_snapshots(&self) -> &[usize] {
+        &self.params.beta_snapshots
+    }
+    /// `[env]`.
+    pub fn env(&self) -> &EnvConfig {
+        &self.params.env
+    }
+    /// The swarm scenario (`None` for Pendulum).
+    pub fn scenario(&self) -> Option<&Scenario> {
+        self.params.env.scenario.as_ref()
+    }
+    /// `[network]`.
+    pub fn network(&self) -> &NetworkConfig {
+        &self.params.network
+    }
+    /// The checked `[trpo]` table.
+    pub fn trpo(&self) -> &TrpoConfig {
+        &self.trpo
+    }
+    /// The policy network's spec: output `[mean | log_std]` or `mean`, head scaled 0.01.
+    pub fn policy_spec(&self) -> &SetNetworkSpec {
+        &self.policy_spec
+    }
+    /// The value network's spec: the policy's architecture with one output, last layer scaled
+    /// 0.1; with `critic = "central"` on a swarm, M-embeddings of the global state's two sets.
+    pub fn value_spec(&self) -> &SetNetworkSpec {
+        &self.value_spec
+    }
+    /// How a swarm agent's observation is laid out for these networks.
+    pub fn observation(&self) -> SwarmObservation {
+        self.observation
+    }
+    /// How the networks scale the object mean in each call ([`super::defect`]).
+    pub fn defect_scales(&self) -> DefectScales {
+        self.defect_scales
+    }
+    /// Width of one agent's action.
+    pub fn act_dim(&self) -> usize {
+        act_dim(&self.params)
+    }
+
+    /// The env of index `i` (seeded by `derive_seed(seed, i)`).
+    pub fn make_env(&self, seed: u64) -> Result<Box<dyn TrainEnv>, TrainError> {
+        Ok(match (self.params.env.kind, &self.params.env.scenario) {
+            (EnvKind::Swarm, Some(s)) => Box::new(SwarmTrainEnv::new(s, seed, self.observation)?),
+            _ => Box::new(PendulumTrainEnv(Pendulum::new(seed))),
+        })
+    }
+}
+
+/// Width of one agent's action.
+pub(super) fn act_dim(params: &TrainParams) -> usize {
+    match params.env.kind {
+        EnvKind::Swarm => 2,
+        EnvKind::Pendulum => 1,
+    }
+}
+
+/// How a swarm agent's observation is laid out for the networks `params` describe.
+pub(super) fn observation(params: &TrainParams) -> SwarmObservation {
+    match params.network.architecture {
+        Architecture::Dme if params.network.defect == Defect::RawObjectRows => SwarmObservation::RawObjectRows,
+        Architecture::Dme => SwarmObservation::Sets,
+        Architecture::Mlp => SwarmObservation::FlatPadded,
     }
 }
 
@@ -356,32 +461,12 @@ impl TrainParams {
             (EnvKind::Pendulum, None) if n.architecture != Architecture::Mlp => return Err(E::PendulumWithSets.into()),
             (EnvKind::Pendulum, None) => {}
         }
-        self.check_defect().map_err(E::Defect)?;
+        super::defect::check(&self).map_err(E::Defect)?;
         // the specs check widths and poolings
-        self.policy_spec()?.validate_for::<f32>()?;
-        Ok(TrainConfig { params: self, trpo })
-    }
-
-    pub(super) fn act_dim(&self) -> usize {
-        match self.env.kind {
-            EnvKind::Swarm => 2,
-            EnvKind::Pendulum => 1,
-        }
-    }
-
-    pub(super) fn observation(&self) -> SwarmObservation {
-        match self.network.architecture {
-            Architecture::Dme if self.network.defect == Defect::RawObjectRows => SwarmObservation::RawObjectRows,
-            Architecture::Dme => SwarmObservation::Sets,
-            Architecture::Mlp => SwarmObservation::FlatPadded,
-        }
-    }
-
-    /// The env of index `i` (seeded by `derive_seed(seed, i)`).
-    pub fn make_env(&self, seed: u64) -> Result<Box<dyn TrainEnv>, TrainError> {
-        Ok(match (self.env.kind, &self.env.scenario) {
-            (EnvKind::Swarm, Some(s)) => Box::new(SwarmTrainEnv::new(s, seed, self.observation())?),
-            _ => Box::new(PendulumTrainEnv(Pendulum::new(seed))),
-        })
+        let policy_spec = super::models::policy_spec(&self)?;
+        policy_spec.validate_for::<f32>()?;
+        let value_spec = super::models::value_spec(&self)?;
+        let (observation, defect_scales) = (observation(&self), DefectScales::of(&self));
+        Ok(TrainConfig { params: self, trpo, policy_spec, value_spec, observation, defect_scales })
     }
 }

@@ -3,7 +3,7 @@
 //! rendering.
 
 use super::log::mean_std_min_max;
-use super::{file_err, io_err, Architecture, TrainConfig, TrainError, Trainer};
+use super::{file_err, io_err, Architecture, TrainConfig, TrainError};
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::SwarmObservation;
 use crate::sim::env::derive_seed;
@@ -100,8 +100,8 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
             o.poses.clear();
         }
     }
-    if config.network.architecture == Architecture::Mlp {
-        let (a0, o0) = config.env.scenario.as_ref().map_or((0, 0), |s| s.max_counts());
+    if config.network().architecture == Architecture::Mlp {
+        let (a0, o0) = config.scenario().map_or((0, 0), |s| s.max_counts());
         let (a1, o1) = s.max_counts();
         if a1 > a0 || o1 > o0 {
             return Err(TrainError::Config(format!(
@@ -118,7 +118,7 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
     if episodes == 0 {
         return Err(TrainError::Config("episodes must be >= 1".into()));
     }
-    let length = match &config.env.scenario {
+    let length = match config.scenario() {
         Some(s) => s.episode_length,
         None => crate::rl::pendulum::EPISODE_LENGTH,
     };
@@ -161,7 +161,7 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
     let finals: Vec<TaskMetrics> = results.iter().filter_map(|r| r.1).collect();
     let mean_of =
         |f: fn(&TaskMetrics) -> f32| (!finals.is_empty()).then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64);
-    let s = config.env.scenario.as_ref();
+    let s = config.scenario();
     let segregate = s.is_some_and(|s| s.task == Task::Segregate);
     Ok(EvalReport {
         mean_return: m.expect("episodes >= 1"),
@@ -264,7 +264,7 @@ impl Comparison {
 
     /// Writes the comparison as `DIR/eval.json` (atomically) and returns that path.
     pub fn write(&self, dir: &Path) -> Result<std::path::PathBuf, TrainError> {
-        let path = dir.join("eval.json");
+        let path = dir.join(super::RunDir::EVAL);
         let json = serde_json::to_string_pretty(self).map_err(|e| file_err(&path, e))?;
         crate::store::write_atomic(&path, json.as_bytes()).map_err(|e| io_err(&path, e))?;
         Ok(path)
@@ -279,7 +279,7 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         (Some(t), Some(r)) if r > 0.0 => Some(t / r),
         _ => None,
     };
-    let task = config.env.scenario.as_ref().map(|s| s.task);
+    let task = config.scenario().map(|s| s.task);
     let mut c = Comparison {
         return_difference: trained.mean_return - random.mean_return,
         learned: distance_ratio.map(|q| q <= LEARNED_RATIO),
@@ -311,109 +311,6 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
     Ok(c)
 }
 
-/// A run folder's config and its newest policy, from [`load_run`].
-pub struct LoadedRun {
-    /// The run's config.
-    pub config: TrainConfig,
-    /// The policy.
-    pub policy: GaussianPolicy<f32>,
-    /// The iteration it was written at, when known.
-    pub iteration: Option<usize>,
-    /// Set when `policy.safetensors` is older than the checkpoint (a crash after the last
-    /// checkpoint, before the final files were renamed into place) and the checkpoint's policy
-    /// was taken instead: what to tell the user.
-    pub stale_final: Option<String>,
-}
-
-/// A run folder's config and newest policy: `policy.safetensors` when it is of the checkpoint's
-/// iteration (or there is no checkpoint, as in kept results), else the checkpoint's. The final
-/// files carry the iteration they were written at ([`FINAL_ITERATION_KEY`]), so a final policy
-/// left behind by a crash is never taken for the newer one; one newer than the checkpoint is an
-/// error (the folder was edited by hand).
-pub fn load_run(run: &Path) -> Result<LoadedRun, TrainError> {
-    let cfg_path = run.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path).map_err(|e| io_err(&cfg_path, e))?;
-    let config = TrainConfig::from_toml(&text, &[])?;
-    let RunPolicies { final_path, final_file, checkpoint } = run_policies(run)?;
-    let checkpoint_policy = |ci: usize, dir: &Path| {
-        let p = dir.join("policy.safetensors");
-        std::fs::read(&p).map(|b| (p.clone(), b, Some(ci))).map_err(|e| io_err(&p, e))
-    };
-    let (path, bytes, iteration, stale_final) = match (final_file, checkpoint) {
-        (Some((b, fi)), None) => (final_path, b, fi, None),
-        (Some((b, Some(fi))), Some((ci, _))) if fi == ci => (final_path, b, Some(fi), None),
-        (Some((_, Some(fi))), Some((ci, _))) if fi > ci => {
-            return Err(file_err(
-                &final_path,
-                format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
-            ))
-        }
-        (Some((_, fi)), Some((ci, dir))) => {
-            let was = fi.map_or("of an unknown iteration".to_string(), |f| format!("of iteration {f}"));
-            let note = format!(
-                "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files were written): using the checkpoint's policy",
-                final_path.display()
-            );
-            let (p, b, it) = checkpoint_policy(ci, &dir)?;
-            (p, b, it, Some(note))
-        }
-        (None, Some((ci, dir))) => {
-            let (p, b, it) = checkpoint_policy(ci, &dir)?;
-            (p, b, it, None)
-        }
-        (None, None) => return Err(file_err(run, "no policy here (expected policy.safetensors or checkpoint/)")),
-    };
-    let mut policy = GaussianPolicy::from_safetensors(&bytes)?;
-    if policy.net().spec() != &config.policy_spec()? {
-        return Err(file_err(&path, "the policy does not match the run's config"));
-    }
-    if let Some(b) = config.batch_divisor() {
-        // the file holds the weights; the run's config says how its object mean acts
-        super::defect::BatchDivisor::apply_policy(&mut policy, b.acting)?;
-    }
-    Ok(LoadedRun { config, policy, iteration, stale_final })
-}
-
-/// What a run folder holds of its policy, read once for [`load_run`] and the experiment runner.
-pub struct RunPolicies {
-    /// `policy.safetensors` of the folder.
-    pub final_path: std::path::PathBuf,
-    /// Its bytes and the iteration it records, when it exists.
-    pub final_file: Option<(Vec<u8>, Option<usize>)>,
-    /// The checkpoint's iteration and folder, when there is one.
-    pub checkpoint: Option<(usize, std::path::PathBuf)>,
-}
-
-/// Reads a run folder's final policy file (and its iteration) and its checkpoint's iteration.
-pub fn run_policies(run: &Path) -> Result<RunPolicies, TrainError> {
-    let final_path = run.join("policy.safetensors");
-    let final_file = match std::fs::read(&final_path) {
-        Ok(b) => {
-            let it = final_iteration(&final_path, &b)?;
-            Some((b, it))
-        }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-        Err(e) => return Err(io_err(&final_path, e)),
-    };
-    let checkpoint = match Trainer::checkpoint_dir(run) {
-        Ok(dir) => Some((Trainer::checkpoint_iteration(run)?, dir)),
-        Err(_) => None,
-    };
-    Ok(RunPolicies { final_path, final_file, checkpoint })
-}
-
-/// The metadata key of a run's final `policy.safetensors` and `value.safetensors` that holds
-/// the iteration they were written at.
-pub const FINAL_ITERATION_KEY: &str = "swarm_bench.iteration";
-
-/// The iteration a final file says it was written at (`None` for files of swarm-bench 0.2).
-pub fn final_iteration(path: &Path, bytes: &[u8]) -> Result<Option<usize>, TrainError> {
-    let meta = dme::params::read_metadata(bytes).map_err(|e| file_err(path, e))?;
-    meta.get(FINAL_ITERATION_KEY)
-        .map(|v| v.parse::<usize>().map_err(|_| file_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))))
-        .transpose()
-}
-
 /// Acts with a trained swarm policy's mean action on a world (for rendering).
 pub struct SwarmActor {
     policy: GaussianPolicy<f32>,
@@ -426,7 +323,7 @@ pub struct SwarmActor {
 impl SwarmActor {
     /// The actor of a swarm run's policy.
     pub fn new(config: &TrainConfig, policy: GaussianPolicy<f32>) -> Result<Self, TrainError> {
-        let s = config.env.scenario.as_ref().ok_or_else(|| TrainError::Config("not a swarm run".into()))?;
+        let s = config.scenario().ok_or_else(|| TrainError::Config("not a swarm run".into()))?;
         Ok(SwarmActor {
             policy,
             observer: crate::sim::observe::Observer::new(s.observe_config()?),

@@ -21,18 +21,20 @@ mod eval;
 mod log;
 mod models;
 mod run;
+mod run_dir;
 mod trainer;
 
-pub use betas::{beta_changes, read_betas, BetaRow, BETAS_FILE};
+pub use betas::{beta_changes, read_betas, BetaRow};
 pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
 };
 pub use eval::{
-    compare, evaluate, final_iteration, load_run, run_policies, with_counts, Comparison, EvalPolicy, EvalReport, LoadedRun, RunPolicies,
-    SwarmActor, ASSEMBLED_DISTANCE, EVAL_SEED, FINAL_ITERATION_KEY, LEARNED_RATIO, LEARNED_STANDARD_ERRORS,
+    compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, EVAL_SEED, LEARNED_RATIO,
+    LEARNED_STANDARD_ERRORS,
 };
 pub use log::{IterationLog, RunLog};
-pub use run::{run, run_file_in, RunLock, RunOptions, RunSummary, RUN_FILES};
+pub use run::{RunOptions, RunSummary};
+pub use run_dir::{final_iteration, LoadedRun, RunDir, RunLock, RunPolicies, FINAL_ITERATION_KEY};
 pub use trainer::Trainer;
 
 use crate::rl::gae::GaeError;

@@ -1,12 +1,12 @@
-//! A whole run in a folder: the loop over iterations with a progress bar, the log, periodic
+//! A whole run in its folder ([`RunDir`]): the loop over iterations with a progress bar, the log, periodic
 //! checkpoints, a clean stop on request, and the final networks.
 
 use super::log::{write_log, RunLog};
+use super::run_dir::{RunDir, FINAL_ITERATION_KEY};
 use super::{io_err, IterationLog, TrainError, Trainer};
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Options of [`run`].
+/// Options of [`Trainer::run_in`].
 #[derive(Clone, Copy, Default)]
 pub struct RunOptions<'a> {
     /// Show an indicatif progress bar (with the `cli` feature; ignored without it).
@@ -30,92 +30,31 @@ pub struct RunSummary {
     pub interrupted: bool,
 }
 
-/// The files that mean a folder holds a run, in any state a crash can leave it.
-pub const RUN_FILES: [&str; 7] =
-    ["config.toml", "log.csv", "checkpoint", "checkpoint.old", "checkpoint.tmp", "policy.safetensors", "value.safetensors"];
-
-/// The first of [`RUN_FILES`] that `dir` holds: a new run must not start there (it would
-/// overwrite the log and drop the checkpoint), only a resume.
-pub fn run_file_in(dir: &Path) -> Option<&'static str> {
-    RUN_FILES.into_iter().find(|f| dir.join(f).exists())
-}
-
-/// The lock of a run folder (`run.lock`, an advisory file lock the OS drops when the process
-/// ends, however it ends): while one process holds it, a second one is refused instead of
-/// writing the same files.
-pub struct RunLock(#[allow(dead_code, reason = "held for its lock")] std::fs::File);
-
-impl RunLock {
-    /// Takes the lock of `dir` (created if need be); [`TrainError::Locked`] while another
-    /// process holds it.
-    pub fn acquire(dir: &Path) -> Result<RunLock, TrainError> {
-        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-        let path = dir.join("run.lock");
-        let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| io_err(&path, e))?;
-        match f.try_lock() {
-            Ok(()) => {
-                remove_stale_temporaries(dir).map_err(|e| io_err(dir, e))?;
-                Ok(RunLock(f))
-            }
-            Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Locked { path: dir.display().to_string() }),
-            Err(std::fs::TryLockError::Error(e)) => Err(io_err(&path, e)),
-        }
+impl Trainer {
+    /// Runs to the configured iterations in the run folder `dir`: `config.toml`, `log.csv`
+    /// (one row per iteration), `checkpoint/` every `checkpoint_every` iterations, at the end
+    /// and when stopped, `betas.csv` at the config's `beta_snapshots`, and
+    /// `policy.safetensors` / `value.safetensors` of the final networks.
+    pub fn run_in(self, dir: &RunDir, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
+        run_in(self, dir, options)
     }
 }
 
-/// The files of a run folder that only the holder of its lock writes (atomically, through a
-/// temporary `.NAME.XXXXXX` beside them).
-const LOCKED_FILES: [&str; 9] = [
-    "config.toml",
-    "log.csv",
-    "policy.safetensors",
-    "value.safetensors",
-    "eval.json",
-    "metadata.json",
-    "curve.svg",
-    "episode.gif",
-    super::BETAS_FILE,
-];
-
-/// Removes what killed atomic writes of [`LOCKED_FILES`] left in `dir`: `.NAME.` and six
-/// letters or digits, the `atomic-write-file` crate's temporary names. Only the lock's holder
-/// calls it, so no write in progress is touched; other files are left alone.
-fn remove_stale_temporaries(dir: &Path) -> std::io::Result<()> {
-    for entry in std::fs::read_dir(dir)? {
-        let entry = entry?;
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
-        let temporary = LOCKED_FILES.iter().any(|f| {
-            name.strip_prefix('.')
-                .and_then(|n| n.strip_prefix(f))
-                .and_then(|n| n.strip_prefix('.'))
-                .is_some_and(|suffix| suffix.len() == 6 && suffix.bytes().all(|b| b.is_ascii_alphanumeric()))
-        });
-        if temporary && entry.file_type()?.is_file() {
-            std::fs::remove_file(entry.path())?;
-        }
-    }
-    Ok(())
-}
-
-/// Runs `trainer` to its configured iterations in folder `out`: `config.toml`, `log.csv`
-/// (one row per iteration), `checkpoint/` every `checkpoint_every` iterations, at the end and
-/// when stopped, `betas.csv` at the config's `beta_snapshots`, and `policy.safetensors` /
-/// `value.safetensors` of the final networks.
-pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
+fn run_in(mut trainer: Trainer, dir: &RunDir, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
+    let out = dir.path();
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
-    let cfg_path = out.join("config.toml");
+    let cfg_path = dir.file(RunDir::CONFIG);
     crate::store::write_atomic(&cfg_path, trainer.config.to_toml().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
-    let log_path = out.join("log.csv");
+    let log_path = dir.file(RunDir::LOG);
     // rows a crashed run wrote after its last checkpoint are dropped
     let mut rewrite =
         Some(if trainer.iteration == 0 { RunLog::empty(&log_path) } else { RunLog::read_until(&log_path, trainer.iteration)? });
-    let total = trainer.config.iterations;
+    let total = trainer.config.iterations();
     let bar = progress_bar(options.progress_bar, total, trainer.iteration);
     let mut last = None;
     let mut interrupted = false;
-    if trainer.iteration == 0 && !trainer.config.beta_snapshots.is_empty() {
-        super::betas::record(out, 0, trainer.policy.net(), &trainer.value)?;
+    if trainer.iteration == 0 && !trainer.config.beta_snapshots().is_empty() {
+        super::betas::record(dir, 0, trainer.policy.net(), &trainer.value)?;
     }
     while trainer.iteration < total {
         if options.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -139,13 +78,13 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
             log.steps_per_second,
             if log.rejected.is_empty() { String::new() } else { format!(" [{}]", log.rejected) }
         ));
-        if trainer.config.beta_snapshots.contains(&log.iteration) {
+        if trainer.config.beta_snapshots().contains(&log.iteration) {
             // the value network of this iteration's batch: its fit is still running
             trainer.finish_value_fit()?;
-            super::betas::record(out, log.iteration, trainer.policy.net(), &trainer.value)?;
+            super::betas::record(dir, log.iteration, trainer.policy.net(), &trainer.value)?;
         }
-        if log.iteration.is_multiple_of(trainer.config.checkpoint_every) {
-            trainer.save_checkpoint(out)?;
+        if log.iteration.is_multiple_of(trainer.config.checkpoint_every()) {
+            trainer.save_checkpoint(dir)?;
             bar.suspend(|| {
                 if !options.checkpoint_lines {
                     return;
@@ -162,20 +101,20 @@ pub fn run(mut trainer: Trainer, out: &Path, options: RunOptions<'_>) -> Result<
         }
         last = Some(log);
     }
-    if interrupted || !trainer.iteration.is_multiple_of(trainer.config.checkpoint_every) {
-        trainer.save_checkpoint(out)?;
+    if interrupted || !trainer.iteration.is_multiple_of(trainer.config.checkpoint_every()) {
+        trainer.save_checkpoint(dir)?;
     }
     trainer.finish_value_fit()?;
     // each final file says which iteration it is of, so that one left behind by a crash after
-    // a later checkpoint is never read as the newer one (load_run)
-    let meta = || std::collections::HashMap::from([(super::FINAL_ITERATION_KEY.to_string(), trainer.iteration.to_string())]);
+    // a later checkpoint is never read as the newer one (RunDir::load)
+    let meta = || std::collections::HashMap::from([(FINAL_ITERATION_KEY.to_string(), trainer.iteration.to_string())]);
     let files = [
-        ("policy.safetensors", trainer.policy.to_safetensors_with_metadata(meta())?),
-        ("value.safetensors", trainer.value.to_safetensors_with_metadata(meta())?),
+        (RunDir::POLICY, trainer.policy.to_safetensors_with_metadata(meta())?),
+        (RunDir::VALUE, trainer.value.to_safetensors_with_metadata(meta())?),
     ];
     crate::crash::crash_point("final:before-files");
     for (name, bytes) in files {
-        let p = out.join(name);
+        let p = dir.file(name);
         crate::store::write_atomic(&p, &bytes).map_err(|e| io_err(&p, e))?;
     }
     bar.finish_and_clear();

@@ -4,14 +4,13 @@
 //! the log row. Running the fit beside the policy step and the next sampling changes no result:
 //! it starts from the same values and draws its minibatches where it would have in line.
 
-use super::defect::{BatchDivisor, OBJECTS};
 use super::log::{beta_summary, mean_std_min_max, IterationTimes};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::gae::gae;
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
 use crate::rl::stats::explained_variance;
-use crate::rl::trpo::{policy_step_scaled, Rejection, StepMeanScales};
+use crate::rl::trpo::{policy_step, Rejection};
 use crate::rl::value::{fit_value_in_order, shuffled_epochs, ValueFitError};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
@@ -56,28 +55,25 @@ impl Trainer {
     /// A fresh run of a validated config: networks drawn from the seed, env `i` seeded by
     /// `derive_seed(seed, i)`.
     pub fn new(config: TrainConfig) -> Result<Self, TrainError> {
-        let envs = (0..config.envs).map(|i| config.make_env(derive_seed(config.seed, i as u64))).collect::<Result<Vec<_>, _>>()?;
+        let envs = (0..config.envs()).map(|i| config.make_env(derive_seed(config.seed(), i as u64))).collect::<Result<Vec<_>, _>>()?;
         Self::with_envs(config, envs)
     }
 
     /// A fresh run on envs of your own (any [`TrainEnv`]); the config's `[env]` then only
     /// decides the network input sizes.
     pub fn with_envs(config: TrainConfig, envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let net = SetNetwork::new(config.policy_spec()?, &mut rng)?;
-        let policy = GaussianPolicy::new(net, config.act_dim(), config.network.log_std, config.network.init_log_std)?;
-        let mut value = SetNetwork::new(config.value_spec()?, &mut rng)?;
-        let mut policy = policy;
-        if let Some(b) = config.batch_divisor() {
-            // both networks act from here on; the policy step and the value fit set their own
-            BatchDivisor::apply_policy(&mut policy, b.acting)?;
-            BatchDivisor::apply(&mut value, b.acting)?;
-        }
-        let adam = Adam::new(AdamConfig { lr: config.trpo.value_lr, ..AdamConfig::default() }, value.num_params())?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed());
+        let net = SetNetwork::new(config.policy_spec().clone(), &mut rng)?;
+        let network = config.network();
+        let mut policy = GaussianPolicy::new(net, config.act_dim(), network.log_std, network.init_log_std)?;
+        let mut value = SetNetwork::new(config.value_spec().clone(), &mut rng)?;
+        // both networks act from here on; the policy step and the value fit set their own
+        config.defect_scales().act(&mut policy, &mut value)?;
+        let adam = Adam::new(AdamConfig { lr: config.trpo().value_lr, ..AdamConfig::default() }, value.num_params())?;
         let slots = envs
             .into_iter()
             .map(|env| {
-                let recorded = choose_recorded(env.n_agents(), config.record_agents, &mut rng);
+                let recorded = choose_recorded(env.n_agents(), config.record_agents(), &mut rng);
                 Slot { env, state: SlotState { recorded, ..SlotState::default() } }
             })
             .collect();
@@ -145,12 +141,12 @@ impl Trainer {
     pub fn iterate(&mut self) -> Result<IterationLog, TrainError> {
         crate::crash::crash_point("iteration:start");
         let start = Instant::now();
-        let cfg = self.config.trpo.clone();
+        let cfg = self.config.trpo().clone();
         let mut times = IterationTimes::default();
         let mut fault: Option<String> = None;
 
-        let central = self.config.network.critic == Critic::Central;
-        let (steps, record) = (self.config.steps_per_env, self.config.record_agents);
+        let central = self.config.network().critic == Critic::Central;
+        let (steps, record) = (self.config.steps_per_env(), self.config.record_agents());
         let batch = collect(&mut self.slots, &self.policy, steps, record, cfg.time_limit, central, &mut self.rng)?;
         times.sampling = start.elapsed().as_secs_f64();
         self.env_steps += batch.env_steps as u64;
@@ -208,36 +204,22 @@ impl Trainer {
             let epochs = shuffled_epochs(fit_input.batch_size(), &cfg.value_fit(), &mut self.rng)?;
             let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
             let (input, targets) = (fit_input.into_owned(), fit_targets);
-            let divisor = self.config.batch_divisor();
+            let defect = self.config.defect_scales();
             self.pending_fit = Some(std::thread::spawn(move || {
                 let t = Instant::now();
-                let scaled = |net: &mut SetNetwork<f32>, b: Option<usize>| match b {
-                    Some(b) => BatchDivisor::apply(net, b).map_err(ValueFitError::from),
-                    None => Ok(()),
-                };
                 // The fit's tiles run one after the other on this thread: beside the policy step
                 // and the sampling, which keep the other threads busy, a minibatch split over
                 // them would wait for them at every step. The tiles and their order of summation
                 // are the same on any number of threads, so this changes no result.
-                let fit = || {
-                    scaled(&mut net, divisor.map(|b| b.value_fit))?;
-                    let loss = fit_value_in_order(&mut net, &mut adam, &input, &targets, epochs)?;
-                    scaled(&mut net, divisor.map(|b| b.acting))?;
-                    Ok(loss)
-                };
+                let fit = || defect.fit_value(&mut net, |net| fit_value_in_order(net, &mut adam, &input, &targets, epochs));
                 let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
                     Ok(one) => one.install(fit),
                     Err(_) => fit(),
                 };
                 (net, adam, loss, t.elapsed().as_secs_f64())
             }));
-            let divisor = self.config.batch_divisor();
-            let scales =
-                divisor.map(|b| StepMeanScales { set: OBJECTS.into(), step: 1.0 / b.policy_step as f64, fisher: 1.0 / b.fisher as f64 });
-            let (r, st) = policy_step_scaled(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg, scales.as_ref())?;
-            if let Some(b) = divisor {
-                BatchDivisor::apply_policy(&mut self.policy, b.acting)?;
-            }
+            let scales = self.config.defect_scales().policy_step();
+            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg, scales.as_ref())?;
             times.step = st;
             if matches!(r.rejected, Some(Rejection::NonFiniteGradient | Rejection::BadCurvature)) {
                 fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
@@ -303,10 +285,10 @@ impl Trainer {
                 // an episode whose return went non-finite (a faulty reward) is ended: its return
                 // would poison the log and the checkpoint, which accepts finite returns only
                 for slot in self.slots.iter_mut().filter(|s| !s.state.episode_return.is_finite()) {
-                    slot.restart_episode(self.config.record_agents, &mut self.rng)?;
+                    slot.restart_episode(self.config.record_agents(), &mut self.rng)?;
                 }
                 self.failures += 1;
-                if self.failures >= self.config.max_failures {
+                if self.failures >= self.config.max_failures() {
                     return Err(TrainError::Diverged { count: self.failures, last: f });
                 }
             }

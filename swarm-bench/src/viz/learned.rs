@@ -4,7 +4,7 @@
 
 use super::plot::{plot_runs, PlotError};
 use super::render::{render_scenario, Actor, EpisodeOptions, RenderError};
-use crate::train::{compare, load_run, Comparison, LoadedRun, SwarmActor, TrainError, EVAL_SEED};
+use crate::train::{compare, Comparison, LoadedRun, RunDir, SwarmActor, TrainError, EVAL_SEED};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -39,7 +39,7 @@ pub struct Learned {
 /// episodes where the task has one, else their return, with the random policy's as the
 /// baseline) and, for swarms, `episode.gif` (one evaluation episode).
 pub fn show_what_it_learned(dir: &Path, episodes: usize) -> Result<Learned, LearnedError> {
-    let LoadedRun { config, policy, iteration, stale_final } = load_run(dir)?;
+    let LoadedRun { config, policy, iteration, stale_final } = RunDir::new(dir).load()?;
     let t = std::time::Instant::now();
     let mut comparison = compare(&config, &policy, episodes, EVAL_SEED)?;
     comparison.iteration = iteration;
@@ -49,7 +49,7 @@ pub fn show_what_it_learned(dir: &Path, episodes: usize) -> Result<Learned, Lear
         Some(d) => ("final_pair_distance", d),
         None => ("return_mean", comparison.random.mean_return),
     };
-    let curve = dir.join("curve.svg");
+    let curve = dir.join(RunDir::CURVE);
     plot_runs(
         &[dir.to_path_buf()],
         column,
@@ -58,8 +58,8 @@ pub fn show_what_it_learned(dir: &Path, episodes: usize) -> Result<Learned, Lear
         &curve,
     )?;
     written.push(curve);
-    if let Some(s) = config.env.scenario.clone() {
-        let gif = dir.join("episode.gif");
+    if let Some(s) = config.scenario().cloned() {
+        let gif = dir.join(RunDir::EPISODE);
         let actor = Actor::Trained(Box::new(SwarmActor::new(&config, policy)?));
         let o = EpisodeOptions { size: 300, seed: Some(EVAL_SEED), ..EpisodeOptions::default() };
         render_scenario(&s, actor, &o, &gif, None)?;

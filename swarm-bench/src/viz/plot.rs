@@ -24,7 +24,7 @@ pub enum PlotError {
 
 /// `(iteration, value)` of `column` in a run's log (rows with an empty value are skipped).
 pub fn read_column(run: &Path, column: &str) -> Result<Vec<(f64, f64)>, PlotError> {
-    let path = run.join("log.csv");
+    let path = run.join(crate::train::RunDir::LOG);
     let values = crate::train::RunLog::read(&path).and_then(|log| log.column(column));
     let values = values.map_err(|e| PlotError::Log { path: path.display().to_string(), message: e.to_string() })?;
     Ok(values.into_iter().filter_map(|(i, v)| Some((i as f64, v?))).collect())

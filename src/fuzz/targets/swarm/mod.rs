@@ -113,7 +113,7 @@ impl Target for TrainConfigFile {
                 Ok(c) => c,
                 Err(e) => return rejected(e),
             };
-            let small = config.envs.saturating_mul(config.steps_per_env) <= 64;
+            let small = config.envs().saturating_mul(config.steps_per_env()) <= 64;
             let mut trainer = match Trainer::new(config) {
                 Ok(t) => t,
                 Err(e) => return rejected(e),

@@ -7,7 +7,7 @@ use crate::fuzz::{Target, Verdict};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use swarm_bench::rl::policy::GaussianPolicy;
-use swarm_bench::train::{run, Comparison, RunLog, RunOptions, TrainConfig, Trainer};
+use swarm_bench::train::{Comparison, RunDir, RunLog, RunOptions, TrainConfig, Trainer};
 
 /// A run folder and the bytes of its files (by path inside it).
 type RunFiles = (PathBuf, Vec<(String, Vec<u8>)>);
@@ -19,22 +19,27 @@ fn tiny_run() -> &'static RunFiles {
         let dir = std::env::temp_dir().join(format!("dme-fuzz-run-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let config = TrainConfig::from_toml(&TINY_RUN, &[]).expect("valid");
-        run(Trainer::new(config).expect("valid"), &dir, RunOptions::default()).expect("the tiny run trains");
-        let files = RUN_FILES.iter().map(|f| (f.to_string(), std::fs::read(dir.join(f)).expect("written"))).collect();
+        Trainer::new(config).expect("valid").run_in(&RunDir::new(&dir), RunOptions::default()).expect("the tiny run trains");
+        let files = RUN_FILES.iter().map(|&f| (f[1].to_string(), std::fs::read(run_file(&dir, f)).expect("written"))).collect();
         (dir, files)
     })
 }
 
 /// The files of a run folder a mutant may replace.
-const RUN_FILES: [&str; 7] = [
-    "checkpoint/state.bin",
-    "checkpoint/policy.safetensors",
-    "checkpoint/value.safetensors",
-    "log.csv",
-    "config.toml",
-    "policy.safetensors",
-    "value.safetensors",
+const RUN_FILES: [[&str; 2]; 7] = [
+    [RunDir::CHECKPOINT, RunDir::STATE],
+    [RunDir::CHECKPOINT, RunDir::POLICY],
+    [RunDir::CHECKPOINT, RunDir::VALUE],
+    ["", RunDir::LOG],
+    ["", RunDir::CONFIG],
+    ["", RunDir::POLICY],
+    ["", RunDir::VALUE],
 ];
+
+/// A file of [`RUN_FILES`] in `dir`.
+fn run_file(dir: &Path, [folder, name]: [&str; 2]) -> PathBuf {
+    dir.join(folder).join(name)
+}
 
 /// Corpus entries of run-folder targets: one byte naming the file, then its new content. The
 /// trainer's state comes four times, so that a quarter of the mutants damage it, and then the
@@ -97,7 +102,7 @@ fn damaged_run(input: &[u8], name: &str) -> Option<PathBuf> {
     let dir = src.with_file_name(format!("{}-{name}", src.file_name().expect("named").to_string_lossy()));
     let _ = std::fs::remove_dir_all(&dir);
     copy_dir(src, &dir).expect("copies");
-    std::fs::write(dir.join(RUN_FILES[which as usize % RUN_FILES.len()]), content).expect("writes");
+    std::fs::write(run_file(&dir, RUN_FILES[which as usize % RUN_FILES.len()]), content).expect("writes");
     Some(dir)
 }
 
@@ -128,15 +133,16 @@ impl Target for Checkpoint {
 
     fn run(&self, input: &[u8]) -> Verdict {
         let Some(dir) = damaged_run(input, "checkpoint") else { return rejected("empty") };
-        let trainer = match Trainer::resume(&dir, &["iterations=4".into()]) {
+        let run_dir = RunDir::new(&dir);
+        let trainer = match Trainer::resume(&run_dir, &["iterations=4".into()]) {
             Ok(t) => t,
             Err(e) => return rejected(e),
         };
-        let summary = match run(trainer, &dir, RunOptions::default()) {
+        let summary = match trainer.run_in(&run_dir, RunOptions::default()) {
             Ok(s) => s,
             Err(e) => return rejected(e),
         };
-        let log = match RunLog::read(&dir.join("log.csv")) {
+        let log = match RunLog::read(&run_dir.file(RunDir::LOG)) {
             Ok(l) => l,
             Err(e) => return Verdict::Wrong(format!("a resumed run left a damaged log: {e}")),
         };
@@ -161,7 +167,7 @@ impl Target for PolicyFile {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        let policy = tiny_run().1.iter().find(|(f, _)| f == "policy.safetensors").expect("a policy").1.clone();
+        let policy = tiny_run().1.iter().find(|(f, _)| f == RunDir::POLICY).expect("a policy").1.clone();
         // repro: an action dimension whose double wraps to 4
         let wrapped = crate::fuzz::targets::dme::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
         // repro of the second round: a free log-std of 1e39, +inf in f32
@@ -206,7 +212,7 @@ impl Target for Log {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        let log = &tiny_run().1.iter().find(|(f, _)| f == "log.csv").expect("a log").1;
+        let log = &tiny_run().1.iter().find(|(f, _)| f == RunDir::LOG).expect("a log").1;
         let text = String::from_utf8_lossy(log).into_owned();
         let lines: Vec<&str> = text.lines().collect();
         vec![log.clone(), format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]).into_bytes()]
@@ -215,7 +221,7 @@ impl Target for Log {
     fn run(&self, input: &[u8]) -> Verdict {
         let dir = tiny_run().0.with_extension("log");
         std::fs::create_dir_all(&dir).expect("creates");
-        let path = dir.join("log.csv");
+        let path = dir.join(RunDir::LOG);
         std::fs::write(&path, input).expect("writes");
         let log = match RunLog::read(&path) {
             Ok(l) => l,
@@ -242,7 +248,7 @@ impl Target for EvalJson {
 
     fn corpus(&self) -> Vec<Vec<u8>> {
         let (dir, _) = tiny_run();
-        let swarm_bench::train::LoadedRun { config, policy, .. } = swarm_bench::train::load_run(dir).expect("loads");
+        let swarm_bench::train::LoadedRun { config, policy, .. } = RunDir::new(dir).load().expect("loads");
         let c = swarm_bench::train::compare(&config, &policy, 2, 5).expect("evaluates");
         vec![serde_json::to_vec_pretty(&c).expect("serialises")]
     }
@@ -272,13 +278,13 @@ fn tiny_experiment() -> &'static (PathBuf, Vec<Vec<u8>>) {
         let options =
             swarm_bench::experiment::ExperimentOptions { shard: swarm_bench::experiment::Shard::ALL, jobs: 1, stop: None, verbose: false };
         swarm_bench::experiment::run_experiment(&e, options).expect("the tiny experiment runs");
-        let files = EXPERIMENT_FILES.iter().map(|f| std::fs::read(e.runs[0].dir.join(f)).expect("written")).collect();
+        let files = EXPERIMENT_FILES.iter().map(|f| std::fs::read(e.runs[0].dir.file(f)).expect("written")).collect();
         (dir, files)
     })
 }
 
 /// The run files of an experiment a mutant may replace.
-const EXPERIMENT_FILES: [&str; 2] = ["eval.json", "metadata.json"];
+const EXPERIMENT_FILES: [&str; 2] = [RunDir::EVAL, RunDir::METADATA];
 
 /// The tiny experiment's files in `dir` (its base config, its file), evaluated on `episodes`
 /// episodes of `seed`.
@@ -325,8 +331,8 @@ impl Target for ExperimentFolder {
         let (episodes, seed) = [(3, 9), (4, 9), (3, 10)][*settings as usize % 3];
         let e = write_experiment(&dir, episodes, seed);
         let run = &e.runs[0];
-        std::fs::write(run.dir.join(EXPERIMENT_FILES[*which as usize % EXPERIMENT_FILES.len()]), content).expect("writes");
-        let current = |c: &Comparison| c.episodes == episodes && c.seed == seed && c.iteration.is_none_or(|i| i == run.config.iterations);
+        std::fs::write(run.dir.file(EXPERIMENT_FILES[*which as usize % EXPERIMENT_FILES.len()]), content).expect("writes");
+        let current = |c: &Comparison| c.episodes == episodes && c.seed == seed && c.iteration.is_none_or(|i| i == run.config.iterations());
         let state = match swarm_bench::experiment::inspect(&e, run) {
             Ok(s) => s,
             Err(err) => return rejected(err),

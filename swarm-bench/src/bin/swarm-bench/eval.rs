@@ -3,7 +3,7 @@
 use crate::print_out;
 use clap::Args;
 use std::path::PathBuf;
-use swarm_bench::train::{evaluate, load_run, with_counts, EvalPolicy, LoadedRun, EVAL_SEED};
+use swarm_bench::train::{evaluate, with_counts, EvalPolicy, LoadedRun, RunDir, EVAL_SEED};
 
 /// Evaluates a run's policy deterministically (its mean action); prints JSON with
 /// `mean_return`.
@@ -31,7 +31,7 @@ pub struct EvalArgs {
 
 impl EvalArgs {
     pub fn run(self) -> Result<(), Box<dyn std::error::Error>> {
-        let LoadedRun { config, policy, stale_final, .. } = load_run(&self.run)?;
+        let LoadedRun { config, policy, stale_final, .. } = RunDir::new(&self.run).load()?;
         if let Some(note) = stale_final {
             eprintln!("note: {note}");
         }

@@ -3,7 +3,7 @@
 use crate::scripted::{load_scenario, parse_action, PolicyName};
 use clap::Args;
 use std::path::PathBuf;
-use swarm_bench::train::{load_run, LoadedRun, SwarmActor};
+use swarm_bench::train::{LoadedRun, RunDir, SwarmActor};
 use swarm_bench::viz::render::{render_scenario, Actor, EpisodeOptions};
 
 /// Renders an episode of a scripted policy as an animated GIF (and PNG frames), in the
@@ -46,11 +46,11 @@ impl RenderArgs {
     pub fn run(self) -> Result<(), Box<dyn std::error::Error>> {
         let (scenario, actor) = match &self.run {
             Some(dir) => {
-                let LoadedRun { config, policy, stale_final, .. } = load_run(dir)?;
+                let LoadedRun { config, policy, stale_final, .. } = RunDir::new(dir).load()?;
                 if let Some(note) = stale_final {
                     eprintln!("note: {note}");
                 }
-                let s = config.env.scenario.clone().ok_or("render needs a swarm run")?;
+                let s = config.scenario().cloned().ok_or("render needs a swarm run")?;
                 (s, Actor::Trained(Box::new(SwarmActor::new(&config, policy)?)))
             }
             None => (load_scenario(&self.scenario)?, Actor::Scripted(self.policy.with(self.action))),

@@ -6,7 +6,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use swarm_bench::train::EVAL_SEED;
-use swarm_bench::train::{run, run_file_in, RunLock, RunOptions, TrainConfig, Trainer};
+use swarm_bench::train::{RunDir, RunOptions, TrainConfig, Trainer};
 use swarm_bench::viz::learned::show_what_it_learned;
 
 /// Trains a policy with TRPO: progress bar, `log.csv`, checkpoints and the final
@@ -39,16 +39,17 @@ impl TrainArgs {
         let _lock;
         let (trainer, dir) = match (self.resume, self.config, self.out) {
             (Some(dir), _, _) => {
-                _lock = RunLock::acquire(&dir)?;
+                let dir = RunDir::new(dir);
+                _lock = dir.lock()?;
                 (Trainer::resume(&dir, &self.set)?, dir)
             }
             (None, Some(c), Some(out)) => {
                 let text = std::fs::read_to_string(&c).map_err(|e| format!("cannot read {}: {e}", c.display()))?;
-                _lock = RunLock::acquire(&out)?;
-                if let Some(f) = run_file_in(&out) {
-                    return Err(
-                        format!("{} already holds a run ({f}): use --resume {} or another --out", out.display(), out.display()).into()
-                    );
+                let out = RunDir::new(out);
+                _lock = out.lock()?;
+                if let Some(f) = out.run_file() {
+                    let shown = out.path().display();
+                    return Err(format!("{shown} already holds a run ({f}): use --resume {shown} or another --out").into());
                 }
                 (Trainer::new(TrainConfig::from_toml(&text, &self.set)?)?, out)
             }
@@ -59,13 +60,14 @@ impl TrainArgs {
         let threads = rayon::current_num_threads();
         eprintln!(
             "training in {} ({} iterations, {} envs x {} steps, {threads} threads)",
-            dir.display(),
-            c.iterations,
-            c.envs,
-            c.steps_per_env
+            dir.path().display(),
+            c.iterations(),
+            c.envs(),
+            c.steps_per_env()
         );
         let t = Instant::now();
-        let summary = run(trainer, &dir, RunOptions { progress_bar: !self.quiet, stop: Some(&STOP), label: None, checkpoint_lines: true })?;
+        let summary =
+            trainer.run_in(&dir, RunOptions { progress_bar: !self.quiet, stop: Some(&STOP), label: None, checkpoint_lines: true })?;
         let last = summary.last.as_ref();
         eprintln!(
             "{} after {} iterations in {:.1} s: last mean return {}, checkpoint in {}",
@@ -73,13 +75,13 @@ impl TrainArgs {
             summary.iterations,
             t.elapsed().as_secs_f64(),
             last.and_then(|l| l.return_mean).map_or("-".into(), |r| format!("{r:.4}")),
-            dir.join("checkpoint").display()
+            dir.file(RunDir::CHECKPOINT).display()
         );
         if summary.interrupted {
             return Ok(Outcome::Interrupted);
         }
         if self.eval_episodes > 0 {
-            let l = show_what_it_learned(&dir, self.eval_episodes)?;
+            let l = show_what_it_learned(dir.path(), self.eval_episodes)?;
             if let Some(note) = &l.note {
                 eprintln!("note: {note}");
             }

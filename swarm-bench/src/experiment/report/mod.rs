@@ -12,9 +12,10 @@ use super::runner::{inspect, Metadata, RunState};
 use super::ExperimentError;
 use crate::rl::stats::mean_std;
 use crate::store::write_atomic;
+use crate::train::RunDir;
 use serde::Serialize;
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// One row of `results.csv`. Every column but `wall_time_s` is the same however the runs were
 /// sharded or how many ran at once.
@@ -99,8 +100,8 @@ pub struct RunCurve {
     pub wall_time: Option<f64>,
 }
 
-fn read_curve(dir: &Path) -> Result<RunCurve, ExperimentError> {
-    let path = dir.join("log.csv");
+fn read_curve(dir: &RunDir) -> Result<RunCurve, ExperimentError> {
+    let path = dir.file(RunDir::LOG);
     if !path.exists() {
         return Ok(RunCurve::default());
     }
@@ -142,7 +143,7 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
             let unreadable = state.as_ref().err().or(curve.as_ref().err()).map(ToString::to_string);
             let state = state.ok().filter(|_| unreadable.is_none());
             let curve = curve.unwrap_or_default();
-            let meta: Option<Metadata> = std::fs::read(spec.dir.join("metadata.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+            let meta: Option<Metadata> = std::fs::read(spec.dir.file(RunDir::METADATA)).ok().and_then(|b| serde_json::from_slice(&b).ok());
             let sessions = meta.map(|m| m.sessions).unwrap_or_default();
             let eval = match &state {
                 Some(RunState::Done(c)) => Some(c.as_ref()),
@@ -262,7 +263,7 @@ fn is_push(experiment: &Experiment) -> bool {
 
 /// Whether every run has this task.
 fn is_task(experiment: &Experiment, task: crate::sim::task::Task) -> bool {
-    experiment.runs.iter().all(|r| r.config.env.scenario.as_ref().is_some_and(|s| s.task == task))
+    experiment.runs.iter().all(|r| r.config.scenario().is_some_and(|s| s.task == task))
 }
 
 fn fmt_mean_std(v: &[f64]) -> String {

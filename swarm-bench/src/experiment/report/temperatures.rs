@@ -9,7 +9,7 @@ use super::{ResultRow, RunCurve};
 use crate::experiment::file::Experiment;
 use crate::experiment::ExperimentError;
 use crate::rl::stats::mean_std;
-use crate::train::{beta_changes, read_betas, BetaRow, BETAS_FILE};
+use crate::train::{beta_changes, read_betas, BetaRow, RunDir};
 use std::path::PathBuf;
 
 /// The networks and sets in the order of the tables and panels.
@@ -39,7 +39,7 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
         let mut runs: Vec<(u64, Vec<BetaRow>)> = Vec::new();
         for spec in experiment.runs.iter().filter(|r| r.policy == p.name) {
             let done = gathered.iter().any(|(r, _)| r.policy == p.name && r.seed == spec.seed && r.status == "done");
-            let path = spec.dir.join(BETAS_FILE);
+            let path = spec.dir.file(RunDir::BETAS);
             if done && path.exists() {
                 runs.push((spec.seed, read_betas(&path)?));
             }

@@ -29,7 +29,7 @@ use crate::sim::scenario::{Count, PairReward, MAX_AGENTS, MAX_OBJECTS};
 use crate::sim::task::Task;
 use crate::store::write_atomic;
 use crate::train::EvalReport;
-use crate::train::{evaluate, load_run, run_policies, with_counts, EvalPolicy, TrainConfig};
+use crate::train::{evaluate, with_counts, EvalPolicy, TrainConfig};
 use grid::write_grids;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -176,8 +176,8 @@ impl TransferParams {
         }
         for p in &self.policies {
             let run = runs.iter().find(|r| &r.policy == p).expect("every policy has runs");
-            let s = run.config.env.scenario.as_ref().ok_or_else(|| bad("policies", format!("{p:?} is not a swarm policy")))?;
-            if run.config.network.architecture == crate::train::Architecture::Mlp {
+            let s = run.config.scenario().ok_or_else(|| bad("policies", format!("{p:?} is not a swarm policy")))?;
+            if run.config.network().architecture == crate::train::Architecture::Mlp {
                 return Err(bad(
                     "policies",
                     format!("{p:?} is an MLP: its padded input takes no more agents or objects than it was trained on"),
@@ -202,7 +202,7 @@ impl TransferParams {
 
 /// The cell a run was trained in, when its counts are fixed (the objects of all groups).
 fn training_cell(config: &TrainConfig) -> Option<(usize, usize)> {
-    let s = config.env.scenario.as_ref()?;
+    let s = config.scenario()?;
     let Count::Fixed(a) = s.agents.count else { return None };
     let mut m = 0;
     for o in &s.objects {
@@ -251,16 +251,16 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
                 continue;
             }
             // a clone holds no policy files but those kept for the figures
-            let policies = run_policies(&spec.dir)?;
+            let policies = spec.dir.policies()?;
             if policies.final_file.is_none() && policies.checkpoint.is_none() {
-                left_out.push(format!("{name} seed {} (no policy file in {})", spec.seed, spec.dir.display()));
+                left_out.push(format!("{name} seed {} (no policy file in {})", spec.seed, spec.dir.path().display()));
                 continue;
             }
-            let run = load_run(&spec.dir)?;
+            let run = spec.dir.load()?;
             for &a in &t.agents {
                 for &m in &t.objects {
                     let cfg = cell_config(&run.config, a, m, t.pair_reward)?;
-                    let scenario = cfg.env.scenario.clone().ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
+                    let scenario = cfg.scenario().cloned().ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
                     let r = match random.iter().find(|(s, _)| *s == scenario) {
                         Some((_, r)) => *r,
                         None => {

@@ -151,22 +151,10 @@ pub fn line_search<F: Scalar>(
     })
 }
 
-/// One TRPO update of `policy` on a batch: observations, the actions taken (`[n, act_dim]`)
-/// and their advantages (standardised here when the config says so).
-pub fn policy_step<F: Scalar>(
-    policy: &mut GaussianPolicy<F>,
-    obs: &NetworkInput<F>,
-    actions: ArrayView2<f64>,
-    advantages: &[f64],
-    cfg: &TrpoConfig,
-) -> Result<(StepReport, StepTimes), TrpoError> {
-    policy_step_scaled(policy, obs, actions, advantages, cfg, None)
-}
-
 /// The mean scales ([`dme::SetNetwork::set_mean_scale`]) a policy step sets on one set input
 /// of its policy: code whose mean divided by the rows of the whole call saw one scale in the
-/// step and another in its Fisher-vector products, which ran on a sub-sample (see
-/// [`crate::train::defect`]).
+/// step, another in its Fisher-vector products, which ran on a sub-sample, and a third when
+/// acting (see [`crate::train::defect`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepMeanScales {
     /// The set input.
@@ -175,11 +163,30 @@ pub struct StepMeanScales {
     pub step: f64,
     /// Its mean's scale in the Fisher-vector products.
     pub fisher: f64,
+    /// Its mean's scale once the step is done, the policy's scale when it acts.
+    pub acting: f64,
 }
 
-/// [`policy_step`] with the policy's mean scaled as `scales` says; the policy keeps the step's
-/// scale afterwards.
-pub fn policy_step_scaled<F: Scalar>(
+/// One TRPO update of `policy` on a batch: observations, the actions taken (`[n, act_dim]`)
+/// and their advantages (standardised here when the config says so). With `scales`, the
+/// policy's mean is scaled as they say, and left at their acting scale.
+pub fn policy_step<F: Scalar>(
+    policy: &mut GaussianPolicy<F>,
+    obs: &NetworkInput<F>,
+    actions: ArrayView2<f64>,
+    advantages: &[f64],
+    cfg: &TrpoConfig,
+    scales: Option<&StepMeanScales>,
+) -> Result<(StepReport, StepTimes), TrpoError> {
+    let out = update(policy, obs, actions, advantages, cfg, scales)?;
+    if let Some(m) = scales {
+        policy.set_mean_scale(&m.set, m.acting)?;
+    }
+    Ok(out)
+}
+
+/// [`policy_step`] but for the acting scale it leaves.
+fn update<F: Scalar>(
     policy: &mut GaussianPolicy<F>,
     obs: &NetworkInput<F>,
     actions: ArrayView2<f64>,
