@@ -3,7 +3,8 @@
 
 use dme_suite::fixtures::tmp;
 use std::path::Path;
-use swarm_bench::experiment::transfer::{cell_config, read_csv};
+use swarm_bench::experiment::transfer::params::cell_config;
+use swarm_bench::experiment::transfer::read_csv;
 use swarm_bench::experiment::{run_experiment, transfer, Experiment, ExperimentOptions, ExperimentParams, Shard};
 use swarm_bench::sim::scenario::{PairReward, Scenario};
 use swarm_bench::sim::task::Task;

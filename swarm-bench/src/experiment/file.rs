@@ -67,7 +67,7 @@ pub struct ExperimentParams {
     pub figures: Vec<FigureParams>,
     /// The finished policies over a grid of agent and object counts ([`mod@super::transfer`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub transfer: Option<super::transfer::TransferParams>,
+    pub transfer: Option<super::transfer::params::TransferParams>,
 }
 
 /// `[[figures]]`: learning curves of some of the policies, in files named `NAME-...svg`.
@@ -303,8 +303,13 @@ impl ExperimentParams {
             }
         }
         if let Some(t) = &self.transfer {
-            let names: Vec<String> = self.policies.iter().map(|p| p.name.clone()).collect();
-            t.validate(&names, &runs)?;
+            // each policy with the config of its first run
+            let configs: Vec<(&str, &TrainConfig)> = self
+                .policies
+                .iter()
+                .filter_map(|p| runs.iter().find(|r| r.policy == p.name).map(|r| (p.name.as_str(), &r.config)))
+                .collect();
+            t.validate(&configs)?;
         }
         Ok(Experiment { params: self, out, runs })
     }

@@ -31,7 +31,8 @@ pub use report::{report, ResultRow};
 pub use runner::{inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
 pub use scale::Scale;
 pub use slurm::{slurm_script, SlurmOptions};
-pub use transfer::{transfer, transfer_report, TransferParams, TransferRow};
+pub use transfer::params::TransferParams;
+pub use transfer::{transfer, transfer_report, TransferRow};
 
 use crate::train::TrainError;
 use std::path::Path;

@@ -16,8 +16,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::sim::error::ScenarioError;
 use crate::sim::observe::Observer;
-use crate::sim::scenario::{Scenario, ScenarioError};
+use crate::sim::scenario::Scenario;
 use crate::sim::task::TaskMetrics;
 use crate::sim::world::{ObjectState, World, WorldError};
 use rand::SeedableRng;

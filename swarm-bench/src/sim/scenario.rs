@@ -16,33 +16,15 @@
 //! let mut rng = rand::rngs::StdRng::seed_from_u64(s.seed);
 //! let layout = s.sample(&mut rng)?;
 //! assert_eq!((layout.agents.len(), layout.objects.len()), (10, 4));
-//! # Ok::<(), swarm_bench::sim::scenario::ScenarioError>(())
+//! # Ok::<(), swarm_bench::sim::error::ScenarioError>(())
 //! ```
 
+use crate::sim::error::ScenarioError;
 use crate::sim::sensing::Sensing;
 use crate::sim::task::Task;
 use crate::sim::world::{AgentKind, ObjectShape, ObjectSpec, Pose, WorldConfig, ARENA_HALF};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
-
-/// A bad scenario file.
-#[derive(Debug, Error)]
-pub enum ScenarioError {
-    /// TOML that does not parse or has unknown keys; the message names the field.
-    #[error("scenario file: {0}")]
-    Parse(String),
-    /// A value out of range.
-    #[error("scenario field {field} = {value}: {allowed}")]
-    Invalid {
-        /// The field.
-        field: String,
-        /// The value given.
-        value: String,
-        /// What is allowed.
-        allowed: &'static str,
-    },
-}
 
 /// A fixed count or an inclusive range `[low, high]` drawn per episode.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

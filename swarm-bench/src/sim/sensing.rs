@@ -26,10 +26,10 @@
 //! assert_eq!(s.sensing.range, Some(0.2));
 //! assert_eq!(s.sensing.mode, SensingMode::Kilobot);
 //! assert!(Scenario::from_toml("task = \"assemble\"\n[agents]\ncount = 2\n[sensing]\nrange = -1.0\n").is_err());
-//! # Ok::<(), swarm_bench::sim::scenario::ScenarioError>(())
+//! # Ok::<(), swarm_bench::sim::error::ScenarioError>(())
 //! ```
 
-use crate::sim::scenario::ScenarioError;
+use crate::sim::error::ScenarioError;
 use serde::{Deserialize, Serialize};
 
 /// The longest range (m): the arena's diagonal is 1.41 m, so a longer range senses everything.

@@ -372,7 +372,7 @@ impl TrainConfig {
     }
     /// Width of one agent's action.
     pub fn act_dim(&self) -> usize {
-        act_dim(&self.params)
+        super::models::act_dim(&self.params)
     }
 
     /// The env of index `i` (seeded by `derive_seed(seed, i)`).
@@ -381,14 +381,6 @@ impl TrainConfig {
             (EnvKind::Swarm, Some(s)) => Box::new(SwarmTrainEnv::new(s, seed, self.observation)?),
             _ => Box::new(PendulumTrainEnv(Pendulum::new(seed))),
         })
-    }
-}
-
-/// Width of one agent's action.
-pub(super) fn act_dim(params: &TrainParams) -> usize {
-    match params.env.kind {
-        EnvKind::Swarm => 2,
-        EnvKind::Pendulum => 1,
     }
 }
 

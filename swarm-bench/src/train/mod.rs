@@ -42,7 +42,7 @@ use crate::rl::policy::PolicyError;
 use crate::rl::rollout::SampleError;
 use crate::rl::trpo::TrpoError;
 use crate::rl::value::ValueFitError;
-use crate::sim::scenario::ScenarioError;
+use crate::sim::error::ScenarioError;
 use std::path::Path;
 use thiserror::Error;
 

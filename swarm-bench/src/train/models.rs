@@ -2,10 +2,18 @@
 //! sets plus proprioception for DME policies, or the flat padded observation through an MLP;
 //! the policy's `[mean | log_std]` head and the value function's single output.
 
-use super::{Architecture, Critic, TrainError, TrainParams};
+use super::{Architecture, Critic, EnvKind, TrainError, TrainParams};
 use crate::rl::policy::LogStd;
 use crate::rl::rollout::{raw_object_names, SwarmTrainEnv};
 use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};
+
+/// Width of one agent's action: the policy's mean.
+pub(super) fn act_dim(params: &TrainParams) -> usize {
+    match params.env.kind {
+        EnvKind::Swarm => 2,
+        EnvKind::Pendulum => 1,
+    }
+}
 
 /// The spec of either network of `params`: `output_dim` outputs initialised by `output_init`.
 fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bool) -> Result<SetNetworkSpec, TrainError> {
@@ -67,8 +75,8 @@ fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bo
 /// The policy network's spec: output `[mean | log_std]` or `mean`, head scaled 0.01.
 pub(super) fn policy_spec(params: &TrainParams) -> Result<SetNetworkSpec, TrainError> {
     let out = match params.network.log_std {
-        LogStd::State => 2 * super::config::act_dim(params),
-        LogStd::Free => super::config::act_dim(params),
+        LogStd::State => 2 * act_dim(params),
+        LogStd::Free => act_dim(params),
     };
     spec(params, out, Init::NormalizedColumns(0.01), false)
 }

@@ -1,0 +1,203 @@
+//! The shape of the code and the docs, as a reader meets them: no circle among a library's
+//! modules, and every relative link in README.md and docs/ resolving.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// Every `.rs` file under `dir` (`target/` and hidden folders left out).
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if p.is_dir() {
+            if name != "target" && !name.starts_with('.') {
+                rust_files(&p, out);
+            }
+        } else if name.ends_with(".rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The module path of a library source file: `sim/world/mod.rs` is `sim::world`.
+fn module_of(src: &Path, file: &Path) -> Vec<String> {
+    let rel = file.strip_prefix(src).expect("under src");
+    let mut parts: Vec<String> = rel.iter().map(|c| c.to_string_lossy().into_owned()).collect();
+    let last = parts.pop().expect("a file");
+    let stem = last.trim_end_matches(".rs");
+    if stem != "mod" && stem != "lib" {
+        parts.push(stem.to_string());
+    }
+    parts
+}
+
+/// The paths a file imports with `use crate::...` and `use super::...` lines (braces expanded
+/// one level deep, which is how the code writes them) or writes out in its code, as module paths
+/// from the crate root.
+fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    let mut statement = String::new();
+    for line in text.lines() {
+        let t = line.trim_start();
+        if statement.is_empty() && !(t.starts_with("use ") || t.starts_with("pub use ") || t.starts_with("pub(crate) use ")) {
+            continue;
+        }
+        statement.push_str(t);
+        if !t.contains(';') {
+            continue;
+        }
+        let s = std::mem::take(&mut statement);
+        let path = s.split_once("use ").map(|(_, p)| p.trim_end_matches(';').trim()).unwrap_or("");
+        let base: Vec<String> = if path.starts_with("crate::") {
+            vec![]
+        } else if path.starts_with("super::") {
+            module[..module.len().saturating_sub(1)].to_vec()
+        } else {
+            continue;
+        };
+        let rest = path.trim_start_matches("crate::").trim_start_matches("super::");
+        let (prefix, group) = match rest.split_once('{') {
+            Some((p, g)) => (p.trim_end_matches("::"), Some(g.trim_end_matches('}'))),
+            None => (rest, None),
+        };
+        let mut head = base.clone();
+        head.extend(prefix.split("::").filter(|p| !p.is_empty()).map(String::from));
+        match group {
+            Some(g) => {
+                for item in g.split(',').map(str::trim).filter(|i| !i.is_empty()) {
+                    let mut p = head.clone();
+                    p.extend(item.split("::").map(|x| x.split(' ').next().unwrap_or("").to_string()));
+                    out.push(p);
+                }
+            }
+            None => out.push(head),
+        }
+    }
+    // paths written out in the code: `crate::sim::task::Task`, `super::transfer::Params`
+    for line in text.lines().filter(|l| !l.trim_start().starts_with("//") && !l.trim_start().starts_with("use ")) {
+        for (root, base) in [("crate::", vec![]), ("super::", module[..module.len().saturating_sub(1)].to_vec())] {
+            for (i, _) in line.match_indices(root) {
+                if line[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':') {
+                    continue;
+                }
+                let rest = &line[i + root.len()..];
+                let end = rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':')).unwrap_or(rest.len());
+                let mut p = base.clone();
+                p.extend(rest[..end].split("::").filter(|x| !x.is_empty()).map(String::from));
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+/// The circles among one library's modules, each as the list of modules around it.
+fn circles(src: &Path) -> Vec<Vec<String>> {
+    let mut files = Vec::new();
+    rust_files(src, &mut files);
+    files.retain(|f| !f.strip_prefix(src).expect("under src").starts_with("bin"));
+    let modules: BTreeSet<Vec<String>> = files.iter().map(|f| module_of(src, f)).collect();
+    // a module importing what its parent re-exports is no circle: parents only gather
+    let mut edges: BTreeMap<Vec<String>, BTreeSet<Vec<String>>> = BTreeMap::new();
+    for f in &files {
+        let from = module_of(src, f);
+        let text = std::fs::read_to_string(f).expect("readable");
+        for path in imports(&from, &text) {
+            // the deepest module the path names
+            let Some(to) = (0..=path.len()).rev().map(|k| path[..k].to_vec()).find(|p| modules.contains(p)) else { continue };
+            let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
+            if common == from.len() || common == to.len() {
+                continue;
+            }
+            edges.entry(from.clone()).or_default().insert(to);
+        }
+    }
+    let mut found = Vec::new();
+    for start in edges.keys() {
+        // a path back to `start` through its siblings
+        let mut stack = vec![(start.clone(), vec![start.clone()])];
+        let mut seen = BTreeSet::new();
+        while let Some((at, trail)) = stack.pop() {
+            for next in edges.get(&at).into_iter().flatten() {
+                if next == start {
+                    let names: Vec<String> = trail.iter().map(|m| m.join("::")).collect();
+                    found.push(names);
+                } else if seen.insert(next.clone()) {
+                    let mut t = trail.clone();
+                    t.push(next.clone());
+                    stack.push((next.clone(), t));
+                }
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn no_library_has_a_circle_among_its_modules() {
+    for lib in ["dme/src", "swarm-bench/src", "src"] {
+        let c = circles(&Path::new(ROOT).join(lib));
+        assert!(c.is_empty(), "{lib}: modules that import each other: {c:?}");
+    }
+}
+
+#[test]
+fn the_circle_check_finds_a_circle() {
+    let dir = std::env::temp_dir().join(format!("layout-circle-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("a")).unwrap();
+    std::fs::write(dir.join("lib.rs"), "pub mod a;\n").unwrap();
+    std::fs::write(dir.join("a/mod.rs"), "pub mod b;\npub mod c;\n").unwrap();
+    std::fs::write(dir.join("a/b.rs"), "use crate::a::c::C;\npub struct B;\n").unwrap();
+    std::fs::write(dir.join("a/c.rs"), "use super::{b::B, Other};\npub struct C;\n").unwrap();
+    assert_eq!(circles(&dir).len(), 2, "b -> c and c -> b, found from each end");
+    std::fs::write(dir.join("a/c.rs"), "use super::Other;\npub struct C;\n").unwrap();
+    assert!(circles(&dir).is_empty());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The relative link targets of a markdown file: `[text](target)` and `<img src="...">`.
+fn links(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("](") {
+        rest = &rest[i + 2..];
+        if let Some(end) = rest.find(')') {
+            out.push(rest[..end].to_string());
+        }
+    }
+    for part in text.split("src=\"").skip(1) {
+        if let Some(end) = part.find('"') {
+            out.push(part[..end].to_string());
+        }
+    }
+    out.retain(|l| !l.contains("://") && !l.starts_with('#') && !l.starts_with("mailto:"));
+    out
+}
+
+#[test]
+fn every_relative_link_of_the_docs_resolves() {
+    let mut pages = vec![Path::new(ROOT).join("README.md")];
+    for e in std::fs::read_dir(Path::new(ROOT).join("docs")).expect("docs/").flatten() {
+        if e.path().extension().is_some_and(|x| x == "md") {
+            pages.push(e.path());
+        }
+    }
+    let mut broken = Vec::new();
+    for page in &pages {
+        let text = std::fs::read_to_string(page).expect("readable");
+        for link in links(&text) {
+            let target = link.split('#').next().unwrap_or("");
+            if target.is_empty() {
+                continue;
+            }
+            if !page.parent().expect("in a folder").join(target).exists() {
+                broken.push(format!("{}: {link}", page.strip_prefix(ROOT).expect("in the workspace").display()));
+            }
+        }
+    }
+    assert!(broken.is_empty(), "links to nothing:\n{}", broken.join("\n"));
+}
