@@ -124,3 +124,23 @@ fn the_general_requantisation_matches_bit_for_bit() {
     let shifts: Vec<u8> = q.layers().flat_map(|l| l.requant.iter().map(|r| r.shift)).collect();
     assert!(c.source.contains("#define DME_REQ24 0"), "the general path is not taken: shifts {shifts:?}");
 }
+
+/// The prefix is the symbols' and the files' as given: `P_2` makes `P_2.h`, which `P_2.c`
+/// includes, and `P_2_act` (it was lowercased in the C but not in the file names).
+#[test]
+fn a_prefix_keeps_its_case() {
+    if !require(&["cc"], "the host C build of exported networks") {
+        return;
+    }
+    let spec: SetNetworkSpec = toml::from_str(SHAPES[0]).unwrap();
+    let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7)).unwrap();
+    let q = QuantizedNetwork::quantize(&net, &[inputs(&net, 100, 1)]).unwrap();
+    let x = q.quantize_input(&inputs(&net, 20, 2)).unwrap();
+    let c = q.to_c("P_2", &HOST).unwrap();
+    assert!(c.source.contains("#include \"P_2.h\""), "the source includes the header by its file name");
+    assert!(c.header.contains("P_2_act("), "the documented PREFIX_act");
+    let dir = tmp("quant-c-prefix");
+    let want: Vec<Vec<i8>> = q.forward(&x).unwrap().rows().into_iter().map(|r| r.to_vec()).collect();
+    assert_eq!(host_outputs(&q, &c, "P_2", &samples(&x), &dir), want);
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -170,7 +170,8 @@ fn train_eval_render_and_resume_a_run() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown target \"pdp11\" (known: atmega328p, host)"));
     let o = bin().args(["export", "--prefix", "9lives", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
-    assert!(String::from_utf8_lossy(&o.stderr).contains("C prefix \"9lives\""), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--prefix \"9lives\"") && e.contains("C identifier"), "{e}");
     let o = bin().args(["export", "--calibration-episodes", "0", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     // raw-row embeddings (phi = []) train: their Fisher-vector products once panicked
