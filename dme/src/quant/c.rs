@@ -84,7 +84,7 @@ impl QuantizedNetwork {
         let ok =
             prefix.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && prefix.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !ok {
-            return Err(Error::Input(format!("C prefix {prefix:?}: use a letter, then letters, digits and '_'")));
+            return Err(Error::Input(format!("C prefix {prefix:?}: not a C identifier (a letter, then letters, digits and '_')")));
         }
         for l in self.layers() {
             let w = l.din.max(l.dout);
@@ -141,7 +141,8 @@ impl QuantizedNetwork {
                 reason: format!("they take {buffers} bytes, beyond the {} of RAM of {}", target.ram_bytes, target.name),
             });
         }
-        let p = c_name(prefix);
+        // the prefix as given: the files are named by it too (PREFIX.h, PREFIX.c)
+        let p = prefix.to_string();
         let up = p.to_ascii_uppercase();
         let idx = if widest <= 255 { "uint8_t" } else { "uint16_t" };
 

@@ -34,6 +34,10 @@ pub enum ExportError {
     /// An unknown target or format, or a bad setting.
     #[error("export: {0}")]
     Params(String),
+    /// A prefix (`--prefix`) that is not a C identifier: the symbols and file names start
+    /// with it as given.
+    #[error("export: --prefix {0:?} is not a C identifier (a letter, then letters, digits and '_')")]
+    Prefix(String),
     /// A file could not be written.
     #[error("{path}: {source}")]
     Io {
@@ -61,6 +65,19 @@ pub struct ExportParams {
 impl Default for ExportParams {
     fn default() -> Self {
         ExportParams { target: "atmega328p".into(), prefix: "policy".into(), calibration_episodes: 4, calibration_seed: 3000 }
+    }
+}
+
+impl ExportParams {
+    /// Checks the target and the prefix; returns the target's limits.
+    pub fn check(&self) -> Result<TargetLimits, ExportError> {
+        let p = &self.prefix;
+        let identifier =
+            p.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !identifier {
+            return Err(ExportError::Prefix(p.clone()));
+        }
+        target(&self.target)
     }
 }
 
@@ -121,7 +138,7 @@ pub fn quantize_run(run: &Path, params: &ExportParams) -> Result<(TrainConfig, G
 /// Exports a run's policy as C99 into `out` (`PREFIX.h`, `PREFIX.c`, `export.json`), each
 /// file written atomically.
 pub fn export_run(run: &Path, out: &Path, params: &ExportParams) -> Result<ExportReport, ExportError> {
-    target(&params.target)?;
+    params.check()?;
     let (config, _, q, calibration_samples) = quantize_run(run, params)?;
     write_c(run, out, params, &config, &q, calibration_samples)
 }
@@ -136,7 +153,7 @@ pub fn write_c(
     q: &QuantizedNetwork,
     calibration_samples: usize,
 ) -> Result<ExportReport, ExportError> {
-    let limits = target(&params.target)?;
+    let limits = params.check()?;
     let c = q.to_c(&params.prefix, &limits)?;
     std::fs::create_dir_all(out).map_err(|source| ExportError::Io { path: out.to_path_buf(), source })?;
     let header = out.join(format!("{}.h", params.prefix));

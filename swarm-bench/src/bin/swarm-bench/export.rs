@@ -3,7 +3,7 @@
 use crate::Usage;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use swarm_bench::export::{action_errors, quantize_run, record_observations, target, write_c, ExportParams};
+use swarm_bench::export::{action_errors, quantize_run, record_observations, write_c, ExportParams};
 use swarm_bench::train::{evaluate, EvalPolicy, EVAL_SEED};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -55,7 +55,7 @@ impl ExportArgs {
             calibration_episodes: self.calibration_episodes,
             calibration_seed: self.calibration_seed,
         };
-        target(&params.target)?;
+        params.check()?;
         // one calibration serves the files and the check below
         let (config, policy, q, samples) = quantize_run(&self.run, &params)?;
         let report = write_c(&self.run, &self.out, &params, &config, &q, samples)?;
