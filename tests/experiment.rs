@@ -246,6 +246,35 @@ fn evaluations_made_with_other_settings_are_stale_until_made_again() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// An `eval.json` whose return lists do not match its episodes is no evaluation: `status` and `report` name the run, and `experiment run` evaluates it
+/// again, as it does an evaluation made with other settings.
+#[test]
+fn an_evaluation_whose_returns_do_not_match_its_episodes_is_made_again() {
+    let dir = tmp("short-eval");
+    let e = Experiment::load(&experiment(&dir, "tiny", "runs", "")).unwrap();
+    run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+    let path = e.runs[0].dir.file("eval.json");
+    let before = std::fs::read(&path).unwrap();
+    let edits: [(&str, fn(&mut serde_json::Value)); 2] = [
+        ("no trained returns", |c| c["trained"]["returns"] = serde_json::json!([])),
+        ("three random returns", |c| c["random"]["returns"] = serde_json::json!([0.1, 0.2, 0.3])),
+    ];
+    for (what, edit) in edits {
+        let mut c: serde_json::Value = serde_json::from_slice(&before).unwrap();
+        edit(&mut c);
+        std::fs::write(&path, serde_json::to_vec(&c).unwrap()).unwrap();
+        let st = status(&e).unwrap();
+        assert!(st.contains("3 of 4 runs done"), "{what}: {st}");
+        assert!(st.lines().next().unwrap().contains("returns"), "{what}: the run is named with why: {st}");
+        let (_, summary) = report(&e).unwrap();
+        assert!(summary.contains("mean/max seed 1 (stale"), "{what}: {summary}");
+        let again = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
+        assert_eq!((again.finished, again.skipped), (1, 3), "{what}");
+        assert_eq!(std::fs::read(&path).unwrap(), before, "{what}: the same evaluation as before");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// A final policy older than the checkpoint (what a crash before the final files leaves) does
 /// not make a run "trained": the runner finishes the final files and evaluates the newest policy.
 #[test]
