@@ -151,6 +151,14 @@ fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<
             c.episodes, c.seed, want.episodes, want.seed
         ));
     }
+    for (who, r) in [("trained", &c.trained), ("random", &c.random)] {
+        if r.returns.len() != c.episodes {
+            return Some(format!("its {who} returns are {} for {} episodes", r.returns.len(), c.episodes));
+        }
+        if let Some(x) = r.returns.iter().chain([&r.mean_return, &r.std_return]).find(|x| !x.is_finite()) {
+            return Some(format!("its {who} returns hold {x}"));
+        }
+    }
     let push = spec.config.scenario().is_some_and(|s| s.task == crate::sim::task::Task::Push);
     match c.iteration {
         Some(it) if it != spec.config.iterations() => {
