@@ -255,7 +255,8 @@ fn an_evaluation_whose_returns_do_not_match_its_episodes_is_made_again() {
     run_experiment(&e, options(Shard::ALL, 1)).unwrap();
     let path = e.runs[0].dir.file("eval.json");
     let before = std::fs::read(&path).unwrap();
-    let edits: [(&str, fn(&mut serde_json::Value)); 2] = [
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit); 2] = [
         ("no trained returns", |c| c["trained"]["returns"] = serde_json::json!([])),
         ("three random returns", |c| c["random"]["returns"] = serde_json::json!([0.1, 0.2, 0.3])),
     ];

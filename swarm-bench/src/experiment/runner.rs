@@ -10,7 +10,7 @@
 use super::file::{Experiment, RunSpec, Shard};
 use super::ExperimentError;
 use crate::store::write_atomic;
-use crate::train::{compare, Comparison, RunDir, RunOptions, Trainer};
+use crate::train::{compare, Comparison, Criterion, RunDir, RunOptions, Trainer};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
@@ -159,14 +159,18 @@ fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<
             return Some(format!("its {who} returns hold {x}"));
         }
     }
-    let push = spec.config.scenario().is_some_and(|s| s.task == crate::sim::task::Task::Push);
+    let task = spec.config.scenario().map(|s| s.task);
+    let (judged, wanted) = (Criterion::of(c.task), Criterion::of(task));
     match c.iteration {
         Some(it) if it != spec.config.iterations() => {
             Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations()))
         }
-        // push runs are judged by their return: an evaluation that does not say its task was
-        // judged by the distance
-        _ if push && c.task.is_none() => Some("a push run evaluated by the pair-distance criterion".into()),
+        // an evaluation that does not say its task was judged by the pair distance
+        _ if judged != wanted => Some(format!(
+            "a {} run evaluated by the {} criterion",
+            task.map_or("task-less".to_string(), |t| format!("{t:?}").to_lowercase()),
+            judged.name()
+        )),
         _ => None,
     }
 }

@@ -2,6 +2,7 @@
 //! baseline), at the trained or other agent and object counts; and acting in a world for
 //! rendering.
 
+use super::criterion::{return_standard_error, Criterion, Verdict};
 use super::log::mean_std_min_max;
 use super::{file_err, io_err, Architecture, TrainConfig, TrainError};
 use crate::rl::policy::GaussianPolicy;
@@ -15,21 +16,6 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// A run *learns* when its final mean pair distance is at most this fraction of the random
-/// policy's on the same episodes.
-pub const LEARNED_RATIO: f64 = 0.7;
-
-/// A push run *learns* when its mean eval return exceeds the random policy's on the same
-/// episodes by more than this many standard errors of the difference of the two means
-/// (`sqrt(se_trained² + se_random²)`, each from the episodes' sample standard deviation). A
-/// segregation run learns by the same test and a final within-group spread below the random
-/// policy's.
-pub const LEARNED_STANDARD_ERRORS: f64 = 3.0;
-
-/// A run *assembles* when its final mean pair distance is at most this (m): about what four
-/// 0.1 m squares touching in a cluster give (a 2 x 2 block: 0.11).
-pub const ASSEMBLED_DISTANCE: f64 = 0.16;
 
 /// What [`evaluate`] measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -195,15 +181,12 @@ pub struct Comparison {
     pub return_difference: f64,
     /// Trained over random final mean pair distance (tasks with objects).
     pub distance_ratio: Option<f64>,
-    /// `distance_ratio <= LEARNED_RATIO`.
+    /// Whether the run learned, by its task's [`Criterion`].
     pub learned: Option<bool>,
-    /// Trained final pair distance `<= ASSEMBLED_DISTANCE`.
+    /// Whether it assembled ([`Criterion::PairDistance`] only).
     pub assembled: Option<bool>,
-    /// The task evaluated: it says which criterion `learned` is (absent in files of
-    /// swarm-bench 0.2: the distance criterion). Push runs learn by their return
-    /// ([`LEARNED_STANDARD_ERRORS`]), segregation runs by their return and within-group spread,
-    /// and neither is said to assemble; the others learn by the final pair distance
-    /// ([`LEARNED_RATIO`]).
+    /// The task evaluated: it says which [`Criterion`] `learned` is (absent in files of
+    /// swarm-bench 0.2: the pair distance).
     #[serde(default)]
     pub task: Option<Task>,
     /// Episodes of each.
@@ -219,12 +202,7 @@ pub struct Comparison {
 impl Comparison {
     /// The standard error of the difference of the two mean returns.
     pub fn return_standard_error(&self) -> f64 {
-        let se2 = |r: &EvalReport| {
-            let n = r.returns.len() as f64;
-            let m = r.returns.iter().sum::<f64>() / n;
-            r.returns.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / ((n - 1.0).max(1.0) * n)
-        };
-        (se2(&self.trained) + se2(&self.random)).sqrt()
+        return_standard_error(&self.trained, &self.random)
     }
 
     /// One line for people: both returns and their difference, both distances and their ratio.
@@ -234,7 +212,7 @@ impl Comparison {
             self.trained.mean_return, self.random.mean_return, self.return_difference
         );
         // push and segregation runs are judged by their return (segregation by its spread too)
-        if matches!(self.task, Some(Task::Push | Task::Segregate)) {
+        if Criterion::of(self.task).by_return() {
             let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
             s += &format!(" = {:.1} standard errors", self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE));
             if let (Some(t), Some(r)) = (self.trained.mean_final_within_group_spread, self.random.mean_final_within_group_spread) {
@@ -275,15 +253,12 @@ impl Comparison {
 pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usize, seed: u64) -> Result<Comparison, TrainError> {
     let trained = evaluate(config, EvalPolicy::Deterministic(policy), episodes, seed)?;
     let random = evaluate(config, EvalPolicy::Random, episodes, seed)?;
-    let distance_ratio = match (trained.mean_final_pair_distance, random.mean_final_pair_distance) {
-        (Some(t), Some(r)) if r > 0.0 => Some(t / r),
-        _ => None,
-    };
     let task = config.scenario().map(|s| s.task);
-    let mut c = Comparison {
+    let Verdict { distance_ratio, learned, assembled } = Criterion::of(task).judge(&trained, &random);
+    let c = Comparison {
         return_difference: trained.mean_return - random.mean_return,
-        learned: distance_ratio.map(|q| q <= LEARNED_RATIO),
-        assembled: trained.mean_final_pair_distance.map(|d| d <= ASSEMBLED_DISTANCE),
+        learned,
+        assembled,
         distance_ratio,
         trained,
         random,
@@ -292,22 +267,6 @@ pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usi
         iteration: None,
         task,
     };
-    let by_return = c.return_difference > LEARNED_STANDARD_ERRORS * c.return_standard_error();
-    match task {
-        Some(Task::Push) => {
-            c.learned = Some(by_return);
-            c.assembled = None;
-        }
-        Some(Task::Segregate) => {
-            let tighter = match (c.trained.mean_final_within_group_spread, c.random.mean_final_within_group_spread) {
-                (Some(t), Some(r)) => t < r,
-                _ => false,
-            };
-            c.learned = Some(tighter && by_return);
-            c.assembled = None;
-        }
-        _ => {}
-    }
     Ok(c)
 }
 

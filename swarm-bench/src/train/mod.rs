@@ -16,6 +16,7 @@
 mod betas;
 mod checkpoint;
 mod config;
+mod criterion;
 pub mod defect;
 mod eval;
 mod log;
@@ -28,10 +29,8 @@ pub use betas::{beta_changes, read_betas, BetaRow};
 pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
 };
-pub use eval::{
-    compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, ASSEMBLED_DISTANCE, EVAL_SEED, LEARNED_RATIO,
-    LEARNED_STANDARD_ERRORS,
-};
+pub use criterion::{return_standard_error, take_off, Criterion, Verdict, ASSEMBLED_DISTANCE, LEARNED_RATIO, LEARNED_STANDARD_ERRORS};
+pub use eval::{compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, EVAL_SEED};
 pub use log::{IterationLog, RunLog};
 pub use run::{RunOptions, RunSummary};
 pub use run_dir::{final_iteration, LoadedRun, RunDir, RunLock, RunPolicies, FINAL_ITERATION_KEY};

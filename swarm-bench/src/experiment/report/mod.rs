@@ -4,6 +4,8 @@
 //! and against env steps. Segregation has its own table ([`segregation`]), and runs that kept
 //! their softmax temperatures their own section and histograms ([`temperatures`]).
 
+mod assembly;
+mod push;
 pub mod segregation;
 pub mod temperatures;
 
@@ -12,7 +14,7 @@ use super::runner::{inspect, Metadata, RunState};
 use super::ExperimentError;
 use crate::rl::stats::mean_std;
 use crate::store::write_atomic;
-use crate::train::RunDir;
+use crate::train::{take_off, Criterion, RunDir};
 use serde::Serialize;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -25,9 +27,8 @@ pub struct ResultRow {
     pub policy: String,
     /// The training seed.
     pub seed: u64,
-    /// `done`, `trained` (not evaluated), `partial`, `stale` (evaluated under other settings),
-    /// `missing` or `unreadable`.
-    pub status: &'static str,
+    /// Where the run stands.
+    pub status: RunStatus,
     /// Why the run's folder could not be read (status `unreadable`: a checkpoint of another
     /// state format, a damaged log, another run's files); the report goes on without it.
     #[serde(skip)]
@@ -76,6 +77,38 @@ pub struct ResultRow {
     pub commit: String,
     /// Seconds of training (across resumes).
     pub wall_time_s: Option<f64>,
+}
+
+/// Where a run stands in `results.csv` (its `status` column).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    /// Finished and evaluated as the experiment asks.
+    Done,
+    /// Trained, not evaluated.
+    Trained,
+    /// Part way.
+    Partial,
+    /// Evaluated under other settings, or by an evaluation that does not hold together.
+    Stale,
+    /// No folder yet.
+    Missing,
+    /// A folder that could not be read ([`ResultRow::unreadable`] says why).
+    Unreadable,
+}
+
+impl RunStatus {
+    /// As in `results.csv`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunStatus::Done => "done",
+            RunStatus::Trained => "trained",
+            RunStatus::Partial => "partial",
+            RunStatus::Stale => "stale",
+            RunStatus::Missing => "missing",
+            RunStatus::Unreadable => "unreadable",
+        }
+    }
 }
 
 /// The log columns of one iteration that the report uses.
@@ -151,24 +184,18 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
             };
             let random_distance = eval.and_then(|c| c.random.mean_final_pair_distance);
             let preference = eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads));
-            let take_off = random_distance.and_then(|r| {
-                curve
-                    .rows
-                    .iter()
-                    .find(|row| row.final_pair_distance.is_some_and(|d| d <= crate::train::LEARNED_RATIO * r))
-                    .map(|row| row.env_steps)
-            });
+            let take_off = take_off(random_distance, curve.rows.iter().map(|r| (r.env_steps, r.final_pair_distance)));
             let last = curve.rows.last();
             let row = ResultRow {
                 policy: spec.policy.clone(),
                 seed: spec.seed,
                 status: match state {
-                    None => "unreadable",
-                    Some(RunState::NotStarted) => "missing",
-                    Some(RunState::Partial(_)) => "partial",
-                    Some(RunState::Trained) => "trained",
-                    Some(RunState::Done(_)) => "done",
-                    Some(RunState::Stale { .. }) => "stale",
+                    None => RunStatus::Unreadable,
+                    Some(RunState::NotStarted) => RunStatus::Missing,
+                    Some(RunState::Partial(_)) => RunStatus::Partial,
+                    Some(RunState::Trained) => RunStatus::Trained,
+                    Some(RunState::Done(_)) => RunStatus::Done,
+                    Some(RunState::Stale { .. }) => RunStatus::Stale,
                 },
                 unreadable,
                 iterations: last.map_or(0, |r| r.iteration),
@@ -202,45 +229,29 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
 /// (mean ± standard deviation over seeds, and the range), the random policy's distance and the
 /// median take-off; a warning when runs used different instruction sets.
 pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let push = is_push(experiment);
-    let segregate = is_task(experiment, crate::sim::task::Task::Segregate);
-    let criterion = if segregate {
-        format!(
-            "A segregation run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference and its final within-group spread is below the random policy's",
-            crate::train::LEARNED_STANDARD_ERRORS
-        )
-    } else if push {
-        format!(
-            "A push run *learns* when its mean return exceeds the random policy's by more than {} standard errors of the difference",
-            crate::train::LEARNED_STANDARD_ERRORS
-        )
-    } else {
-        format!(
-            "A run *learns* when its final mean pair distance is at most {} x the random policy's; it *assembles* at most {} m",
-            crate::train::LEARNED_RATIO,
-            crate::train::ASSEMBLED_DISTANCE
-        )
-    };
+    let criterion = criterion_of(experiment);
     let mut s = format!(
-        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {criterion}.\n\n",
-        experiment.params.name, experiment.params.eval.episodes, experiment.params.eval.seed,
+        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {}.\n\n",
+        experiment.params.name,
+        experiment.params.eval.episodes,
+        experiment.params.eval.seed,
+        criterion.words(),
     );
-    s += &match (segregate, push) {
-        (true, _) => segregation::table(experiment, rows),
-        (false, true) => push_table(experiment, rows),
-        (false, false) => distance_table(experiment, rows),
+    s += &match criterion {
+        Criterion::ReturnAndSpread => segregation::table(experiment, rows),
+        Criterion::Return => push::table(experiment, rows),
+        Criterion::PairDistance => assembly::table(experiment, rows),
     };
-    // segregation runs are judged by their return too
-    s += &per_seed_table(experiment, rows, push || segregate);
-    if segregate {
+    s += &per_seed_table(experiment, rows, criterion.by_return());
+    if criterion == Criterion::ReturnAndSpread {
         s += &segregation::preference_table(experiment, rows);
     }
     let missing: Vec<String> = rows
         .iter()
-        .filter(|r| r.status != "done")
+        .filter(|r| r.status != RunStatus::Done)
         .map(|r| match &r.unreadable {
             Some(why) => format!("{} seed {} (unreadable: {why})", r.policy, r.seed),
-            None => format!("{} seed {} ({})", r.policy, r.seed, r.status),
+            None => format!("{} seed {} ({})", r.policy, r.seed, r.status.name()),
         })
         .collect();
     if !missing.is_empty() {
@@ -256,87 +267,24 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     s
 }
 
-/// Whether every run pushes (judged by return, not by pair distance).
-fn is_push(experiment: &Experiment) -> bool {
-    is_task(experiment, crate::sim::task::Task::Push)
+/// How the experiment's runs are judged: by their tasks' shared criterion.
+fn criterion_of(experiment: &Experiment) -> Criterion {
+    Criterion::of_all(experiment.runs.iter().map(|r| r.config.scenario().map(|s| s.task)))
 }
 
-/// Whether every run has this task.
-fn is_task(experiment: &Experiment, task: crate::sim::task::Task) -> bool {
-    experiment.runs.iter().all(|r| r.config.scenario().is_some_and(|s| s.task == task))
-}
-
-fn fmt_mean_std(v: &[f64]) -> String {
+pub(super) fn fmt_mean_std(v: &[f64]) -> String {
     mean_std(v).map_or("-".into(), |(m, sd)| format!("{m:.3} ± {sd:.3}"))
 }
 
-fn fmt_mean(v: &[f64]) -> String {
+pub(super) fn fmt_mean(v: &[f64]) -> String {
     mean_std(v).map_or("-".into(), |(m, _)| format!("{m:.3}"))
 }
 
-fn fmt_range(v: &[f64]) -> String {
+pub(super) fn fmt_range(v: &[f64]) -> String {
     match v.is_empty() {
         true => "-".to_string(),
         false => format!("{:.3}-{:.3}", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(f64::MIN, f64::max)),
     }
-}
-
-/// The push table: pushing has no assembly, take-off or distance criterion, so the return is
-/// the result.
-fn push_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "| policy | done | learned | eval return | range | random return | final pair distance |\n|---|---|---|---|---|---|---|\n"
-        .to_string();
-    for p in &experiment.params.policies {
-        let done: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name && r.status == "done").collect();
-        let all = rows.iter().filter(|r| r.policy == p.name).count();
-        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
-        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
-        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
-        s += &format!(
-            "| {} | {}/{all} | {}/{} | {} | {} | {} | {} |\n",
-            p.name,
-            done.len(),
-            done.iter().filter(|r| r.learned == Some(true)).count(),
-            done.len(),
-            fmt_mean_std(&ret),
-            fmt_range(&ret),
-            fmt_mean(&rret),
-            fmt_mean_std(&dist),
-        );
-    }
-    s
-}
-
-/// The table of the distance tasks: learned and assembled by the final pair distance.
-fn distance_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n".to_string();
-    for p in &experiment.params.policies {
-        let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
-        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == "done").collect();
-        let dist: Vec<f64> = done.iter().filter_map(|r| r.eval_pair_distance).collect();
-        let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
-        let rdist: Vec<f64> = done.iter().filter_map(|r| r.random_pair_distance).collect();
-        let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();
-        let mut take: Vec<u64> = done.iter().filter_map(|r| r.take_off_env_steps).collect();
-        take.sort_unstable();
-        s += &format!(
-            "| {} | {}/{} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} |\n",
-            p.name,
-            done.len(),
-            mine.len(),
-            done.iter().filter(|r| r.learned == Some(true)).count(),
-            done.len(),
-            done.iter().filter(|r| r.assembled == Some(true)).count(),
-            done.len(),
-            fmt_mean_std(&dist),
-            fmt_range(&dist),
-            fmt_mean_std(&ret),
-            fmt_mean(&rdist),
-            fmt_mean(&rret),
-            if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
-        );
-    }
-    s
 }
 
 /// Every run's result, policy by seed: the eval return (push) or final pair distance, `*` when
@@ -360,7 +308,7 @@ fn per_seed_table(experiment: &Experiment, rows: &[ResultRow], push: bool) -> St
             let cell = match rows.iter().find(|r| r.policy == p.name && r.seed == *seed) {
                 None => String::new(),
                 Some(r) => match (r.status, if push { r.eval_return } else { r.eval_pair_distance }) {
-                    ("done", Some(v)) => format!("{v:.3}{}", if r.learned == Some(true) { "\\*" } else { "" }),
+                    (RunStatus::Done, Some(v)) => format!("{v:.3}{}", if r.learned == Some(true) { "\\*" } else { "" }),
                     _ => "-".into(),
                 },
             };
@@ -377,7 +325,7 @@ pub const MLP_POLICY: &str = "mlp";
 /// Each policy's mean training return over its finished seeds, per iteration (iterations that
 /// every finished seed logged), with the env steps there.
 pub fn mean_return_curve(gathered: &[(ResultRow, RunCurve)], policy: &str) -> Vec<(usize, u64, f64)> {
-    let done: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == policy && r.status == "done").map(|(_, c)| c).collect();
+    let done: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == policy && r.status == RunStatus::Done).map(|(_, c)| c).collect();
     let Some(first) = done.first() else { return Vec::new() };
     first
         .rows
@@ -505,7 +453,7 @@ pub fn curves_beside(
 fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
     // pushing and segregation are judged by their return against the random policy's
-    let push = is_push(experiment) || is_task(experiment, crate::sim::task::Task::Segregate);
+    let push = criterion_of(experiment).by_return();
     let random =
         |f: fn(&ResultRow) -> Option<f64>| mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m);
     let mut written = Vec::new();

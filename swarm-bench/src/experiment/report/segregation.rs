@@ -9,7 +9,7 @@
 //! type's, over episodes (1: both gathered alike). The random policy's ratio on the same
 //! episodes is the baseline: random placements differ by chance too.
 
-use super::{fmt_mean, fmt_mean_std, ResultRow};
+use super::{fmt_mean, fmt_mean_std, ResultRow, RunStatus};
 use crate::experiment::file::Experiment;
 
 /// The looser type's mean final spread over the tighter type's, over episodes (`None` without
@@ -30,7 +30,7 @@ pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
     let mut s = "| policy | done | learned | eval return | random return | within-group spread | random spread | between the groups | random between | looser / tighter type (random) |\n|---|---|---|---|---|---|---|---|---|---|\n".to_string();
     for p in &experiment.params.policies {
         let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
-        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == "done").collect();
+        let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == RunStatus::Done).collect();
         let col = |f: fn(&ResultRow) -> Option<f64>| done.iter().filter_map(|r| f(r)).collect::<Vec<f64>>();
         s += &format!(
             "| {} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} | {} ({}) |\n",
@@ -57,7 +57,7 @@ pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
 pub(super) fn preference_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
     let mut s = "\nPer seed, the looser type's final spread over the tighter type's (the random policy's on the same episodes; the share of episodes in which type 0 is the tighter):\n\n| policy | seed | learned | trained | random | type 0 tighter |\n|---|---|---|---|---|---|\n".to_string();
     for p in &experiment.params.policies {
-        for r in rows.iter().filter(|r| r.policy == p.name && r.status == "done") {
+        for r in rows.iter().filter(|r| r.policy == p.name && r.status == RunStatus::Done) {
             let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));
             s += &format!(
                 "| {} | {} | {} | {} | {} | {} |\n",

@@ -5,7 +5,7 @@
 //! the value network's mean |delta beta| over the policy network's, and the share of negative
 //! changes (towards the mean) in the value network's object set.
 
-use super::{ResultRow, RunCurve};
+use super::{ResultRow, RunCurve, RunStatus};
 use crate::experiment::file::Experiment;
 use crate::experiment::ExperimentError;
 use crate::rl::stats::mean_std;
@@ -38,7 +38,7 @@ pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]
     for p in &experiment.params.policies {
         let mut runs: Vec<(u64, Vec<BetaRow>)> = Vec::new();
         for spec in experiment.runs.iter().filter(|r| r.policy == p.name) {
-            let done = gathered.iter().any(|(r, _)| r.policy == p.name && r.seed == spec.seed && r.status == "done");
+            let done = gathered.iter().any(|(r, _)| r.policy == p.name && r.seed == spec.seed && r.status == RunStatus::Done);
             let path = spec.dir.file(RunDir::BETAS);
             if done && path.exists() {
                 runs.push((spec.seed, read_betas(&path)?));
