@@ -7,7 +7,7 @@
 use dme::{NetworkInput, SetNetwork};
 use dme_suite::fixtures::{tmp, TinyRun};
 use std::sync::LazyLock;
-use swarm_bench::rl::rollout::SwarmObservation;
+use swarm_bench::rl::env::SwarmObservation;
 use swarm_bench::sim::observe::ObserveConfig;
 use swarm_bench::train::defect::{BatchDivisor, Defect, ORIGINAL_WORKER_BATCH};
 use swarm_bench::train::{RunDir, RunOptions, TrainConfig, Trainer};

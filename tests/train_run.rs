@@ -7,11 +7,12 @@ use dme_suite::fixtures::{tmp, TinyRun};
 use ndarray::Array2;
 use rand::SeedableRng;
 use std::sync::LazyLock;
+use swarm_bench::rl::env::{Feedback, SampleError, TrainEnv};
 use swarm_bench::rl::gae::Next;
+use swarm_bench::rl::gae::TimeLimit;
 use swarm_bench::rl::pendulum::{angle_normalize, Pendulum};
 use swarm_bench::rl::policy::GaussianPolicy;
-use swarm_bench::rl::rollout::{collect, Feedback, SampleError, Slot, SlotState, TrainEnv};
-use swarm_bench::rl::trpo::TimeLimit;
+use swarm_bench::rl::rollout::{collect, Slot, SlotState};
 use swarm_bench::train::{RunDir, RunOptions, TrainConfig, TrainConfigError, TrainError, TrainParams, Trainer};
 
 /// 2 envs of 3 agents and 2 squares, 24 env steps, 4 iterations, checkpoints every 2.

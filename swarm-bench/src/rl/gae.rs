@@ -12,7 +12,19 @@
 //! # Ok::<(), swarm_bench::rl::gae::GaeError>(())
 //! ```
 
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// How an episode cut by its time limit is treated: what [`Next`] the last sample of a
+/// truncated episode gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeLimit {
+    /// Bootstrap from the value of the last state: the limit is not part of the task.
+    Bootstrap,
+    /// Treat the last step as terminal (value 0), as the original code did.
+    Terminal,
+}
 
 /// Arrays that do not make trajectories.
 #[derive(Clone, Debug, PartialEq, Error)]

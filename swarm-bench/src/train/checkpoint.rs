@@ -3,8 +3,9 @@
 //! episodes in progress included. A checkpoint replaces the last one atomically.
 
 use super::{file_err, io_err, RunDir, TrainConfig, TrainError, Trainer};
+use crate::rl::env::{SampleError, TrainEnv};
 use crate::rl::policy::GaussianPolicy;
-use crate::rl::rollout::{SampleError, SlotState, TrainEnv};
+use crate::rl::rollout::SlotState;
 use dme::optim::Adam;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

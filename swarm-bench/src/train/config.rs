@@ -3,9 +3,9 @@
 
 use super::defect::{Defect, DefectScales};
 use super::TrainError;
+use crate::rl::env::{PendulumTrainEnv, SwarmObservation, SwarmTrainEnv, TrainEnv};
 use crate::rl::pendulum::Pendulum;
 use crate::rl::policy::LogStd;
-use crate::rl::rollout::{PendulumTrainEnv, SwarmObservation, SwarmTrainEnv, TrainEnv};
 use crate::rl::trpo::{TrpoConfig, TrpoError, TrpoParams};
 use crate::sim::scenario::Scenario;
 use dme::{Activation, BetaInit, Pooling, Poolings, SetNetworkSpec};

@@ -5,8 +5,8 @@
 use super::criterion::{return_standard_error, Criterion, Verdict};
 use super::log::mean_std_min_max;
 use super::{file_err, io_err, Architecture, TrainConfig, TrainError};
+use crate::rl::env::SwarmObservation;
 use crate::rl::policy::GaussianPolicy;
-use crate::rl::rollout::SwarmObservation;
 use crate::sim::env::derive_seed;
 use crate::sim::scenario::Count;
 use crate::sim::task::{Task, TaskMetrics};

@@ -36,9 +36,9 @@ pub use run::{RunOptions, RunSummary};
 pub use run_dir::{final_iteration, LoadedRun, RunDir, RunLock, RunPolicies, FINAL_ITERATION_KEY};
 pub use trainer::Trainer;
 
+use crate::rl::env::SampleError;
 use crate::rl::gae::GaeError;
 use crate::rl::policy::PolicyError;
-use crate::rl::rollout::SampleError;
 use crate::rl::trpo::TrpoError;
 use crate::rl::value::ValueFitError;
 use crate::sim::error::ScenarioError;

@@ -3,8 +3,8 @@
 //! the policy's `[mean | log_std]` head and the value function's single output.
 
 use super::{Architecture, Critic, EnvKind, TrainError, TrainParams};
+use crate::rl::env::{raw_object_names, SwarmTrainEnv};
 use crate::rl::policy::LogStd;
-use crate::rl::rollout::{raw_object_names, SwarmTrainEnv};
 use dme::{Activation, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};
 
 /// Width of one agent's action: the policy's mean.

@@ -6,9 +6,10 @@
 
 use super::log::{beta_summary, mean_std_min_max, IterationTimes};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
+use crate::rl::env::TrainEnv;
 use crate::rl::gae::gae;
 use crate::rl::policy::GaussianPolicy;
-use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState, TrainEnv};
+use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState};
 use crate::rl::stats::explained_variance;
 use crate::rl::trpo::{policy_step, Rejection};
 use crate::rl::value::{fit_value_in_order, shuffled_epochs, ValueFitError};

@@ -1,5 +1,5 @@
 //! How the softmax temperatures moved (the paper's Fig. 11): for every policy whose finished
-//! runs kept `betas.csv` ([`crate::train::BETAS_FILE`], from the config's `beta_snapshots`),
+//! runs kept `betas.csv` ([`crate::train::RunDir::BETAS`], from the config's `beta_snapshots`),
 //! every beta's change from its initial value at each snapshot, per network (policy, value) and
 //! set (agents, objects), pooled over seeds; and the paper's two claims as numbers, per seed:
 //! the value network's mean |delta beta| over the policy network's, and the share of negative

@@ -1,6 +1,7 @@
 //! The `[trpo]` table of a run config: every TRPO, GAE and value-fit hyperparameter with the
 //! original code's default ([`TrpoParams`]), checked into the [`TrpoConfig`] the algorithm takes.
 
+use crate::rl::gae::TimeLimit;
 use crate::rl::value::ValueFitConfig;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -48,16 +49,6 @@ pub enum TrpoParamsError {
     /// `value_steps_per_epoch` must be in `1..=16777216`.
     #[error("trpo.value_steps_per_epoch = {0}: must be in 1..=16777216")]
     ValueStepsPerEpoch(usize),
-}
-
-/// How an episode cut by its time limit is treated.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TimeLimit {
-    /// Bootstrap from the value of the last state: the limit is not part of the task.
-    Bootstrap,
-    /// Treat the last step as terminal (value 0), as the original code did.
-    Terminal,
 }
 
 /// Every TRPO, GAE and value-fit hyperparameter as written (the `[trpo]` table of a run

@@ -16,7 +16,7 @@
 mod config;
 mod error;
 
-pub use config::{TimeLimit, TrpoConfig, TrpoParams, TrpoParamsError};
+pub use config::{TrpoConfig, TrpoParams, TrpoParamsError};
 pub use error::TrpoError;
 
 use crate::rl::policy::{DiagGaussian, DistGrad, GaussianPolicy};
