@@ -135,7 +135,7 @@ fn training_state(spec: &RunSpec) -> Result<RunState, ExperimentError> {
     Ok(match (checkpoint, final_file) {
         (Some(done), Some(Some(it))) if done >= last && it == done => RunState::Trained,
         // final files of swarm-bench 0.2 do not say their iteration: the checkpoint's policy is
-        // the one evaluated (load_run)
+        // the one evaluated (RunDir::load)
         (Some(done), Some(None)) if done >= last => RunState::Trained,
         (None, Some(Some(it))) if it >= last => RunState::Trained,
         (done, _) => RunState::Partial(done.unwrap_or(0)),
