@@ -178,29 +178,14 @@ pub fn policy_step<F: Scalar>(
     cfg: &TrpoConfig,
     scales: Option<&StepMeanScales>,
 ) -> Result<(StepReport, StepTimes), TrpoError> {
-    let out = update(policy, obs, actions, advantages, cfg, scales)?;
-    if let Some(m) = scales {
-        policy.set_mean_scale(&m.set, m.acting)?;
-    }
-    Ok(out)
-}
-
-/// [`policy_step`] but for the acting scale it leaves.
-fn update<F: Scalar>(
-    policy: &mut GaussianPolicy<F>,
-    obs: &NetworkInput<F>,
-    actions: ArrayView2<f64>,
-    advantages: &[f64],
-    cfg: &TrpoConfig,
-    scales: Option<&StepMeanScales>,
-) -> Result<(StepReport, StepTimes), TrpoError> {
-    let scale = |policy: &mut GaussianPolicy<F>, fisher: bool| -> Result<(), TrpoError> {
+    let set_scale = |policy: &mut GaussianPolicy<F>, which: fn(&StepMeanScales) -> f64| -> Result<(), TrpoError> {
         if let Some(m) = scales {
-            policy.set_mean_scale(&m.set, if fisher { m.fisher } else { m.step })?;
+            policy.set_mean_scale(&m.set, which(m))?;
         }
         Ok(())
     };
-    scale(policy, false)?;
+    let [step, fisher, acting]: [fn(&StepMeanScales) -> f64; 3] = [|m| m.step, |m| m.fisher, |m| m.acting];
+    set_scale(policy, step)?;
     let n = obs.batch_size();
     if actions.nrows() != n || advantages.len() != n || actions.ncols() != policy.act_dim() {
         return Err(TrpoError::Batch(format!(
@@ -243,7 +228,10 @@ fn update<F: Scalar>(
     let rejected = |r| StepReport { surrogate_gain: 0.0, kl: 0.0, entropy, line_search_steps: 0, rejected: Some(r) };
     let g = match g {
         Some(g) if g.iter().all(|x| x.is_finite()) => g,
-        _ => return Ok((rejected(Rejection::NonFiniteGradient), times)),
+        _ => {
+            set_scale(policy, acting)?;
+            return Ok((rejected(Rejection::NonFiniteGradient), times));
+        }
     };
     times.gradient = t0.elapsed().as_secs_f64();
 
@@ -251,7 +239,7 @@ fn update<F: Scalar>(
     let t1 = std::time::Instant::now();
     let idx: Vec<usize> = (0..n).step_by(cfg.fvp_every).collect();
     let sub = obs.select(&idx)?;
-    scale(policy, true)?;
+    set_scale(policy, fisher)?;
     let (x, xfx) = {
         let tape = policy.net().forward_tape(&sub)?;
         let dist = policy.dist_from_output(tape.output());
@@ -268,9 +256,10 @@ fn update<F: Scalar>(
         (x, xfx)
     };
     times.fvp_cg = t1.elapsed().as_secs_f64();
-    scale(policy, false)?;
+    set_scale(policy, step)?;
     // 3. scale so that the quadratic model of the KL, ½ xᵀFx, equals max_kl
     if !(xfx > 0.0 && xfx.is_finite()) {
+        set_scale(policy, acting)?;
         return Ok((rejected(Rejection::BadCurvature), times));
     }
     let scale = (2.0 * cfg.max_kl / xfx).sqrt();
@@ -281,6 +270,7 @@ fn update<F: Scalar>(
     let mut report = line_search(policy, obs, actions, &adv, &old, &logp_old, &full_step, cfg)?;
     report.entropy = entropy;
     times.line_search = t2.elapsed().as_secs_f64();
+    set_scale(policy, acting)?;
     Ok((report, times))
 }
 
