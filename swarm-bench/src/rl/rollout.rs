@@ -108,33 +108,10 @@ pub fn collect(
     rng: &mut impl Rng,
 ) -> Result<Batch, SampleError> {
     let act_dim = policy.act_dim();
-    let mut parts: Vec<NetworkInput<f32>> = Vec::with_capacity(steps * slots.len());
-    let mut boot_parts: Vec<NetworkInput<f32>> = Vec::new();
-    let (mut states, mut state_of): (Vec<NetworkInput<f32>>, Vec<usize>) = (Vec::new(), Vec::new());
-    let mut n_boot = 0usize;
-    let (mut actions, mut rewards, mut links) = (Vec::new(), Vec::new(), Vec::new());
-    let mut last: Vec<Vec<Option<usize>>> = slots.iter().map(|s| vec![None; s.state.recorded.len()]).collect();
-    let (mut episode_returns, mut episode_lengths, mut final_pair_distances) = (Vec::new(), Vec::new(), Vec::new());
+    let mut buffer = RolloutBuffer::new(slots.len(), act_dim, central);
     let parallel = slots.iter().any(|s| s.env.heavy());
-
-    // cuts every recorded trajectory of slot e at its last sample (a centralised critic's one
-    // bootstrap state serves every agent)
-    let cut =
-        |e: usize, last: &mut [Vec<Option<usize>>], links: &mut Vec<Next<usize>>, boot: Option<&NetworkInput<f32>>, n_boot: &mut usize| {
-            for (k, l) in last[e].iter_mut().enumerate() {
-                if let Some(i) = l.take() {
-                    links[i] = match boot {
-                        Some(_) => Next::Bootstrap(*n_boot + if central { 0 } else { k }),
-                        None => Next::Terminal,
-                    };
-                }
-            }
-            if let Some(b) = boot {
-                *n_boot += b.batch_size();
-            }
-        };
-
-    let workspaces: Vec<std::sync::Mutex<Workspace<f32>>> = slots.iter().map(|_| std::sync::Mutex::new(Workspace::new())).collect();
+    let workspaces: Vec<std::sync::Mutex<Workspace<f32>>> =
+        slots.iter().map(|_| std::sync::Mutex::new(Workspace::new())).collect();
     let mut noise: Vec<f64> = Vec::new();
     let mut noise_at: Vec<usize> = Vec::with_capacity(slots.len() + 1);
     for _ in 0..steps {
@@ -163,74 +140,147 @@ pub fn collect(
             let feedback = s.env.advance(&actions)?;
             Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
         })?;
-        let feedback: Vec<Feedback> = stepped.iter().map(|st| st.feedback).collect();
         for (e, st) in stepped.into_iter().enumerate() {
-            let slot = &slots[e];
-            for (k, &agent) in slot.state.recorded.iter().enumerate() {
-                let idx = rewards.len();
-                if let Some(prev) = last[e][k].replace(idx) {
-                    links[prev] = Next::Sample(idx);
-                }
-                actions.extend(st.actions[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
-                rewards.push(0.0);
-                links.push(Next::Terminal);
-            }
-            if let Some(g) = st.state {
-                state_of.extend(std::iter::repeat_n(states.len(), slot.state.recorded.len()));
-                states.push(g);
-            }
-            parts.push(st.recorded);
-        }
-        let step_base = rewards.len() - slots.iter().map(|s| s.state.recorded.len()).sum::<usize>();
-        let mut r0 = step_base;
-        for (e, fb) in feedback.iter().enumerate() {
-            let k = slots[e].state.recorded.len();
-            rewards[r0..r0 + k].iter_mut().for_each(|r| *r = fb.reward);
-            r0 += k;
-            let st = &mut slots[e].state;
-            st.episode_return += fb.reward;
-            st.episode_length += 1;
-            if fb.truncated {
-                episode_returns.push(st.episode_return);
-                episode_lengths.push(st.episode_length);
-                if let Some(m) = fb.metrics {
-                    final_pair_distances.push(m.mean_pairwise_distance as f64);
-                }
+            let feedback = st.feedback;
+            let slot = &mut slots[e];
+            buffer.push(e, &slot.state.recorded, st);
+            slot.state.episode_return += feedback.reward;
+            slot.state.episode_length += 1;
+            if feedback.truncated {
+                buffer.end_episode(&slot.state, feedback);
                 let boot = match time_limit {
-                    TimeLimit::Bootstrap => Some(bootstrap_input(slots[e].env.as_mut(), &slots[e].state.recorded, central)?),
+                    TimeLimit::Bootstrap => Some(bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?),
                     TimeLimit::Terminal => None,
                 };
-                cut(e, &mut last, &mut links, boot.as_ref(), &mut n_boot);
-                boot_parts.extend(boot);
-                slots[e].restart_episode(record, rng)?;
-                last[e] = vec![None; slots[e].state.recorded.len()];
+                buffer.cut(e, boot);
+                slot.restart_episode(record, rng)?;
             }
         }
     }
     // the batch ends mid-episode: bootstrap every open trajectory from its current state
-    for e in 0..slots.len() {
-        if last[e].iter().any(|l| l.is_some()) {
-            let boot = bootstrap_input(slots[e].env.as_mut(), &slots[e].state.recorded, central)?;
-            cut(e, &mut last, &mut links, Some(&boot), &mut n_boot);
-            boot_parts.push(boot);
+    for (e, slot) in slots.iter_mut().enumerate() {
+        if buffer.is_open(e) {
+            let boot = bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?;
+            buffer.cut(e, Some(boot));
         }
     }
-    let obs = NetworkInput::concat(&parts.iter().collect::<Vec<_>>())?;
-    let n = rewards.len();
-    let bootstrap_obs = if boot_parts.is_empty() { None } else { Some(NetworkInput::concat(&boot_parts.iter().collect::<Vec<_>>())?) };
-    let states = if central { Some((NetworkInput::concat(&states.iter().collect::<Vec<_>>())?, state_of)) } else { None };
-    Ok(Batch {
-        obs,
-        states,
-        actions: Array2::from_shape_vec((n, act_dim), actions).expect("act_dim per sample"),
-        rewards,
-        links,
-        bootstrap_obs,
-        episode_returns,
-        episode_lengths,
-        final_pair_distances,
-        env_steps: steps * slots.len(),
-    })
+    buffer.finish(steps * slots.len())
+}
+
+/// The samples of one batch as they are collected: [`RolloutBuffer::push`] appends a step of
+/// one env's recorded agents and links each to its previous sample, [`RolloutBuffer::cut`]
+/// ends the env's trajectories (bootstrapped or terminal), [`RolloutBuffer::finish`] makes the
+/// [`Batch`].
+struct RolloutBuffer {
+    act_dim: usize,
+    /// A centralised critic bootstraps every agent of an env from its one global state.
+    central: bool,
+    obs: Vec<NetworkInput<f32>>,
+    states: Vec<NetworkInput<f32>>,
+    state_of: Vec<usize>,
+    actions: Vec<f64>,
+    rewards: Vec<f64>,
+    links: Vec<Next<usize>>,
+    bootstrap: Vec<NetworkInput<f32>>,
+    /// Samples in `bootstrap` so far.
+    n_bootstrap: usize,
+    /// Per env and recorded agent: the index of the agent's last sample in an open trajectory.
+    last: Vec<Vec<Option<usize>>>,
+    episode_returns: Vec<f64>,
+    episode_lengths: Vec<usize>,
+    final_pair_distances: Vec<f64>,
+}
+
+impl RolloutBuffer {
+    fn new(n_envs: usize, act_dim: usize, central: bool) -> Self {
+        RolloutBuffer {
+            act_dim,
+            central,
+            obs: Vec::new(),
+            states: Vec::new(),
+            state_of: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            links: Vec::new(),
+            bootstrap: Vec::new(),
+            n_bootstrap: 0,
+            last: vec![Vec::new(); n_envs],
+            episode_returns: Vec::new(),
+            episode_lengths: Vec::new(),
+            final_pair_distances: Vec::new(),
+        }
+    }
+
+    /// Appends env `e`'s step: a sample per recorded agent (all rewarded alike), each the next
+    /// of the agent's last sample.
+    fn push(&mut self, e: usize, recorded: &[usize], step: Stepped) {
+        let (act_dim, last) = (self.act_dim, &mut self.last[e]);
+        last.resize(recorded.len(), None);
+        for (k, &agent) in recorded.iter().enumerate() {
+            let idx = self.rewards.len();
+            if let Some(prev) = last[k].replace(idx) {
+                self.links[prev] = Next::Sample(idx);
+            }
+            self.actions.extend(step.actions[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
+            self.rewards.push(step.feedback.reward);
+            self.links.push(Next::Terminal);
+        }
+        if let Some(g) = step.state {
+            self.state_of.extend(std::iter::repeat_n(self.states.len(), recorded.len()));
+            self.states.push(g);
+        }
+        self.obs.push(step.recorded);
+    }
+
+    /// Records the statistics of an episode that ended.
+    fn end_episode(&mut self, state: &SlotState, feedback: Feedback) {
+        self.episode_returns.push(state.episode_return);
+        self.episode_lengths.push(state.episode_length);
+        if let Some(m) = feedback.metrics {
+            self.final_pair_distances.push(m.mean_pairwise_distance as f64);
+        }
+    }
+
+    /// Whether env `e` has a trajectory not yet cut.
+    fn is_open(&self, e: usize) -> bool {
+        self.last[e].iter().any(|l| l.is_some())
+    }
+
+    /// Cuts every open trajectory of env `e` at its last sample: bootstrapped from `boot` (the
+    /// recorded agents' observations, or the global state with a centralised critic), or
+    /// terminal without it.
+    fn cut(&mut self, e: usize, boot: Option<NetworkInput<f32>>) {
+        for (k, l) in self.last[e].iter_mut().enumerate() {
+            if let Some(i) = l.take() {
+                self.links[i] = match boot {
+                    Some(_) => Next::Bootstrap(self.n_bootstrap + if self.central { 0 } else { k }),
+                    None => Next::Terminal,
+                };
+            }
+        }
+        if let Some(b) = boot {
+            self.n_bootstrap += b.batch_size();
+            self.bootstrap.push(b);
+        }
+    }
+
+    /// The batch of everything pushed, `env_steps` env steps.
+    fn finish(self, env_steps: usize) -> Result<Batch, SampleError> {
+        let concat = |parts: &[NetworkInput<f32>]| NetworkInput::concat(&parts.iter().collect::<Vec<_>>());
+        let n = self.rewards.len();
+        Ok(Batch {
+            obs: concat(&self.obs)?,
+            states: if self.central { Some((concat(&self.states)?, self.state_of)) } else { None },
+            actions: Array2::from_shape_vec((n, self.act_dim), self.actions).expect("act_dim per sample"),
+            rewards: self.rewards,
+            links: self.links,
+            bootstrap_obs: if self.bootstrap.is_empty() { None } else { Some(concat(&self.bootstrap)?) },
+            episode_returns: self.episode_returns,
+            episode_lengths: self.episode_lengths,
+            final_pair_distances: self.final_pair_distances,
+            env_steps,
+        })
+    }
 }
 
 /// What one env's step in [`collect`] gives back: the recorded agents' observations, the global

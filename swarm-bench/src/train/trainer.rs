@@ -9,15 +9,16 @@ use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::env::TrainEnv;
 use crate::rl::gae::gae;
 use crate::rl::policy::GaussianPolicy;
-use crate::rl::rollout::{choose_recorded, collect, Slot, SlotState};
+use crate::rl::rollout::{choose_recorded, collect, Batch, Slot, SlotState};
 use crate::rl::stats::explained_variance;
-use crate::rl::trpo::{policy_step, Rejection};
+use crate::rl::trpo::{policy_step, Rejection, StepReport};
 use crate::rl::value::{fit_value_in_order, shuffled_epochs, ValueFitError};
 use crate::sim::env::derive_seed;
 use dme::optim::{Adam, AdamConfig};
-use dme::{SetNetwork, Workspace};
+use dme::{NetworkInput, SetNetwork, Workspace};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::borrow::Cow;
 use std::time::Instant;
 
 /// Networks, optimiser, envs and random stream of a run.
@@ -142,20 +143,70 @@ impl Trainer {
     pub fn iterate(&mut self) -> Result<IterationLog, TrainError> {
         crate::crash::crash_point("iteration:start");
         let start = Instant::now();
-        let cfg = self.config.trpo().clone();
         let mut times = IterationTimes::default();
-        let mut fault: Option<String> = None;
 
-        let central = self.config.network().critic == Critic::Central;
-        let (steps, record) = (self.config.steps_per_env(), self.config.record_agents());
-        let batch = collect(&mut self.slots, &self.policy, steps, record, cfg.time_limit, central, &mut self.rng)?;
+        // 1. A batch from every env; the previous batch's value fit runs beside it.
+        let batch = self.sample()?;
         times.sampling = start.elapsed().as_secs_f64();
-        self.env_steps += batch.env_steps as u64;
 
-        // the previous batch's value fit ran beside this sampling; the values need it now
+        // 2. Values and GAE, with the previous fit's network.
         self.finish_value_fit()?;
         let previous_fit = self.fit_report.take();
         let t = Instant::now();
+        let Advantages { adv, ret, explained_variance, fit_input, fit_targets } = self.advantages(&batch)?;
+        times.values_gae = t.elapsed().as_secs_f64();
+
+        // 3. The value fit, on its own thread, and 4. the policy step.
+        let mut fault: Option<String> = None;
+        let mut report = None;
+        if !adv.iter().chain(&ret).all(|x| x.is_finite()) {
+            fault = Some("non-finite advantages (rewards or values)".into());
+        } else if batch.rewards.is_empty() {
+            fault = Some("no samples were recorded".into());
+        } else {
+            self.start_value_fit(fit_input.into_owned(), fit_targets)?;
+            let scales = self.config.defect_scales().policy_step();
+            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, self.config.trpo(), scales.as_ref())?;
+            times.step = st;
+            if matches!(r.rejected, Some(Rejection::NonFiniteGradient | Rejection::BadCurvature)) {
+                fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
+            }
+            report = Some(r);
+        }
+        let value_loss = match &previous_fit {
+            Some(f) => {
+                if let Some(why) = &f.fault {
+                    fault.get_or_insert(why.clone());
+                }
+                times.value_fit = f.seconds;
+                f.loss.unwrap_or(f64::NAN)
+            }
+            None => f64::NAN,
+        };
+
+        // 5. The log row, and the count of failed iterations in a row.
+        self.iteration += 1;
+        let elapsed = start.elapsed().as_secs_f64();
+        self.wall += elapsed;
+        let log = self.log_row(&batch, report, &fault, explained_variance, value_loss, times, elapsed);
+        self.count_failure(fault)?;
+        Ok(log)
+    }
+
+    /// Step 1: `steps_per_env` steps of every env with the current policy.
+    fn sample(&mut self) -> Result<Batch, TrainError> {
+        let central = self.config.network().critic == Critic::Central;
+        let (steps, record) = (self.config.steps_per_env(), self.config.record_agents());
+        let time_limit = self.config.trpo().time_limit;
+        let batch = collect(&mut self.slots, &self.policy, steps, record, time_limit, central, &mut self.rng)?;
+        self.env_steps += batch.env_steps as u64;
+        Ok(batch)
+    }
+
+    /// Step 2: the batch's values, GAE advantages and λ-returns (eq. 9 of the GAE paper), and
+    /// what the value fit learns from them.
+    fn advantages<'b>(&self, batch: &'b Batch) -> Result<Advantages<'b>, TrainError> {
+        let cfg = self.config.trpo();
         let mut ws = Workspace::new();
         // a centralised critic values each env step's global state once; its agents share it
         let (value_input, state_of) = match &batch.states {
@@ -172,7 +223,7 @@ impl Trainer {
             None => vec![],
         };
         let (adv, ret) = gae(&batch.rewards, &values, &batch.resolve(&boot), cfg.gamma, cfg.lambda)?;
-        let ev = explained_variance(&values, &ret);
+        let explained_variance = explained_variance(&values, &ret);
         let (fit_input, fit_targets) = match state_of {
             // the agents of one step share rewards, values and cuts, so their λ-returns agree
             Some(of) => {
@@ -182,83 +233,65 @@ impl Trainer {
                 }
                 let kept: Vec<usize> = (0..targets.len()).filter(|&k| !targets[k].is_nan()).collect();
                 if kept.len() == targets.len() {
-                    (std::borrow::Cow::Borrowed(value_input), targets)
+                    (Cow::Borrowed(value_input), targets)
                 } else {
-                    (std::borrow::Cow::Owned(value_input.select(&kept)?), kept.iter().map(|&k| targets[k]).collect())
+                    (Cow::Owned(value_input.select(&kept)?), kept.iter().map(|&k| targets[k]).collect())
                 }
             }
-            None => (std::borrow::Cow::Borrowed(&batch.obs), ret.clone()),
+            None => (Cow::Borrowed(&batch.obs), ret.clone()),
         };
-        times.values_gae = t.elapsed().as_secs_f64();
+        Ok(Advantages { adv, ret, explained_variance, fit_input, fit_targets })
+    }
 
-        let finite = adv.iter().chain(&ret).all(|x| x.is_finite());
-        let mut report = None;
-        if !finite {
-            fault = Some("non-finite advantages (rewards or values)".into());
-        } else if batch.rewards.is_empty() {
-            fault = Some("no samples were recorded".into());
-        } else {
-            // The value fit starts from the values before it, like the policy step, and the
-            // next batch's sampling does not need it: it runs on its own thread beside the policy
-            // step and the next sampling, and the next iteration collects it before its GAE.
-            // Its minibatch orders are drawn here, where a fit in line would have drawn them.
-            let epochs = shuffled_epochs(fit_input.batch_size(), &cfg.value_fit(), &mut self.rng)?;
-            let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
-            let (input, targets) = (fit_input.into_owned(), fit_targets);
-            let defect = self.config.defect_scales();
-            self.pending_fit = Some(std::thread::spawn(move || {
-                let t = Instant::now();
-                // The fit's tiles run one after the other on this thread: beside the policy step
-                // and the sampling, which keep the other threads busy, a minibatch split over
-                // them would wait for them at every step. The tiles and their order of summation
-                // are the same on any number of threads, so this changes no result.
-                let fit = || defect.fit_value(&mut net, |net| fit_value_in_order(net, &mut adam, &input, &targets, epochs));
-                let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
-                    Ok(one) => one.install(fit),
-                    Err(_) => fit(),
-                };
-                (net, adam, loss, t.elapsed().as_secs_f64())
-            }));
-            let scales = self.config.defect_scales().policy_step();
-            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, &cfg, scales.as_ref())?;
-            times.step = st;
-            if matches!(r.rejected, Some(Rejection::NonFiniteGradient | Rejection::BadCurvature)) {
-                fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
-            }
-            report = Some(r);
-        }
-        let (value_loss, t_fit) = match &previous_fit {
-            Some(f) => {
-                if let Some(why) = &f.fault {
-                    fault.get_or_insert(why.clone());
-                }
-                (f.loss.unwrap_or(f64::NAN), f.seconds)
-            }
-            None => (f64::NAN, 0.0),
-        };
-        times.value_fit = t_fit;
+    /// Step 3: starts the value fit on `input` and `targets`. It starts from the values before
+    /// it, like the policy step, and the next batch's sampling does not need it: it runs on its
+    /// own thread beside the policy step and the next sampling, and the next iteration collects
+    /// it before its GAE. Its minibatch orders are drawn here, where a fit in line would have
+    /// drawn them.
+    fn start_value_fit(&mut self, input: NetworkInput<f32>, targets: Vec<f64>) -> Result<(), TrainError> {
+        let epochs = shuffled_epochs(input.batch_size(), &self.config.trpo().value_fit(), &mut self.rng)?;
+        let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
+        let defect = self.config.defect_scales();
+        self.pending_fit = Some(std::thread::spawn(move || {
+            let t = Instant::now();
+            // The fit's tiles run one after the other on this thread: beside the policy step
+            // and the sampling, which keep the other threads busy, a minibatch split over
+            // them would wait for them at every step. The tiles and their order of summation
+            // are the same on any number of threads, so this changes no result.
+            let fit = || defect.fit_value(&mut net, |net| fit_value_in_order(net, &mut adam, &input, &targets, epochs));
+            let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+                Ok(one) => one.install(fit),
+                Err(_) => fit(),
+            };
+            (net, adam, loss, t.elapsed().as_secs_f64())
+        }));
+        Ok(())
+    }
 
-        self.iteration += 1;
-        let elapsed = start.elapsed().as_secs_f64();
-        self.wall += elapsed;
+    /// Step 5: the iteration's log row.
+    #[allow(clippy::too_many_arguments)]
+    fn log_row(
+        &self,
+        batch: &Batch,
+        report: Option<StepReport>,
+        fault: &Option<String>,
+        explained_variance: f64,
+        value_loss: f64,
+        times: IterationTimes,
+        elapsed: f64,
+    ) -> IterationLog {
         let (return_mean, return_std, return_min, return_max) = mean_std_min_max(&batch.episode_returns);
         let mean = |x: &[f64]| (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64);
         let lengths: Vec<f64> = batch.episode_lengths.iter().map(|&l| l as f64).collect();
-        let r = report.unwrap_or(crate::rl::trpo::StepReport {
-            surrogate_gain: 0.0,
-            kl: 0.0,
-            entropy: f64::NAN,
-            line_search_steps: 0,
-            rejected: None,
-        });
-        let rejected = match (&fault, r.rejected) {
+        let r = report.unwrap_or(StepReport { surrogate_gain: 0.0, kl: 0.0, entropy: f64::NAN, line_search_steps: 0, rejected: None });
+        let rejected = match (fault, r.rejected) {
             (Some(f), _) => f.clone(),
             (None, Some(x)) => format!("{x:?}"),
             (None, None) => String::new(),
         };
         let mut betas = beta_summary("policy", self.policy.net());
         betas.extend(beta_summary("value", &self.value));
-        let log = IterationLog {
+        IterationLog {
             iteration: self.iteration,
             env_steps: self.env_steps,
             return_mean,
@@ -271,7 +304,7 @@ impl Trainer {
             surrogate_gain: r.surrogate_gain,
             kl: r.kl,
             entropy: r.entropy,
-            explained_variance: ev,
+            explained_variance,
             line_search_steps: r.line_search_steps,
             rejected,
             value_loss,
@@ -280,21 +313,39 @@ impl Trainer {
             wall_time: self.wall,
             steps_per_second: batch.env_steps as f64 / elapsed,
             samples: batch.rewards.len(),
-        };
-        match fault {
-            Some(f) => {
-                // an episode whose return went non-finite (a faulty reward) is ended: its return
-                // would poison the log and the checkpoint, which accepts finite returns only
-                for slot in self.slots.iter_mut().filter(|s| !s.state.episode_return.is_finite()) {
-                    slot.restart_episode(self.config.record_agents(), &mut self.rng)?;
-                }
-                self.failures += 1;
-                if self.failures >= self.config.max_failures() {
-                    return Err(TrainError::Diverged { count: self.failures, last: f });
-                }
-            }
-            None => self.failures = 0,
         }
-        Ok(log)
     }
+
+    /// Counts a failed iteration (or clears the count); [`TrainError::Diverged`] after
+    /// `max_failures` in a row.
+    fn count_failure(&mut self, fault: Option<String>) -> Result<(), TrainError> {
+        let Some(f) = fault else {
+            self.failures = 0;
+            return Ok(());
+        };
+        // an episode whose return went non-finite (a faulty reward) is ended: its return
+        // would poison the log and the checkpoint, which accepts finite returns only
+        for slot in self.slots.iter_mut().filter(|s| !s.state.episode_return.is_finite()) {
+            slot.restart_episode(self.config.record_agents(), &mut self.rng)?;
+        }
+        self.failures += 1;
+        if self.failures >= self.config.max_failures() {
+            return Err(TrainError::Diverged { count: self.failures, last: f });
+        }
+        Ok(())
+    }
+}
+
+/// What step 2 of an iteration hands on.
+struct Advantages<'b> {
+    /// GAE advantages, one per sample.
+    adv: Vec<f64>,
+    /// λ-returns, one per sample.
+    ret: Vec<f64>,
+    /// Of the values for the λ-returns.
+    explained_variance: f64,
+    /// The value fit's input: the observations, or each step's global state once.
+    fit_input: Cow<'b, NetworkInput<f32>>,
+    /// Its targets.
+    fit_targets: Vec<f64>,
 }
