@@ -4,7 +4,7 @@
 use crate::error::Result;
 use crate::network::{NetworkInput, SetNetwork};
 use crate::set::SetBatch;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array1, Array2};
 use rand::Rng;
 

@@ -199,7 +199,7 @@ impl From<SetError> for Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Fails with [`Error::NonFinite`] on the first NaN or infinite value.
-pub(crate) fn check_finite<F: crate::Scalar>(what: &str, xs: &[F]) -> Result<()> {
+pub(crate) fn check_finite<F: crate::scalar::Scalar>(what: &str, xs: &[F]) -> Result<()> {
     match xs.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
         Some(index) => Err(Error::NonFinite { what: what.to_string(), index, value: xs[index].as_f64() }),

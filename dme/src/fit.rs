@@ -27,7 +27,8 @@
 use crate::error::{Error, Result};
 use crate::loss::Loss;
 use crate::optim::Adam;
-use crate::{NetworkInput, Scalar, SetNetwork};
+use crate::network::{NetworkInput, SetNetwork};
+use crate::scalar::Scalar;
 use ndarray::ArrayView2;
 use rand::seq::SliceRandom;
 use rand::Rng;

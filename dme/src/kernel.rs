@@ -4,7 +4,7 @@
 //! `target-cpu` flag. Products inside dme are always single-threaded: dme parallelises over
 //! tiles of sets instead, which keeps results independent of the thread count.
 
-use crate::Scalar;
+use crate::scalar::Scalar;
 
 /// Strides of a matrix operand: element `(i, j)` is at `i * row + j * col`.
 #[derive(Clone, Copy, Debug)]

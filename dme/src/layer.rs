@@ -24,7 +24,7 @@
 use crate::error::{Error, Result};
 use crate::kernel::{matmul, matmul_rows, Strides};
 use crate::spec::Activation;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
 // The arithmetic of the activations; the enum itself and its parsing are in `crate::spec`.
@@ -358,7 +358,7 @@ impl<'a, F: Scalar> Dense<'a, F> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Init;
+    use crate::spec::Init;
     use rand::SeedableRng;
 
     #[test]

@@ -39,7 +39,8 @@ struct ReadmeDoctest;
 
 // Every type is defined in one module and re-exported here, its one public path; the public
 // modules hold functions and the types only they use (the poolings' and layers' arithmetic,
-// losses, the optimiser, the parameter buffer, the size limits).
+// losses, the optimiser, the parameter buffer, the size limits, atomic file writes).
+pub mod atomic;
 mod embedding;
 mod error;
 pub mod fit;
@@ -65,4 +66,4 @@ pub use kernel::instruction_set;
 pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, Tape, Workspace, TILE_ROWS, TILE_SETS};
 pub use scalar::Scalar;
 pub use set::{SetBatch, SetBatchBuilder};
-pub use spec::{shortest, Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};
+pub use spec::{Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};

@@ -18,7 +18,7 @@
 //! ```
 
 use crate::error::{check_finite, Error, Result};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, ArrayView2};
 
 /// A loss value and its cotangent (shaped like the output it was computed from).

@@ -13,7 +13,7 @@
 //! ```
 
 use crate::error::{check_finite, Error, Result};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use serde::{Deserialize, Serialize};
 
 /// Adam's hyperparameters.

@@ -29,7 +29,7 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{ArrayViewD, ArrayViewMutD, IxDyn};
 use std::collections::HashMap;
 

@@ -28,7 +28,7 @@ use crate::error::{Error, Result};
 use crate::set::SetBatch;
 use crate::spec::Pooling;
 use crate::sum;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
 /// Where one pooling reads and writes inside a tile (all row-major).

@@ -1,7 +1,7 @@
 //! Ragged set batches: the rows of all sets stacked into one matrix, plus offsets.
 
 use crate::error::{Result, SetError};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, Array3, ArrayView2, ArrayView3, Axis};
 
 /// A batch of sets of equal-width rows; the main input of every pooling and network.
@@ -175,7 +175,7 @@ impl<F: Scalar> SetBatch<F> {
     pub fn concat(parts: &[&SetBatch<F>]) -> Result<Self> {
         let dim = match parts.first() {
             Some(p) => p.dim(),
-            None => return Err(crate::Error::Input("concat needs at least one set batch".into())),
+            None => return Err(crate::error::Error::Input("concat needs at least one set batch".into())),
         };
         if let Some(p) = parts.iter().find(|p| p.dim() != dim) {
             return Err(SetError::Width { expected: dim, found: p.dim() }.into());
@@ -198,7 +198,7 @@ impl<F: Scalar> SetBatch<F> {
     /// The sets at `indices` (in that order, repeats allowed).
     pub fn select(&self, indices: &[usize]) -> Result<Self> {
         if let Some(&bad) = indices.iter().find(|&&i| i >= self.n_sets()) {
-            return Err(crate::Error::Input(format!("set index {bad} out of range for a batch of {} sets", self.n_sets())));
+            return Err(crate::error::Error::Input(format!("set index {bad} out of range for a batch of {} sets", self.n_sets())));
         }
         let dim = self.dim();
         check_size(indices.len(), dim)?;
@@ -228,7 +228,7 @@ impl<F: Scalar> SetBatch<F> {
     /// a perturbed copy in a finite-difference check).
     pub fn with_data(&self, data: Array2<F>) -> Result<Self> {
         if data.dim() != self.data.dim() {
-            return Err(crate::Error::Shape {
+            return Err(crate::error::Error::Shape {
                 what: "set batch data".into(),
                 expected: vec![self.n_rows(), self.dim()],
                 found: data.shape().to_vec(),

@@ -12,7 +12,7 @@
 //! Converting each term is cheap beside the products around it (`vcvtps2pd` on x86), and,
 //! unlike pairwise summation, needs no stack of partial sums per column.
 
-use crate::Scalar;
+use crate::scalar::Scalar;
 
 /// `acc[j] += row[j]` for every column.
 #[inline(always)]

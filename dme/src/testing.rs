@@ -21,7 +21,7 @@
 
 use crate::network::{InputArrays, NetworkInput, SetNetwork};
 use crate::set::SetBatch;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::Array2;
 use proptest::prelude::*;
 use rand::seq::SliceRandom;

@@ -2,7 +2,7 @@
 //! in tangent mode, over the rows of one tile.
 
 use crate::layer::{DenseSlot, FastWeights};
-use crate::Scalar;
+use crate::scalar::Scalar;
 
 /// Runs an MLP chain forward over `n` rows; `acts[l]` receives layer `l`'s output.
 #[inline(always)]

@@ -4,7 +4,7 @@
 
 use crate::error::{check_finite, Error, Result};
 use crate::set::SetBatch;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, ArrayView2};
 
 /// The inputs of one batch: one named [`SetBatch`] per set input (in spec order; a network

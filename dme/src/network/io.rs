@@ -6,9 +6,8 @@ use super::SetNetwork;
 use crate::error::{Error, Result};
 use crate::params::read_metadata;
 use crate::spec::SetNetworkSpec;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use std::collections::HashMap;
-use std::io::Write;
 
 impl<F: Scalar> SetNetwork<F> {
     /// The model as safetensors bytes: tensors named as in the layout, the spec as JSON under
@@ -49,23 +48,13 @@ impl<F: Scalar> SetNetwork<F> {
         self.set_params(&params)
     }
 
-    /// Writes [`SetNetwork::to_safetensors`] to a file, atomically: a temporary file beside it,
-    /// flushed to disk, then renamed over `path`, so a crash leaves the old file or the new one.
-    /// A symbolic link is followed; a device or pipe (`/dev/stdout`) is written in place.
+    /// Writes [`SetNetwork::to_safetensors`] to a file, atomically by the rules of
+    /// [`crate::atomic`]: a crash leaves the old file or the new one. A symbolic link is
+    /// followed; a device or pipe (`/dev/stdout`) is written in place.
     pub fn save(&self, path: impl AsRef<std::path::Path>) -> Result<()> {
         let path = path.as_ref();
         let bytes = self.to_safetensors()?;
-        let write = || -> std::io::Result<()> {
-            let target = match std::fs::metadata(path) {
-                Ok(m) if !m.is_file() && !m.is_dir() => return std::fs::OpenOptions::new().write(true).open(path)?.write_all(&bytes),
-                Ok(_) => std::fs::canonicalize(path)?,
-                Err(_) => path.to_path_buf(),
-            };
-            let mut f = atomic_write_file::AtomicWriteFile::open(target)?;
-            f.write_all(&bytes)?;
-            f.commit()
-        };
-        write().map_err(|source| Error::Io { path: path.display().to_string(), source })
+        crate::atomic::write(path, &bytes).map_err(|source| Error::Io { path: path.display().to_string(), source })
     }
 
     /// Reads a file written by [`SetNetwork::save`].

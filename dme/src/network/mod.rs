@@ -16,7 +16,7 @@ pub use tape::{Tape, Workspace};
 
 use crate::error::{check_finite, Error, Result};
 use crate::params::ParamLayout;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::ArrayViewD;
 use plan::{build_plan, init_params, Plan};
 use rand::Rng;

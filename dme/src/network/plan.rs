@@ -5,7 +5,7 @@ use crate::layer::DenseSlot;
 use crate::params::ParamLayout;
 use crate::spec::SetNetworkSpec;
 use crate::spec::{Activation, Init, Pooling};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use rand::Rng;
 
 #[derive(Clone, Debug)]

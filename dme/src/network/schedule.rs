@@ -8,7 +8,7 @@ use super::tape::{Scratch, Tape, TileTape, Workspace};
 use super::SetNetwork;
 use crate::error::{check_finite, Error, Result};
 use crate::layer::{DenseSlot, FastWeights};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, ArrayView2};
 use rayon::prelude::*;
 
@@ -110,7 +110,7 @@ impl<F: Scalar> SetNetwork<F> {
     /// Why a forward pass over finite inputs and parameters gave non-finite values (the slow
     /// path of an error): the first pooled value that is not finite names its set, pooling and
     /// feature; otherwise a layer of the flat branch or the head overflowed.
-    fn diagnose_overflow(&self, input: &NetworkInput<F>) -> crate::Error {
+    fn diagnose_overflow(&self, input: &NetworkInput<F>) -> crate::error::Error {
         let mut tt = TileTape::default();
         let ts = Self::tile_sets(input);
         for tile in 0..input.batch.div_ceil(ts) {
@@ -122,7 +122,7 @@ impl<F: Scalar> SetNetwork<F> {
                     for j in 0..b.d_phi {
                         let col = b.col + k * b.d_phi + j;
                         if let Some(s) = (0..s1 - s0).find(|&s| !tt.concat[s * c + col].is_finite()) {
-                            return crate::Error::Overflow(format!(
+                            return crate::error::Error::Overflow(format!(
                                 "{pooling:?} pooling of set {:?}, feature {j}, sample {}: {}",
                                 spec.name,
                                 s0 + s,
@@ -133,7 +133,7 @@ impl<F: Scalar> SetNetwork<F> {
                 }
             }
         }
-        crate::Error::Overflow("a layer of the flat branch or the head overflows (the weights are too large for this float type)".into())
+        crate::error::Error::Overflow("a layer of the flat branch or the head overflows (the weights are too large for this float type)".into())
     }
 
     /// Whether a pass over `input` in `units` parallel pieces (groups or tiles) should use other

@@ -2,7 +2,7 @@
 //! per-thread scratch of the backward and tangent passes, and the inference [`Workspace`].
 
 use super::input::NetworkInput;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, ArrayView2};
 
 /// Activations of one tile, recorded by the forward pass.

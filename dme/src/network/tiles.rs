@@ -9,7 +9,7 @@ use super::tape::{Scratch, TileTape};
 use super::SetNetwork;
 use crate::layer::FastWeights;
 use crate::pool::PoolIo;
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::Array2;
 
 /// Defines `fn $name(&self, args) -> ret` that runs `$imp` (an `#[inline(always)]` method)

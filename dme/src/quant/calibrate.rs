@@ -4,7 +4,9 @@
 use super::refuse;
 use crate::error::{Error, Result};
 use crate::spec::{Activation, Pooling};
-use crate::{pool, NetworkInput, SetBatch, SetNetwork};
+use crate::network::{NetworkInput, SetNetwork};
+use crate::pool;
+use crate::set::SetBatch;
 use ndarray::{concatenate, Array2, ArrayView2, Axis};
 
 /// One f32 dense layer, `[dout, din]` weights.
@@ -56,9 +58,8 @@ fn dense(net: &SetNetwork<f32>, prefix: &str, din: usize, widths: &[usize], act:
     let mut layers = Vec::new();
     for (i, &w) in widths.iter().enumerate() {
         let name = format!("{prefix}.{i}");
-        if !matches!(act(i), Activation::Identity | Activation::Relu | Activation::LeakyRelu(_)) {
-            return Err(refuse(&name, format!("its activation {} has no integer form (identity, relu and leaky_relu have)", act(i))));
-        }
+        // refused here, before any calibration runs
+        super::IntActivation::of(&name, act(i))?;
         let weight = net.param(&format!("{name}.weight"))?.iter().copied().collect();
         let bias = net.param(&format!("{name}.bias"))?.iter().copied().collect();
         layers.push(FloatDense { name, din: d, dout: w, w: weight, b: bias, act: act(i) });
@@ -72,15 +73,14 @@ fn max_abs(x: ArrayView2<'_, f32>) -> f64 {
 }
 
 impl FloatDense {
+    /// The layer's output in f32. The activation is the networks' own ([`Activation::apply`]);
+    /// the product is ndarray's, as the committed exports were calibrated with: the networks'
+    /// kernels sum in another order, which moves the output scale in its seventh digit.
     fn forward(&self, x: ArrayView2<'_, f32>) -> Array2<f32> {
         let w = ArrayView2::from_shape((self.dout, self.din), &self.w).expect("layer shape");
         let mut y = x.dot(&w.t());
         y.rows_mut().into_iter().for_each(|mut r| r.iter_mut().zip(&self.b).for_each(|(v, &b)| *v += b));
-        y.mapv_inplace(|v| match self.act {
-            Activation::Relu => v.max(0.0),
-            Activation::LeakyRelu(s) if v < 0.0 => v * s as f32,
-            _ => v,
-        });
+        y.map_inplace(|v| self.act.apply(std::slice::from_mut(v)));
         y
     }
 }
@@ -204,7 +204,7 @@ impl Ranges {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::SetNetworkSpec;
+    use crate::spec::SetNetworkSpec;
     use ndarray::array;
     use rand::SeedableRng;
 

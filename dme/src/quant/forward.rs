@@ -4,7 +4,7 @@
 use super::{mean_of, quantize, QuantDense, QuantizedNetwork, MAX_ROWS, Q_MAX};
 use crate::error::{Error, Result};
 use crate::spec::Pooling;
-use crate::NetworkInput;
+use crate::network::NetworkInput;
 use ndarray::{Array2, ArrayView2};
 
 /// The int8 rows of one set input for a batch: set `s` holds rows `offsets[s]..offsets[s + 1]`.

@@ -53,7 +53,7 @@ pub use requant::{mean_of, quantize, Requant, MAX_MULTIPLIER, MIN_MULTIPLIER_BIT
 
 use crate::error::{Error, Result};
 use crate::spec::{Activation, Pooling};
-use crate::{NetworkInput, SetNetwork};
+use crate::network::{NetworkInput, SetNetwork};
 use calibrate::{FloatNet, Ranges};
 use requant::{scale_of, RequantError};
 
@@ -69,6 +69,18 @@ pub enum IntActivation {
     Relu,
     /// `y = requant_neg(acc)` for `acc < 0`, else `requant(acc)`.
     LeakyRelu,
+}
+
+impl IntActivation {
+    /// The integer form of layer `layer`'s activation; an error for one without (tanh, elu).
+    fn of(layer: &str, act: Activation) -> Result<Self> {
+        match act {
+            Activation::Identity => Ok(IntActivation::Identity),
+            Activation::Relu | Activation::LeakyRelu(0.0) => Ok(IntActivation::Relu),
+            Activation::LeakyRelu(_) => Ok(IntActivation::LeakyRelu),
+            a => Err(refuse(layer, format!("its activation {a} has no integer form (identity, relu and leaky_relu have)"))),
+        }
+    }
 }
 
 /// One int8 dense layer.
@@ -306,12 +318,7 @@ fn requant_error(what: &str, e: RequantError) -> Error {
 impl calibrate::FloatDense {
     /// The int8 form of this layer between the given input and output scales.
     fn quantize(&self, in_scale: f64, out_scale: f64) -> Result<QuantDense> {
-        let act = match self.act {
-            Activation::Identity => IntActivation::Identity,
-            Activation::Relu | Activation::LeakyRelu(0.0) => IntActivation::Relu,
-            Activation::LeakyRelu(_) => IntActivation::LeakyRelu,
-            a => return Err(refuse(&self.name, format!("its activation {a} has no integer form (identity, relu and leaky_relu have)"))),
-        };
+        let act = IntActivation::of(&self.name, self.act)?;
         let (din, dout) = (self.din, self.dout);
         let mut weights = Vec::with_capacity(din * dout);
         let (mut bias, mut requant, mut requant_neg, mut weight_scales, mut max_acc) = (vec![], vec![], vec![], vec![], vec![]);

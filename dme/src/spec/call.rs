@@ -28,13 +28,7 @@ pub(crate) fn parse_call(what: &'static str, text: &str) -> Result<Call> {
 
 /// A number as specs write it: the shorter of its plain and exponent forms (`0.2`, `10`,
 /// `1e39` rather than forty digits), both of which read back to the same f64.
-///
-/// ```
-/// assert_eq!(dme::shortest(0.2), "0.2");
-/// assert_eq!(dme::shortest(1e39), "1e39");
-/// assert_eq!(dme::shortest(-1e-5), "-1e-5");
-/// ```
-pub fn shortest(v: f64) -> String {
+pub(crate) fn shortest(v: f64) -> String {
     let (plain, exp) = (format!("{v}"), format!("{v:e}"));
     if exp.len() < plain.len() {
         exp
@@ -46,6 +40,13 @@ pub fn shortest(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_are_written_shortest() {
+        assert_eq!(shortest(0.2), "0.2");
+        assert_eq!(shortest(1e39), "1e39");
+        assert_eq!(shortest(-1e-5), "-1e-5");
+    }
 
     #[test]
     fn names_and_arguments() {

@@ -4,7 +4,7 @@
 
 use super::call::parse_call;
 use crate::error::{Error, Result};
-use crate::Scalar;
+use crate::scalar::Scalar;
 use ndarray::{Array2, ArrayViewMut2};
 use ndarray_rand::RandomExt;
 use rand::Rng;

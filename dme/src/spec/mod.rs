@@ -11,7 +11,7 @@ mod network;
 mod pooling;
 
 pub use activation::Activation;
-pub use call::shortest;
+pub(crate) use call::shortest;
 pub use embedding::EmbeddingSpec;
 pub use init::{BetaInit, Init};
 pub use network::{FlatSpec, HeadSpec, SetNetworkSpec};

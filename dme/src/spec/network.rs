@@ -188,7 +188,7 @@ impl SetNetworkSpec {
     /// temperatures) must also be finite in `F`. `elu(1e308)` is a valid f64 network and no
     /// f32 one: its alpha would be +inf. The error names the field, such as
     /// `sets[0].activation`.
-    pub fn validate_for<F: crate::Scalar>(&self) -> Result<()> {
+    pub fn validate_for<F: crate::scalar::Scalar>(&self) -> Result<()> {
         self.validate()?;
         for (key, what) in self.numbers() {
             if let Some(v) = what.parameters().into_iter().find(|&v| !F::cast_from(v).is_finite()) {
@@ -204,7 +204,7 @@ impl SetNetworkSpec {
         for (i, s) in self.sets.iter().enumerate() {
             out.push((format!("sets[{i}].activation"), Numbers::Activation(s.activation)));
             out.push((format!("sets[{i}].init"), Numbers::Init(s.init)));
-            if s.pooling.contains(&crate::Pooling::Softmax) {
+            if s.pooling.contains(&crate::spec::Pooling::Softmax) {
                 out.push((format!("sets[{i}].beta_init"), Numbers::Beta(s.beta_init)));
             }
         }
@@ -261,7 +261,7 @@ impl SetNetworkSpec {
         let mut concat = 0u128;
         for s in &self.sets {
             let (n, d_phi) = mlp(s.input_dim, &s.phi);
-            total += n + if s.pooling.contains(&crate::Pooling::Softmax) { d_phi as u128 } else { 0 };
+            total += n + if s.pooling.contains(&crate::spec::Pooling::Softmax) { d_phi as u128 } else { 0 };
             concat += (s.pooling.len() * d_phi) as u128;
         }
         if let Some(f) = &self.flat {

@@ -5,6 +5,17 @@ use serde::{Deserialize, Deserializer, Serialize};
 use std::fmt;
 
 /// One pooling of a set's feature vectors into one vector.
+///
+/// # Adding a pooling
+/// A new variant is written in these places, and the compiler points at each `match` of them:
+/// - here: its name (`Display`; parsing is serde's `snake_case`);
+/// - `pool.rs`: its forward, VJP and JVP, the arithmetic every network runs;
+/// - `network/plan.rs`, if it has parameters of its own (as softmax has its temperatures beta);
+/// - the int8 path: `quant/calibrate.rs` refuses it (as softmax is refused) or it gets an integer
+///   form in `quant/forward.rs` and the C that `quant/c.rs` writes (with `quant/mod.rs` if its
+///   accumulator grows like sum's);
+/// - the tests: `dme/tests/pooling.rs` (invariance, gradient checks) and, with an integer form,
+///   `dme/tests/quant.rs` and the top-level `tests/quant_c.rs` (the C against the Rust).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Pooling {

@@ -58,8 +58,7 @@ pub enum PolicyError {
     File(String),
     /// A free log-std beyond [`MAX_LOG_STD`] in magnitude.
     #[error(
-        "{key} = {}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} already overflows f32 actions once sampled)",
-        dme::shortest(*.value)
+        "{key} = {value:?}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} already overflows f32 actions once sampled)"
     )]
     LogStd {
         /// Where it came from (`network.init_log_std`, `log_std[0]` of a policy file).

@@ -73,7 +73,7 @@ impl Trainer {
             std::io::Write::write_all(&mut f, &bytes).map_err(|e| io_err(&p, e))?;
             f.sync_all().map_err(|e| io_err(&p, e))?;
         }
-        crate::store::sync_dir(&tmp.join(RunDir::STATE)).map_err(|e| io_err(&tmp, e))?;
+        dme::atomic::sync_dir(&tmp.join(RunDir::STATE)).map_err(|e| io_err(&tmp, e))?;
         crate::crash::crash_point("checkpoint:written");
         if cur.exists() {
             if old.exists() {
@@ -83,7 +83,7 @@ impl Trainer {
             crate::crash::crash_point("checkpoint:between-renames");
         }
         std::fs::rename(&tmp, &cur).map_err(|e| io_err(&tmp, e))?;
-        crate::store::sync_dir(&cur).map_err(|e| io_err(&cur, e))?;
+        dme::atomic::sync_dir(&cur).map_err(|e| io_err(&cur, e))?;
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(|e| io_err(&old, e))?;
         }

@@ -220,7 +220,7 @@ pub enum TrainConfigError {
     MaxFailures,
     /// `network.init_log_std` must be finite and at most [`crate::rl::policy::MAX_LOG_STD`] in
     /// magnitude.
-    #[error("network.init_log_std = {}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", dme::shortest(*.0))]
+    #[error("network.init_log_std = {:?}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", *.0)]
     InitLogStd(f64),
     /// A number of the network config that is finite in the file but not in f32, the networks'
     /// float type (`network.mlp_activation = "elu(1e308)"`).
