@@ -6,7 +6,7 @@
 use dme_suite::fixtures::tmp;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
-use swarm_bench::experiment::{report, run_experiment, status, Experiment, ExperimentError, ExperimentOptions, ExperimentParams, Shard};
+use swarm_bench::experiment::{run_experiment, status, write_report, Experiment, ExperimentError, ExperimentOptions, ExperimentParams, Shard};
 
 /// A run of a few seconds.
 const BASE: &str = include_str!("fixtures/tiny-assembly.toml");
@@ -50,11 +50,11 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
         let s = run_experiment(&sharded, options(Shard { index: i, count: 3 }, 1)).unwrap();
         assert_eq!(s.finished, [2, 1, 1][i], "shard {i} of 3 runs indices {i}, {i}+3, ...");
     }
-    report(&sharded).unwrap();
+    write_report(&sharded).unwrap();
     let plain = Experiment::load(&experiment(&dir, "tiny", "plain", "")).unwrap();
     let s = run_experiment(&plain, options(Shard::ALL, 2)).unwrap();
     assert_eq!((s.runs, s.finished, s.skipped), (4, 4, 0));
-    let (files, summary) = report(&plain).unwrap();
+    let (files, summary) = write_report(&plain).unwrap();
     assert!(files.iter().any(|f| f.ends_with("summary.md")) && summary.contains("| mean/max | 2/2 |"), "{summary}");
     assert!(files.iter().any(|f| f.ends_with("return-vs-env-steps.svg")), "{files:?}");
     let (a, b) = (results_without_timing(&dir.join("sharded")), results_without_timing(&dir.join("plain")));
@@ -71,14 +71,14 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     other["instruction_set"] = "elsewhere".into();
     meta["sessions"].as_array_mut().unwrap().push(other);
     std::fs::write(&meta_path, serde_json::to_vec(&meta).unwrap()).unwrap();
-    let (_, summary) = report(&plain).unwrap();
+    let (_, summary) = write_report(&plain).unwrap();
     assert!(summary.contains("Mixed instruction sets"), "{summary}");
     let rows = results_without_timing(&dir.join("plain"));
     let isa = rows[0].iter().position(|h| h == "instruction_set").unwrap();
     assert!(rows[2][isa].contains("elsewhere+") || rows[2][isa].contains("+elsewhere"), "{:?}", rows[2]);
     // a run that was never started is marked missing
     std::fs::remove_dir_all(&plain.runs[3].dir).unwrap();
-    let (_, summary) = report(&plain).unwrap();
+    let (_, summary) = write_report(&plain).unwrap();
     assert!(summary.contains("Not finished: free-std seed 2 (missing)"), "{summary}");
     // a partial run whose checkpoint another swarm-bench wrote is named, and the report goes on
     let old = &plain.runs[1].dir;
@@ -89,7 +89,7 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     let mut bytes = std::fs::read(&state).unwrap();
     bytes[0] = 6;
     std::fs::write(&state, bytes).unwrap();
-    let (_, summary) = report(&plain).unwrap();
+    let (_, summary) = write_report(&plain).unwrap();
     assert!(summary.contains("mean/max seed 2 (unreadable: ") && summary.contains("an older swarm-bench"), "{summary}");
     assert!(summary.contains("| mean/max | 1/2 |"), "the other seed still counts: {summary}");
     let rows = results_without_timing(&dir.join("plain"));
@@ -128,8 +128,8 @@ fn a_stopped_experiment_resumes_and_ends_as_an_uninterrupted_one() {
     assert!(!done.interrupted && done.finished == 4, "{done:?}");
     let reference = Experiment::load(&experiment(&dir, "tiny", "straight", "iterations = 12")).unwrap();
     run_experiment(&reference, options(Shard::ALL, 1)).unwrap();
-    report(&e).unwrap();
-    report(&reference).unwrap();
+    write_report(&e).unwrap();
+    write_report(&reference).unwrap();
     assert_eq!(results_without_timing(&dir.join("stopped")), results_without_timing(&dir.join("straight")));
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -236,7 +236,7 @@ fn evaluations_made_with_other_settings_are_stale_until_made_again() {
     let e3 = Experiment::load(&file).unwrap();
     let st = status(&e3).unwrap();
     assert!(st.contains("0 of 4 runs done") && st.contains("stale evaluation (evaluated on 2 episodes"), "{st}");
-    let (_, summary) = report(&e3).unwrap();
+    let (_, summary) = write_report(&e3).unwrap();
     assert!(summary.contains("| mean/max | 0/2 |"), "{summary}");
     let again = run_experiment(&e3, options(Shard::ALL, 1)).unwrap();
     assert_eq!((again.finished, again.skipped), (4, 0));
@@ -267,7 +267,7 @@ fn an_evaluation_whose_returns_do_not_match_its_episodes_is_made_again() {
         let st = status(&e).unwrap();
         assert!(st.contains("3 of 4 runs done"), "{what}: {st}");
         assert!(st.lines().next().unwrap().contains("returns"), "{what}: the run is named with why: {st}");
-        let (_, summary) = report(&e).unwrap();
+        let (_, summary) = write_report(&e).unwrap();
         assert!(summary.contains("mean/max seed 1 (stale"), "{what}: {summary}");
         let again = run_experiment(&e, options(Shard::ALL, 1)).unwrap();
         assert_eq!((again.finished, again.skipped), (1, 3), "{what}");

@@ -13,7 +13,7 @@ const SCENARIO: &str =
 
 #[test]
 fn the_paper_scale_config_is_inside_the_limits() {
-    let text = std::fs::read_to_string("configs/assembly-paper.toml").unwrap();
+    let text = std::fs::read_to_string("configs/assembly-paper-run.toml").unwrap();
     let c = TrainConfig::from_toml(&text, &[]).unwrap();
     let samples = c.envs() * c.steps_per_env() * c.record_agents();
     assert_eq!(c.envs() * c.steps_per_env(), 81_920);

@@ -4,7 +4,7 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use swarm_bench::pointcloud::folder::{self, parse_cache, FolderDataset};
+use swarm_bench::pointcloud::{parse_cache, write_synthetic, FolderDataset};
 use swarm_bench::pointcloud::{CloudParams, CloudSet, PointCount, ShapeClass, Surface};
 
 fn exact() -> swarm_bench::pointcloud::CloudSampler {
@@ -140,7 +140,7 @@ fn a_written_folder_trains_from_its_cache() {
     let root = std::env::temp_dir().join(format!("pc-folder-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let s = CloudParams { resolution: 12, ..CloudParams::default() }.check().unwrap();
-    assert_eq!(folder::write_synthetic(&root, &s, 4, 2, 4).unwrap(), 48);
+    assert_eq!(write_synthetic(&root, &s, 4, 2, 4).unwrap(), 48);
     let ds = FolderDataset::scan(&root).unwrap();
     let mut names = ShapeClass::ALL.map(|c| c.name()).to_vec();
     names.sort_unstable();

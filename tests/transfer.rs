@@ -3,9 +3,9 @@
 
 use dme_suite::fixtures::tmp;
 use std::path::Path;
-use swarm_bench::experiment::transfer::params::cell_config;
-use swarm_bench::experiment::transfer::read_csv;
-use swarm_bench::experiment::{run_experiment, transfer, Experiment, ExperimentOptions, ExperimentParams, Shard};
+use swarm_bench::experiment::{
+    cell_config, read_transfer_csv, run_experiment, run_transfer, Experiment, ExperimentOptions, ExperimentParams, Shard,
+};
 use swarm_bench::sim::scenario::{PairReward, Scenario};
 use swarm_bench::sim::task::Task;
 use swarm_bench::sim::world::{ObjectShape, ObjectSpec, ObjectState, Pose};
@@ -99,9 +99,9 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     std::fs::write(&file, experiment_text(&dir, "fixed", MEAN_MAX, GRID)).unwrap();
     let fixed = Experiment::load(&file).unwrap();
     run_experiment(&fixed, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
-    let (files, md) = transfer(&fixed, &mut |_| {}).unwrap();
+    let (files, md) = run_transfer(&fixed, &mut |_| {}).unwrap();
     assert!(files.iter().any(|f| f.ends_with("transfer.csv")) && files.iter().any(|f| f.ends_with("transfer.md")));
-    let rows = read_csv(&dir.join("fixed/transfer.csv")).unwrap();
+    let rows = read_transfer_csv(&dir.join("fixed/transfer.csv")).unwrap();
     assert_eq!(rows.len(), 2 * 4, "2 seeds x 4 cells");
     // the training cell (3 agents, 2 objects) is not in this grid: none is marked
     assert!(md.contains("Trained with 3 agents and 2 objects") && !md.contains("training cell"), "{md}");
@@ -121,7 +121,7 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     assert!(rows.iter().filter(|r| r.objects == 1).all(|r| r.return_mean == 0.0 && r.random_return == 0.0 && r.pair_distance.is_nan()));
     // the same grid again gives the same file
     let before = std::fs::read(dir.join("fixed/transfer.csv")).unwrap();
-    transfer(&fixed, &mut |_| {}).unwrap();
+    run_transfer(&fixed, &mut |_| {}).unwrap();
     assert_eq!(before, std::fs::read(dir.join("fixed/transfer.csv")).unwrap());
 
     // another experiment of the same policy trained with the agent count drawn per episode,
@@ -132,9 +132,9 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     std::fs::write(dir.join("variable.toml"), variable).unwrap();
     let variable = Experiment::load(&dir.join("variable.toml")).unwrap();
     run_experiment(&variable, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
-    let (files, md) = transfer(&variable, &mut |_| {}).unwrap();
+    let (files, md) = run_transfer(&variable, &mut |_| {}).unwrap();
     assert!(md.contains("Trained on counts drawn per episode") && md.contains("Against") && md.contains("Of 4 cells"), "{md}");
-    let theirs = read_csv(&dir.join("variable/transfer.csv")).unwrap();
+    let theirs = read_transfer_csv(&dir.join("variable/transfer.csv")).unwrap();
     // the same episodes: the random policy's results agree cell by cell
     for r in &theirs {
         let f = rows.iter().find(|q| q.agents == r.agents && q.objects == r.objects).unwrap();
@@ -143,7 +143,7 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     assert!(files.iter().any(|f| f.ends_with("transfer-mean-max-return-difference.svg")), "{files:?}");
     // the two experiments' learning curves in one figure
     let beside =
-        swarm_bench::experiment::report::curves_beside([&variable, &fixed], ["variable", "fixed"], &["mean/max"], "beside").unwrap();
+        swarm_bench::experiment::curves_beside([&variable, &fixed], ["variable", "fixed"], &["mean/max"], "beside").unwrap();
     assert_eq!(beside.len(), 2, "return and pair distance");
     let svg = std::fs::read_to_string(dir.join("variable/beside-return-vs-env-steps.svg")).unwrap();
     assert!(svg.contains("mean/max variable (2 seeds)") && svg.contains("mean/max fixed (2 seeds)"), "{svg}");
@@ -152,7 +152,7 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     std::fs::write(dir.join("other.toml"), other).unwrap();
     let other = Experiment::load(&dir.join("other.toml")).unwrap();
     run_experiment(&other, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
-    let e = transfer(&other, &mut |_| {}).unwrap_err().to_string();
+    let e = run_transfer(&other, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("transfer.against") && e.contains("other episodes than 1"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -182,8 +182,8 @@ fn segregation_grids_split_the_objects_between_the_types() {
     assert!(e.contains("transfer.objects") && e.contains("5 objects") && e.contains("evenly"), "{e}");
 
     run_experiment(&sort, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false }).unwrap();
-    let (_, md) = transfer(&sort, &mut |_| {}).unwrap();
-    let rows = read_csv(&dir.join("sort/transfer.csv")).unwrap();
+    let (_, md) = run_transfer(&sort, &mut |_| {}).unwrap();
+    let rows = read_transfer_csv(&dir.join("sort/transfer.csv")).unwrap();
     assert_eq!(rows.len(), 2 * 4);
     assert!(rows.iter().all(|r| r.spread.is_some() && r.random_spread.is_some() && r.between.is_some() && r.random_between.is_some()));
     // the training cell counts the objects of both types
@@ -202,7 +202,7 @@ fn segregation_grids_split_the_objects_between_the_types() {
         (want.mean_return, want.mean_final_within_group_spread, want.mean_final_between_group_distance)
     );
 
-    let (_, summary) = swarm_bench::experiment::report(&sort).unwrap();
+    let (_, summary) = swarm_bench::experiment::write_report(&sort).unwrap();
     assert!(summary.contains("| softmax/softmax | 2/2 |") && summary.contains("within-group spread"), "{summary}");
     assert!(summary.contains("looser type's final spread over the tighter type's"), "{summary}");
     assert!(summary.contains("## softmax/softmax: softmax temperatures (2 seeds)") && summary.contains("| value | objects |"), "{summary}");

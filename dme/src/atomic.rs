@@ -38,7 +38,7 @@ fn destination(path: &Path) -> std::io::Result<Option<PathBuf>> {
     }
 }
 
-/// Streams a file into place atomically: [`write`] for output too large to hold twice (a GIF,
+/// Streams a file into place atomically: [`write()`] for output too large to hold twice (a GIF,
 /// a trace). Dropped without [`AtomicFile::commit`], it leaves `path` as it was.
 pub struct AtomicFile {
     out: Output,
@@ -86,7 +86,7 @@ impl Write for AtomicFile {
 }
 
 /// Flushes the folder holding `path` to disk (its entries: a rename or a new file in it), as
-/// [`write`] does for its own rename; for a swap of two renames. Only Unix can open a folder
+/// [`write()`] does for its own rename; for a swap of two renames. Only Unix can open a folder
 /// for that; elsewhere a rename is as durable as the platform makes it.
 pub fn sync_dir(path: &Path) -> std::io::Result<()> {
     #[cfg(unix)]

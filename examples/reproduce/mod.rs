@@ -5,8 +5,9 @@
 
 use clap::Parser;
 use std::path::PathBuf;
-use swarm_bench::experiment::report::curves_beside;
-use swarm_bench::experiment::{report, run_experiment, transfer, transfer_report, ExperimentOptions, Scale, Shard};
+use swarm_bench::experiment::{
+    curves_beside, run_experiment, run_transfer, write_report, write_transfer_report, ExperimentOptions, Scale, Shard,
+};
 
 /// The arguments of a reproduction example.
 #[derive(Parser, Debug)]
@@ -43,7 +44,7 @@ pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
             let s = run_experiment(&experiment, options)?;
             eprintln!("{name}: {} runs trained in {:.0} s ({} finished before)", s.finished, t.elapsed().as_secs_f64(), s.skipped);
         }
-        let (mut files, summary) = report(&experiment)?;
+        let (mut files, summary) = write_report(&experiment)?;
         println!("{summary}");
         if args.scale == Scale::Paper {
             // the paper-scale curves beside the quick ones, by env steps
@@ -54,8 +55,8 @@ pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
         if experiment.params.transfer.is_some() {
             // the committed results keep no policy files: their grid is remade from transfer.csv
             let grid = match args.report_only {
-                true => transfer_report(&experiment)?,
-                false => Some(transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?),
+                true => write_transfer_report(&experiment)?,
+                false => Some(run_transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?),
             };
             match grid {
                 Some((more, grid)) => {

@@ -1,6 +1,7 @@
-//! SetNetwork (Fig. 4 of the paper): any number of named set inputs, each through its own
-//! M-embedding; an optional flat input through its own MLP; the concatenation of all of them
-//! through a head MLP.
+//! The network and its parts, in the order of a forward pass: `plan.rs` lays the spec out as
+//! layers over one flat parameter buffer; `input.rs` holds the inputs; `schedule.rs` and
+//! `tiles.rs` cut a batch into tiles and run them; `chain.rs` runs a chain of dense layers;
+//! `tape.rs` records what VJP and JVP need; `io.rs` saves and loads.
 
 mod chain;
 mod input;

@@ -3,7 +3,7 @@
 
 use crate::fuzz::{Target, Verdict};
 use rand::SeedableRng;
-use swarm_bench::pointcloud::folder::{cache_bytes, parse_cache};
+use swarm_bench::pointcloud::{cache_bytes, parse_cache};
 use swarm_bench::pointcloud::{off, ply, CloudParams, CloudSet, Mesh, MeshError, PointCount, ShapeClass, Surface};
 
 fn rejected(e: impl std::fmt::Display) -> Verdict {

@@ -65,7 +65,7 @@ pub struct ExperimentParams {
     /// Figures of some policies each (default: one of all).
     #[serde(default)]
     pub figures: Vec<FigureParams>,
-    /// The finished policies over a grid of agent and object counts ([`mod@super::transfer`]).
+    /// The finished policies over a grid of agent and object counts ([`run_transfer`](super::run_transfer)).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transfer: Option<super::transfer::params::TransferParams>,
 }

@@ -2,37 +2,41 @@
 //! as a SLURM job array, resumed after any interruption, and gathered into a results table and
 //! learning curves.
 //!
-//! - [`mod@file`]: the experiment file, checked into an [`Experiment`] of [`RunSpec`]s, and shards;
-//! - [`mod@runner`]: each run in its folder under a lock, with metadata; finished ones skipped,
-//!   interrupted ones resumed; several at once;
-//! - [`mod@report`]: `results.csv`, `summary.md` and the curves;
-//! - [`mod@transfer`]: finished policies over a grid of agent and object counts (heat maps);
-//! - [`mod@scale`]: the paper's findings at smoke, quick and paper scale;
-//! - [`mod@slurm`]: the job-array script.
+//! - `file.rs`: the experiment file, checked into an [`Experiment`] of [`RunSpec`]s, and shards;
+//! - `runner.rs`: each run in its folder under a lock, with metadata; finished ones skipped,
+//!   interrupted ones resumed; several at once ([`run_experiment`], [`status`]);
+//! - `report/`: `results.csv`, `summary.md` and the curves ([`write_report`]);
+//! - `transfer/`: finished policies over a grid of agent and object counts, as heat maps
+//!   ([`run_transfer`]);
+//! - `scale.rs`: the paper's findings at smoke, quick and paper scale ([`Scale`]);
+//! - `slurm.rs`: the job-array script ([`slurm_script`]).
 //!
 //! ```no_run
-//! use swarm_bench::experiment::{report, run_experiment, Experiment, ExperimentOptions, Shard};
-//! let experiment = Experiment::load("experiments/assembly-quick.toml".as_ref())?;
+//! use swarm_bench::experiment::{run_experiment, write_report, Experiment, ExperimentOptions, Shard};
+//! let experiment = Experiment::load("experiments/assembly.toml".as_ref())?;
 //! run_experiment(&experiment, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false })?;
-//! let (_files, summary) = report(&experiment)?;
+//! let (_files, summary) = write_report(&experiment)?;
 //! println!("{summary}");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub mod file;
-pub mod report;
-pub mod runner;
-pub mod scale;
-pub mod slurm;
-pub mod transfer;
+// Each item is defined in one of these modules and public here, its one path.
+mod file;
+mod report;
+mod runner;
+mod scale;
+mod slurm;
+mod transfer;
 
-pub use file::{Experiment, ExperimentParams, PolicyParams, RunSpec, Shard};
-pub use report::{report, ResultRow};
-pub use runner::{inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState};
-pub use scale::Scale;
-pub use slurm::{slurm_script, SlurmOptions};
-pub use transfer::params::TransferParams;
-pub use transfer::{transfer, transfer_report, TransferRow};
+pub use file::{EvalParams, Experiment, ExperimentParams, FigureParams, PolicyParams, RunSpec, Shard, KNOWN_POLICIES, VARIANTS};
+pub use report::{
+    band, curves_beside, gather, mean_return_curve, summary_markdown, write_report, LogRow, ResultRow, RunCurve, RunStatus, MLP_POLICY,
+};
+pub use runner::{inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState, Session};
+pub use scale::{Scale, SMOKE_SET};
+pub use slurm::{slurm_script, SlurmOptions, RELEASE_BINARY};
+pub use transfer::params::{cell_config, AgainstParams, TransferParams, MAX_CELLS};
+pub use transfer::{read_transfer_csv, run_transfer, write_transfer_report, TransferRow};
 
 use crate::train::TrainError;
 use std::path::Path;

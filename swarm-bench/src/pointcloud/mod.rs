@@ -1,26 +1,32 @@
 //! Point clouds: surfaces sampled into unordered sets of 3-D points, the other natural input
 //! of M-embeddings. The data flows through the files in this order:
 //!
-//! - [`mesh`]: a polygon mesh as a file holds it, and its surface as area-weighted triangles;
+//! - `mesh.rs`: a polygon mesh as a file holds it ([`Mesh`]), and its surface as area-weighted
+//!   triangles ([`Surface`]);
 //! - [`off`] and [`ply`]: the two mesh formats of shape datasets such as ModelNet;
-//! - [`shapes`]: eight synthetic surface classes with documented parameter ranges;
-//! - [`sample`]: area-uniform sampling, normalisation to the unit sphere, jitter;
-//! - [`dataset`]: labelled clouds (synthetic ones seeded per cloud) and their batches as dme
-//!   network input;
-//! - [`folder`]: ModelNet-style dataset folders, written and read, with a content-keyed cache.
+//! - `shapes.rs`: eight synthetic surface classes with documented parameter ranges
+//!   ([`ShapeClass`]);
+//! - `sample.rs`: area-uniform sampling, normalisation to the unit sphere, jitter
+//!   ([`CloudSampler`]);
+//! - `dataset.rs`: labelled clouds (synthetic ones seeded per cloud) and their batches as dme
+//!   network input ([`CloudSet`]);
+//! - `folder.rs`: ModelNet-style dataset folders, written and read, with a content-keyed cache
+//!   ([`FolderDataset`]).
 
-pub mod dataset;
-pub mod folder;
-pub mod mesh;
+// Each item is defined in one of these modules and public here, its one path; the two mesh
+// formats keep their modules, whose functions share names.
+mod dataset;
+mod folder;
+mod mesh;
 pub mod off;
 pub mod ply;
-pub mod sample;
-pub mod shapes;
+mod sample;
+mod shapes;
 
 pub use dataset::{CloudSet, PointCount, SET_NAME};
-pub use folder::FolderDataset;
-pub use mesh::{Location, Mesh, MeshError, Surface};
-pub use sample::{CloudParams, CloudSampler};
+pub use folder::{cache_bytes, parse_cache, read_cache, write_synthetic, FolderDataset, MAX_CACHED_CLOUDS, SPLITS};
+pub use mesh::{Location, Mesh, MeshError, Surface, MAX_FACE_VERTICES, MAX_MESH_ELEMENTS};
+pub use sample::{CloudParams, CloudSampler, MAX_POINTS, MAX_RESOLUTION};
 pub use shapes::ShapeClass;
 
 use std::path::Path;

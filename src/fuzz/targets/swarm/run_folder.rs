@@ -345,7 +345,7 @@ impl Target for ExperimentFolder {
                 ));
             }
         }
-        if let Err(err) = swarm_bench::experiment::status(&e).and_then(|_| swarm_bench::experiment::report(&e)) {
+        if let Err(err) = swarm_bench::experiment::status(&e).and_then(|_| swarm_bench::experiment::write_report(&e)) {
             return Verdict::Wrong(format!("status or report failed on a folder inspect read: {err}"));
         }
         if matches!(state, swarm_bench::experiment::RunState::Done(_)) {

@@ -96,11 +96,11 @@ impl ExperimentCommand {
                 Ok(Outcome::Done)
             }
             ExperimentCommand::Report { file } => {
-                let (files, summary) = exp::report(&Experiment::load(&file)?)?;
+                let (files, summary) = exp::write_report(&Experiment::load(&file)?)?;
                 show(files, &summary)
             }
             ExperimentCommand::Transfer { file } => {
-                let (files, summary) = exp::transfer(&Experiment::load(&file)?, &mut |line| eprintln!("{line}"))?;
+                let (files, summary) = exp::run_transfer(&Experiment::load(&file)?, &mut |line| eprintln!("{line}"))?;
                 show(files, &summary)
             }
             ExperimentCommand::Slurm { file, shards, cpus_per_task, time, out, portable } => {

@@ -3,7 +3,7 @@
 use crate::print_out;
 use clap::Subcommand;
 use std::path::PathBuf;
-use swarm_bench::pointcloud::{folder, read_mesh, CloudParams, Surface};
+use swarm_bench::pointcloud::{read_mesh, write_synthetic, CloudParams, Surface};
 
 /// Point-cloud data: synthetic shape datasets and mesh files.
 #[derive(Subcommand)]
@@ -41,7 +41,7 @@ impl ShapesCommand {
         match self {
             ShapesCommand::Write { out, train, test, seed, resolution } => {
                 let sampler = CloudParams { resolution, ..CloudParams::default() }.check()?;
-                let n = folder::write_synthetic(&out, &sampler, train, test, seed)?;
+                let n = write_synthetic(&out, &sampler, train, test, seed)?;
                 eprintln!("wrote {n} mesh files to {}", out.display());
             }
             ShapesCommand::Info { files } => {

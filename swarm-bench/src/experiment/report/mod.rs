@@ -6,8 +6,8 @@
 
 mod assembly;
 mod push;
-pub mod segregation;
-pub mod temperatures;
+mod segregation;
+mod temperatures;
 
 use super::file::Experiment;
 use super::runner::{inspect, Metadata, RunState};
@@ -65,7 +65,7 @@ pub struct ResultRow {
     /// Segregation: the random policy's.
     pub random_between: Option<f64>,
     /// Segregation: the looser type's mean final spread over the tighter type's
-    /// ([`segregation::preference`]).
+    /// (see `segregation.rs`).
     pub preference: Option<f64>,
     /// Segregation: the random policy's, on the same episodes.
     pub random_preference: Option<f64>,
@@ -379,7 +379,7 @@ pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>, floor: f64
 
 /// Writes `results.csv`, `summary.md` and (with `viz`) the curves into the experiment's folder;
 /// returns the files written.
-pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+pub fn write_report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let gathered = gather(experiment);
     std::fs::create_dir_all(&experiment.out).map_err(|e| ExperimentError::io(&experiment.out, e))?;
     let mut written = Vec::new();
@@ -394,7 +394,7 @@ pub fn report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), Experim
     let rows: Vec<ResultRow> = gathered.iter().map(|(r, _)| r.clone()).collect();
     let mut summary = summary_markdown(experiment, &rows);
     summary += &reach_mlp(experiment, &gathered);
-    let (section, figures) = temperatures::report(experiment, &gathered)?;
+    let (section, figures) = temperatures::section(experiment, &gathered)?;
     summary += &section;
     written.extend(figures);
     let md = experiment.out.join("summary.md");

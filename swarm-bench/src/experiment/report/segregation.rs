@@ -14,7 +14,7 @@ use crate::experiment::file::Experiment;
 
 /// The looser type's mean final spread over the tighter type's, over episodes (`None` without
 /// spreads or with a tighter mean of 0), and the share of episodes where type 0 is the tighter.
-pub fn preference(spreads: &[[f64; 2]]) -> Option<(f64, f64)> {
+pub(super) fn preference(spreads: &[[f64; 2]]) -> Option<(f64, f64)> {
     if spreads.is_empty() {
         return None;
     }

@@ -31,7 +31,7 @@ fn changes(rows: &[BetaRow], iteration: usize, network: &str, set: &str) -> Vec<
 }
 
 /// The section of `summary.md` and (with `viz`) the histogram files, one per policy.
-pub(super) fn report(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<(String, Vec<PathBuf>), ExperimentError> {
+pub(super) fn section(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<(String, Vec<PathBuf>), ExperimentError> {
     let mut s = String::new();
     #[cfg_attr(not(feature = "viz"), allow(unused_mut))] // the histograms are pushed with `viz`
     let mut written = Vec::new();

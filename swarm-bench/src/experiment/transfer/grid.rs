@@ -2,7 +2,7 @@
 //! return and of its metric against the random policy's, `transfer.md`, and with `against` the
 //! difference from another experiment's grid.
 
-use super::{bad, read_csv, training_cell, transfer_params, TransferRow};
+use super::{bad, read_transfer_csv, training_cell, transfer_params, TransferRow};
 use crate::experiment::file::Experiment;
 use crate::experiment::ExperimentError;
 use crate::sim::scenario::PairReward;
@@ -26,7 +26,7 @@ pub(super) fn write_grids(
             if !path.exists() {
                 return Err(bad("against", format!("{} does not exist: run that experiment's transfer first", path.display())));
             }
-            Some((a, read_csv(&path)?))
+            Some((a, read_transfer_csv(&path)?))
         }
         None => None,
     };

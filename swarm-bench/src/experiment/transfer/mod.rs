@@ -108,7 +108,7 @@ impl CellResult {
 /// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
 /// written and the summary. Runs not finished, and finished runs whose folder keeps no policy
 /// file, are left out and named in the summary.
-pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+pub fn run_transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let t = transfer_params(experiment)?;
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
@@ -172,12 +172,12 @@ pub fn transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Resu
 /// The tables and heat maps of the experiment's `transfer.csv` as it is, evaluating nothing:
 /// the report of committed results, whose policy files are not kept. `None` when there is no
 /// `transfer.csv` yet.
-pub fn transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
+pub fn write_transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
     let path = experiment.out.join("transfer.csv");
     if !path.exists() {
         return Ok(None);
     }
-    let rows = read_csv(&path)?;
+    let rows = read_transfer_csv(&path)?;
     let t = transfer_params(experiment)?;
     let mut left_out = Vec::new();
     for name in &t.policies {
@@ -205,7 +205,7 @@ fn write_csv(path: &Path, rows: &[TransferRow]) -> Result<(), ExperimentError> {
 }
 
 /// Reads a `transfer.csv`.
-pub fn read_csv(path: &Path) -> Result<Vec<TransferRow>, ExperimentError> {
+pub fn read_transfer_csv(path: &Path) -> Result<Vec<TransferRow>, ExperimentError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| ExperimentError::content(path, e))?;
     r.deserialize().collect::<Result<Vec<TransferRow>, _>>().map_err(|e| ExperimentError::content(path, e))
 }

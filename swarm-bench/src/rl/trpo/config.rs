@@ -97,7 +97,7 @@ pub struct TrpoParams {
     pub value_minibatch: Option<usize>,
     /// Adam steps per epoch of the value fit when `value_minibatch` is unset: the minibatch is
     /// the fit's samples / this, at least 64. 512 is the original's arithmetic (512 steps of 64
-    /// samples on each of its MPI workers, their gradients averaged; `configs/assembly-paper.toml`).
+    /// samples on each of its MPI workers, their gradients averaged; `configs/assembly-paper-run.toml`).
     /// Unset: minibatches of 64, one worker's, which learned on more seeds at the quick scale
     /// (docs/results.md). Default unset.
     pub value_steps_per_epoch: Option<usize>,

@@ -27,7 +27,7 @@
 use rapier2d::prelude::*;
 use thiserror::Error;
 
-pub mod settle;
+mod settle;
 pub use settle::{Body, Overlap, OVERLAP_LIMIT, OVERLAP_TOLERANCE, SETTLE_STEPS};
 
 /// Kilobot disc radius (m).
@@ -337,7 +337,7 @@ fn pose_of(b: &RigidBody) -> Pose {
 impl World {
     /// Builds the arena with agents and objects at the given poses, then settles it: overlapping
     /// bodies are pushed apart by up to [`SETTLE_STEPS`] unrewarded physics steps that leave
-    /// every body at rest (see [`settle`]); a placement that still overlaps is
+    /// every body at rest (see `settle.rs`); a placement that still overlaps is
     /// [`WorldError::Overlap`].
     pub fn new(config: WorldConfig, agents: &[Pose], objects: &[(ObjectSpec, Pose)]) -> Result<Self, WorldError> {
         if config.substeps == 0 {
