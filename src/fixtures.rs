@@ -87,3 +87,18 @@ impl TinyRun {
         )
     }
 }
+
+/// `bytes` (a safetensors file) with `from` replaced by `to` inside its header's metadata (both
+/// as they read unescaped: the metadata values are JSON strings) and the length prefix fixed.
+pub fn edit_header(bytes: &[u8], from: &str, to: &str) -> Vec<u8> {
+    let esc = |t: &str| {
+        let e = serde_json::to_string(t).expect("serialises");
+        e[1..e.len() - 1].to_string()
+    };
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + n]).expect("UTF-8 header").replacen(&esc(from), &esc(to), 1);
+    let mut out = (header.len() as u64).to_le_bytes().to_vec();
+    out.extend(header.as_bytes());
+    out.extend(&bytes[8 + n..]);
+    out
+}

@@ -6,7 +6,6 @@
 pub mod bench_shapes;
 pub mod c_harness;
 pub mod fixtures;
-pub mod fuzz;
 
 // The documentation pages' code stays compiled: their Rust blocks run as doc tests.
 #[cfg(doctest)]
@@ -18,3 +17,6 @@ struct PerformanceDoc;
 #[cfg(doctest)]
 #[doc = include_str!("../docs/results.md")]
 struct ResultsDoc;
+#[cfg(doctest)]
+#[doc = include_str!("../docs/guide.md")]
+struct GuideDoc;

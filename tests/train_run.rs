@@ -479,7 +479,7 @@ fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
     let t = Trainer::new(config).unwrap();
     let bytes = t.policy().to_safetensors().unwrap();
     assert!(GaussianPolicy::<f32>::from_safetensors(&bytes).is_ok());
-    let edited = dme_suite::fuzz::targets::dme::edit_header(&bytes, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+    let edited = dme_suite::fixtures::edit_header(&bytes, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
     assert_ne!(edited, bytes);
     let e = GaussianPolicy::<f32>::from_safetensors(&edited).expect_err("refused").to_string();
     assert!(e.contains("log_std[1] = 1e39"), "{e}");

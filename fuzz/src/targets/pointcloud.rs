@@ -1,7 +1,7 @@
 //! Targets of the point-cloud data: OFF and PLY mesh files (parsed, triangulated, sampled) and
 //! the sampled-cloud cache files.
 
-use crate::fuzz::{Target, Verdict};
+use crate::{Target, Verdict};
 use rand::SeedableRng;
 use swarm_bench::pointcloud::{cache_bytes, parse_cache};
 use swarm_bench::pointcloud::{off, ply, CloudParams, CloudSet, Mesh, MeshError, PointCount, ShapeClass, Surface};

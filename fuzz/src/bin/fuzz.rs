@@ -1,4 +1,4 @@
-//! A long fuzz campaign on one target (or all), beyond the CI budget of `tests/fuzz.rs`:
+//! A long fuzz campaign on one target (or all), beyond the CI budget of `fuzz/tests/fuzz.rs`:
 //!
 //! ```text
 //! cargo run --release --bin fuzz -- --target safetensors --inputs 100000 [--seed 7]
@@ -10,7 +10,7 @@
 //! input N of the target (and seed) to FILE instead, to reproduce a finding. Exits 1 when
 //! anything was found.
 
-use dme_suite::fuzz::{child_main, run_campaign, targets, Campaign, Target};
+use dme_fuzz::{child_main, run_campaign, targets, Campaign, Target};
 
 fn main() {
     let all: Vec<&dyn Target> = targets::all().into_iter().map(|(t, _)| t).collect();
@@ -38,7 +38,7 @@ fn main() {
     }
     if let Some((n, file)) = write_input {
         let [(t, _)] = chosen[..] else { fail("--write-input needs one --target") };
-        let bytes = dme_suite::fuzz::mutate::input(&t.corpus(), seed, n);
+        let bytes = dme_fuzz::mutate::input(&t.corpus(), seed, n);
         std::fs::write(&file, bytes).unwrap_or_else(|e| fail(&format!("cannot write {file}: {e}")));
         println!("wrote input {n} of {} (seed {seed}) to {file}", t.name());
         return;

@@ -1,7 +1,8 @@
 //! Targets of the `dme` library: network files, specs, set batches and pooling.
 
 use super::bytes::{Reader, Writer};
-use crate::fuzz::{Target, Verdict};
+use crate::{Target, Verdict};
+use dme_suite::fixtures::edit_header;
 use dme::{NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
 use ndarray::{Array1, Array2};
 use rand::SeedableRng;
@@ -170,21 +171,6 @@ pub fn network_file_claiming(spec: &str, edit: impl Fn(&str) -> String) -> Vec<u
     let net = SetNetwork::<f32>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(2)).expect("valid");
     let json = serde_json::to_string(&spec).expect("serialises");
     edit_header(&net.to_safetensors().expect("serialises"), &json, &edit(&json))
-}
-
-/// `bytes` (a safetensors file) with `from` replaced by `to` inside its header's metadata (both
-/// as they read unescaped: the metadata values are JSON strings) and the length prefix fixed.
-pub fn edit_header(bytes: &[u8], from: &str, to: &str) -> Vec<u8> {
-    let esc = |t: &str| {
-        let e = serde_json::to_string(t).expect("serialises");
-        e[1..e.len() - 1].to_string()
-    };
-    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
-    let header = std::str::from_utf8(&bytes[8..8 + n]).expect("UTF-8 header").replacen(&esc(from), &esc(to), 1);
-    let mut out = (header.len() as u64).to_le_bytes().to_vec();
-    out.extend(header.as_bytes());
-    out.extend(&bytes[8 + n..]);
-    out
 }
 
 impl Target for Safetensors {

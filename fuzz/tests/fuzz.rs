@@ -4,7 +4,7 @@
 //! fails the test with the inputs that showed it. A long campaign:
 //! `cargo run --release --bin fuzz -- --target T --inputs N`.
 
-use dme_suite::fuzz::{child_main, run_campaign, targets, Campaign, Target};
+use dme_fuzz::{child_main, run_campaign, targets, Campaign, Target};
 use std::process::Command;
 
 /// Fixed, so that CI runs the same inputs every time (the example draws other seeds).

@@ -5,8 +5,8 @@ mod run_folder;
 
 pub use run_folder::{Checkpoint, Cli, EvalJson, ExperimentFolder, Log, PolicyFile};
 
-use crate::fixtures::TinyRun;
-use crate::fuzz::{Target, Verdict};
+use dme_suite::fixtures::TinyRun;
+use crate::{Target, Verdict};
 use std::sync::LazyLock;
 use swarm_bench::experiment::ExperimentParams;
 use swarm_bench::sim::env::Env;

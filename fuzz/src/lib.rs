@@ -2,7 +2,7 @@
 //! loop that asserts "an error or a valid result, never a panic, abort, hang or unbounded
 //! allocation". The inputs run in child processes under a 1 GiB address-space limit and a 10 s
 //! timeout per input ([`driver`]); `cargo test` runs each target at its CI budget
-//! (`tests/fuzz.rs`) and `cargo run --release --bin fuzz -- --target T --inputs N` runs a
+//! (`fuzz/tests/fuzz.rs`) and `cargo run --release --bin fuzz -- --target T --inputs N` runs a
 //! long campaign.
 //!
 //! A target turns bytes into a call of the public API and judges the result: [`Verdict::Rejected`]

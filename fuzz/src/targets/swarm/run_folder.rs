@@ -3,7 +3,7 @@
 //! CLI on a damaged run.
 
 use super::{rejected, TINY_RUN};
-use crate::fuzz::{Target, Verdict};
+use crate::{Target, Verdict};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use swarm_bench::rl::policy::GaussianPolicy;
@@ -53,7 +53,7 @@ fn run_corpus() -> Vec<Vec<u8>> {
     // repros: a policy whose spec claims a billion features (checkpoint and final), an emptied
     // log, a config with a wrapping agent count
     let huge = |i: usize| {
-        let edited = crate::fuzz::targets::dme::edit_header(&files[i].1, "\"phi\":[4]", "\"phi\":[1000000000]");
+        let edited = dme_suite::fixtures::edit_header(&files[i].1, "\"phi\":[4]", "\"phi\":[1000000000]");
         [&[i as u8][..], &edited].concat()
     };
     corpus.extend([huge(1), huge(5), vec![3]]);
@@ -169,11 +169,11 @@ impl Target for PolicyFile {
     fn corpus(&self) -> Vec<Vec<u8>> {
         let policy = tiny_run().1.iter().find(|(f, _)| f == RunDir::POLICY).expect("a policy").1.clone();
         // repro: an action dimension whose double wraps to 4
-        let wrapped = crate::fuzz::targets::dme::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
+        let wrapped = dme_suite::fixtures::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
         // repro of the second round: a free log-std of 1e39, +inf in f32
         let free = TrainConfig::from_toml(&TINY_RUN, &["network.log_std=free".into()]).expect("valid");
         let free = Trainer::new(free).expect("valid").policy().to_safetensors().expect("serialises");
-        let beyond = crate::fuzz::targets::dme::edit_header(&free, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+        let beyond = dme_suite::fixtures::edit_header(&free, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
         vec![policy, wrapped, free, beyond]
     }
 
@@ -182,7 +182,7 @@ impl Target for PolicyFile {
             Ok(p) => p,
             Err(e) => return rejected(e),
         };
-        let x = match crate::fuzz::targets::dme::probe_input(p.net().spec()) {
+        let x = match crate::targets::dme::probe_input(p.net().spec()) {
             Ok(x) => x,
             Err(v) => return v,
         };
@@ -364,7 +364,7 @@ impl Target for ExperimentFolder {
     }
 }
 
-/// The `swarm-bench` binary: beside this program (`tools/fuzz.rs`) or one folder up (a test).
+/// The `swarm-bench` binary: beside this program (the `fuzz` binary) or one folder up (a test).
 fn swarm_bench_bin() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
     let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
@@ -411,7 +411,7 @@ impl Target for Cli {
             match child.try_wait() {
                 Ok(Some(s)) => break s,
                 // below the driver's own timeout, so that this target reports the hang itself
-                Ok(None) if t.elapsed() > crate::fuzz::driver::TIMEOUT * 3 / 4 => {
+                Ok(None) if t.elapsed() > crate::driver::TIMEOUT * 3 / 4 => {
                     let _ = child.kill();
                     let _ = child.wait();
                     return Verdict::Wrong(format!("swarm-bench {} ran for more than the timeout", commands[which][0]));
