@@ -1,5 +1,5 @@
 //! A run config's defaults are written in the code once (the `Default` impls and serde's
-//! defaults); the field docs and the README's table of keys say them again for readers, and
+//! defaults); the field docs and the table of keys in docs/guide.md say them again for readers, and
 //! these tests check, key by key, that both say what the code does.
 
 use swarm_bench::train::TrainParams;
@@ -53,13 +53,13 @@ fn split_cell(cell: &str) -> Vec<String> {
     parts
 }
 
-/// The README's `(key, default)` pairs: a cell of several keys shares the first one's table
+/// The guide's `(key, default)` pairs: a cell of several keys shares the first one's table
 /// (`trpo.max_kl`, `cg_iters` is `trpo.cg_iters`).
-fn readme_rows() -> Vec<(String, String)> {
-    let readme = include_str!("../README.md");
-    let start = readme.find("| key | default | meaning |").expect("the README has the table of config keys");
+fn guide_rows() -> Vec<(String, String)> {
+    let guide = include_str!("../docs/guide.md");
+    let start = guide.find("| key | default | meaning |").expect("docs/guide.md has the table of config keys");
     let mut rows = Vec::new();
-    for line in readme[start..].lines().skip(2).take_while(|l| l.starts_with('|')) {
+    for line in guide[start..].lines().skip(2).take_while(|l| l.starts_with('|')) {
         let cells: Vec<&str> = line.trim_matches('|').split(" | ").map(str::trim).collect();
         let keys: Vec<String> = split_cell(cells[0]).iter().map(|k| k.trim_matches('`').to_string()).collect();
         let values = split_cell(cells[1]);
@@ -67,7 +67,7 @@ fn readme_rows() -> Vec<(String, String)> {
             // keys without a default: the config must set them
             continue;
         }
-        assert_eq!(keys.len(), values.len(), "README row {line:?}: {} keys, {} defaults", keys.len(), values.len());
+        assert_eq!(keys.len(), values.len(), "guide row {line:?}: {} keys, {} defaults", keys.len(), values.len());
         let prefix = keys[0].rsplit_once('.').map_or(String::new(), |(p, _)| format!("{p}."));
         for (i, (k, v)) in keys.iter().zip(values).enumerate() {
             let key = if i == 0 || k.contains('.') { k.clone() } else { format!("{prefix}{k}") };
@@ -77,20 +77,20 @@ fn readme_rows() -> Vec<(String, String)> {
     rows
 }
 
-/// A README default as a TOML value: backticks stripped, `unset` is none.
-fn readme_value(text: &str) -> Option<Value> {
+/// A default of the guide as a TOML value: backticks stripped, `unset` is none.
+fn guide_value(text: &str) -> Option<Value> {
     let t = text.trim_matches('`');
     if t.starts_with("unset") {
         return None;
     }
-    let table: toml::Table = toml::from_str(&format!("v = {t}")).unwrap_or_else(|e| panic!("README default {text:?}: {e}"));
+    let table: toml::Table = toml::from_str(&format!("v = {t}")).unwrap_or_else(|e| panic!("guide default {text:?}: {e}"));
     table.get("v").cloned()
 }
 
 /// The same value, allowing a one-element list for its element (a pooling list is written as
 /// one pooling) and an integer for the float it is.
-fn same(readme: &Value, code: &Value) -> bool {
-    match (readme, code) {
+fn same(guide: &Value, code: &Value) -> bool {
+    match (guide, code) {
         (r, Value::Array(a)) if !matches!(r, Value::Array(_)) && a.len() == 1 => same(r, &a[0]),
         (Value::Integer(i), Value::Float(f)) => *i as f64 == *f,
         (r, c) => r == c,
@@ -100,7 +100,7 @@ fn same(readme: &Value, code: &Value) -> bool {
 /// Whether the default written as `text` is the code's for `key` (in `table`, the defaults).
 fn states_the_default(table: &toml::Table, key: &str, text: &str) -> Result<(), String> {
     let code = lookup(table, key);
-    let ok = match (readme_value(text), code) {
+    let ok = match (guide_value(text), code) {
         (None, None) => true,
         // an empty list is not written; nor is a key at its default, so setting it to the
         // written value must leave it out too
@@ -169,9 +169,9 @@ fn every_field_doc_states_the_default_of_the_code() {
 }
 
 #[test]
-fn the_readme_table_states_every_default_of_the_code() {
+fn the_guide_table_states_every_default_of_the_code() {
     let table = defaults(&[]);
-    let rows = readme_rows();
+    let rows = guide_rows();
     assert!(rows.len() > 30, "{} rows", rows.len());
     let wrong: Vec<String> = rows.iter().filter_map(|(key, text)| states_the_default(&table, key, text).err()).collect();
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));

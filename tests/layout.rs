@@ -174,8 +174,37 @@ fn links(text: &str) -> Vec<String> {
             out.push(part[..end].to_string());
         }
     }
-    out.retain(|l| !l.contains("://") && !l.starts_with('#') && !l.starts_with("mailto:"));
+    out.retain(|l| !l.contains("://") && !l.starts_with("mailto:"));
     out
+}
+
+/// The anchors GitHub gives a page's headings: lower case, spaces as hyphens, everything but
+/// letters, digits, hyphens and underscores dropped; a repeated heading gets `-1`, `-2`, ...
+fn anchors(page: &str) -> Vec<String> {
+    let (mut seen, mut bases): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
+    let mut in_code = false;
+    for line in page.lines() {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+        }
+        if in_code || !line.starts_with('#') {
+            continue;
+        }
+        let title = line.trim_start_matches('#').trim();
+        let slug: String = title
+            .to_lowercase()
+            .chars()
+            .filter_map(|c| match c {
+                ' ' => Some('-'),
+                c if c.is_alphanumeric() || c == '-' || c == '_' => Some(c),
+                _ => None,
+            })
+            .collect();
+        let n = bases.iter().filter(|b| **b == slug).count();
+        seen.push(if n == 0 { slug.clone() } else { format!("{slug}-{n}") });
+        bases.push(slug);
+    }
+    seen
 }
 
 #[test]
@@ -190,14 +219,24 @@ fn every_relative_link_of_the_docs_resolves() {
     for page in &pages {
         let text = std::fs::read_to_string(page).expect("readable");
         for link in links(&text) {
-            let target = link.split('#').next().unwrap_or("");
-            if target.is_empty() {
-                continue;
-            }
-            if !page.parent().expect("in a folder").join(target).exists() {
-                broken.push(format!("{}: {link}", page.strip_prefix(ROOT).expect("in the workspace").display()));
+            let (target, anchor) = link.split_once('#').unwrap_or((link.as_str(), ""));
+            let file = if target.is_empty() { page.clone() } else { page.parent().expect("in a folder").join(target) };
+            let name = page.strip_prefix(ROOT).expect("in the workspace").display();
+            if !file.exists() {
+                broken.push(format!("{name}: {link}"));
+            } else if !anchor.is_empty() && file.extension().is_some_and(|x| x == "md") {
+                let headings = anchors(&std::fs::read_to_string(&file).expect("readable"));
+                if !headings.iter().any(|h| h == anchor) {
+                    broken.push(format!("{name}: {link} (no such heading)"));
+                }
             }
         }
     }
     assert!(broken.is_empty(), "links to nothing:\n{}", broken.join("\n"));
+}
+
+#[test]
+fn anchors_are_githubs() {
+    let page = "# Push grid\n# Push: which poolings (the paper's first)\n```sh\n# not a heading\n```\n## Push: which poolings (the paper's first)\n# Push\n";
+    assert_eq!(anchors(page), ["push-grid", "push-which-poolings-the-papers-first", "push-which-poolings-the-papers-first-1", "push"]);
 }
