@@ -84,7 +84,8 @@ fn batch(rng: &mut impl Rng, dim: usize, lengths: &[usize]) -> SetBatch<f32> {
 fn networks() {
     for (name, text) in SPECS {
         let spec: SetNetworkSpec = toml::from_str(text).expect("spec parses");
-        let net = SetNetwork::<f32>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(3)).expect("network");
+        let net = SetNetwork::<f32>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(3))
+            .expect("network");
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
         // 150 samples: three tiles, the last one partial; some empty sets
         let n = 150;
@@ -92,11 +93,15 @@ fn networks() {
             .sets
             .iter()
             .map(|s| {
-                let lengths: Vec<usize> = (0..n).map(|i| if i % 17 == 5 { 0 } else { rng.random_range(1..9) }).collect();
+                let lengths: Vec<usize> =
+                    (0..n).map(|i| if i % 17 == 5 { 0 } else { rng.random_range(1..9) }).collect();
                 (s.name.clone(), batch(&mut rng, s.input_dim, &lengths))
             })
             .collect();
-        let flat = spec.flat.as_ref().map(|f| Array2::from_shape_fn((n, f.input_dim), |_| rng.random_range(-1.0f32..1.0)));
+        let flat = spec
+            .flat
+            .as_ref()
+            .map(|f| Array2::from_shape_fn((n, f.input_dim), |_| rng.random_range(-1.0f32..1.0)));
         let input = make_input(sets.clone(), flat.clone());
         bits32(&format!("{name} params"), net.params().iter().copied());
         bits32(&format!("{name} forward"), net.forward(&input).expect("forward").iter().copied());
@@ -113,19 +118,40 @@ fn networks() {
         }
         let v: Vec<f32> = (0..net.num_params()).map(|_| rng.random_range(-1.0f32..1.0)).collect();
         let tangent = InputArrays {
-            sets: sets.iter().map(|(_, s)| Array2::from_shape_fn((s.n_rows(), s.dim()), |_| rng.random_range(-1.0f32..1.0))).collect(),
-            flat: flat.as_ref().map(|f| Array2::from_shape_fn(f.dim(), |_| rng.random_range(-1.0f32..1.0))),
+            sets: sets
+                .iter()
+                .map(|(_, s)| {
+                    Array2::from_shape_fn((s.n_rows(), s.dim()), |_| rng.random_range(-1.0f32..1.0))
+                })
+                .collect(),
+            flat: flat
+                .as_ref()
+                .map(|f| Array2::from_shape_fn(f.dim(), |_| rng.random_range(-1.0f32..1.0))),
         };
-        bits32(&format!("{name} jvp with input tangent"), net.jvp(&tape, &v, Some(&tangent)).expect("jvp").iter().copied());
+        bits32(
+            &format!("{name} jvp with input tangent"),
+            net.jvp(&tape, &v, Some(&tangent)).expect("jvp").iter().copied(),
+        );
         // a raw-rows set input made the tangent-free JVP panic before the redesign
         if spec.sets.iter().all(|s| !s.phi.is_empty()) {
             bits32(&format!("{name} jvp"), net.jvp(&tape, &v, None).expect("jvp").iter().copied());
         }
-        let net64 = SetNetwork::<f64>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(3)).expect("network");
-        let sets64 =
-            sets.iter().map(|(k, s)| (k.clone(), SetBatch::new(s.data().mapv(f64::from), s.offsets().to_vec()).expect("batch"))).collect();
+        let net64 = SetNetwork::<f64>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(3))
+            .expect("network");
+        let sets64 = sets
+            .iter()
+            .map(|(k, s)| {
+                (
+                    k.clone(),
+                    SetBatch::new(s.data().mapv(f64::from), s.offsets().to_vec()).expect("batch"),
+                )
+            })
+            .collect();
         let input64 = make_input(sets64, flat.as_ref().map(|f| f.mapv(f64::from)));
-        bits64(&format!("{name} f64 forward"), net64.forward(&input64).expect("forward").iter().copied());
+        bits64(
+            &format!("{name} f64 forward"),
+            net64.forward(&input64).expect("forward").iter().copied(),
+        );
     }
 }
 
@@ -136,10 +162,16 @@ fn main() {
     }
     for path in files {
         match SetNetwork::<f32>::load(&path) {
-            Ok(net) => bits32(&format!("{} params", path.rsplit('/').take(2).collect::<Vec<_>>().join("<")), net.params().iter().copied()),
+            Ok(net) => bits32(
+                &format!("{} params", path.rsplit('/').take(2).collect::<Vec<_>>().join("<")),
+                net.params().iter().copied(),
+            ),
             Err(_) => {
                 let net = SetNetwork::<f64>::load(&path).expect("a saved network");
-                bits64(&format!("{} params", path.rsplit('/').take(2).collect::<Vec<_>>().join("<")), net.params().iter().copied())
+                bits64(
+                    &format!("{} params", path.rsplit('/').take(2).collect::<Vec<_>>().join("<")),
+                    net.params().iter().copied(),
+                )
             }
         }
     }

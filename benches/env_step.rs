@@ -14,7 +14,9 @@ fn env_step(c: &mut Criterion) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(2);
     c.bench_function("env_step_10_agents_4_squares_observe_reward", |b| {
         b.iter(|| {
-            let actions: Vec<[f32; 2]> = (0..10).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect();
+            let actions: Vec<[f32; 2]> = (0..10)
+                .map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
+                .collect();
             env.step(&actions).unwrap();
             env.observe().unwrap()
         })

@@ -63,12 +63,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut lens: Vec<usize> = (0..batch).map(|_| rng.random_range(0..=max_len)).collect();
         lens[batch - 1] = 0;
         let rows = lens.iter().sum();
-        SetBatch::from_lengths(Array2::from_shape_fn((rows, dim), |_| rng.random_range(-1.0f32..1.0)), &lens)
+        SetBatch::from_lengths(
+            Array2::from_shape_fn((rows, dim), |_| rng.random_range(-1.0f32..1.0)),
+            &lens,
+        )
     };
     let agents = ragged(5, 12, &mut rng)?;
     let objects = ragged(6, 5, &mut rng)?;
     let flat = Array2::from_shape_fn((batch, 4), |_| rng.random_range(-1.0f32..1.0));
-    let input = NetworkInput::new(vec![("agents", agents.clone()), ("objects", objects.clone())], Some(flat.clone()))?;
+    let input = NetworkInput::new(
+        vec![("agents", agents.clone()), ("objects", objects.clone())],
+        Some(flat.clone()),
+    )?;
     let output = net.forward(&input)?;
 
     net.save(out.join("model.safetensors"))?;
@@ -79,13 +85,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("objects.offsets".to_string(), RawTensor::from_indices(objects.offsets())),
         ("flat".to_string(), f32s(&flat)),
     ];
-    std::fs::write(out.join("inputs.safetensors"), safetensors::serialize(inputs, None::<HashMap<String, String>>)?)?;
+    std::fs::write(
+        out.join("inputs.safetensors"),
+        safetensors::serialize(inputs, None::<HashMap<String, String>>)?,
+    )?;
     std::fs::write(
         out.join("outputs.safetensors"),
-        safetensors::serialize(vec![("output".to_string(), f32s(&output))], None::<HashMap<String, String>>)?,
+        safetensors::serialize(
+            vec![("output".to_string(), f32s(&output))],
+            None::<HashMap<String, String>>,
+        )?,
     )?;
     println!(
-        "wrote model.safetensors ({} parameters), inputs.safetensors ({batch} samples) and outputs.safetensors to {}",
+        "wrote model.safetensors ({} parameters), inputs.safetensors ({batch} samples) and \
+            outputs.safetensors to {}",
         net.num_params(),
         out.display()
     );

@@ -40,7 +40,9 @@ fn sample(n: usize, rng: &mut StdRng) -> (NetworkInput<f32>, Vec<f32>) {
         data.extend(vals.iter().map(|&v| v as f32 / 100.0));
     }
     let rows = data.len();
-    let batch = SetBatch::from_lengths(Array2::from_shape_vec((rows, 1), data).expect("shape"), &lens).expect("valid");
+    let batch =
+        SetBatch::from_lengths(Array2::from_shape_vec((rows, 1), data).expect("shape"), &lens)
+            .expect("valid");
     (NetworkInput::new(vec![("numbers", batch)], None).expect("valid"), targets)
 }
 
@@ -64,10 +66,15 @@ fn spec(pooling: &str) -> SetNetworkSpec {
 
 fn mae(net: &SetNetwork<f32>, input: &NetworkInput<f32>, targets: &[f32]) -> f64 {
     let y = net.forward(input).expect("valid input");
-    y.iter().zip(targets).map(|(p, t)| (p * 100.0 - t).abs() as f64).sum::<f64>() / targets.len() as f64
+    y.iter().zip(targets).map(|(p, t)| (p * 100.0 - t).abs() as f64).sum::<f64>()
+        / targets.len() as f64
 }
 
-fn train(pooling: &str, c: &Config, test: &(NetworkInput<f32>, Vec<f32>)) -> dme::Result<(f64, SetNetwork<f32>)> {
+fn train(
+    pooling: &str,
+    c: &Config,
+    test: &(NetworkInput<f32>, Vec<f32>),
+) -> dme::Result<(f64, SetNetwork<f32>)> {
     let mut rng = StdRng::seed_from_u64(c.seed);
     let mut net = SetNetwork::<f32>::new(spec(pooling), &mut rng)?;
     let mut adam = Adam::new(AdamConfig { lr: c.lr, ..AdamConfig::default() }, net.num_params())?;
@@ -90,9 +97,19 @@ struct Args {
 
 fn main() -> dme::Result<()> {
     let quick = <Args as clap::Parser>::parse().quick;
-    let c = Config { steps: if quick { 3000 } else { 20000 }, batch: 128, lr: 1e-3, test_sets: 4000, seed: 7 };
+    let c = Config {
+        steps: if quick { 3000 } else { 20000 },
+        batch: 128,
+        lr: 1e-3,
+        test_sets: 4000,
+        seed: 7,
+    };
     let test = sample(c.test_sets, &mut StdRng::seed_from_u64(c.seed ^ 0xdead_beef));
-    println!("max regression: sets of 1-10 integers in 1..=99, {} Adam steps of {} sets, test on {} sets", c.steps, c.batch, c.test_sets);
+    println!(
+        "max regression: sets of 1-10 integers in 1..=99, {} Adam steps of {} sets, test on \
+        {} sets",
+        c.steps, c.batch, c.test_sets
+    );
     println!("{:<10} {:>10} {:>8}", "pooling", "test MAE", "seconds");
     let mut results = Vec::new();
     for pooling in ["mean", "sum", "max", "softmax"] {
@@ -107,7 +124,8 @@ fn main() -> dme::Result<()> {
             let mut sorted = v.clone();
             sorted.sort_by(f32::total_cmp);
             println!(
-                "learned beta over {} features: mean {mean:.2}, min {lo:.2}, median {:.2}, max {hi:.2} (initial: uniform in [0, 10))",
+                "learned beta over {} features: mean {mean:.2}, min {lo:.2}, median {:.2}, max \
+                    {hi:.2} (initial: uniform in [0, 10))",
                 v.len(),
                 sorted[v.len() / 2]
             );

@@ -24,7 +24,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use swarm_bench::pointcloud::{CloudParams, CloudSampler, CloudSet, FolderDataset, PointCount, SET_NAME};
+use swarm_bench::pointcloud::{
+    CloudParams, CloudSampler, CloudSet, FolderDataset, PointCount, SET_NAME,
+};
 use swarm_bench::rl::stats::mean_std;
 use swarm_bench::viz::chart::{plot_histogram, plot_lines_log_x, Line, YAxis};
 
@@ -89,7 +91,13 @@ impl Default for Config {
 
 impl Config {
     fn quick() -> Self {
-        Config { test_per_class: 25, test_points: vec![32, 256, 1024], steps: 1000, seeds: 1, ..Config::default() }
+        Config {
+            test_per_class: 25,
+            test_points: vec![32, 256, 1024],
+            steps: 1000,
+            seeds: 1,
+            ..Config::default()
+        }
     }
 }
 
@@ -137,7 +145,8 @@ fn spec(c: &Config, pooling: &[String], classes: usize) -> Result<SetNetworkSpec
     let list = |v: &[usize]| v.iter().map(|w| w.to_string()).collect::<Vec<_>>().join(", ");
     let pooling = pooling.iter().map(|p| format!("\"{p}\"")).collect::<Vec<_>>().join(", ");
     let text = format!(
-        "[[sets]]\nname = \"{SET_NAME}\"\ninput_dim = 3\nphi = [{}]\npooling = [{pooling}]\n[head]\nwidths = [{}]\noutput_dim = {classes}\n",
+        "[[sets]]\nname = \"{SET_NAME}\"\ninput_dim = 3\nphi = [{}]\npooling = \
+            [{pooling}]\n[head]\nwidths = [{}]\noutput_dim = {classes}\n",
         list(&c.phi),
         list(&c.head)
     );
@@ -163,9 +172,14 @@ fn train(
         }
         for batch in fit::Minibatches::shuffled(set.len(), c.batch, &mut rng)? {
             // a cosine decay of the step size
-            adam.set_lr(c.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / c.steps as f64).cos()).max(1e-6))?;
+            adam.set_lr(
+                c.lr * 0.5
+                    * (1.0 + (std::f64::consts::PI * step as f64 / c.steps as f64).cos()).max(1e-6),
+            )?;
             let labels = set.labels_of(&batch);
-            fit::step(&mut net, &mut adam, &set.input(&batch)?, |y| loss::softmax_cross_entropy(y, &labels))?;
+            fit::step(&mut net, &mut adam, &set.input(&batch)?, |y| {
+                loss::softmax_cross_entropy(y, &labels)
+            })?;
             step += 1;
             if step == c.steps {
                 break;
@@ -183,7 +197,12 @@ fn predict(net: &SetNetwork<f32>, data: &CloudSet) -> Result<Vec<usize>, Error> 
     let mut out = Vec::with_capacity(data.len());
     for chunk in idx.chunks(64) {
         let y = net.forward(&data.input(chunk)?)?;
-        out.extend(y.rows().into_iter().map(|r| r.iter().enumerate().fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b }).0));
+        out.extend(y.rows().into_iter().map(|r| {
+            r.iter()
+                .enumerate()
+                .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+                .0
+        }));
     }
     Ok(out)
 }
@@ -211,12 +230,18 @@ fn synthetic(c: &Config, sampler: CloudSampler) -> Result<Data, Error> {
     let test = c
         .test_points
         .iter()
-        .map(|&n| Ok((n, CloudSet::synthetic(&sampler, c.test_per_class, PointCount::Fixed(n), 1 << 32)?)))
+        .map(|&n| {
+            Ok((n, CloudSet::synthetic(&sampler, c.test_per_class, PointCount::Fixed(n), 1 << 32)?))
+        })
         .collect::<Result<_, Error>>()?;
     Ok(Data {
         // pass p of seed s draws its shapes from the dataset seed s + p * 2^20
-        train_fixed: Box::new(move |seed, pass| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Fixed(tf), seed + (pass << 20))?)),
-        train_ragged: Box::new(move |seed, pass| Ok(CloudSet::synthetic(&sampler, tp, PointCount::Range(lo, hi), seed + (pass << 20))?)),
+        train_fixed: Box::new(move |seed, pass| {
+            Ok(CloudSet::synthetic(&sampler, tp, PointCount::Fixed(tf), seed + (pass << 20))?)
+        }),
+        train_ragged: Box::new(move |seed, pass| {
+            Ok(CloudSet::synthetic(&sampler, tp, PointCount::Range(lo, hi), seed + (pass << 20))?)
+        }),
         test,
     })
 }
@@ -240,40 +265,65 @@ fn folder(c: &Config, sampler: CloudSampler, root: &Path, cache: &Path) -> Resul
     let cache = cache.to_path_buf();
     let cache2 = cache.clone();
     Ok(Data {
-        train_fixed: Box::new(move |seed, _| Ok(a.load("train", &sampler, PointCount::Fixed(tf), seed, Some(&cache))?)),
-        train_ragged: Box::new(move |seed, _| Ok(b.load("train", &sampler, PointCount::Range(lo, hi), seed, Some(&cache2))?)),
+        train_fixed: Box::new(move |seed, _| {
+            Ok(a.load("train", &sampler, PointCount::Fixed(tf), seed, Some(&cache))?)
+        }),
+        train_ragged: Box::new(move |seed, _| {
+            Ok(b.load("train", &sampler, PointCount::Range(lo, hi), seed, Some(&cache2))?)
+        }),
         test,
     })
 }
 
 /// At most `n` of a point file's points (drawn without replacement), centred on their mean and
 /// scaled so that the farthest lies on the unit sphere.
-fn point_file_cloud(points: &[[f64; 3]], n: usize, rng: &mut ChaCha8Rng) -> Result<ndarray::Array2<f32>, Error> {
+fn point_file_cloud(
+    points: &[[f64; 3]],
+    n: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<ndarray::Array2<f32>, Error> {
     if points.is_empty() {
         return Err("the file has neither faces nor points".into());
     }
     let chosen = rand::seq::index::sample(rng, points.len(), n.min(points.len()));
     let picked: Vec<[f64; 3]> = chosen.iter().map(|i| points[i]).collect();
-    let c: [f64; 3] = std::array::from_fn(|d| picked.iter().map(|p| p[d]).sum::<f64>() / picked.len() as f64);
-    let r = picked.iter().map(|p| (0..3).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
-    Ok(ndarray::Array2::from_shape_fn((picked.len(), 3), |(i, d)| ((picked[i][d] - c[d]) / r) as f32))
+    let c: [f64; 3] =
+        std::array::from_fn(|d| picked.iter().map(|p| p[d]).sum::<f64>() / picked.len() as f64);
+    let r = picked
+        .iter()
+        .map(|p| (0..3).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
+    Ok(ndarray::Array2::from_shape_fn((picked.len(), 3), |(i, d)| {
+        ((picked[i][d] - c[d]) / r) as f32
+    }))
 }
 
 fn classify(args: &Args) -> Result<(), Error> {
-    let bytes = std::fs::read(&args.model).map_err(|e| format!("{}: {e} (train a model first)", args.model.display()))?;
+    let bytes = std::fs::read(&args.model)
+        .map_err(|e| format!("{}: {e} (train a model first)", args.model.display()))?;
     let net = SetNetwork::<f32>::from_safetensors(&bytes)?;
     let meta = dme::params::read_metadata(&bytes)?;
-    let classes: Vec<String> = serde_json::from_str(meta.get("classes").ok_or("the model file names no classes")?)?;
-    let params: CloudParams = serde_json::from_str(meta.get("cloud").ok_or("the model file has no sampler settings")?)?;
+    let classes: Vec<String> =
+        serde_json::from_str(meta.get("classes").ok_or("the model file names no classes")?)?;
+    let params: CloudParams =
+        serde_json::from_str(meta.get("cloud").ok_or("the model file has no sampler settings")?)?;
     let file = args.classify.as_ref().expect("classify mode");
     let mesh = swarm_bench::pointcloud::read_mesh(file)?;
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let (cloud, what) = if mesh.faces().is_empty() {
         // a point file (a PLY of vertices only): its points, centred and scaled to the unit sphere
-        (point_file_cloud(mesh.vertices(), args.points, &mut rng)?, format!("{} points", mesh.vertices().len()))
+        (
+            point_file_cloud(mesh.vertices(), args.points, &mut rng)?,
+            format!("{} points", mesh.vertices().len()),
+        )
     } else {
         let surface = swarm_bench::pointcloud::Surface::new(&mesh, &file.display().to_string())?;
-        let what = format!("{} triangles ({} degenerate skipped)", surface.triangles(), surface.degenerate());
+        let what = format!(
+            "{} triangles ({} degenerate skipped)",
+            surface.triangles(),
+            surface.degenerate()
+        );
         (params.check()?.sample(&surface, args.points, &mut rng)?, what)
     };
     let cloud_len = cloud.nrows();
@@ -322,8 +372,11 @@ fn accuracy_table(c: &Config, runs: &[Run]) -> (Vec<Line>, MeanAccuracy) {
         print!("{pooling:<10} {training:>8}");
         let mut points = Vec::new();
         for (k, n) in c.test_points.iter().enumerate() {
-            let v: Vec<f64> =
-                runs.iter().filter(|r| &r.pooling == pooling && &r.training == training).map(|r| 100.0 * r.accuracy[k].1).collect();
+            let v: Vec<f64> = runs
+                .iter()
+                .filter(|r| &r.pooling == pooling && &r.training == training)
+                .map(|r| 100.0 * r.accuracy[k].1)
+                .collect();
             let (m, s) = mean_std(&v).unwrap_or((f64::NAN, f64::NAN));
             print!(" {:>13}", format!("{m:.1} ± {s:.1}"));
             points.push((*n as f64, m, s));
@@ -346,7 +399,13 @@ fn plots(lines: &[Line], betas: &[f64], out: &Path) -> Result<(), Error> {
         &out.join("accuracy.svg"),
     )?;
     if !betas.is_empty() {
-        plot_histogram(betas, 30, "learned beta", "Softmax pooling: learned temperatures (all seeds)", &out.join("beta.svg"))?;
+        plot_histogram(
+            betas,
+            30,
+            "learned beta",
+            "Softmax pooling: learned temperatures (all seeds)",
+            &out.join("beta.svg"),
+        )?;
     }
     Ok(())
 }
@@ -365,7 +424,11 @@ fn replot(out: &Path) -> Result<(), Error> {
     let r: Results = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let (lines, _) = accuracy_table(&r.config, &r.runs);
     plots(&lines, &r.betas, out)?;
-    println!("redrew accuracy.svg{} in {}", if r.betas.is_empty() { "" } else { " and beta.svg" }, out.display());
+    println!(
+        "redrew accuracy.svg{} in {}",
+        if r.betas.is_empty() { "" } else { " and beta.svg" },
+        out.display()
+    );
     Ok(())
 }
 
@@ -381,7 +444,9 @@ fn run(args: Args) -> Result<(), Error> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         // keys not given keep the values chosen above
         let mut base = toml::Table::try_from(&c)?;
-        base.extend(toml::from_str::<toml::Table>(&text).map_err(|e| format!("{}: {e}", path.display()))?);
+        base.extend(
+            toml::from_str::<toml::Table>(&text).map_err(|e| format!("{}: {e}", path.display()))?,
+        );
         c = base.try_into().map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if c.batch == 0 || c.seeds == 0 || c.test_points.is_empty() || c.poolings.is_empty() {
@@ -391,12 +456,15 @@ fn run(args: Args) -> Result<(), Error> {
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let t0 = Instant::now();
     let data = match &args.data {
-        Some(root) => folder(&c, sampler, root, &args.cache.clone().unwrap_or_else(|| root.join(".cache")))?,
+        Some(root) => {
+            folder(&c, sampler, root, &args.cache.clone().unwrap_or_else(|| root.join(".cache")))?
+        }
         None => synthetic(&c, sampler)?,
     };
     let classes = data.test[0].1.classes.clone();
     println!(
-        "point clouds: {} classes, {} Adam steps of {} clouds per training, {} seed(s); test clouds at {:?} points (data ready in {:.1} s)",
+        "point clouds: {} classes, {} Adam steps of {} clouds per training, {} seed(s); test \
+            clouds at {:?} points (data ready in {:.1} s)",
         classes.len(),
         c.steps,
         c.batch,
@@ -413,8 +481,10 @@ fn run(args: Args) -> Result<(), Error> {
             let name = pooling.join("+");
             let fixed = |pass| (data.train_fixed)(seed, pass);
             let ragged = |pass| (data.train_ragged)(seed, pass);
-            let trainings: [(String, TrainingSets); 2] =
-                [(format!("{}", c.train_points), &fixed), (format!("{}-{}", c.ragged_points[0], c.ragged_points[1]), &ragged)];
+            let trainings: [(String, TrainingSets); 2] = [
+                (format!("{}", c.train_points), &fixed),
+                (format!("{}-{}", c.ragged_points[0], c.ragged_points[1]), &ragged),
+            ];
             for (training, set) in trainings {
                 let t = Instant::now();
                 let (net, train_accuracy) = train(&c, pooling, set, seed)?;
@@ -423,7 +493,10 @@ fn run(args: Args) -> Result<(), Error> {
                     let pred = predict(&net, test)?;
                     let right = pred.iter().zip(&test.labels).filter(|(p, l)| p == l).count();
                     accuracy.push((*n, right as f64 / test.len() as f64));
-                    if name == "softmax" && training == c.train_points.to_string() && *n == confusion_at {
+                    if name == "softmax"
+                        && training == c.train_points.to_string()
+                        && *n == confusion_at
+                    {
                         for (p, l) in pred.iter().zip(&test.labels) {
                             confusion[*l][*p] += 1;
                         }
@@ -437,24 +510,44 @@ fn run(args: Args) -> Result<(), Error> {
                             ("cloud".to_string(), serde_json::to_string(&c.cloud)?),
                         ]);
                         let path = args.out.join("model.safetensors");
-                        swarm_bench::store::write_atomic(&path, &net.to_safetensors_with_metadata(meta)?)
-                            .map_err(|e| format!("{}: {e}", path.display()))?;
+                        swarm_bench::store::write_atomic(
+                            &path,
+                            &net.to_safetensors_with_metadata(meta)?,
+                        )
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
                     }
                 }
-                let line = accuracy.iter().map(|(n, a)| format!("{n}: {:.1}", 100.0 * a)).collect::<Vec<_>>().join(", ");
+                let line = accuracy
+                    .iter()
+                    .map(|(n, a)| format!("{n}: {:.1}", 100.0 * a))
+                    .collect::<Vec<_>>()
+                    .join(", ");
                 println!(
-                    "seed {seed} {name:<9} trained on {training:>7} points ({:>5.1} s): training set {:.1} %, test accuracy % at {line}",
+                    "seed {seed} {name:<9} trained on {training:>7} points ({:>5.1} s): training \
+                        set {:.1} %, test accuracy % at {line}",
                     t.elapsed().as_secs_f64(),
                     100.0 * train_accuracy
                 );
-                runs.push(Run { pooling: name.clone(), training, seed, train_accuracy, accuracy, seconds: t.elapsed().as_secs_f64() });
+                runs.push(Run {
+                    pooling: name.clone(),
+                    training,
+                    seed,
+                    train_accuracy,
+                    accuracy,
+                    seconds: t.elapsed().as_secs_f64(),
+                });
             }
         }
     }
-    println!("\ntest accuracy (%), mean ± std over {} seed(s), {} test clouds per point count", c.seeds, data.test[0].1.len());
+    println!(
+        "\ntest accuracy (%), mean ± std over {} seed(s), {} test clouds per point count",
+        c.seeds,
+        data.test[0].1.len()
+    );
     let (lines, summary) = accuracy_table(&c, &runs);
     println!(
-        "\nconfusion matrix of softmax pooling (trained on {} points) at {confusion_at} test points, summed over seeds (rows: true class)",
+        "\nconfusion matrix of softmax pooling (trained on {} points) at {confusion_at} test \
+            points, summed over seeds (rows: true class)",
         c.train_points
     );
     print!("{:<10}", "");
@@ -471,24 +564,34 @@ fn run(args: Args) -> Result<(), Error> {
     }
     plots(&lines, &betas, &args.out)?;
     let json = serde_json::json!({ "config": c, "runs": runs, "betas": betas });
-    swarm_bench::store::write_atomic(&args.out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
+    swarm_bench::store::write_atomic(
+        &args.out.join("results.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
     println!(
         "wrote results.json, accuracy.svg, beta.svg and model.safetensors to {} ({:.0} s in all)",
         args.out.display(),
         t0.elapsed().as_secs_f64()
     );
-    // the expectation of the full run: max and softmax at least 90 % at 256 points, at most 5 points lower at 1024
+    // the expectation of the full run: max and softmax at least 90 % at 256 points, at most 5
+    // points lower at 1024
     if c.steps < Config::default().steps {
-        println!("(a short run: the full run's expectation, at least 90 % for max and softmax pooling at 256 points, is for 6,000 steps)");
+        println!(
+            "(a short run: the full run's expectation, at least 90 % for max and softmax \
+            pooling at 256 points, is for 6,000 steps)"
+        );
         return Ok(());
     }
     let fixed = c.train_points.to_string();
     for p in ["max", "softmax"] {
-        if let (Some(a), Some(b)) = (summary.get(&(p.to_string(), fixed.clone(), 256)), summary.get(&(p.to_string(), fixed.clone(), 1024)))
-        {
+        if let (Some(a), Some(b)) = (
+            summary.get(&(p.to_string(), fixed.clone(), 256)),
+            summary.get(&(p.to_string(), fixed.clone(), 1024)),
+        ) {
             let ok = *a >= 90.0 && *b >= a - 5.0;
             println!(
-                "{}: {p} pooling {a:.1} % at 256 points, {b:.1} % at 1024 (goal: at least 90 %, at most 5 points lower)",
+                "{}: {p} pooling {a:.1} % at 256 points, {b:.1} % at 1024 (goal: at least 90 %, at \
+                    most 5 points lower)",
                 if ok { "PASS" } else { "MISS" }
             );
         }

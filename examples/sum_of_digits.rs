@@ -77,7 +77,11 @@ struct Args {
 type Error = Box<dyn std::error::Error>;
 
 /// `n` sets of digits with sizes drawn by `size`, as one-hot rows, and their sums.
-fn sample(n: usize, size: impl Fn(&mut ChaCha8Rng) -> usize, rng: &mut ChaCha8Rng) -> Result<(NetworkInput<f32>, Vec<f32>), Error> {
+fn sample(
+    n: usize,
+    size: impl Fn(&mut ChaCha8Rng) -> usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<(NetworkInput<f32>, Vec<f32>), Error> {
     let lens: Vec<usize> = (0..n).map(|_| size(rng)).collect();
     let rows: usize = lens.iter().sum();
     let mut x = Array2::<f32>::zeros((rows, 10));
@@ -100,7 +104,8 @@ fn spec(c: &Config, pooling: &str) -> Result<SetNetworkSpec, Error> {
     let phi = c.phi.iter().map(|w| w.to_string()).collect::<Vec<_>>().join(", ");
     // a linear read-out: the head has no hidden layer
     Ok(toml::from_str(&format!(
-        "[[sets]]\nname = \"digits\"\ninput_dim = 10\nphi = [{phi}]\npooling = \"{pooling}\"\n[head]\nwidths = []\noutput_dim = 1\n"
+        "[[sets]]\nname = \"digits\"\ninput_dim = 10\nphi = [{phi}]\npooling = \
+            \"{pooling}\"\n[head]\nwidths = []\noutput_dim = 1\n"
     ))?)
 }
 
@@ -113,7 +118,10 @@ fn train(c: &Config, pooling: &str, seed: u64) -> Result<SetNetwork<f32>, Error>
     let mut adam = Adam::new(AdamConfig { lr: c.lr, ..AdamConfig::default() }, net.num_params())?;
     let max = c.max_train_size;
     for step in 0..c.steps {
-        adam.set_lr(c.lr * 0.5 * (1.0 + (std::f64::consts::PI * step as f64 / c.steps as f64).cos()).max(1e-6))?;
+        adam.set_lr(
+            c.lr * 0.5
+                * (1.0 + (std::f64::consts::PI * step as f64 / c.steps as f64).cos()).max(1e-6),
+        )?;
         let (x, sums) = sample(c.batch, |r| r.random_range(1..=max), &mut rng)?;
         let t = Array2::from_shape_fn((c.batch, 1), |(i, _)| sums[i] / SCALE);
         fit::step(&mut net, &mut adam, &x, |y| loss::mse(y, t.view()))?;
@@ -134,7 +142,11 @@ fn main() -> std::process::ExitCode {
 
 /// Runs the experiment; false when the expectation is missed.
 fn run(args: Args) -> Result<bool, Error> {
-    let c = if args.quick { Config { seeds: 1, test_sets: 300, ..Config::default() } } else { Config::default() };
+    let c = if args.quick {
+        Config { seeds: 1, test_sets: 300, ..Config::default() }
+    } else {
+        Config::default()
+    };
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let t0 = std::time::Instant::now();
     // the same test sets for every pooling and seed
@@ -142,15 +154,19 @@ fn run(args: Args) -> Result<bool, Error> {
         .test_sizes
         .iter()
         .map(|&n| {
-            let (x, s) = sample(c.test_sets, |_| n, &mut ChaCha8Rng::seed_from_u64(1 << 32 | n as u64))?;
+            let (x, s) =
+                sample(c.test_sets, |_| n, &mut ChaCha8Rng::seed_from_u64(1 << 32 | n as u64))?;
             Ok((n, x, s))
         })
         .collect::<Result<_, Error>>()?;
     // the constant predictor: the mean training target, 4.5 * (1 + max) / 2
     let constant = 4.5 * (1.0 + c.max_train_size as f64) / 2.0;
-    let mae = |pred: &[f64], t: &[f32]| pred.iter().zip(t).map(|(p, &t)| (p - t as f64).abs()).sum::<f64>() / t.len() as f64;
+    let mae = |pred: &[f64], t: &[f32]| {
+        pred.iter().zip(t).map(|(p, &t)| (p - t as f64).abs()).sum::<f64>() / t.len() as f64
+    };
     println!(
-        "sum of digits: train on 1-{} digits ({} Adam steps of {} sets), test on {} sets per size, {} seed(s)",
+        "sum of digits: train on 1-{} digits ({} Adam steps of {} sets), test on {} sets per size, \
+            {} seed(s)",
         c.max_train_size, c.steps, c.batch, c.test_sets, c.seeds
     );
     let mut table: Vec<Line> = Vec::new();
@@ -164,7 +180,9 @@ fn run(args: Args) -> Result<bool, Error> {
                 let pred: Vec<f64> = y.iter().map(|&v| (v * SCALE) as f64).collect();
                 let m = mae(&pred, t);
                 per_size[k].push(m);
-                runs.push(serde_json::json!({ "pooling": pooling, "seed": seed, "size": n, "mae": m }));
+                runs.push(
+                    serde_json::json!({ "pooling": pooling, "seed": seed, "size": n, "mae": m }),
+                );
             }
         }
         let points = tests
@@ -179,7 +197,10 @@ fn run(args: Args) -> Result<bool, Error> {
     }
     table.push(Line {
         label: "constant".into(),
-        points: tests.iter().map(|(n, _, t)| (*n as f64, mae(&vec![constant; t.len()], t), 0.0)).collect(),
+        points: tests
+            .iter()
+            .map(|(n, _, t)| (*n as f64, mae(&vec![constant; t.len()], t), 0.0))
+            .collect(),
     });
     println!("\nmean absolute error against set size (mean ± std over seeds)");
     print!("{:<10}", "pooling");
@@ -203,14 +224,23 @@ fn run(args: Args) -> Result<bool, Error> {
         &args.out.join("mae.svg"),
     )?;
     let json = serde_json::json!({ "config": c, "runs": runs });
-    swarm_bench::store::write_atomic(&args.out.join("results.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
-    println!("wrote mae.svg and results.json to {} ({:.0} s)", args.out.display(), t0.elapsed().as_secs_f64());
+    swarm_bench::store::write_atomic(
+        &args.out.join("results.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    println!(
+        "wrote mae.svg and results.json to {} ({:.0} s)",
+        args.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
     let sum = &table[0].points;
     let at_100 = sum.iter().find(|p| p.0 == 100.0).map(|p| p.1);
-    let below_all = table[1..].iter().all(|line| line.points.iter().zip(sum).all(|(o, s)| s.1 < o.1));
+    let below_all =
+        table[1..].iter().all(|line| line.points.iter().zip(sum).all(|(o, s)| s.1 < o.1));
     let ok = at_100.is_some_and(|m| m <= 1.0) && below_all;
     println!(
-        "{}: sum pooling's MAE at 100 digits {} (goal at most 1.0), {} every other pooling's at every size",
+        "{}: sum pooling's MAE at 100 digits {} (goal at most 1.0), {} every other pooling's at \
+            every size",
         if ok { "PASS" } else { "FAIL" },
         at_100.map_or("-".into(), |m| format!("{m:.3}")),
         if below_all { "below" } else { "not below" }

@@ -34,7 +34,11 @@ pub fn toy_case(kind: &str) -> (SetNetwork<f32>, NetworkInput<f32>) {
 
 /// Case (b): the Kilobot policy: agents set 9 x 5, objects set 4 x 6, proprioception 4; phi 64
 /// (leaky relu 0.2, relu for max), flat 64, concat 64 (leaky relu), 4 outputs.
-pub fn swarm_case(agents: &str, objects: &str, batch: usize) -> (SetNetwork<f32>, NetworkInput<f32>) {
+pub fn swarm_case(
+    agents: &str,
+    objects: &str,
+    batch: usize,
+) -> (SetNetwork<f32>, NetworkInput<f32>) {
     let act = |k: &str| if k == "max" { "relu" } else { "leaky_relu(0.2)" };
     let spec: SetNetworkSpec = toml::from_str(&format!(
         r#"

@@ -45,13 +45,24 @@ pub struct Sample {
 
 /// The samples of a batch of int8 inputs.
 pub fn samples(input: &IntInput) -> Vec<Sample> {
-    let batch = input.sets.first().map(|s| s.offsets.len() - 1).or(input.flat.as_ref().map(|f| f.nrows())).unwrap_or(0);
+    let batch = input
+        .sets
+        .first()
+        .map(|s| s.offsets.len() - 1)
+        .or(input.flat.as_ref().map(|f| f.nrows()))
+        .unwrap_or(0);
     (0..batch)
         .map(|b| Sample {
             sets: input
                 .sets
                 .iter()
-                .map(|s| s.rows.slice(ndarray::s![s.offsets[b]..s.offsets[b + 1], ..]).iter().copied().collect())
+                .map(|s| {
+                    s.rows
+                        .slice(ndarray::s![s.offsets[b]..s.offsets[b + 1], ..])
+                        .iter()
+                        .copied()
+                        .collect()
+                })
                 .collect(),
             counts: input.sets.iter().map(|s| s.offsets[b + 1] - s.offsets[b]).collect(),
             flat: input.flat.as_ref().map_or(vec![], |f| f.row(b).to_vec()),
@@ -76,8 +87,14 @@ fn encode(samples: &[Sample]) -> Vec<u8> {
 /// Runs a command to its end; returns its stdout and stderr (simavr prints the UART there).
 fn run(cmd: &mut Command, what: &str) -> String {
     let out = cmd.output().unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
-    let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{what} failed ({}):\n{text}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{text}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
     text
 }
 
@@ -99,7 +116,13 @@ fn call(q: &QuantizedNetwork, prefix: &str) -> String {
 
 /// Builds the exported network with the host's `cc -std=c99 -Wall -Werror` and returns its
 /// outputs on `samples`.
-pub fn host_outputs(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[Sample], dir: &Path) -> Vec<Vec<i8>> {
+pub fn host_outputs(
+    q: &QuantizedNetwork,
+    c: &CSource,
+    prefix: &str,
+    samples: &[Sample],
+    dir: &Path,
+) -> Vec<Vec<i8>> {
     write_sources(c, prefix, dir);
     let mut main = format!("#include <stdio.h>\n#include \"{prefix}.h\"\n\nint main(void) {{\n");
     for (k, s) in q.sets().iter().enumerate() {
@@ -110,16 +133,37 @@ pub fn host_outputs(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[
     }
     writeln!(main, "    int8_t out[{}];\n    int c;\n    for (;;) {{", q.output_dim()).unwrap();
     for (k, s) in q.sets().iter().enumerate() {
-        writeln!(main, "        if ((c = getchar()) == EOF) return 0;\n        n_{k} = (uint8_t)c;").unwrap();
-        writeln!(main, "        if (fread(in_{k}, 1, (size_t)n_{k} * {}, stdin) != (size_t)n_{k} * {}) return 1;", s.din, s.din).unwrap();
+        writeln!(
+            main,
+            "        if ((c = getchar()) == EOF) return 0;\n        n_{k} = (uint8_t)c;"
+        )
+        .unwrap();
+        writeln!(
+            main,
+            "        if (fread(in_{k}, 1, (size_t)n_{k} * {}, stdin) != (size_t)n_{k} * \
+            {}) return 1;",
+            s.din, s.din
+        )
+        .unwrap();
     }
     if let Some(f) = q.flat() {
         if q.sets().is_empty() {
-            writeln!(main, "        if ((c = getchar()) == EOF) return 0;\n        ungetc(c, stdin);").unwrap();
+            writeln!(
+                main,
+                "        if ((c = getchar()) == EOF) return 0;\n        ungetc(c, stdin);"
+            )
+            .unwrap();
         }
-        writeln!(main, "        if (fread(flat_in, 1, {0}, stdin) != {0}) return 1;", f.din).unwrap();
+        writeln!(main, "        if (fread(flat_in, 1, {0}, stdin) != {0}) return 1;", f.din)
+            .unwrap();
     }
-    writeln!(main, "        {};\n        fwrite(out, 1, {}, stdout);\n    }}\n}}", call(q, prefix), q.output_dim()).unwrap();
+    writeln!(
+        main,
+        "        {};\n        fwrite(out, 1, {}, stdout);\n    }}\n}}",
+        call(q, prefix),
+        q.output_dim()
+    )
+    .unwrap();
     std::fs::write(dir.join("main.c"), main).unwrap();
     let exe = dir.join("host-act");
     run(
@@ -130,7 +174,11 @@ pub fn host_outputs(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[
             .arg(dir.join(format!("{prefix}.c"))),
         "cc",
     );
-    let mut child = Command::new(&exe).stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().expect("the host program starts");
+    let mut child = Command::new(&exe)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the host program starts");
     let input = encode(samples);
     let mut stdin = child.stdin.take().expect("piped");
     let writer = std::thread::spawn(move || stdin.write_all(&input));
@@ -166,7 +214,15 @@ fn avr_gcc(dir: &Path, prefix: &str, main: &str, elf: &Path) {
     std::fs::write(dir.join("avr-main.c"), main).unwrap();
     run(
         Command::new("avr-gcc")
-            .args(["-mmcu=atmega328p", "-DF_CPU=8000000UL", "-Os", "-std=c99", "-Wall", "-Werror", "-o"])
+            .args([
+                "-mmcu=atmega328p",
+                "-DF_CPU=8000000UL",
+                "-Os",
+                "-std=c99",
+                "-Wall",
+                "-Werror",
+                "-o",
+            ])
             .arg(elf)
             .arg(dir.join("avr-main.c"))
             .arg(dir.join(format!("{prefix}.c"))),
@@ -178,15 +234,28 @@ fn avr_gcc(dir: &Path, prefix: &str, main: &str, elf: &Path) {
 /// calls it once: what it costs a robot's program.
 pub fn avr_minimal(q: &QuantizedNetwork, c: &CSource, prefix: &str, dir: &Path) -> AvrSize {
     write_sources(c, prefix, dir);
-    let mut main = format!("#include \"{prefix}.h\"\n\nvolatile int8_t sink;\n\nint main(void) {{\n    uint8_t i;\n");
+    let mut main = format!(
+        "#include \"{prefix}.h\"\n\nvolatile int8_t sink;\n\nint main(void) {{\n    uint8_t i;\n"
+    );
     for (k, s) in q.sets().iter().enumerate() {
-        writeln!(main, "    static volatile int8_t v_{k}[{}];\n    int8_t in_{k}[{}];\n    uint8_t n_{k} = 1;", s.din, s.din).unwrap();
+        writeln!(
+            main,
+            "    static volatile int8_t v_{k}[{}];\n    int8_t in_{k}[{}];\n    uint8_t n_{k} = 1;",
+            s.din, s.din
+        )
+        .unwrap();
         writeln!(main, "    for (i = 0; i < {}; i++) in_{k}[i] = v_{k}[i];", s.din).unwrap();
     }
     if let Some(f) = q.flat() {
         writeln!(main, "    int8_t flat_in[{}] = {{0}};", f.din.max(1)).unwrap();
     }
-    writeln!(main, "    int8_t out[{}];\n    {};\n    sink = out[0];\n    return 0;\n}}", q.output_dim(), call(q, prefix)).unwrap();
+    writeln!(
+        main,
+        "    int8_t out[{}];\n    {};\n    sink = out[0];\n    return 0;\n}}",
+        q.output_dim(),
+        call(q, prefix)
+    )
+    .unwrap();
     let elf = dir.join("minimal.elf");
     avr_gcc(dir, prefix, &main, &elf);
     avr_size(&elf)
@@ -209,14 +278,28 @@ pub struct AvrRun {
 
 /// Runs the exported network on `samples` in simavr (ATmega328P at 8 MHz), the samples stored
 /// in flash beside it.
-pub fn avr_run(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[Sample], dir: &Path) -> AvrRun {
+pub fn avr_run(
+    q: &QuantizedNetwork,
+    c: &CSource,
+    prefix: &str,
+    samples: &[Sample],
+    dir: &Path,
+) -> AvrRun {
     write_sources(c, prefix, dir);
     let data = encode(samples);
-    let most: Vec<usize> = (0..q.sets().len()).map(|k| samples.iter().map(|s| s.counts[k]).max().unwrap_or(0).max(1)).collect();
+    let most: Vec<usize> = (0..q.sets().len())
+        .map(|k| samples.iter().map(|s| s.counts[k]).max().unwrap_or(0).max(1))
+        .collect();
     let mut m = String::from(AVR_PRELUDE);
-    writeln!(m, "#include \"{prefix}.h\"\n\nstatic const uint8_t samples[{}] PROGMEM = {{", data.len().max(1)).unwrap();
+    writeln!(
+        m,
+        "#include \"{prefix}.h\"\n\nstatic const uint8_t samples[{}] PROGMEM = {{",
+        data.len().max(1)
+    )
+    .unwrap();
     for chunk in data.chunks(24) {
-        writeln!(m, "    {},", chunk.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", ")).unwrap();
+        writeln!(m, "    {},", chunk.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", "))
+            .unwrap();
     }
     if data.is_empty() {
         m.push_str("    0,\n");
@@ -228,26 +311,56 @@ pub fn avr_run(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[Sampl
     if let Some(f) = q.flat() {
         writeln!(m, "    static int8_t flat_in[{}];", f.din.max(1)).unwrap();
     }
-    writeln!(m, "    int8_t out[{}];\n    uart_init();\n    for (s = 0; s < {}; s++) {{", q.output_dim(), samples.len()).unwrap();
+    writeln!(
+        m,
+        "    int8_t out[{}];\n    uart_init();\n    for (s = 0; s < {}; s++) {{",
+        q.output_dim(),
+        samples.len()
+    )
+    .unwrap();
     for (k, st) in q.sets().iter().enumerate() {
         writeln!(m, "        n_{k} = pgm_read_byte(samples + at++);").unwrap();
         writeln!(
             m,
-            "        {{ uint16_t j; for (j = 0; j < (uint16_t)n_{k} * {}; j++) in_{k}[j] = (int8_t)pgm_read_byte(samples + at++); }}",
+            "        {{ uint16_t j; for (j = 0; j < (uint16_t)n_{k} * {}; j++) in_{k}[j] = \
+                (int8_t)pgm_read_byte(samples + at++); }}",
             st.din
         )
         .unwrap();
     }
     if let Some(f) = q.flat() {
-        writeln!(m, "        for (i = 0; i < {}; i++) flat_in[i] = (int8_t)pgm_read_byte(samples + at++);", f.din).unwrap();
+        writeln!(
+            m,
+            "        for (i = 0; i < {}; i++) flat_in[i] = (int8_t)pgm_read_byte(samples + at++);",
+            f.din
+        )
+        .unwrap();
     }
-    writeln!(m, "        timer_start();\n        {};\n        uint32_t cycles = timer_stop();", call(q, prefix)).unwrap();
-    writeln!(m, "        put('o');\n        for (i = 0; i < {}; i++) {{ put(' '); puti(out[i]); }}", q.output_dim()).unwrap();
-    m.push_str("        put(' '); putu(cycles); put('\\n');\n    }\n    put('s'); put(' '); putu(stack_used()); put('\\n');\n    cli();\n    sleep_cpu();\n    return 0;\n}\n");
+    writeln!(
+        m,
+        "        timer_start();\n        {};\n        uint32_t cycles = timer_stop();",
+        call(q, prefix)
+    )
+    .unwrap();
+    writeln!(
+        m,
+        "        put('o');\n        for (i = 0; i < {}; i++) {{ put(' '); puti(out[i]); }}",
+        q.output_dim()
+    )
+    .unwrap();
+    m.push_str(
+        "        put(' '); putu(cycles); put('\\n');\n    }\n    put('s'); put(' '); \
+        putu(stack_used()); put('\\n');\n    cli();\n    sleep_cpu();\n    return 0;\n}\n",
+    );
     let elf = dir.join("run.elf");
     avr_gcc(dir, prefix, &m, &elf);
     let size = avr_size(&elf);
-    let text = run(Command::new("timeout").args(["600", "simavr", "-m", "atmega328p", "-f", "8000000"]).arg(&elf), "simavr");
+    let text = run(
+        Command::new("timeout")
+            .args(["600", "simavr", "-m", "atmega328p", "-f", "8000000"])
+            .arg(&elf),
+        "simavr",
+    );
     let mut outputs = Vec::new();
     let mut cycles = Vec::new();
     let mut stack = None;
@@ -266,7 +379,13 @@ pub fn avr_run(q: &QuantizedNetwork, c: &CSource, prefix: &str, samples: &[Sampl
             _ => {}
         }
     }
-    assert_eq!(outputs.len(), samples.len(), "simavr printed {} results for {} samples:\n{text}", outputs.len(), samples.len());
+    assert_eq!(
+        outputs.len(),
+        samples.len(),
+        "simavr printed {} results for {} samples:\n{text}",
+        outputs.len(),
+        samples.len()
+    );
     AvrRun { outputs, cycles, stack: stack.expect("the stack line"), size }
 }
 
@@ -289,57 +408,4 @@ fn strip_ansi(s: &str) -> String {
 
 /// The test program's serial output (simavr prints what the UART sends), cycle counting with
 /// timer 1, and stack painting.
-const AVR_PRELUDE: &str = r#"#include <avr/io.h>
-#include <avr/interrupt.h>
-#include <avr/pgmspace.h>
-#include <avr/sleep.h>
-#include <stdint.h>
-
-extern uint8_t _end;
-extern uint8_t __stack;
-
-/* before main, fill the RAM above the static data with a pattern */
-void paint_stack(void) __attribute__((naked, used, section(".init1")));
-void paint_stack(void) {
-    uint8_t *p = &_end;
-    while (p <= &__stack) *p++ = 0xc5;
-}
-
-static uint16_t stack_used(void) {
-    const uint8_t *p = &_end;
-    uint16_t untouched = 0;
-    while (p <= &__stack && *p == 0xc5) { p++; untouched++; }
-    return (uint16_t)(&__stack - &_end + 1) - untouched;
-}
-
-static void uart_init(void) { UBRR0H = 0; UBRR0L = 3; UCSR0B = (1 << TXEN0); }
-static void put(char c) { while (!(UCSR0A & (1 << UDRE0))) {} UDR0 = c; }
-static void putu(uint32_t v) {
-    char b[11];
-    uint8_t i = 10;
-    b[i] = 0;
-    do { b[--i] = (char)('0' + v % 10); v /= 10; } while (v);
-    while (b[i]) put(b[i++]);
-}
-static void puti(int8_t v) { if (v < 0) { put('-'); putu((uint32_t)(-(int16_t)v)); } else putu((uint32_t)v); }
-
-static volatile uint16_t overflows;
-ISR(TIMER1_OVF_vect) { overflows++; }
-static void timer_start(void) {
-    overflows = 0;
-    TCCR1A = 0;
-    TCNT1 = 0;
-    TIFR1 = (1 << TOV1);
-    TIMSK1 = (1 << TOIE1);
-    sei();
-    TCCR1B = (1 << CS10);
-}
-static uint32_t timer_stop(void) {
-    uint16_t t = TCNT1;
-    TCCR1B = 0;
-    cli();
-    if ((TIFR1 & (1 << TOV1)) && t < 32768) overflows++;
-    return ((uint32_t)overflows << 16) | t;
-}
-
-"#;
+const AVR_PRELUDE: &str = include_str!("c_harness/avr_prelude.c");

@@ -73,16 +73,46 @@ impl Default for TinyRun {
 }
 
 impl TinyRun {
+    /// 2 envs of 3 agents and 2 squares, 24 env steps, 4 iterations, checkpoints every 2.
+    pub fn small_swarm() -> Self {
+        TinyRun {
+            seed: 7,
+            iterations: 4,
+            envs: 2,
+            steps_per_env: 24,
+            episode_length: 20,
+            agents: 3,
+            objects: 2,
+            width: 8,
+            value_minibatch: 16,
+            value_epochs: 2,
+            ..TinyRun::default()
+        }
+    }
+
     /// The run config's text.
     pub fn toml(&self) -> String {
-        let TinyRun { seed, iterations, envs, steps_per_env, record_agents, checkpoint_every, .. } = self;
-        let (task, length, agents, objects) = (self.task, self.episode_length, self.agents, self.objects);
-        let (ap, op, w, vm, ve) = (self.agents_pooling, self.objects_pooling, self.width, self.value_minibatch, self.value_epochs);
+        let TinyRun {
+            seed, iterations, envs, steps_per_env, record_agents, checkpoint_every, ..
+        } = self;
+        let (task, length, agents, objects) =
+            (self.task, self.episode_length, self.agents, self.objects);
+        let (ap, op, w, vm, ve) = (
+            self.agents_pooling,
+            self.objects_pooling,
+            self.width,
+            self.value_minibatch,
+            self.value_epochs,
+        );
         format!(
-            "seed = {seed}\niterations = {iterations}\nenvs = {envs}\nsteps_per_env = {steps_per_env}\nrecord_agents = {record_agents}\n\
-             checkpoint_every = {checkpoint_every}\n\n[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"{task}\"\n\
-             episode_length = {length}\n[env.scenario.agents]\ncount = {agents}\n[[env.scenario.objects]]\nshape = \"square\"\n\
-             size = 0.1\ncount = {objects}\n\n[network]\nagents_pooling = \"{ap}\"\nobjects_pooling = \"{op}\"\nphi = [{w}]\n\
+            "seed = {seed}\niterations = {iterations}\nenvs = {envs}\nsteps_per_env = \
+             {steps_per_env}\nrecord_agents = {record_agents}\n\
+             checkpoint_every = {checkpoint_every}\n\n[env]\nkind = \
+             \"swarm\"\n[env.scenario]\ntask = \"{task}\"\n\
+             episode_length = {length}\n[env.scenario.agents]\ncount = \
+             {agents}\n[[env.scenario.objects]]\nshape = \"square\"\n\
+             size = 0.1\ncount = {objects}\n\n[network]\nagents_pooling = \
+             \"{ap}\"\nobjects_pooling = \"{op}\"\nphi = [{w}]\n\
              proprio = [{w}]\nhead = [{w}]\n\n[trpo]\nvalue_minibatch = {vm}\nvalue_epochs = {ve}\n"
         )
     }
@@ -96,7 +126,11 @@ pub fn edit_header(bytes: &[u8], from: &str, to: &str) -> Vec<u8> {
         e[1..e.len() - 1].to_string()
     };
     let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
-    let header = std::str::from_utf8(&bytes[8..8 + n]).expect("UTF-8 header").replacen(&esc(from), &esc(to), 1);
+    let header = std::str::from_utf8(&bytes[8..8 + n]).expect("UTF-8 header").replacen(
+        &esc(from),
+        &esc(to),
+        1,
+    );
     let mut out = (header.len() as u64).to_le_bytes().to_vec();
     out.extend(header.as_bytes());
     out.extend(&bytes[8 + n..]);

@@ -7,7 +7,8 @@ use toml::Value;
 
 /// A config that sets only the keys without a default.
 const MINIMAL: &str =
-    "[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\ncount = 1\n";
+    "[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\n[env.scenario.agents]\ncount = \
+        2\n[[env.scenario.objects]]\nshape = \"square\"\ncount = 1\n";
 
 /// Every key of [`MINIMAL`] with `overrides`, as the code fills it in and writes it back (keys at
 /// their default that the run folder's `config.toml` leaves out are absent).
@@ -57,17 +58,26 @@ fn split_cell(cell: &str) -> Vec<String> {
 /// (`trpo.max_kl`, `cg_iters` is `trpo.cg_iters`).
 fn guide_rows() -> Vec<(String, String)> {
     let guide = include_str!("../docs/guide.md");
-    let start = guide.find("| key | default | meaning |").expect("docs/guide.md has the table of config keys");
+    let start = guide
+        .find("| key | default | meaning |")
+        .expect("docs/guide.md has the table of config keys");
     let mut rows = Vec::new();
     for line in guide[start..].lines().skip(2).take_while(|l| l.starts_with('|')) {
         let cells: Vec<&str> = line.trim_matches('|').split(" | ").map(str::trim).collect();
-        let keys: Vec<String> = split_cell(cells[0]).iter().map(|k| k.trim_matches('`').to_string()).collect();
+        let keys: Vec<String> =
+            split_cell(cells[0]).iter().map(|k| k.trim_matches('`').to_string()).collect();
         let values = split_cell(cells[1]);
         if values == ["-"] {
             // keys without a default: the config must set them
             continue;
         }
-        assert_eq!(keys.len(), values.len(), "guide row {line:?}: {} keys, {} defaults", keys.len(), values.len());
+        assert_eq!(
+            keys.len(),
+            values.len(),
+            "guide row {line:?}: {} keys, {} defaults",
+            keys.len(),
+            values.len()
+        );
         let prefix = keys[0].rsplit_once('.').map_or(String::new(), |(p, _)| format!("{p}."));
         for (i, (k, v)) in keys.iter().zip(values).enumerate() {
             let key = if i == 0 || k.contains('.') { k.clone() } else { format!("{prefix}{k}") };
@@ -83,7 +93,8 @@ fn guide_value(text: &str) -> Option<Value> {
     if t.starts_with("unset") {
         return None;
     }
-    let table: toml::Table = toml::from_str(&format!("v = {t}")).unwrap_or_else(|e| panic!("guide default {text:?}: {e}"));
+    let table: toml::Table = toml::from_str(&format!("v = {t}"))
+        .unwrap_or_else(|e| panic!("guide default {text:?}: {e}"));
     table.get("v").cloned()
 }
 
@@ -105,28 +116,37 @@ fn states_the_default(table: &toml::Table, key: &str, text: &str) -> Result<(), 
         // an empty list is not written; nor is a key at its default, so setting it to the
         // written value must leave it out too
         (Some(Value::Array(a)), None) => a.is_empty(),
-        (Some(_), None) => lookup(&defaults(&[format!("{key}={}", text.trim_matches('`'))]), key).is_none(),
+        (Some(_), None) => {
+            lookup(&defaults(&[format!("{key}={}", text.trim_matches('`'))]), key).is_none()
+        }
         (Some(r), Some(c)) => same(&r, c),
         _ => false,
     };
     if ok {
         Ok(())
     } else {
-        Err(format!("{key}: {text} is written, the code has {}", code.map_or("nothing".into(), |c| c.to_string())))
+        Err(format!(
+            "{key}: {text} is written, the code has {}",
+            code.map_or("nothing".into(), |c| c.to_string())
+        ))
     }
 }
 
 /// `(key, default)` of every field of `structure` in `source` whose doc ends in `Default X.`;
 /// fields without one are listed in the second vector.
 fn documented(source: &str, structure: &str, prefix: &str) -> (Vec<(String, String)>, Vec<String>) {
-    let start = source.find(&format!("pub struct {structure} {{")).unwrap_or_else(|| panic!("no struct {structure}"));
+    let start = source
+        .find(&format!("pub struct {structure} {{"))
+        .unwrap_or_else(|| panic!("no struct {structure}"));
     let (mut found, mut missing, mut doc) = (Vec::new(), Vec::new(), String::new());
     for line in source[start..].lines().skip(1).take_while(|l| !l.starts_with('}')) {
         let t = line.trim();
         if let Some(d) = t.strip_prefix("///") {
             doc.push(' ');
             doc.push_str(d.trim());
-        } else if let Some(field) = t.strip_prefix("pub ").and_then(|f| f.split_once(':')).map(|(n, _)| n) {
+        } else if let Some(field) =
+            t.strip_prefix("pub ").and_then(|f| f.split_once(':')).map(|(n, _)| n)
+        {
             let key = format!("{prefix}{field}");
             match doc.rfind(" Default ") {
                 Some(i) => found.push((key, doc[i + 9..].trim().trim_end_matches('.').to_string())),
@@ -173,6 +193,7 @@ fn the_guide_table_states_every_default_of_the_code() {
     let table = defaults(&[]);
     let rows = guide_rows();
     assert!(rows.len() > 30, "{} rows", rows.len());
-    let wrong: Vec<String> = rows.iter().filter_map(|(key, text)| states_the_default(&table, key, text).err()).collect();
+    let wrong: Vec<String> =
+        rows.iter().filter_map(|(key, text)| states_the_default(&table, key, text).err()).collect();
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }

@@ -14,21 +14,37 @@ use swarm_bench::train::{RunDir, RunLog};
 
 /// The shared tiny run, longer: 6 iterations of 32 env steps, checkpoints every 2.
 fn tiny() -> String {
-    TinyRun { seed: 5, iterations: 6, steps_per_env: 32, episode_length: 20, value_minibatch: 8, ..TinyRun::default() }.toml()
+    TinyRun {
+        seed: 5,
+        iterations: 6,
+        steps_per_env: 32,
+        episode_length: 20,
+        value_minibatch: 8,
+        ..TinyRun::default()
+    }
+    .toml()
 }
 
 /// The swarm-bench binary cargo built beside this test (`target/*/swarm-bench`).
 fn bin() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
-    exe.ancestors().skip(1).take(3).map(|d| d.join(&name)).find(|p| p.exists()).expect("cargo builds the swarm-bench binary for tests")
+    exe.ancestors()
+        .skip(1)
+        .take(3)
+        .map(|d| d.join(&name))
+        .find(|p| p.exists())
+        .expect("cargo builds the swarm-bench binary for tests")
 }
 
 /// `train` on `dir`: a resume when the folder holds a run, a new run otherwise (what a user, or
 /// the experiment runner, does after a crash).
 fn train(dir: &Path, config: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(bin());
-    c.args(["train", "--quiet", "--eval-episodes", "2"]).args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
+    c.args(["train", "--quiet", "--eval-episodes", "2"])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
     match RunDir::new(dir).run_file() {
         Some(_) => c.arg("--resume").arg(dir),
         None => c.arg("--config").arg(config).arg("--out").arg(dir),
@@ -44,19 +60,28 @@ fn finish(dir: &Path, config: &Path) {
 }
 
 fn iterations(config: &Path) -> usize {
-    swarm_bench::train::TrainConfig::from_toml(&std::fs::read_to_string(config).unwrap(), &[]).unwrap().iterations()
+    swarm_bench::train::TrainConfig::from_toml(&std::fs::read_to_string(config).unwrap(), &[])
+        .unwrap()
+        .iterations()
 }
 
 fn policy_bits(dir: &Path) -> Vec<u32> {
-    let p = GaussianPolicy::<f32>::from_safetensors(&std::fs::read(dir.join("policy.safetensors")).unwrap()).unwrap();
+    let p = GaussianPolicy::<f32>::from_safetensors(
+        &std::fs::read(dir.join("policy.safetensors")).unwrap(),
+    )
+    .unwrap();
     p.params().iter().map(|x| x.to_bits()).collect()
 }
 
 fn assert_complete(dir: &Path, config: &Path, reference: &[u32], what: &str) {
     let log = RunLog::read(&dir.join("log.csv")).unwrap_or_else(|e| panic!("{what}: {e}"));
-    let its: Vec<usize> = log.parsed::<usize>("iteration").unwrap().into_iter().map(|(_, v)| v.unwrap()).collect();
+    let its: Vec<usize> =
+        log.parsed::<usize>("iteration").unwrap().into_iter().map(|(_, v)| v.unwrap()).collect();
     assert_eq!(its, (1..=iterations(config)).collect::<Vec<_>>(), "{what}: the log's iterations");
-    assert!(policy_bits(dir) == reference, "{what}: the final policy differs from the uninterrupted run's");
+    assert!(
+        policy_bits(dir) == reference,
+        "{what}: the final policy differs from the uninterrupted run's"
+    );
 }
 
 fn setup(name: &str, toml: &str) -> (PathBuf, PathBuf, Vec<u32>) {
@@ -86,9 +111,11 @@ fn a_crash_at_any_named_point_resumes_to_the_same_run() {
     ];
     for (i, point) in points.iter().enumerate() {
         let dir = base.join(format!("run-{i}"));
-        let o = train(&dir, &config, &[]).env(swarm_bench::crash::CRASH_AT, point).output().unwrap();
+        let o =
+            train(&dir, &config, &[]).env(swarm_bench::crash::CRASH_AT, point).output().unwrap();
         assert!(!o.status.success(), "{point}: the crash point was not reached");
-        assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("crash point {}", point.split('#').next().unwrap())));
+        assert!(String::from_utf8_lossy(&o.stderr)
+            .contains(&format!("crash point {}", point.split('#').next().unwrap())));
         finish(&dir, &config);
         assert_complete(&dir, &config, &reference, point);
     }
@@ -137,7 +164,11 @@ fn a_second_process_on_a_run_folder_is_refused() {
     first.kill().unwrap();
     first.wait().unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("in use by another process"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("in use by another process"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     std::fs::remove_dir_all(base).unwrap();
 }
 
@@ -167,7 +198,11 @@ fn a_disk_full_during_a_checkpoint_keeps_the_previous_one() {
     assert_eq!(o.status.code(), Some(1), "the full disk was not noticed");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("checkpoint.tmp"), "{err}");
-    assert_eq!(RunDir::new(&dir).checkpoint_iteration().unwrap(), 2, "the previous checkpoint is whole");
+    assert_eq!(
+        RunDir::new(&dir).checkpoint_iteration().unwrap(),
+        2,
+        "the previous checkpoint is whole"
+    );
     finish(&dir, &config);
     assert_complete(&dir, &config, &reference, "after a full disk");
     std::fs::remove_dir_all(base).unwrap();
@@ -182,11 +217,18 @@ fn a_crash_before_the_final_files_leaves_no_older_policy_to_evaluate() {
     let dir = base.join("run");
     let o = train(&dir, &config, &["--set", "iterations=2"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = train(&dir, &config, &["--set", "iterations=6"]).env(swarm_bench::crash::CRASH_AT, "final:before-files").output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("crash point final:before-files"));
+    let o = train(&dir, &config, &["--set", "iterations=6"])
+        .env(swarm_bench::crash::CRASH_AT, "final:before-files")
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("crash point final:before-files")
+    );
     assert!(policy_bits(&dir) != reference, "the final policy left behind is iteration 2's");
     let eval = |d: &Path| {
-        let o = Command::new(bin()).args(["eval", "--episodes", "2", "--run"]).arg(d).output().unwrap();
+        let o =
+            Command::new(bin()).args(["eval", "--episodes", "2", "--run"]).arg(d).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         (String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
     };

@@ -49,14 +49,21 @@ fn the_batch_divisor_follows_the_original_call_sizes() {
     assert_eq!(c.network().defect, Defect::BatchDivisorMean);
     assert_eq!(
         c.defect_scales().batch_divisor(),
-        Some(BatchDivisor { acting: 4, policy_step: ORIGINAL_WORKER_BATCH, fisher: 6554, value_fit: 16 })
+        Some(BatchDivisor {
+            acting: 4,
+            policy_step: ORIGINAL_WORKER_BATCH,
+            fisher: 6554,
+            value_fit: 16
+        })
     );
     let c = config(&["network.defect=batch-divisor-mean", "trpo.fvp_every=3"]);
     assert_eq!(c.defect_scales().batch_divisor().unwrap().fisher, 10923);
     assert_eq!(config(&[]).defect_scales().batch_divisor(), None);
     // the correct network writes no defect key, so the configs of earlier runs still match
     assert!(!config(&[]).to_toml().contains("defect"));
-    assert!(config(&["network.defect=batch-divisor-mean"]).to_toml().contains("defect = \"batch-divisor-mean\""));
+    assert!(config(&["network.defect=batch-divisor-mean"])
+        .to_toml()
+        .contains("defect = \"batch-divisor-mean\""));
 }
 
 /// A batch-divisor run acts (sampling, evaluation) with the object mean over one env's agents
@@ -70,7 +77,11 @@ fn batch_divisor_runs_act_with_one_envs_agents_and_resume_exactly() {
     assert_eq!(objects_scale(t.value()), 0.25);
     t.iterate().unwrap();
     t.finish_value_fit().unwrap();
-    assert_eq!(objects_scale(t.policy().net()), 0.25, "the policy step hands the policy back to acting");
+    assert_eq!(
+        objects_scale(t.policy().net()),
+        0.25,
+        "the policy step hands the policy back to acting"
+    );
     assert_eq!(objects_scale(t.value()), 0.25, "the value fit hands the network back to acting");
     let mut correct = Trainer::new(config(&[])).unwrap();
     assert_eq!(objects_scale(correct.policy().net()), 1.0);
@@ -80,8 +91,14 @@ fn batch_divisor_runs_act_with_one_envs_agents_and_resume_exactly() {
     let straight = tmp("bd-straight");
     Trainer::new(c.clone()).unwrap().run_in(&RunDir::new(&straight), quiet()).unwrap();
     let split = tmp("bd-split");
-    Trainer::new(config(&["network.defect=batch-divisor-mean", "iterations=1"])).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
-    Trainer::resume(&RunDir::new(&split), &["iterations=2".into()]).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
+    Trainer::new(config(&["network.defect=batch-divisor-mean", "iterations=1"]))
+        .unwrap()
+        .run_in(&RunDir::new(&split), quiet())
+        .unwrap();
+    Trainer::resume(&RunDir::new(&split), &["iterations=2".into()])
+        .unwrap()
+        .run_in(&RunDir::new(&split), quiet())
+        .unwrap();
     let loaded = RunDir::new(&straight).load().unwrap();
     assert_eq!(objects_scale(loaded.policy.net()), 0.25);
     assert_eq!(loaded.policy.params(), RunDir::new(&split).load().unwrap().policy.params());
@@ -108,13 +125,19 @@ fn raw_object_rows_feed_each_object_unembedded_in_order() {
     let env = swarm_bench::sim::env::Env::new(c.env().scenario.as_ref().unwrap(), 5).unwrap();
     let (agents, objects) = (env.world().agents().to_vec(), env.world().objects().to_vec());
     let sets = observer.observe(&agents, &objects).unwrap();
-    let raw = SwarmObservation::RawObjectRows.arrange(sets.clone(), ObserveConfig::default(), (4, 3)).unwrap();
+    let raw = SwarmObservation::RawObjectRows
+        .arrange(sets.clone(), ObserveConfig::default(), (4, 3))
+        .unwrap();
     assert_eq!(raw.set_names(), ["agents", "object0", "object1", "object2"]);
     let obj = sets.set("objects").unwrap();
     for i in 0..4 {
         for k in 0..3 {
             let row = raw.sets()[1 + k].as_slice()[i * 5..(i + 1) * 5].to_vec();
-            assert_eq!(row, obj.as_slice()[(i * 3 + k) * 5..(i * 3 + k + 1) * 5].to_vec(), "agent {i}, object {k}");
+            assert_eq!(
+                row,
+                obj.as_slice()[(i * 3 + k) * 5..(i * 3 + k + 1) * 5].to_vec(),
+                "agent {i}, object {k}"
+            );
         }
     }
     // swapping two objects changes the output of a raw-rows network, not of an embedding
@@ -123,7 +146,9 @@ fn raw_object_rows_feed_each_object_unembedded_in_order() {
     swapped.swap(0, 2);
     let mut out = |objs: &[swarm_bench::sim::world::ObjectState]| {
         let sets = observer.observe(&agents, objs).unwrap();
-        let x: NetworkInput<f32> = SwarmObservation::RawObjectRows.arrange(sets, ObserveConfig::default(), (4, 3)).unwrap();
+        let x: NetworkInput<f32> = SwarmObservation::RawObjectRows
+            .arrange(sets, ObserveConfig::default(), (4, 3))
+            .unwrap();
         t.policy().net().forward(&x).unwrap()
     };
     let (a, b) = (out(&objects), out(&swapped));
@@ -135,8 +160,11 @@ fn raw_object_rows_feed_each_object_unembedded_in_order() {
 /// Each defect names what it needs, by key.
 #[test]
 fn defect_configs_that_cannot_reproduce_the_original_are_refused_by_key() {
-    let e =
-        |extra: &[&str]| TrainConfig::from_toml(&PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_err().to_string();
+    let e = |extra: &[&str]| {
+        TrainConfig::from_toml(&PUSH, &extra.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            .unwrap_err()
+            .to_string()
+    };
     let m = e(&["network.defect=batch-divisor"]);
     assert!(m.contains("unknown variant `batch-divisor`") && m.contains("network.defect"), "{m}");
     let m = e(&["network.defect=batch-divisor-mean", "network.objects_pooling=max"]);
@@ -147,12 +175,19 @@ fn defect_configs_that_cannot_reproduce_the_original_are_refused_by_key() {
     assert!(m.contains("network.critic = \"local\""), "{m}");
     let m = e(&["network.defect=raw-object-rows"]);
     assert!(m.contains("network.objects_pooling = \"softmax\""), "{m}");
-    let m = e(&["network.defect=raw-object-rows", "network.objects_pooling=softmax", "network.agents_pooling=softmax"]);
+    let m = e(&[
+        "network.defect=raw-object-rows",
+        "network.objects_pooling=softmax",
+        "network.agents_pooling=softmax",
+    ]);
     assert!(m.contains("no softmax in network.agents_pooling"), "{m}");
     let ranged = PUSH.replace("count = 3", "count = [1, 3]");
-    let m = TrainConfig::from_toml(&ranged, &["network.defect=raw-object-rows".into(), "network.objects_pooling=softmax".into()])
-        .unwrap_err()
-        .to_string();
+    let m = TrainConfig::from_toml(
+        &ranged,
+        &["network.defect=raw-object-rows".into(), "network.objects_pooling=softmax".into()],
+    )
+    .unwrap_err()
+    .to_string();
     assert!(m.contains("fixed object count"), "{m}");
     let m = e(&["network.defect=raw-object-rows", "network.architecture=mlp"]);
     assert!(m.contains("network.architecture = \"dme\""), "{m}");

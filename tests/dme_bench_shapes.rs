@@ -30,7 +30,11 @@ fn batches_of_large_sets_tile_by_rows_and_stay_deterministic() {
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let tape = net.forward_tape(&input).unwrap();
-            (tape.output().to_owned(), net.vjp(&tape, u.view(), false).unwrap().params, net.forward(&input).unwrap())
+            (
+                tape.output().to_owned(),
+                net.vjp(&tape, u.view(), false).unwrap().params,
+                net.forward(&input).unwrap(),
+            )
         })
     };
     let one = run(1);

@@ -1,19 +1,20 @@
 //! The shape of the code and the docs, as a reader meets them: no circle among a library's
-//! modules, and every relative link in README.md and docs/ resolving.
+//! modules, every relative link in README.md and docs/ resolving (headings too), lines of at
+//! most 100 characters, files of at most 600 lines and a README under 200 lines.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// Every `.rs` file under `dir` (`target/` and hidden folders left out).
+/// Every `.rs` file under `dir` (`target/` and `.git/` left out).
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for e in entries.flatten() {
         let p = e.path();
         let name = e.file_name().to_string_lossy().into_owned();
         if p.is_dir() {
-            if name != "target" && !name.starts_with('.') {
+            if name != "target" && name != ".git" {
                 rust_files(&p, out);
             }
         } else if name.ends_with(".rs") {
@@ -42,7 +43,11 @@ fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
     let mut statement = String::new();
     for line in text.lines() {
         let t = line.trim_start();
-        if statement.is_empty() && !(t.starts_with("use ") || t.starts_with("pub use ") || t.starts_with("pub(crate) use ")) {
+        if statement.is_empty()
+            && !(t.starts_with("use ")
+                || t.starts_with("pub use ")
+                || t.starts_with("pub(crate) use "))
+        {
             continue;
         }
         statement.push_str(t);
@@ -69,7 +74,9 @@ fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
             Some(g) => {
                 for item in g.split(',').map(str::trim).filter(|i| !i.is_empty()) {
                     let mut p = head.clone();
-                    p.extend(item.split("::").map(|x| x.split(' ').next().unwrap_or("").to_string()));
+                    p.extend(
+                        item.split("::").map(|x| x.split(' ').next().unwrap_or("").to_string()),
+                    );
                     out.push(p);
                 }
             }
@@ -77,14 +84,21 @@ fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
         }
     }
     // paths written out in the code: `crate::sim::task::Task`, `super::transfer::Params`
-    for line in text.lines().filter(|l| !l.trim_start().starts_with("//") && !l.trim_start().starts_with("use ")) {
-        for (root, base) in [("crate::", vec![]), ("super::", module[..module.len().saturating_sub(1)].to_vec())] {
+    for line in text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//") && !l.trim_start().starts_with("use "))
+    {
+        for (root, base) in
+            [("crate::", vec![]), ("super::", module[..module.len().saturating_sub(1)].to_vec())]
+        {
             for (i, _) in line.match_indices(root) {
                 if line[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':') {
                     continue;
                 }
                 let rest = &line[i + root.len()..];
-                let end = rest.find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':')).unwrap_or(rest.len());
+                let end = rest
+                    .find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                    .unwrap_or(rest.len());
                 let mut p = base.clone();
                 p.extend(rest[..end].split("::").filter(|x| !x.is_empty()).map(String::from));
                 out.push(p);
@@ -107,7 +121,11 @@ fn circles(src: &Path) -> Vec<Vec<String>> {
         let text = std::fs::read_to_string(f).expect("readable");
         for path in imports(&from, &text) {
             // the deepest module the path names
-            let Some(to) = (0..=path.len()).rev().map(|k| path[..k].to_vec()).find(|p| modules.contains(p)) else { continue };
+            let Some(to) =
+                (0..=path.len()).rev().map(|k| path[..k].to_vec()).find(|p| modules.contains(p))
+            else {
+                continue;
+            };
             let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
             if common == from.len() || common == to.len() {
                 continue;
@@ -220,7 +238,11 @@ fn every_relative_link_of_the_docs_resolves() {
         let text = std::fs::read_to_string(page).expect("readable");
         for link in links(&text) {
             let (target, anchor) = link.split_once('#').unwrap_or((link.as_str(), ""));
-            let file = if target.is_empty() { page.clone() } else { page.parent().expect("in a folder").join(target) };
+            let file = if target.is_empty() {
+                page.clone()
+            } else {
+                page.parent().expect("in a folder").join(target)
+            };
             let name = page.strip_prefix(ROOT).expect("in the workspace").display();
             if !file.exists() {
                 broken.push(format!("{name}: {link}"));
@@ -237,6 +259,52 @@ fn every_relative_link_of_the_docs_resolves() {
 
 #[test]
 fn anchors_are_githubs() {
-    let page = "# Push grid\n# Push: which poolings (the paper's first)\n```sh\n# not a heading\n```\n## Push: which poolings (the paper's first)\n# Push\n";
-    assert_eq!(anchors(page), ["push-grid", "push-which-poolings-the-papers-first", "push-which-poolings-the-papers-first-1", "push"]);
+    let page = "# Push grid\n# Push: which poolings (the paper's first)\n```sh\n# not a \
+        heading\n```\n## Push: which poolings (the paper's first)\n# Push\n";
+    assert_eq!(
+        anchors(page),
+        [
+            "push-grid",
+            "push-which-poolings-the-papers-first",
+            "push-which-poolings-the-papers-first-1",
+            "push"
+        ]
+    );
+}
+
+/// Lines of at most rustfmt's default width and files short enough to read: a file that grows
+/// past 600 lines becomes a folder of modules.
+#[test]
+fn no_rust_line_is_over_100_characters_and_no_file_over_600_lines() {
+    const MAX_WIDTH: usize = 100;
+    const MAX_LINES: usize = 600;
+    let mut files = Vec::new();
+    rust_files(Path::new(ROOT), &mut files);
+    assert!(files.len() > 100, "found only {} .rs files", files.len());
+    let mut wide = Vec::new();
+    let mut long = Vec::new();
+    for file in &files {
+        let text = std::fs::read_to_string(file).expect("UTF-8 source");
+        let name = file.strip_prefix(ROOT).expect("in the workspace").display().to_string();
+        for (i, line) in text.lines().enumerate() {
+            let width = line.chars().count();
+            if width > MAX_WIDTH {
+                wide.push(format!("{name}:{}: {width} characters", i + 1));
+            }
+        }
+        let lines = text.lines().count();
+        if lines > MAX_LINES {
+            long.push(format!("{name}: {lines} lines"));
+        }
+    }
+    assert!(wide.is_empty(), "lines over {MAX_WIDTH} characters:\n{}", wide.join("\n"));
+    assert!(long.is_empty(), "files over {MAX_LINES} lines:\n{}", long.join("\n"));
+}
+
+/// What a newcomer reads first stays short; the reference is in docs/guide.md.
+#[test]
+fn the_readme_is_under_200_lines() {
+    let readme = std::fs::read_to_string(Path::new(ROOT).join("README.md")).expect("README.md");
+    let lines = readme.lines().count();
+    assert!(lines < 200, "README.md has {lines} lines");
 }

@@ -9,7 +9,8 @@ use swarm_bench::sim::scenario::Scenario;
 use swarm_bench::train::{TrainConfig, Trainer};
 
 const SCENARIO: &str =
-    "task = \"assemble\"\nepisode_length = 512\n[agents]\ncount = 10\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 4\n";
+    "task = \"assemble\"\nepisode_length = 512\n[agents]\ncount = 10\n[[objects]]\nshape = \
+        \"square\"\nsize = 0.1\ncount = 4\n";
 
 #[test]
 fn the_paper_scale_config_is_inside_the_limits() {
@@ -31,11 +32,13 @@ fn a_swarm_of_100_agents_is_inside_the_limits() {
 #[test]
 fn thirty_two_clouds_of_4096_points_are_inside_the_limits() {
     let spec: SetNetworkSpec = toml::from_str(
-        "[[sets]]\nname = \"points\"\ninput_dim = 3\nphi = [64, 128]\npooling = [\"max\", \"softmax\"]\n[head]\nwidths = [64]\noutput_dim = 8\n",
+        "[[sets]]\nname = \"points\"\ninput_dim = 3\nphi = [64, 128]\npooling = [\"max\", \
+            \"softmax\"]\n[head]\nwidths = [64]\noutput_dim = 8\n",
     )
     .unwrap();
     let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(1)).unwrap();
-    let points = Array2::from_shape_fn((32 * 4096, 3), |(i, j)| ((i * 3 + j) % 17) as f32 / 17.0 - 0.5);
+    let points =
+        Array2::from_shape_fn((32 * 4096, 3), |(i, j)| ((i * 3 + j) % 17) as f32 / 17.0 - 0.5);
     let batch = SetBatch::from_lengths(points, &[4096; 32]).unwrap();
     let y = net.forward(&NetworkInput::new(vec![("points", batch)], None).unwrap()).unwrap();
     assert_eq!(y.dim(), (32, 8));
@@ -50,13 +53,21 @@ fn limit_of(e: Error) -> &'static str {
 
 #[test]
 fn one_step_beyond_each_dme_limit_is_refused_by_name() {
-    let mlp = |input: usize, hidden: Vec<usize>, out: usize| SetNetworkSpec::mlp(input, hidden, dme::Activation::Relu, out);
-    let build = |s: SetNetworkSpec| SetNetwork::<f32>::new(s, &mut rand::rngs::StdRng::seed_from_u64(0)).map(|_| ());
+    let mlp = |input: usize, hidden: Vec<usize>, out: usize| {
+        SetNetworkSpec::mlp(input, hidden, dme::Activation::Relu, out)
+    };
+    let build = |s: SetNetworkSpec| {
+        SetNetwork::<f32>::new(s, &mut rand::rngs::StdRng::seed_from_u64(0)).map(|_| ())
+    };
     assert_eq!(limit_of(build(mlp(limits::MAX_WIDTH + 1, vec![], 1)).unwrap_err()), "MAX_WIDTH");
     assert_eq!(limit_of(build(mlp(1, vec![], usize::MAX)).unwrap_err()), "MAX_WIDTH");
     // 4,096 x 4,096 weights and more: widths inside the limit, parameters beyond it
     let e = build(mlp(4096, vec![4096], 4096)).unwrap_err();
-    assert!(e.to_string().contains("the number of parameters is 33562624, beyond the limit of 16777216"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("the number of parameters is 33562624, beyond the limit of 16777216"),
+        "{e}"
+    );
     assert_eq!(limit_of(SetBatch::<f32>::empty(limits::MAX_SETS + 1, 1).unwrap_err()), "MAX_SETS");
     assert_eq!(limit_of(SetBatch::<f32>::empty(1 << 20, 64).unwrap_err()), "MAX_SET_SLOTS");
     assert_eq!(limit_of(SetBatch::<f32>::empty(usize::MAX, 1).unwrap_err()), "MAX_SETS");
@@ -75,28 +86,42 @@ fn one_step_beyond_each_scenario_and_run_limit_is_refused_by_name() {
     };
     refused(SCENARIO.replace("count = 10", "count = 513"), "agents.count");
     refused(SCENARIO.replace("count = 10", "count = [1, 1000000000]"), "agents.count");
-    refused(SCENARIO.replace("size = 0.1\ncount = 4", "size = 0.01\ncount = 257"), "objects[0].count");
+    refused(
+        SCENARIO.replace("size = 0.1\ncount = 4", "size = 0.01\ncount = 257"),
+        "objects[0].count",
+    );
     // 150 squares of 0.1 m: 1.5 m² of objects in a 0.49 m² square
     refused(SCENARIO.replace("count = 4", "count = 150"), "half the 0.7 m x 0.7 m square");
-    refused(SCENARIO.replace("episode_length = 512", "episode_length = 512\nsubsteps = 4294967296"), "substeps");
+    refused(
+        SCENARIO.replace("episode_length = 512", "episode_length = 512\nsubsteps = 4294967296"),
+        "substeps",
+    );
     refused(SCENARIO.replace("episode_length = 512", "episode_length = 100001"), "episode_length");
     let run = std::fs::read_to_string("configs/assembly-quick.toml").unwrap();
     let e = TrainConfig::from_toml(&run, &["envs=4097".into()]).unwrap_err().to_string();
     assert!(e.contains("envs = 4097: at most 4096"), "{e}");
-    let e = TrainConfig::from_toml(&run, &["envs=4096".into(), "steps_per_env=100000".into()]).unwrap_err().to_string();
+    let e = TrainConfig::from_toml(&run, &["envs=4096".into(), "steps_per_env=100000".into()])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("samples per iteration: at most 16,777,216"), "{e}");
 }
 
 #[test]
 fn an_overflowing_softmax_names_its_set_and_feature() {
-    let spec: SetNetworkSpec =
-        toml::from_str("[[sets]]\nname = \"agents\"\ninput_dim = 2\nphi = []\npooling = \"softmax\"\nbeta_init = \"constant(1e30)\"\n")
-            .unwrap();
+    let spec: SetNetworkSpec = toml::from_str(
+        "[[sets]]\nname = \"agents\"\ninput_dim = 2\nphi = []\npooling = \
+            \"softmax\"\nbeta_init = \"constant(1e30)\"\n",
+    )
+    .unwrap();
     let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).unwrap();
     let x = SetBatch::new(ndarray::array![[1.0f32, 1e10], [2.0, -1e10]], vec![0, 2]).unwrap();
     let input = NetworkInput::new(vec![("agents", x.clone())], None).unwrap();
     let e = net.forward(&input).unwrap_err().to_string();
-    assert!(e.contains("Softmax pooling of set \"agents\", feature 1") && e.contains("3.4028234663852886e38"), "{e}");
+    assert!(
+        e.contains("Softmax pooling of set \"agents\", feature 1")
+            && e.contains("3.4028234663852886e38"),
+        "{e}"
+    );
     assert!(net.forward_tape(&input).is_err());
     // the same through the pooling API, and a mean that overflows
     let beta = ndarray::Array1::from_elem(2, 1e30f32);
@@ -109,10 +134,15 @@ fn an_overflowing_softmax_names_its_set_and_feature() {
     let e = dme::pool::forward(&[Pooling::Sum], &big, None).unwrap_err().to_string();
     assert!(e.contains("the sum over the set overflows"), "{e}");
     // initial values beyond f32 are refused when the network is built
-    let spec: SetNetworkSpec =
-        toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n")
-            .unwrap();
-    let e = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).err().unwrap().to_string();
+    let spec: SetNetworkSpec = toml::from_str(
+        "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \
+            \"softmax\"\nbeta_init = \"constant(1e39)\"\n",
+    )
+    .unwrap();
+    let e = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("sets[0].beta_init") && e.contains("f32"), "{e}");
 }
 
@@ -130,24 +160,43 @@ fn f32_net(spec: SetNetworkSpec) -> Result<SetNetwork<f32>, Error> {
 fn spec_values_beyond_the_network_type_are_refused_by_field() {
     // the width of uniform(-1e308, 1e308) is +inf in f64 itself (rand's range panicked on it)
     let set = "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\n";
-    let e = toml::from_str::<SetNetworkSpec>(&format!("{set}beta_init = \"uniform(-1e308, 1e308)\"\n")).unwrap_err().to_string();
-    assert!(e.contains("uniform(LOW, HIGH) needs a finite width") && e.contains("beta_init"), "{e}");
+    let e =
+        toml::from_str::<SetNetworkSpec>(&format!("{set}beta_init = \"uniform(-1e308, 1e308)\"\n"))
+            .unwrap_err()
+            .to_string();
+    assert!(
+        e.contains("uniform(LOW, HIGH) needs a finite width") && e.contains("beta_init"),
+        "{e}"
+    );
     let spec = SetNetworkSpec {
-        sets: vec![dme::EmbeddingSpec::new("a", 2, vec![4], vec![Pooling::Softmax]).with_beta_init(dme::BetaInit::Uniform(-1e308, 1e308))],
+        sets: vec![dme::EmbeddingSpec::new("a", 2, vec![4], vec![Pooling::Softmax])
+            .with_beta_init(dme::BetaInit::Uniform(-1e308, 1e308))],
         flat: None,
         head: None,
     };
-    let e = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).expect_err("refused in f64 too").to_string();
+    let e = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))
+        .expect_err("refused in f64 too")
+        .to_string();
     assert!(e.contains("sets[0].beta_init") && e.contains("finite width"), "{e}");
     // elu's alpha of 1e308 is +inf in f32, in phi and in the head; an f64 network takes it
-    let e = f32_net(spec_of(&format!("{set}activation = \"elu(1e308)\"\n"))).expect_err("refused").to_string();
-    assert!(e.contains("sets[0].activation") && e.contains("1e308 is beyond the range of f32"), "{e}");
-    let head = "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 1\nactivation = \"elu(1e308)\"\n";
+    let e = f32_net(spec_of(&format!("{set}activation = \"elu(1e308)\"\n")))
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        e.contains("sets[0].activation") && e.contains("1e308 is beyond the range of f32"),
+        "{e}"
+    );
+    let head = "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 1\nactivation = \
+        \"elu(1e308)\"\n";
     let e = f32_net(spec_of(head)).expect_err("refused").to_string();
     assert!(e.contains("head.activation"), "{e}");
-    assert!(SetNetwork::<f64>::new(spec_of(head), &mut rand::rngs::StdRng::seed_from_u64(0)).is_ok());
+    assert!(
+        SetNetwork::<f64>::new(spec_of(head), &mut rand::rngs::StdRng::seed_from_u64(0)).is_ok()
+    );
     // an initialiser's scale beyond f32
-    let e = f32_net(spec_of(&format!("{set}init = \"normc(1e39)\"\n"))).expect_err("refused").to_string();
+    let e = f32_net(spec_of(&format!("{set}init = \"normc(1e39)\"\n")))
+        .expect_err("refused")
+        .to_string();
     assert!(e.contains("sets[0].init"), "{e}");
     // a file that claims such a spec is refused the same way
     let ok = f32_net(spec_of(&format!("{set}activation = \"elu(1.0)\"\n"))).unwrap();
@@ -180,10 +229,13 @@ fn a_flat_input_of_no_columns_is_refused() {
 #[test]
 fn derivatives_that_overflow_are_errors_not_ok() {
     let spec = spec_of(
-        "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [3]\npooling = [\"softmax\", \"mean\"]\nbeta_init = \"constant(1.0)\"\n[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 2\n",
+        "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [3]\npooling = [\"softmax\", \
+            \"mean\"]\nbeta_init = \"constant(1.0)\"\n[flat]\ninput_dim = 2\n[head]\nwidths = \
+            [4]\noutput_dim = 2\n",
     );
     let net = f32_net(spec).unwrap();
-    let x = SetBatch::new(ndarray::array![[0.5f32, -1.0], [1.0, 2.0], [0.25, 0.75]], vec![0, 2, 3]).unwrap();
+    let x = SetBatch::new(ndarray::array![[0.5f32, -1.0], [1.0, 2.0], [0.25, 0.75]], vec![0, 2, 3])
+        .unwrap();
     let input = NetworkInput::new(vec![("a", x)], Some(Array2::from_elem((2, 2), 0.5f32))).unwrap();
     let tape = net.forward_tape(&input).unwrap();
     let overflow = |r: Result<(), Error>, what: &str| match r {
@@ -198,7 +250,11 @@ fn derivatives_that_overflow_are_errors_not_ok() {
     assert!(grad.iter().all(|&g| g == 0.0), "an error leaves the gradient as it was");
     let tangent = vec![3e38f32; net.num_params()];
     overflow(net.jvp(&tape, &tangent, None).map(|_| ()), "jvp");
-    overflow(net.jvp_vjp_accumulate(&tape, &tangent, |_, jv, c| c.copy_from_slice(jv), &mut grad).map(|_| ()), "jvp_vjp_accumulate");
+    overflow(
+        net.jvp_vjp_accumulate(&tape, &tangent, |_, jv, c| c.copy_from_slice(jv), &mut grad)
+            .map(|_| ()),
+        "jvp_vjp_accumulate",
+    );
     // temperatures near f32's limit: whatever passes forward, no derivative is Ok and
     // non-finite
     let ok = Array2::from_elem((2, 2), 1.0f32);

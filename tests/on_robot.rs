@@ -11,15 +11,24 @@ use dme::NetworkInput;
 use dme_suite::c_harness::{avr_minimal, avr_run, host_outputs, require, samples, Sample};
 use dme_suite::fixtures::tmp;
 use std::path::Path;
-use swarm_bench::export::{action_errors, export_run, quantize_run, record_observations, ExportParams};
+use swarm_bench::export::{
+    action_errors, export_run, quantize_run, record_observations, ExportParams,
+};
+use swarm_bench::rl::policy::GaussianPolicy;
 use swarm_bench::train::{evaluate, EvalPolicy, EVAL_SEED};
 
 /// The committed runs and their observation modes.
-const FIXTURES: [(&str, &str); 2] =
-    [("results/assembly/mean-max/seed-102", "full"), ("results/sensing/kilobot-mean-max/seed-202", "kilobot")];
+const FIXTURES: [(&str, &str); 2] = [
+    ("results/assembly/mean-max/seed-102", "full"),
+    ("results/sensing/kilobot-mean-max/seed-202", "kilobot"),
+];
 
-fn quantized(fixture: &str) -> (swarm_bench::train::TrainConfig, swarm_bench::rl::policy::GaussianPolicy<f32>, QuantizedNetwork) {
-    let (config, policy, q, samples) = quantize_run(Path::new(fixture), &ExportParams::default()).unwrap();
+/// A committed run's config, policy and integer network.
+type Quantized = (swarm_bench::train::TrainConfig, GaussianPolicy<f32>, QuantizedNetwork);
+
+fn quantized(fixture: &str) -> Quantized {
+    let (config, policy, q, samples) =
+        quantize_run(Path::new(fixture), &ExportParams::default()).unwrap();
     assert_eq!(samples, 4 * 512 * 10, "4 calibration episodes of 512 steps, 10 agents");
     (config, policy, q)
 }
@@ -62,17 +71,35 @@ fn integer_against_f32(fixture: &str, mode: &str) {
     let check = record_observations(&config, &policy, 2, 3001).unwrap();
     let e = action_errors(&policy, &q, &check, 10_000).unwrap();
     println!(
-        "{mode} mode: action error on {} observations: mean {:.4}, median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4}",
+        "{mode} mode: action error on {} observations: mean {:.4}, median {:.4}, 90 % {:.4}, 99 % \
+            {:.4}, max {:.4}",
         e.samples, e.mean, e.p50, e.p90, e.p99, e.max
     );
     assert_eq!(e.samples, 10_000);
-    assert!(e.mean <= 0.04, "the mean absolute error of the mean action is {} (at most 0.04)", e.mean);
-    let distance = |how| evaluate(&config, how, 20, EVAL_SEED).unwrap().mean_final_pair_distance.unwrap();
-    let (int, real, random) =
-        (distance(EvalPolicy::Integer(&q)), distance(EvalPolicy::Deterministic(&policy)), distance(EvalPolicy::Random));
-    println!("{mode} mode: final pair distance on the 20 evaluation episodes: integer {int:.4}, f32 {real:.4}, random {random:.4}");
-    assert!((int - real).abs() <= 0.1 * real, "the integer policy's {int} is not within 10 % of the f32 policy's {real}");
-    assert!(int < 0.7 * random, "the integer policy's {int} is not below 0.7 x the random policy's {random}");
+    assert!(
+        e.mean <= 0.04,
+        "the mean absolute error of the mean action is {} (at most 0.04)",
+        e.mean
+    );
+    let distance =
+        |how| evaluate(&config, how, 20, EVAL_SEED).unwrap().mean_final_pair_distance.unwrap();
+    let (int, real, random) = (
+        distance(EvalPolicy::Integer(&q)),
+        distance(EvalPolicy::Deterministic(&policy)),
+        distance(EvalPolicy::Random),
+    );
+    println!(
+        "{mode} mode: final pair distance on the 20 evaluation episodes: integer {int:.4}, \
+        f32 {real:.4}, random {random:.4}"
+    );
+    assert!(
+        (int - real).abs() <= 0.1 * real,
+        "the integer policy's {int} is not within 10 % of the f32 policy's {real}"
+    );
+    assert!(
+        int < 0.7 * random,
+        "the integer policy's {int} is not below 0.7 x the random policy's {random}"
+    );
 }
 
 #[test]
@@ -91,11 +118,19 @@ fn host_bit_for_bit(fixture: &str, mode: &str) {
     assert_eq!(report.sensing_mode, mode);
     let (config, policy, q) = quantized(fixture);
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
-    assert_eq!(std::fs::read_to_string(dir.join("policy.c")).unwrap(), c.source, "export writes what the test builds");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("policy.c")).unwrap(),
+        c.source,
+        "export writes what the test builds"
+    );
     let obs = record_observations(&config, &policy, 1, 3001).unwrap();
     let got = host_outputs(&q, &c, "policy", &int_samples(&q, &obs, 1000), &dir);
     assert_eq!(got.len(), 1000);
-    assert_eq!(got, reference(&q, &obs, 1000), "the host build differs from the Rust integer reference");
+    assert_eq!(
+        got,
+        reference(&q, &obs, 1000),
+        "the host build differs from the Rust integer reference"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -114,7 +149,10 @@ fn on_the_atmega328p(fixture: &str, mode: &str) {
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
     let dir = tmp(&format!("export-avr-{mode}"));
     let minimal = avr_minimal(&q, &c, "policy", &dir);
-    println!("{mode} mode on the atmega328p, minimal main: {} bytes of flash, {} bytes of static RAM", minimal.flash, minimal.static_ram);
+    println!(
+        "{mode} mode on the atmega328p, minimal main: {} bytes of flash, {} bytes of static RAM",
+        minimal.flash, minimal.static_ram
+    );
     assert!(minimal.flash <= 28 * 1024, "{} bytes of flash, beyond kilolib's 28 KB", minimal.flash);
     // 9 neighbours (the whole swarm of 10) and the same samples with only 4 of them
     let dims: Vec<usize> = q.sets().iter().map(|s| s.din).collect();
@@ -148,7 +186,9 @@ fn on_the_atmega328p(fixture: &str, mode: &str) {
                         offsets: vec![0, n],
                     })
                     .collect(),
-                flat: Some(ndarray::Array2::from_shape_vec((1, s.flat.len()), s.flat.clone()).unwrap()),
+                flat: Some(
+                    ndarray::Array2::from_shape_vec((1, s.flat.len()), s.flat.clone()).unwrap(),
+                ),
             };
             q.forward(&input).unwrap().row(0).to_vec()
         })
@@ -157,7 +197,8 @@ fn on_the_atmega328p(fixture: &str, mode: &str) {
     let mean = |c: &[u32]| c.iter().map(|&v| v as f64).sum::<f64>() / c.len() as f64;
     let (c9, c4) = (mean(&run.cycles[..60]), mean(&run.cycles[60..]));
     println!(
-        "{mode} mode: cycles per action: {c9:.0} with 9 neighbours ({:.1} ms at 8 MHz), {c4:.0} with 4 ({:.1} ms)",
+        "{mode} mode: cycles per action: {c9:.0} with 9 neighbours ({:.1} ms at 8 MHz), {c4:.0} \
+            with 4 ({:.1} ms)",
         c9 / 8e3,
         c4 / 8e3
     );
@@ -167,6 +208,11 @@ fn on_the_atmega328p(fixture: &str, mode: &str) {
         minimal.static_ram,
         minimal.static_ram + run.stack
     );
-    assert!(minimal.static_ram + run.stack <= 1536, "static RAM {} + stack {} beyond 1.5 KB", minimal.static_ram, run.stack);
+    assert!(
+        minimal.static_ram + run.stack <= 1536,
+        "static RAM {} + stack {} beyond 1.5 KB",
+        minimal.static_ram,
+        run.stack
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -34,7 +34,8 @@ fn a_cubes_points_fall_one_sixth_on_each_face() {
     let h = 1.0 / 3f32.sqrt();
     let mut faces = [0usize; 6];
     for p in pts.rows() {
-        let (d, v) = (0..3).map(|d| (d, p[d])).max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).unwrap();
+        let (d, v) =
+            (0..3).map(|d| (d, p[d])).max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).unwrap();
         assert!((v.abs() - h).abs() < 1e-5, "{p:?} is on no face");
         faces[2 * d + usize::from(v > 0.0)] += 1;
     }
@@ -62,8 +63,16 @@ fn the_same_seed_gives_the_same_cloud_and_shapes_keep_across_point_counts() {
     let s = CloudParams::default().check().unwrap();
     for class in ShapeClass::ALL {
         let a = s.synthetic(class, 300, &mut ChaCha8Rng::seed_from_u64(9)).unwrap();
-        assert_eq!(a, s.synthetic(class, 300, &mut ChaCha8Rng::seed_from_u64(9)).unwrap(), "{class:?}");
-        assert_ne!(a, s.synthetic(class, 300, &mut ChaCha8Rng::seed_from_u64(10)).unwrap(), "{class:?}");
+        assert_eq!(
+            a,
+            s.synthetic(class, 300, &mut ChaCha8Rng::seed_from_u64(9)).unwrap(),
+            "{class:?}"
+        );
+        assert_ne!(
+            a,
+            s.synthetic(class, 300, &mut ChaCha8Rng::seed_from_u64(10)).unwrap(),
+            "{class:?}"
+        );
         // centred and inside the unit sphere (up to the jitter)
         let mean = a.mean_axis(ndarray::Axis(0)).unwrap();
         assert!(mean.iter().all(|m| m.abs() < 0.15), "{class:?}: mean {mean}");
@@ -84,7 +93,9 @@ fn the_same_seed_gives_the_same_cloud_and_shapes_keep_across_point_counts() {
     // cloud i of a class is the same shape at 64 and at 4096 points: same centroid and radius
     let small = CloudSet::synthetic(&exact(), 2, PointCount::Fixed(64), 3).unwrap();
     let big = CloudSet::synthetic(&exact(), 2, PointCount::Fixed(4096), 3).unwrap();
-    let radius = |c: &ndarray::Array2<f32>| c.rows().into_iter().map(|p| p.dot(&p).sqrt()).fold(0f32, f32::max);
+    let radius = |c: &ndarray::Array2<f32>| {
+        c.rows().into_iter().map(|p| p.dot(&p).sqrt()).fold(0f32, f32::max)
+    };
     for (a, b) in small.clouds.iter().zip(&big.clouds) {
         assert!(radius(a) <= radius(b) + 1e-6 && radius(b) <= 1.0 + 1e-6);
     }
@@ -105,7 +116,10 @@ fn bad_settings_are_refused_by_name() {
     bad(CloudParams { resolution: 5000, ..d }, "resolution = 5000");
     let s = d.check().unwrap();
     for p in [PointCount::Fixed(0), PointCount::Range(5, 4), PointCount::Fixed(1 << 25)] {
-        assert!(CloudSet::synthetic(&s, 1, p, 0).unwrap_err().to_string().starts_with("points = "), "{p:?}");
+        assert!(
+            CloudSet::synthetic(&s, 1, p, 0).unwrap_err().to_string().starts_with("points = "),
+            "{p:?}"
+        );
     }
     let set = CloudSet::synthetic(&s, 1, PointCount::Fixed(4), 0).unwrap();
     assert!(set.input(&[8]).unwrap_err().to_string().starts_with("index = 8"));
@@ -126,7 +140,8 @@ fn extents(class: ShapeClass, seed: u64) -> [f64; 3] {
 
 #[test]
 fn ellipsoids_cannot_pass_for_scaled_spheres() {
-    // a scaled sphere's axis ratio is at most 1.25 / 0.8; every ellipsoid's exceeds it after any scale
+    // a scaled sphere's axis ratio is at most 1.25 / 0.8; every ellipsoid's exceeds it after any
+    // scale
     for seed in 0..200 {
         let [a, _, c] = extents(ShapeClass::Ellipsoid, seed);
         assert!(c / a * 0.8 / 1.25 > 1.25 / 0.8, "seed {seed}: ratio {}", c / a);
@@ -161,15 +176,26 @@ fn a_written_folder_trains_from_its_cache() {
     assert_eq!(ds.load("train", &s, PointCount::Fixed(50), 1, None).unwrap(), a);
     // and the clouds train a classifier: a few Adam steps lower the loss on a batch
     let spec: dme::SetNetworkSpec = toml::from_str(
-        "[[sets]]\nname = \"points\"\ninput_dim = 3\nphi = [16]\npooling = \"max\"\n[head]\nwidths = [16]\noutput_dim = 8\n",
+        "[[sets]]\nname = \"points\"\ninput_dim = 3\nphi = [16]\npooling = \"max\"\n[head]\nwidths \
+            = [16]\noutput_dim = 8\n",
     )
     .unwrap();
     let mut net = dme::SetNetwork::<f32>::new(spec, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-    let mut adam = dme::optim::Adam::new(dme::optim::AdamConfig { lr: 1e-2, ..Default::default() }, net.num_params()).unwrap();
+    let mut adam = dme::optim::Adam::new(
+        dme::optim::AdamConfig { lr: 1e-2, ..Default::default() },
+        net.num_params(),
+    )
+    .unwrap();
     let batch: Vec<usize> = (0..a.len()).collect();
     let (input, labels) = (a.input(&batch).unwrap(), a.labels_of(&batch));
-    let losses: Vec<f64> =
-        (0..20).map(|_| dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::softmax_cross_entropy(y, &labels)).unwrap()).collect();
+    let losses: Vec<f64> = (0..20)
+        .map(|_| {
+            dme::fit::step(&mut net, &mut adam, &input, |y| {
+                dme::loss::softmax_cross_entropy(y, &labels)
+            })
+            .unwrap()
+        })
+        .collect();
     assert!(losses[19] < losses[0], "{losses:?}");
     // a damaged cache file is reported and sampled again, not trusted
     let file = files[0].clone();
@@ -180,7 +206,8 @@ fn a_written_folder_trains_from_its_cache() {
     assert_eq!(ds.load("train", &s, PointCount::Fixed(50), 1, Some(&cache)).unwrap(), a);
     // a changed file changes the key
     let first = root.join(ds.files("train")[0]);
-    let mesh = swarm_bench::pointcloud::read_mesh(&first).unwrap().map(|v| [v[0] * 2.0, v[1], v[2]]);
+    let mesh =
+        swarm_bench::pointcloud::read_mesh(&first).unwrap().map(|v| [v[0] * 2.0, v[1], v[2]]);
     std::fs::write(&first, swarm_bench::pointcloud::off::to_bytes(&mesh)).unwrap();
     let b = ds.load("train", &s, PointCount::Fixed(50), 1, Some(&cache)).unwrap();
     assert_ne!(b.clouds[0], a.clouds[0]);

@@ -86,7 +86,8 @@ fn exported_c_matches_the_integer_reference_bit_for_bit() {
     }
     for (k, text) in SHAPES.iter().enumerate() {
         let spec: SetNetworkSpec = toml::from_str(text).unwrap();
-        let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(k as u64)).unwrap();
+        let net =
+            SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(k as u64)).unwrap();
         let q = QuantizedNetwork::quantize(&net, &[inputs(&net, 300, 10 + k as u64)]).unwrap();
         let x = q.quantize_input(&inputs(&net, 400, 20 + k as u64)).unwrap();
         let c = check_bit_for_bit(&q, &x, &format!("shape {k}"));
@@ -104,7 +105,10 @@ fn the_general_requantisation_matches_bit_for_bit() {
     if !require(&["cc"], "the host C build of exported networks") {
         return;
     }
-    let spec: SetNetworkSpec = toml::from_str("[flat]\ninput_dim = 2\nwidths = [4]\n[head]\nwidths = []\noutput_dim = 2\n").unwrap();
+    let spec: SetNetworkSpec = toml::from_str(
+        "[flat]\ninput_dim = 2\nwidths = [4]\n[head]\nwidths = []\noutput_dim = 2\n",
+    )
+    .unwrap();
     let mut net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(5)).unwrap();
     let w = net.param("flat.0.weight").unwrap();
     assert_eq!(w.shape(), [4, 2]);
@@ -116,13 +120,17 @@ fn the_general_requantisation_matches_bit_for_bit() {
     let twins = |batch: usize, seed: u64| {
         let mut r = rand::rngs::StdRng::seed_from_u64(seed);
         let x: Vec<f32> = (0..batch).map(|_| r.random_range(-2.0..2.0)).collect();
-        NetworkInput::new(vec![], Some(ndarray::Array2::from_shape_fn((batch, 2), |(i, _)| x[i]))).unwrap()
+        NetworkInput::new(vec![], Some(ndarray::Array2::from_shape_fn((batch, 2), |(i, _)| x[i])))
+            .unwrap()
     };
     let q = QuantizedNetwork::quantize(&net, &[twins(300, 1)]).unwrap();
     let x = q.quantize_input(&twins(100, 2)).unwrap();
     let c = check_bit_for_bit(&q, &x, "twins");
     let shifts: Vec<u8> = q.layers().flat_map(|l| l.requant.iter().map(|r| r.shift)).collect();
-    assert!(c.source.contains("#define DME_REQ24 0"), "the general path is not taken: shifts {shifts:?}");
+    assert!(
+        c.source.contains("#define DME_REQ24 0"),
+        "the general path is not taken: shifts {shifts:?}"
+    );
 }
 
 /// The prefix is the symbols' and the files' as given: `P_2` makes `P_2.h`, which `P_2.c`
@@ -137,10 +145,14 @@ fn a_prefix_keeps_its_case() {
     let q = QuantizedNetwork::quantize(&net, &[inputs(&net, 100, 1)]).unwrap();
     let x = q.quantize_input(&inputs(&net, 20, 2)).unwrap();
     let c = q.to_c("P_2", &HOST).unwrap();
-    assert!(c.source.contains("#include \"P_2.h\""), "the source includes the header by its file name");
+    assert!(
+        c.source.contains("#include \"P_2.h\""),
+        "the source includes the header by its file name"
+    );
     assert!(c.header.contains("P_2_act("), "the documented PREFIX_act");
     let dir = tmp("quant-c-prefix");
-    let want: Vec<Vec<i8>> = q.forward(&x).unwrap().rows().into_iter().map(|r| r.to_vec()).collect();
+    let want: Vec<Vec<i8>> =
+        q.forward(&x).unwrap().rows().into_iter().map(|r| r.to_vec()).collect();
     assert_eq!(host_outputs(&q, &c, "P_2", &samples(&x), &dir), want);
     std::fs::remove_dir_all(dir).unwrap();
 }

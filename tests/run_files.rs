@@ -18,7 +18,8 @@ fn tiny_run(name: &str) -> std::path::PathBuf {
 }
 
 fn resume_to_4(dir: &std::path::Path) -> Result<(), String> {
-    let t = Trainer::resume(&RunDir::new(dir), &["iterations=4".into()]).map_err(|e| e.to_string())?;
+    let t =
+        Trainer::resume(&RunDir::new(dir), &["iterations=4".into()]).map_err(|e| e.to_string())?;
     t.run_in(&RunDir::new(dir), RunOptions::default()).map(|_| ()).map_err(|e| e.to_string())
 }
 
@@ -43,7 +44,10 @@ fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
     let lines: Vec<&str> = original.lines().collect();
     edit_log(&dir, |_| format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]));
     let e = resume_to_4(&dir).unwrap_err();
-    assert!(e.contains("line 3") && e.contains("iteration 1 where 2 was due") && e.contains("damaged"), "{e}");
+    assert!(
+        e.contains("line 3") && e.contains("iteration 1 where 2 was due") && e.contains("damaged"),
+        "{e}"
+    );
 
     edit_log(&dir, |_| format!("{}\n{}\nx{}\n", lines[0], lines[1], lines[2]));
     let e = RunLog::read(&dir.join("log.csv")).unwrap_err().to_string();
@@ -58,8 +62,14 @@ fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
     let e = RunLog::read(&dir.join("log.csv")).unwrap_err().to_string();
     assert!(e.contains("line 2: column env_steps is \"eight\", not a number"), "{e}");
     // a count that is a number but not a whole one reads, and fails where a count is asked for
-    edit_log(&dir, |_| format!("{}\n{}\n{}\n", lines[0], lines[1].replacen("1,8,", "1,8.5,", 1), lines[2]));
-    let e = RunLog::read(&dir.join("log.csv")).unwrap().parsed::<u64>("env_steps").unwrap_err().to_string();
+    edit_log(&dir, |_| {
+        format!("{}\n{}\n{}\n", lines[0], lines[1].replacen("1,8,", "1,8.5,", 1), lines[2])
+    });
+    let e = RunLog::read(&dir.join("log.csv"))
+        .unwrap()
+        .parsed::<u64>("env_steps")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("line 2") && e.contains("env_steps"), "{e}");
     // an episode statistic that is not finite is damage, not history to carry over on resume
     // (a campaign seed found an `inf` return resumed and logged again)
@@ -73,7 +83,10 @@ fn a_duplicated_or_unnumbered_row_is_an_error_naming_its_line() {
     let renamed = lines[0].replacen("return_mean", "rEturn_mean", 1);
     edit_log(&dir, |_| format!("{renamed}\n{inf_return}\n{}\n", lines[2]));
     let e = resume_to_4(&dir).unwrap_err();
-    assert!(e.contains("line 1: column 3 is \"rEturn_mean\" where this run writes \"return_mean\""), "{e}");
+    assert!(
+        e.contains("line 1: column 3 is \"rEturn_mean\" where this run writes \"return_mean\""),
+        "{e}"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -84,7 +97,11 @@ fn a_row_cut_mid_append_after_the_checkpoint_is_dropped_on_resume() {
     let third = whole.lines().nth(2).unwrap().replacen("2,16,", "3,24,", 1);
     // a crash mid-append leaves part of a row and no newline
     edit_log(&dir, |s| format!("{s}{}", &third[..third.len() / 2]));
-    assert_eq!(RunLog::read(&dir.join("log.csv")).unwrap().rows().len(), 2, "the torn row is left out");
+    assert_eq!(
+        RunLog::read(&dir.join("log.csv")).unwrap().rows().len(),
+        2,
+        "the torn row is left out"
+    );
     resume_to_4(&dir).unwrap();
     let log = RunLog::read(&dir.join("log.csv")).unwrap();
     let iterations: Vec<usize> = log.column("iteration").unwrap().iter().map(|&(i, _)| i).collect();
@@ -103,7 +120,10 @@ fn every_file_a_crash_can_leave_marks_a_folder_as_holding_a_run() {
     std::fs::create_dir(empty.join("checkpoint.old")).unwrap();
     assert_eq!(RunDir::new(&empty).run_file(), Some("checkpoint.old"));
     // no temporary files are left beside the run's files
-    let names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     assert!(names.iter().all(|n| !n.starts_with('.') && !n.ends_with(".tmp")), "{names:?}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -126,7 +146,10 @@ fn atomic_writes_keep_devices_and_pipes_and_follow_links() {
     };
     swarm_bench::store::write_atomic(&fifo, b"through the pipe").unwrap();
     assert_eq!(reader.join().unwrap(), b"through the pipe");
-    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "the pipe was replaced");
+    assert!(
+        std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(),
+        "the pipe was replaced"
+    );
     // a link is followed: the file it points to is replaced, the link stays
     let real = dir.join("real.json");
     std::fs::write(&real, b"old").unwrap();
@@ -143,7 +166,14 @@ fn atomic_writes_keep_devices_and_pipes_and_follow_links() {
 #[test]
 fn temporaries_of_killed_writes_are_removed_when_the_folder_is_next_locked() {
     let dir = tiny_run("temporaries");
-    let names = [".log.csv.a1B2c3", ".policy.safetensors.Zz9Yy8", ".eval.json.000000", ".notes.txt.a1B2c3", ".log.csv.toolong7", "keep.me"];
+    let names = [
+        ".log.csv.a1B2c3",
+        ".policy.safetensors.Zz9Yy8",
+        ".eval.json.000000",
+        ".notes.txt.a1B2c3",
+        ".log.csv.toolong7",
+        "keep.me",
+    ];
     for n in names {
         std::fs::write(dir.join(n), b"partial").unwrap();
     }

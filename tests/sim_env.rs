@@ -20,7 +20,10 @@ count = 4
 fn bad_files_name_the_field_and_the_allowed_values() {
     let cases = [
         (BASE.replace("size = 0.1", "sise = 0.1"), "unknown field `sise`"),
-        (BASE.replace("\"square\"", "\"hexagon\""), "unknown variant `hexagon`, expected one of `square`, `rect`, `circle`"),
+        (
+            BASE.replace("\"square\"", "\"hexagon\""),
+            "unknown variant `hexagon`, expected one of `square`, `rect`, `circle`",
+        ),
         (BASE.replace("\"assemble\"", "\"dance\""), "unknown variant `dance`"),
         (
             BASE.replace("count = 10", "count = 10\nkind = \"teleport\""),
@@ -28,9 +31,15 @@ fn bad_files_name_the_field_and_the_allowed_values() {
         ),
         (BASE.replace("count = 10", "count = [8, 5]"), "agents.count = [8, 5]"),
         (BASE.replace("count = 10", "count = 0"), "agents.count = 0: must be >= 1"),
-        (BASE.replace("size = 0.1", "size = 3.0"), "objects[0].size = 3: must be in [0.005, 1) metres"),
+        (
+            BASE.replace("size = 0.1", "size = 3.0"),
+            "objects[0].size = 3: must be in [0.005, 1) metres",
+        ),
         (BASE.replace("episode_length = 5", "episode_length = 0"), "episode_length = 0"),
-        (BASE.replace("count = 4", "count = 4\nposes = [[0.0, 0.0, 0.0]]"), "objects[0].poses = 1 poses"),
+        (
+            BASE.replace("count = 4", "count = 4\nposes = [[0.0, 0.0, 0.0]]"),
+            "objects[0].poses = 1 poses",
+        ),
     ];
     for (text, want) in cases {
         let e = Scenario::from_toml(&text).unwrap_err().to_string();
@@ -74,13 +83,24 @@ fn vectorised_results_do_not_depend_on_the_thread_count() {
             let mut trace = Vec::new();
             for t in 0..30 {
                 let actions: Vec<Vec<[f32; 2]>> = (0..6)
-                    .map(|e| (0..10).map(|a| [((t * 7 + e * 3 + a) as f32 * 0.37).sin(), ((t + a) as f32 * 0.91).cos()]).collect())
+                    .map(|e| {
+                        (0..10)
+                            .map(|a| {
+                                [
+                                    ((t * 7 + e * 3 + a) as f32 * 0.37).sin(),
+                                    ((t + a) as f32 * 0.91).cos(),
+                                ]
+                            })
+                            .collect()
+                    })
                     .collect();
                 for (e, o) in v.step(&actions).unwrap().into_iter().enumerate() {
                     trace.push((e, o.reward.to_bits(), o.truncated));
                 }
                 for env in v.envs() {
-                    trace.extend(env.world().agents().iter().map(|a| (t, a.pose.x.to_bits(), false)));
+                    trace.extend(
+                        env.world().agents().iter().map(|a| (t, a.pose.x.to_bits(), false)),
+                    );
                 }
             }
             trace
@@ -96,12 +116,16 @@ fn vectorised_results_do_not_depend_on_the_thread_count() {
 #[test]
 fn a_restored_snapshot_continues_bit_for_bit() {
     let s = Scenario::from_toml(
-        "task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 6\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 3\n",
+        "task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 6\n[[objects]]\nshape = \
+            \"square\"\nsize = 0.1\ncount = 3\n",
     )
     .unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(4);
-    let actions: Vec<Vec<[f32; 2]>> =
-        (0..80).map(|_| (0..6).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect()).collect();
+    let actions: Vec<Vec<[f32; 2]>> = (0..80)
+        .map(|_| {
+            (0..6).map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]).collect()
+        })
+        .collect();
     let mut a = swarm_bench::sim::env::Env::new(&s, 9).unwrap();
     for act in &actions[..45] {
         a.step(act).unwrap();
@@ -136,7 +160,10 @@ fn the_first_push_reward_after_a_reset_is_what_the_agents_caused() {
         total += env.step(&[[0.0, 0.0]; 10]).unwrap().reward;
     }
     let mean = total / 20.0;
-    println!("first push reward with zero actions: {mean:.5} on average; {settled} of 20 placements needed settling");
+    println!(
+        "first push reward with zero actions: {mean:.5} on average; {settled} of 20 \
+        placements needed settling"
+    );
     assert!(settled > 0, "the case is exercised");
     assert!(mean <= 0.005, "{mean}");
 }
@@ -161,12 +188,17 @@ fn a_placement_resting_slightly_overlapped_is_kept() {
 #[test]
 fn object_sizes_the_check_passes_build_and_a_thin_triangle_is_refused() {
     let min = swarm_bench::sim::scenario::MIN_OBJECT_SIZE;
-    let e = Scenario::from_toml(&BASE.replace("shape = \"square\"\nsize = 0.1", "shape = \"triangle\"\nw = 0.1\nh = 1e-5")).unwrap_err();
+    let e = Scenario::from_toml(
+        &BASE.replace("shape = \"square\"\nsize = 0.1", "shape = \"triangle\"\nw = 0.1\nh = 1e-5"),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("objects[0].h = 0.00001: must be in [0.005, 1) metres"), "{e}");
     for shape in ["rect", "triangle", "l", "t", "c"] {
         for (w, h) in [(min, min), (min, 0.3), (0.3, min)] {
-            let text =
-                BASE.replace("shape = \"square\"\nsize = 0.1\ncount = 4", &format!("shape = \"{shape}\"\nw = {w}\nh = {h}\ncount = 1"));
+            let text = BASE.replace(
+                "shape = \"square\"\nsize = 0.1\ncount = 4",
+                &format!("shape = \"{shape}\"\nw = {w}\nh = {h}\ncount = 1"),
+            );
             let s = Scenario::from_toml(&text).unwrap_or_else(|e| panic!("{shape} {w} x {h}: {e}"));
             let mut env = Env::new(&s, 1).unwrap_or_else(|e| panic!("{shape} {w} x {h}: {e}"));
             env.step(&[[1.0, 0.0]; 10]).unwrap();
@@ -174,8 +206,12 @@ fn object_sizes_the_check_passes_build_and_a_thin_triangle_is_refused() {
     }
     for shape in ["square", "circle"] {
         for size in [min, 0.3] {
-            let text = BASE.replace("shape = \"square\"\nsize = 0.1\ncount = 4", &format!("shape = \"{shape}\"\nsize = {size}\ncount = 1"));
-            Env::new(&Scenario::from_toml(&text).unwrap(), 1).unwrap_or_else(|e| panic!("{shape} {size}: {e}"));
+            let text = BASE.replace(
+                "shape = \"square\"\nsize = 0.1\ncount = 4",
+                &format!("shape = \"{shape}\"\nsize = {size}\ncount = 1"),
+            );
+            Env::new(&Scenario::from_toml(&text).unwrap(), 1)
+                .unwrap_or_else(|e| panic!("{shape} {size}: {e}"));
         }
     }
 }
@@ -185,7 +221,8 @@ fn object_sizes_the_check_passes_build_and_a_thin_triangle_is_refused() {
 #[test]
 fn a_changed_snapshot_with_a_matching_checksum_is_refused_or_restored_never_a_panic() {
     let s = Scenario::from_toml(
-        "task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 4\n[[objects]]\nshape = \"triangle\"\nw = 0.1\nh = 0.08\ncount = 2\n",
+        "task = \"assemble\"\nepisode_length = 30\n[agents]\ncount = 4\n[[objects]]\nshape = \
+            \"triangle\"\nw = 0.1\nh = 0.08\ncount = 2\n",
     )
     .unwrap();
     let mut a = Env::new(&s, 5).unwrap();

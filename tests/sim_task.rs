@@ -5,7 +5,10 @@ use swarm_bench::sim::task::{segregation_reward, GroupWeight, Task, TaskMetrics}
 use swarm_bench::sim::world::{ObjectShape, ObjectSpec, ObjectState, Pose};
 
 fn obj(x: f32, y: f32, theta: f32, kind: u8) -> ObjectState {
-    ObjectState { pose: Pose { x, y, theta }, spec: ObjectSpec { shape: ObjectShape::Rect { w: 0.08, h: 0.08 }, kind } }
+    ObjectState {
+        pose: Pose { x, y, theta },
+        spec: ObjectSpec { shape: ObjectShape::Rect { w: 0.08, h: 0.08 }, kind },
+    }
 }
 
 fn near(a: f32, b: f32) -> bool {
@@ -25,20 +28,45 @@ fn push_and_assemble() {
 
 #[test]
 fn segregate_follows_the_paper() {
-    let before = [obj(0.0, 0.0, 0.0, 0), obj(0.4, 0.0, 0.0, 0), obj(0.0, 0.1, 0.0, 1), obj(0.4, 0.1, 0.0, 1)];
+    let before = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.4, 0.0, 0.0, 0),
+        obj(0.0, 0.1, 0.0, 1),
+        obj(0.4, 0.1, 0.0, 1),
+    ];
     // group 0 closes from 0.4 to 0.2 apart, its mean stays: r = 1.5 * (0.2 / 2 + 0) / 2
-    let after = [obj(0.1, 0.0, 0.0, 0), obj(0.3, 0.0, 0.0, 0), obj(0.0, 0.1, 0.0, 1), obj(0.4, 0.1, 0.0, 1)];
+    let after = [
+        obj(0.1, 0.0, 0.0, 0),
+        obj(0.3, 0.0, 0.0, 0),
+        obj(0.0, 0.1, 0.0, 1),
+        obj(0.4, 0.1, 0.0, 1),
+    ];
     assert!(near(Task::Segregate.reward(&before, &after), 0.075));
     // group 1 moves away by 0.1: the group means separate, r_mu = 0.1 / 2
-    let apart = [obj(0.0, 0.0, 0.0, 0), obj(0.4, 0.0, 0.0, 0), obj(0.0, 0.2, 0.0, 1), obj(0.4, 0.2, 0.0, 1)];
+    let apart = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.4, 0.0, 0.0, 0),
+        obj(0.0, 0.2, 0.0, 1),
+        obj(0.4, 0.2, 0.0, 1),
+    ];
     assert!(near(Task::Segregate.reward(&before, &apart), 0.05));
 }
 
 #[test]
 fn the_original_codes_segregation_reward_averages_each_group_over_its_pairs() {
     // three of type 0 (3 pairs), one of type 1 (no pairs: its group adds nothing)
-    let before = [obj(0.0, 0.0, 0.0, 0), obj(0.4, 0.0, 0.0, 0), obj(0.0, 0.3, 0.0, 0), obj(-0.3, -0.3, 0.0, 1)];
-    let after = [obj(0.0, 0.0, 0.0, 0), obj(0.3, 0.0, 0.0, 0), obj(0.0, 0.3, 0.0, 0), obj(-0.3, -0.3, 0.0, 1)];
+    let before = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.4, 0.0, 0.0, 0),
+        obj(0.0, 0.3, 0.0, 0),
+        obj(-0.3, -0.3, 0.0, 1),
+    ];
+    let after = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.3, 0.0, 0.0, 0),
+        obj(0.0, 0.3, 0.0, 0),
+        obj(-0.3, -0.3, 0.0, 1),
+    ];
     // the pairs of type 0 close by 0.1 (0-1) and 0.5 - sqrt(0.18) (1-2); the type-0 mean moves
     // from (0.4/3, 0.1) to (0.1, 0.1), towards the type-1 object at (-0.3, -0.3)
     let closed = 0.1 + 0.5 - 0.18f32.sqrt();
@@ -50,16 +78,30 @@ fn the_original_codes_segregation_reward_averages_each_group_over_its_pairs() {
     assert!(near(Task::Segregate.reward(&before, &after), size));
     // three objects have three pairs, so here the two weights agree; four do not
     assert!(near(segregation_reward(&before, &after, GroupWeight::Pairs), pairs));
-    let four = [obj(0.0, 0.0, 0.0, 0), obj(0.4, 0.0, 0.0, 0), obj(0.0, 0.3, 0.0, 0), obj(0.4, 0.3, 0.0, 0)];
-    let closer = [obj(0.0, 0.0, 0.0, 0), obj(0.3, 0.0, 0.0, 0), obj(0.0, 0.3, 0.0, 0), obj(0.4, 0.3, 0.0, 0)];
+    let four = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.4, 0.0, 0.0, 0),
+        obj(0.0, 0.3, 0.0, 0),
+        obj(0.4, 0.3, 0.0, 0),
+    ];
+    let closer = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.3, 0.0, 0.0, 0),
+        obj(0.0, 0.3, 0.0, 0),
+        obj(0.4, 0.3, 0.0, 0),
+    ];
     let by_size = segregation_reward(&four, &closer, GroupWeight::Size);
-    assert!(by_size != 0.0 && near(segregation_reward(&four, &closer, GroupWeight::Pairs), by_size * 4.0 / 6.0));
+    assert!(
+        by_size != 0.0
+            && near(segregation_reward(&four, &closer, GroupWeight::Pairs), by_size * 4.0 / 6.0)
+    );
     assert_eq!(segregation_reward(&[], &[], GroupWeight::Pairs), 0.0);
 
     // a scenario's pair_reward picks the weight
     let scenario = |reward: &str| {
         Scenario::from_toml(&format!(
-            "task = \"segregate\"\n{reward}\n[agents]\ncount = 2\n[[objects]]\nshape = \"square\"\nsize = 0.08\ncount = 4\n"
+            "task = \"segregate\"\n{reward}\n[agents]\ncount = 2\n[[objects]]\nshape = \
+                \"square\"\nsize = 0.08\ncount = 4\n"
         ))
         .unwrap()
     };
@@ -73,7 +115,10 @@ fn the_original_codes_segregation_reward_averages_each_group_over_its_pairs() {
 #[test]
 fn object_types_beyond_the_one_hot_are_refused() {
     let text = |kind: u8| {
-        format!("task = \"segregate\"\n[agents]\ncount = 2\n[[objects]]\nshape = \"square\"\nsize = 0.08\nkind = {kind}\ncount = 1\n")
+        format!(
+            "task = \"segregate\"\n[agents]\ncount = 2\n[[objects]]\nshape = \"square\"\nsize \
+            = 0.08\nkind = {kind}\ncount = 1\n"
+        )
     };
     assert!(Scenario::from_toml(&text(1)).is_ok());
     let e = Scenario::from_toml(&text(2)).unwrap_err().to_string();
@@ -89,7 +134,12 @@ fn move_to_center_includes_the_orientation_term() {
 
 #[test]
 fn metrics_of_two_groups() {
-    let objs = [obj(0.0, 0.0, 0.0, 0), obj(0.4, 0.0, 0.0, 0), obj(0.0, 0.1, 0.0, 1), obj(0.4, 0.1, 0.0, 1)];
+    let objs = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.4, 0.0, 0.0, 0),
+        obj(0.0, 0.1, 0.0, 1),
+        obj(0.4, 0.1, 0.0, 1),
+    ];
     let m = TaskMetrics::of(&objs);
     let d = 0.17f32.sqrt();
     assert!(near(m.mean_pairwise_distance, (0.4 + 0.1 + d + d + 0.1 + 0.4) / 6.0));
@@ -98,7 +148,12 @@ fn metrics_of_two_groups() {
     assert!(near(m.type_spread[0], 0.2) && near(m.type_spread[1], 0.2));
     assert_eq!(TaskMetrics::of(&[]), TaskMetrics::default());
     // type 0 gathered, type 1 not: the spreads tell which
-    let one = [obj(0.0, 0.0, 0.0, 0), obj(0.1, 0.0, 0.0, 0), obj(-0.3, 0.0, 0.0, 1), obj(0.3, 0.0, 0.0, 1)];
+    let one = [
+        obj(0.0, 0.0, 0.0, 0),
+        obj(0.1, 0.0, 0.0, 0),
+        obj(-0.3, 0.0, 0.0, 1),
+        obj(0.3, 0.0, 0.0, 1),
+    ];
     let m = TaskMetrics::of(&one);
     assert!(near(m.type_spread[0], 0.05) && near(m.type_spread[1], 0.3), "{m:?}");
     assert!(near(m.within_group_spread, 0.175));

@@ -5,7 +5,8 @@
 use rand::{Rng, SeedableRng};
 use std::f32::consts::PI;
 use swarm_bench::sim::world::{
-    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS, ARENA_HALF, OVERLAP_LIMIT, SETTLE_STEPS,
+    AgentKind, Body, ObjectShape, ObjectSpec, Pose, World, WorldConfig, WorldError, AGENT_RADIUS,
+    ARENA_HALF, OVERLAP_LIMIT, SETTLE_STEPS,
 };
 
 fn one_agent(pose: Pose) -> World {
@@ -63,7 +64,12 @@ fn double_integrator_accelerates_to_the_speed_limit() {
 fn pushing_a_square_head_on() {
     let square = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
     let start = -0.05 - AGENT_RADIUS - 0.005;
-    let mut w = World::new(WorldConfig::default(), &[Pose { x: start, y: 0.0, theta: 0.0 }], &[(square, Pose::default())]).unwrap();
+    let mut w = World::new(
+        WorldConfig::default(),
+        &[Pose { x: start, y: 0.0, theta: 0.0 }],
+        &[(square, Pose::default())],
+    )
+    .unwrap();
     let mut pushed = Vec::new();
     for _ in 0..40 {
         let before = w.objects()[0].pose.x;
@@ -72,7 +78,10 @@ fn pushing_a_square_head_on() {
     }
     let total = w.objects()[0].pose.x;
     let late: f32 = pushed[20..].iter().sum::<f32>() / 20.0;
-    println!("square moved {total:.5} m in 40 env steps; {late:.5} m per env step once in contact (free agent: 0.0092)");
+    println!(
+        "square moved {total:.5} m in 40 env steps; {late:.5} m per env step once in contact \
+        (free agent: 0.0092)"
+    );
     assert!(total > 0.05, "the square is pushed: {total}");
     assert!(late > 0.0 && late < 0.0092, "slower than the free agent: {late}");
     assert!(w.objects()[0].pose.y.abs() < 1e-3, "a head-on push keeps it on the line");
@@ -83,18 +92,35 @@ fn pushing_a_square_head_on() {
     }
     let coast = w.objects()[0].pose.x - at_stop;
     println!("coasted {coast:.5} m after the agent stopped (original: 0.00515)");
-    assert!((coast - 0.00515).abs() <= 0.05 * 0.00515, "coasts within 5 % of the original's 5.15 mm: {coast}");
+    assert!(
+        (coast - 0.00515).abs() <= 0.05 * 0.00515,
+        "coasts within 5 % of the original's 5.15 mm: {coast}"
+    );
     assert!(w.object_speed(0) < 1e-5, "and comes to rest: {}", w.object_speed(0));
 }
 
 fn random_world(seed: u64, n_agents: usize) -> World {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);
     let m = ARENA_HALF - 0.02;
-    let agents: Vec<Pose> =
-        (0..n_agents).map(|_| Pose { x: r.random_range(-m..m), y: r.random_range(-m..m), theta: r.random_range(-PI..PI) }).collect();
+    let agents: Vec<Pose> = (0..n_agents)
+        .map(|_| Pose {
+            x: r.random_range(-m..m),
+            y: r.random_range(-m..m),
+            theta: r.random_range(-PI..PI),
+        })
+        .collect();
     let square = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
     let objects: Vec<(ObjectSpec, Pose)> = (0..4)
-        .map(|_| (square, Pose { x: r.random_range(-0.35..0.35), y: r.random_range(-0.35..0.35), theta: r.random_range(-PI..PI) }))
+        .map(|_| {
+            (
+                square,
+                Pose {
+                    x: r.random_range(-0.35..0.35),
+                    y: r.random_range(-0.35..0.35),
+                    theta: r.random_range(-PI..PI),
+                },
+            )
+        })
         .collect();
     World::new(WorldConfig::default(), &agents, &objects).unwrap()
 }
@@ -104,13 +130,22 @@ fn nobody_leaves_the_arena_in_long_random_runs() {
     let mut w = random_world(3, 50);
     let mut r = rand::rngs::StdRng::seed_from_u64(4);
     for _ in 0..600 {
-        let actions: Vec<[f32; 2]> = (0..50).map(|_| [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]).collect();
+        let actions: Vec<[f32; 2]> =
+            (0..50).map(|_| [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]).collect();
         w.step(&actions).unwrap();
         for a in w.agents() {
-            assert!(a.pose.x.abs() < ARENA_HALF && a.pose.y.abs() < ARENA_HALF, "agent left: {:?}", a.pose);
+            assert!(
+                a.pose.x.abs() < ARENA_HALF && a.pose.y.abs() < ARENA_HALF,
+                "agent left: {:?}",
+                a.pose
+            );
         }
         for o in w.objects() {
-            assert!(o.pose.x.abs() < ARENA_HALF && o.pose.y.abs() < ARENA_HALF, "object left: {:?}", o.pose);
+            assert!(
+                o.pose.x.abs() < ARENA_HALF && o.pose.y.abs() < ARENA_HALF,
+                "object left: {:?}",
+                o.pose
+            );
         }
     }
 }
@@ -122,10 +157,19 @@ fn same_actions_give_bit_identical_trajectories() {
         let mut r = rand::rngs::StdRng::seed_from_u64(10);
         let mut trace = Vec::new();
         for _ in 0..100 {
-            let actions: Vec<[f32; 2]> = (0..10).map(|_| [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]).collect();
+            let actions: Vec<[f32; 2]> =
+                (0..10).map(|_| [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)]).collect();
             w.step(&actions).unwrap();
-            trace.extend(w.agents().iter().map(|a| (a.pose.x.to_bits(), a.pose.y.to_bits(), a.pose.theta.to_bits())));
-            trace.extend(w.objects().iter().map(|o| (o.pose.x.to_bits(), o.pose.y.to_bits(), o.pose.theta.to_bits())));
+            trace.extend(
+                w.agents()
+                    .iter()
+                    .map(|a| (a.pose.x.to_bits(), a.pose.y.to_bits(), a.pose.theta.to_bits())),
+            );
+            trace.extend(
+                w.objects()
+                    .iter()
+                    .map(|o| (o.pose.x.to_bits(), o.pose.y.to_bits(), o.pose.theta.to_bits())),
+            );
         }
         trace
     };
@@ -135,13 +179,19 @@ fn same_actions_give_bit_identical_trajectories() {
 #[test]
 fn bad_actions_and_settings_are_rejected() {
     let mut w = one_agent(Pose::default());
-    assert!(matches!(w.step(&[[f32::NAN, 0.0]]), Err(WorldError::NonFiniteAction { agent: 0, .. })));
+    assert!(matches!(
+        w.step(&[[f32::NAN, 0.0]]),
+        Err(WorldError::NonFiniteAction { agent: 0, .. })
+    ));
     let e = w.step(&[[0.0, f32::INFINITY]]).unwrap_err().to_string();
     assert!(e.contains("action of agent 0 is not finite"), "{e}");
     let e = w.step(&[]).unwrap_err().to_string();
     assert!(e.contains("0 actions for 1 agents"), "{e}");
     assert_eq!(w.agents()[0].pose, Pose::default(), "rejected steps change nothing");
-    let e = World::new(WorldConfig { substeps: 0, ..WorldConfig::default() }, &[], &[]).err().unwrap().to_string();
+    let e = World::new(WorldConfig { substeps: 0, ..WorldConfig::default() }, &[], &[])
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("invalid world setting substeps = 0"), "{e}");
 }
 
@@ -168,16 +218,26 @@ fn every_shape_is_centred_on_its_centroid_with_the_original_densities() {
     let objects: Vec<(ObjectSpec, Pose)> = shapes
         .iter()
         .enumerate()
-        .map(|(i, &shape)| (ObjectSpec { shape, kind: 0 }, Pose { x: -0.4 + 0.12 * i as f32, y: 0.0, theta: 0.0 }))
+        .map(|(i, &shape)| {
+            (ObjectSpec { shape, kind: 0 }, Pose { x: -0.4 + 0.12 * i as f32, y: 0.0, theta: 0.0 })
+        })
         .collect();
-    let w = World::new(WorldConfig::default(), &[Pose { x: 0.0, y: 0.4, theta: 0.0 }], &objects).unwrap();
+    let w = World::new(WorldConfig::default(), &[Pose { x: 0.0, y: 0.4, theta: 0.0 }], &objects)
+        .unwrap();
     let kilobot_area = PI * AGENT_RADIUS * AGENT_RADIUS;
     for (k, (shape, area)) in shapes.iter().zip(areas).enumerate() {
         let (cx, cy) = w.object_center_of_mass_offset(k);
         assert!(cx.abs() < 1e-6 && cy.abs() < 1e-6, "{shape:?}: centre of mass at ({cx}, {cy})");
         let ratio = w.object_mass(k) / w.agent_mass(0);
-        assert!((ratio - area / kilobot_area).abs() < 1e-3 * ratio, "{shape:?}: mass ratio {ratio}, area ratio {}", area / kilobot_area);
-        assert!(shape.contains(0.0, 0.0) || matches!(shape, ObjectShape::C { .. }), "{shape:?} covers its centroid");
+        assert!(
+            (ratio - area / kilobot_area).abs() < 1e-3 * ratio,
+            "{shape:?}: mass ratio {ratio}, area ratio {}",
+            area / kilobot_area
+        );
+        assert!(
+            shape.contains(0.0, 0.0) || matches!(shape, ObjectShape::C { .. }),
+            "{shape:?} covers its centroid"
+        );
     }
     // the 0.1 m square is about 11.7 times as heavy as a kilobot (as in the original)
     assert!((w.object_mass(0) / w.agent_mass(0) - 11.69).abs() < 0.01);
@@ -191,17 +251,30 @@ fn overlapping_placements_are_separated_at_rest_before_the_first_observation() {
     let w = World::new(
         WorldConfig::default(),
         &[],
-        &[(sq, Pose { x: -0.035, y: 0.0, theta: 0.0 }), (sq, Pose { x: 0.035, y: 0.0, theta: 0.0 })],
+        &[
+            (sq, Pose { x: -0.035, y: 0.0, theta: 0.0 }),
+            (sq, Pose { x: 0.035, y: 0.0, theta: 0.0 }),
+        ],
     )
     .unwrap();
     let (a, b) = (w.objects()[0].pose, w.objects()[1].pose);
     let moved = [-0.035 - a.x, b.x - 0.035];
-    println!("settled in {} steps; each square moved {moved:?} m (original: 0.0155)", w.settle_steps());
+    println!(
+        "settled in {} steps; each square moved {moved:?} m (original: 0.0155)",
+        w.settle_steps()
+    );
     for m in moved {
         assert!((m - 0.0155).abs() <= 0.002, "within 2 mm of the original's 1.55 cm: {m}");
     }
-    assert!(a.y.abs() < 1e-4 && b.y.abs() < 1e-4 && a.theta.abs() < 1e-4 && b.theta.abs() < 1e-4, "pushed straight apart: {a:?} {b:?}");
-    assert_eq!((w.object_speed(0), w.object_speed(1)), (0.0, 0.0), "at rest, no momentum from the push");
+    assert!(
+        a.y.abs() < 1e-4 && b.y.abs() < 1e-4 && a.theta.abs() < 1e-4 && b.theta.abs() < 1e-4,
+        "pushed straight apart: {a:?} {b:?}"
+    );
+    assert_eq!(
+        (w.object_speed(0), w.object_speed(1)),
+        (0.0, 0.0),
+        "at rest, no momentum from the push"
+    );
     assert!(w.deepest_overlap().is_none());
     // and the first env step moves nothing that nobody pushed
     let mut w = w;
@@ -221,7 +294,10 @@ fn placements_without_overlaps_are_kept() {
     assert_eq!(w.settle_steps(), 0);
     for (got, placed) in [(w.agents()[0].pose, agent), (w.objects()[0].pose, object)] {
         // exact up to the f32 round trip of an angle through rapier's rotation
-        assert!(got.x == placed.x && got.y == placed.y && (got.theta - placed.theta).abs() < 1e-6, "{got:?} vs {placed:?}");
+        assert!(
+            got.x == placed.x && got.y == placed.y && (got.theta - placed.theta).abs() < 1e-6,
+            "{got:?} vs {placed:?}"
+        );
     }
 }
 
@@ -230,7 +306,8 @@ fn placements_without_overlaps_are_kept() {
 #[test]
 fn a_placement_that_cannot_be_separated_is_an_error() {
     let bar = ObjectSpec { shape: ObjectShape::Rect { w: 1.2, h: 0.05 }, kind: 0 };
-    let err = World::new(WorldConfig::default(), &[], &[(bar, Pose::default())]).err().expect("refused");
+    let err =
+        World::new(WorldConfig::default(), &[], &[(bar, Pose::default())]).err().expect("refused");
     match err {
         WorldError::Overlap { a, b, depth, steps } => {
             assert!(a == Body::Wall || b == Body::Wall, "{a} / {b}");
@@ -240,17 +317,26 @@ fn a_placement_that_cannot_be_separated_is_an_error() {
         }
         other => panic!("expected an overlap error, got {other:?}"),
     }
-    let msg = World::new(WorldConfig::default(), &[], &[(bar, Pose::default())]).err().unwrap().to_string();
-    assert!(msg.contains("object 0") && msg.contains("wall") && msg.contains("does not fit"), "{msg}");
+    let msg = World::new(WorldConfig::default(), &[], &[(bar, Pose::default())])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        msg.contains("object 0") && msg.contains("wall") && msg.contains("does not fit"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn overlapping_placements_are_pushed_apart() {
     // the original placed objects without an overlap check and let the engine separate them
     let sq = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
-    let mut w =
-        World::new(WorldConfig::default(), &[], &[(sq, Pose { x: 0.0, y: 0.0, theta: 0.0 }), (sq, Pose { x: 0.05, y: 0.01, theta: 0.0 })])
-            .unwrap();
+    let mut w = World::new(
+        WorldConfig::default(),
+        &[],
+        &[(sq, Pose { x: 0.0, y: 0.0, theta: 0.0 }), (sq, Pose { x: 0.05, y: 0.01, theta: 0.0 })],
+    )
+    .unwrap();
     for _ in 0..10 {
         w.step(&[]).unwrap();
     }

@@ -13,25 +13,10 @@ use swarm_bench::rl::gae::TimeLimit;
 use swarm_bench::rl::pendulum::{angle_normalize, Pendulum};
 use swarm_bench::rl::policy::GaussianPolicy;
 use swarm_bench::rl::rollout::{collect, Slot, SlotState};
-use swarm_bench::train::{RunDir, RunOptions, TrainConfig, TrainConfigError, TrainError, TrainParams, Trainer};
+use swarm_bench::train::{RunDir, RunOptions, TrainConfig, TrainError, Trainer};
 
-/// 2 envs of 3 agents and 2 squares, 24 env steps, 4 iterations, checkpoints every 2.
-static SMALL_SWARM: LazyLock<String> = LazyLock::new(|| {
-    TinyRun {
-        seed: 7,
-        iterations: 4,
-        envs: 2,
-        steps_per_env: 24,
-        episode_length: 20,
-        agents: 3,
-        objects: 2,
-        width: 8,
-        value_minibatch: 16,
-        value_epochs: 2,
-        ..TinyRun::default()
-    }
-    .toml()
-});
+/// The small swarm run of the fixtures.
+static SMALL_SWARM: LazyLock<String> = LazyLock::new(|| TinyRun::small_swarm().toml());
 
 fn quiet() -> RunOptions<'static> {
     RunOptions::default()
@@ -42,7 +27,10 @@ fn log_without_times(dir: &std::path::Path) -> Vec<Vec<String>> {
     let mut r = csv::Reader::from_path(dir.join("log.csv")).unwrap();
     let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
     let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !(header[i].starts_with("t_") || ["wall_time", "steps_per_s"].contains(&header[i].as_str())))
+        .filter(|&i| {
+            !(header[i].starts_with("t_")
+                || ["wall_time", "steps_per_s"].contains(&header[i].as_str()))
+        })
         .collect();
     let mut rows = vec![keep.iter().map(|&i| header[i].clone()).collect()];
     for rec in r.records() {
@@ -68,7 +56,11 @@ fn four_iterations_equal_two_then_resume_then_two_with_a_centralised_critic() {
 fn four_iterations_equal_two_then_resume_then_two_with_counts_drawn_per_episode() {
     let variable = SMALL_SWARM.replace("size = 0.1\ncount = 2", "size = 0.1\ncount = [0, 3]");
     assert_ne!(variable, *SMALL_SWARM);
-    four_iterations_resumed_after_two(&variable, &["env.scenario.agents.count=[1, 4]".into()], "variable");
+    four_iterations_resumed_after_two(
+        &variable,
+        &["env.scenario.agents.count=[1, 4]".into()],
+        "variable",
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     assert_eq!(swarm_bench::rl::rollout::choose_recorded(1, 2, &mut rng), [0]);
     assert_eq!(swarm_bench::rl::rollout::choose_recorded(4, 2, &mut rng).len(), 2);
@@ -85,22 +77,37 @@ fn four_iterations_equal_two_then_resume_then_two_with_temperature_snapshots() {
 fn temperature_snapshots_hold_every_beta_of_both_networks() {
     use swarm_bench::train::{beta_changes, read_betas, RunDir};
     let dir = tmp("betas");
-    let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()]).unwrap();
+    let config =
+        TrainConfig::from_toml(&SMALL_SWARM, &["iterations=2".into(), "beta_snapshots=[2]".into()])
+            .unwrap();
     let fresh = Trainer::new(config.clone()).unwrap();
-    let initial: Vec<f32> = fresh.policy().net().param("objects.beta").unwrap().iter().copied().collect();
+    let initial: Vec<f32> =
+        fresh.policy().net().param("objects.beta").unwrap().iter().copied().collect();
     fresh.run_in(&RunDir::new(&dir), quiet()).unwrap();
     let rows = read_betas(&dir.join(RunDir::BETAS)).unwrap();
     // 8 object features (the only softmax set) of the policy and the value network, twice
     assert_eq!(rows.len(), 2 * 2 * 8);
     let of = |it: usize, network: &str| -> Vec<f32> {
-        rows.iter().filter(|r| r.iteration == it && r.network == network && r.set == "objects").map(|r| r.beta as f32).collect()
+        rows.iter()
+            .filter(|r| r.iteration == it && r.network == network && r.set == "objects")
+            .map(|r| r.beta as f32)
+            .collect()
     };
     assert_eq!(of(0, "policy"), initial);
     // the last snapshot is the final networks' temperatures
-    let policy = GaussianPolicy::<f32>::from_safetensors(&std::fs::read(dir.join("policy.safetensors")).unwrap()).unwrap();
+    let policy = GaussianPolicy::<f32>::from_safetensors(
+        &std::fs::read(dir.join("policy.safetensors")).unwrap(),
+    )
+    .unwrap();
     let value = SetNetwork::<f32>::load(dir.join("value.safetensors")).unwrap();
-    assert_eq!(of(2, "policy"), policy.net().param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>());
-    assert_eq!(of(2, "value"), value.param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>());
+    assert_eq!(
+        of(2, "policy"),
+        policy.net().param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>()
+    );
+    assert_eq!(
+        of(2, "value"),
+        value.param("objects.beta").unwrap().iter().copied().collect::<Vec<_>>()
+    );
     let changes = beta_changes(&rows, 2);
     assert_eq!(
         changes.iter().map(|(k, v)| (k.0.as_str(), k.1.as_str(), v.len())).collect::<Vec<_>>(),
@@ -117,7 +124,8 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
     Trainer::new(config.clone()).unwrap().run_in(&RunDir::new(&straight), quiet()).unwrap();
 
     let split = tmp(&format!("split-{name}"));
-    let half = TrainConfig::from_toml(base, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
+    let half =
+        TrainConfig::from_toml(base, &[overrides, &["iterations=2".to_string()]].concat()).unwrap();
     Trainer::new(half).unwrap().run_in(&RunDir::new(&split), quiet()).unwrap();
     // episodes are 20 steps, iterations 24: the checkpoint holds worlds in mid-episode
     let resumed = Trainer::resume(&RunDir::new(&split), &["iterations=4".into()]).unwrap();
@@ -126,9 +134,15 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
 
     // (the files' metadata order may differ: safetensors keeps it in a HashMap)
     let policy = |d: &std::path::Path| {
-        GaussianPolicy::<f32>::from_safetensors(&std::fs::read(d.join("policy.safetensors")).unwrap()).unwrap().params()
+        GaussianPolicy::<f32>::from_safetensors(
+            &std::fs::read(d.join("policy.safetensors")).unwrap(),
+        )
+        .unwrap()
+        .params()
     };
-    let value = |d: &std::path::Path| SetNetwork::<f32>::load(d.join("value.safetensors")).unwrap().params().to_vec();
+    let value = |d: &std::path::Path| {
+        SetNetwork::<f32>::load(d.join("value.safetensors")).unwrap().params().to_vec()
+    };
     let bits = |v: Vec<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert!(bits(policy(&straight)) == bits(policy(&split)), "policies differ after resume");
     assert!(bits(value(&straight)) == bits(value(&split)), "value networks differ after resume");
@@ -138,7 +152,10 @@ fn four_iterations_resumed_after_two(base: &str, overrides: &[String], name: &st
     let betas = |d: &std::path::Path| std::fs::read(d.join(swarm_bench::train::RunDir::BETAS)).ok();
     assert_eq!(betas(&straight), betas(&split), "the temperature snapshots differ after resume");
     // the softmax embedding's temperatures are logged for both networks
-    assert!(la[0].iter().any(|h| h == "policy.objects.beta_median") && la[0].iter().any(|h| h == "value.objects.beta_max"));
+    assert!(
+        la[0].iter().any(|h| h == "policy.objects.beta_median")
+            && la[0].iter().any(|h| h == "value.objects.beta_max")
+    );
     // and both final checkpoints (envs in mid-episode, random streams, Adam) continue alike
     let next = |d: &std::path::Path| {
         let mut t = Trainer::resume(&RunDir::new(d), &["iterations=5".into()]).unwrap();
@@ -166,76 +183,6 @@ fn results_do_not_depend_on_the_thread_count() {
     let one = params(1);
     assert_eq!(one, params(2));
     assert_eq!(one, params(3));
-}
-
-/// One test per bad value of a run config: its own `TrainConfigError` variant, with a message
-/// that names the key.
-macro_rules! refused {
-    ($($test:ident: $text:expr, $overrides:expr => $variant:pat, $message:literal;)*) => {$(
-        #[test]
-        fn $test() {
-            let overrides: Vec<String> = $overrides.iter().map(|o: &&str| o.to_string()).collect();
-            let params = TrainParams::from_toml($text, &overrides).unwrap();
-            match params.check() {
-                Err(TrainError::Params(e)) => {
-                    assert!(matches!(e, $variant), "{e:?}");
-                    assert_eq!(e.to_string(), $message);
-                }
-                other => panic!("{other:?}"),
-            }
-        }
-    )*};
-}
-
-refused! {
-    iterations_zero: &SMALL_SWARM, ["iterations=0"] => TrainConfigError::Iterations, "iterations = 0: must be >= 1";
-    envs_zero: &SMALL_SWARM, ["envs=0"] => TrainConfigError::Envs, "envs = 0: must be >= 1";
-    steps_per_env_zero: &SMALL_SWARM, ["steps_per_env=0"] => TrainConfigError::StepsPerEnv, "steps_per_env = 0: must be >= 1";
-    record_agents_zero: &SMALL_SWARM, ["record_agents=0"] => TrainConfigError::RecordAgents, "record_agents = 0: must be >= 1";
-    checkpoint_every_zero: &SMALL_SWARM, ["checkpoint_every=0"] => TrainConfigError::CheckpointEvery, "checkpoint_every = 0: must be >= 1";
-    max_failures_zero: &SMALL_SWARM, ["max_failures=0"] => TrainConfigError::MaxFailures, "max_failures = 0: must be >= 1";
-    init_log_std_infinite: &SMALL_SWARM, ["network.init_log_std=inf"] => TrainConfigError::InitLogStd(_), "network.init_log_std = inf: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
-    init_log_std_beyond_f32: &SMALL_SWARM, ["network.init_log_std=1e39"] => TrainConfigError::InitLogStd(_), "network.init_log_std = 1e39: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)";
-    mlp_activation_beyond_f32: &SMALL_SWARM, ["network.architecture=mlp", "network.mlp_activation=elu(1e308)"] => TrainConfigError::BeyondF32 { .. }, "network.mlp_activation = \"elu(1e308)\": 1e308 is beyond the range of f32, the networks' float type";
-    beta_init_beyond_f32: &SMALL_SWARM, ["network.beta_init=constant(1e39)"] => TrainConfigError::BeyondF32 { .. }, "network.beta_init = \"constant(1e39)\": 1e39 is beyond the range of f32, the networks' float type";
-    swarm_without_scenario: "[env]\nkind = \"swarm\"\n", [""; 0] => TrainConfigError::SwarmWithoutScenario, "env.kind = \"swarm\" needs an [env.scenario] table";
-    pendulum_with_scenario: &SMALL_SWARM, ["env.kind=pendulum"] => TrainConfigError::PendulumWithScenario, "env.kind = \"pendulum\" takes no [env.scenario]";
-    beta_snapshot_zero: &SMALL_SWARM, ["beta_snapshots=[0]"] => TrainConfigError::BetaSnapshot { iteration: 0, .. }, "beta_snapshots: iteration 0 is outside 1..=4 (the run's iterations)";
-    beta_snapshot_beyond_the_run: &SMALL_SWARM, ["beta_snapshots=[2, 5]"] => TrainConfigError::BetaSnapshot { iteration: 5, iterations: 4 }, "beta_snapshots: iteration 5 is outside 1..=4 (the run's iterations)";
-    pendulum_with_sets: "[env]\nkind = \"pendulum\"\n", [""; 0] => TrainConfigError::PendulumWithSets, "env.kind = \"pendulum\" has no sets: use network.architecture = \"mlp\"";
-}
-
-#[test]
-fn config_errors_name_the_key() {
-    let e = TrainConfig::from_toml(&SMALL_SWARM, &["trpo.max_kll=0.1".into()]).unwrap_err().to_string();
-    assert!(e.contains("unknown field `max_kll`"), "{e}");
-    let e = TrainConfig::from_toml(&SMALL_SWARM, &["trpo.gamma=1.5".into()]).unwrap_err().to_string();
-    assert!(e.contains("trpo.gamma = 1.5") && e.contains("(0, 1]"), "{e}");
-    let e = TrainConfig::from_toml(&SMALL_SWARM, &["envs=0".into()]).unwrap_err().to_string();
-    assert!(e.contains("envs = 0"), "{e}");
-    let e = TrainConfig::from_toml(&SMALL_SWARM, &["network.agents_pooling=median".into()]).unwrap_err().to_string();
-    assert!(e.contains("agents_pooling"), "{e}");
-    let e = TrainConfig::from_toml("[env]\nkind = \"pendulum\"\n", &[]).unwrap_err().to_string();
-    assert!(e.contains("architecture = \"mlp\""), "{e}");
-    let e = TrainConfig::from_toml(&SMALL_SWARM, &["seed".into()]).unwrap_err().to_string();
-    assert!(e.contains("expected key=value"), "{e}");
-    // overrides reach nested tables and typed values
-    let c = TrainConfig::from_toml(
-        &SMALL_SWARM,
-        &["trpo.time_limit=terminal".into(), "network.log_std=free".into(), "env.scenario.agents.count=5".into()],
-    )
-    .unwrap();
-    assert_eq!(c.trpo().time_limit, TimeLimit::Terminal);
-    assert_eq!(c.env().scenario.as_ref().unwrap().max_counts().0, 5);
-    // a resumed run may not change what would make it a different run
-    let dir = tmp("resume-keys");
-    Trainer::new(TrainConfig::from_toml(&SMALL_SWARM, &["iterations=1".into(), "checkpoint_every=1".into()]).unwrap())
-        .unwrap()
-        .run_in(&RunDir::new(&dir), quiet())
-        .unwrap();
-    let e = Trainer::resume(&RunDir::new(&dir), &["trpo.max_kl=0.1".into()]).err().unwrap().to_string();
-    assert!(e.contains("only iterations, checkpoint_every and max_failures"), "{e}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// One agent whose observation is the time; reward 1 per step, NaN from step `nan_from` on.
@@ -287,7 +234,8 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
         })
         .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let b = collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, false, &mut rng).unwrap();
+    let b =
+        collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, false, &mut rng).unwrap();
     // samples in time order, env 0 then env 1: t0 [0, 1], t1 [2, 3], ... t4 [8, 9]
     assert_eq!(b.rewards, vec![1.0; 10]);
     assert_eq!(b.links[0], Next::Sample(2));
@@ -301,13 +249,24 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
     let boot = b.bootstrap_obs.as_ref().unwrap();
     let flat = boot.flat().unwrap();
     assert_eq!(flat.column(0).to_vec(), vec![3.0, 3.0, 2.0, 2.0]);
-    assert_eq!(b.obs.flat().unwrap().column(0).to_vec(), vec![0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0]);
+    assert_eq!(
+        b.obs.flat().unwrap().column(0).to_vec(),
+        vec![0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.0, 0.0, 1.0, 1.0]
+    );
     assert_eq!(b.episode_returns, vec![3.0, 3.0]);
     // the original's treatment: the time limit is terminal, nothing bootstraps there
-    let b = collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, false, &mut rng).unwrap();
+    let b =
+        collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, false, &mut rng).unwrap();
     // both envs were at t = 2: their first step ends the episode
-    assert_eq!((b.links[0], b.links[1], b.links[2]), (Next::Terminal, Next::Terminal, Next::Sample(4)));
-    assert!(b.links.iter().filter(|l| matches!(l, Next::Bootstrap(_))).count() == 2, "{:?}", b.links);
+    assert_eq!(
+        (b.links[0], b.links[1], b.links[2]),
+        (Next::Terminal, Next::Terminal, Next::Sample(4))
+    );
+    assert!(
+        b.links.iter().filter(|l| matches!(l, Next::Bootstrap(_))).count() == 2,
+        "{:?}",
+        b.links
+    );
 }
 
 /// A centralised critic values the global state of every env step once (all agents and objects
@@ -317,28 +276,43 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
 fn a_centralised_critic_sees_one_global_state_per_env_step() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["network.critic=central".into()]).unwrap();
     let spec = config.value_spec().clone();
-    assert_eq!(spec.sets.iter().map(|s| s.input_dim).collect::<Vec<_>>(), vec![4, 4], "x, y, sin, cos in the world frame");
+    assert_eq!(
+        spec.sets.iter().map(|s| s.input_dim).collect::<Vec<_>>(),
+        vec![4, 4],
+        "x, y, sin, cos in the world frame"
+    );
     assert!(spec.flat.is_none());
     let mut trainer = Trainer::new(config.clone()).unwrap();
     let mut slots: Vec<Slot> = (0..2)
-        .map(|i| Slot { env: config.make_env(i).unwrap(), state: SlotState { recorded: vec![0, 2], ..Default::default() } })
+        .map(|i| Slot {
+            env: config.make_env(i).unwrap(),
+            state: SlotState { recorded: vec![0, 2], ..Default::default() },
+        })
         .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // 25 steps of 20-step episodes: one cut by the time limit, one at the batch's end
-    let b = collect(&mut slots, trainer.policy(), 25, 2, TimeLimit::Bootstrap, true, &mut rng).unwrap();
+    let b =
+        collect(&mut slots, trainer.policy(), 25, 2, TimeLimit::Bootstrap, true, &mut rng).unwrap();
     let (states, state_of) = b.states.as_ref().expect("global states");
     assert_eq!(states.batch_size(), 25 * 2, "one state per env step");
     assert_eq!(state_of.len(), b.rewards.len());
     // step t: env 0's two agents, then env 1's, all of one env sharing its state
     assert_eq!(&state_of[..8], &[0, 0, 1, 1, 2, 2, 3, 3]);
-    assert_eq!((states.sets()[0].set_len(0), states.sets()[1].set_len(0)), (3, 2), "every agent and object");
+    assert_eq!(
+        (states.sets()[0].set_len(0), states.sets()[1].set_len(0)),
+        (3, 2),
+        "every agent and object"
+    );
     // both agents of env 0 bootstrap from one state at the time limit and one at the end
     let boot = b.bootstrap_obs.as_ref().unwrap();
     assert_eq!(boot.batch_size(), 4, "two envs x (time limit + batch end)");
     assert_eq!(b.links[19 * 4], b.links[19 * 4 + 1], "agents of a step share the bootstrap state");
     assert!(matches!(b.links[19 * 4], Next::Bootstrap(0)));
     let first = trainer.iterate().unwrap();
-    assert!(first.value_loss.is_nan(), "the first batch's value fit finishes in the next iteration");
+    assert!(
+        first.value_loss.is_nan(),
+        "the first batch's value fit finishes in the next iteration"
+    );
     let log = trainer.iterate().unwrap();
     assert!(log.value_loss.is_finite() && log.explained_variance.is_finite(), "{log:?}");
 }
@@ -347,12 +321,20 @@ fn a_centralised_critic_sees_one_global_state_per_env_step() {
 fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() {
     let config = TrainConfig::from_toml(
         PENDULUM,
-        &["iterations=10".into(), "checkpoint_every=1".into(), "steps_per_env=16".into(), "max_failures=2".into()],
+        &[
+            "iterations=10".into(),
+            "checkpoint_every=1".into(),
+            "steps_per_env=16".into(),
+            "max_failures=2".into(),
+        ],
     )
     .unwrap();
     // rewards turn NaN in the third iteration (steps 32..)
-    let envs: Vec<Box<dyn TrainEnv>> =
-        (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
+    let envs: Vec<Box<dyn TrainEnv>> = (0..2)
+        .map(|_| {
+            Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>
+        })
+        .collect();
     let trainer = Trainer::with_envs(config, envs).unwrap();
     let dir = tmp("faults");
     let err = trainer.run_in(&RunDir::new(&dir), quiet()).unwrap_err();
@@ -364,8 +346,11 @@ fn repeated_non_finite_updates_stop_the_run_and_keep_the_last_good_checkpoint() 
     assert!(log[1][rej].is_empty() && log[2][rej].is_empty());
     assert!(log[3][rej].contains("non-finite"), "{:?}", log[3]);
     // the checkpoint after the faulty (rejected, restored) iteration is still a good one
-    let envs: Vec<Box<dyn TrainEnv>> =
-        (0..2).map(|_| Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>).collect();
+    let envs: Vec<Box<dyn TrainEnv>> = (0..2)
+        .map(|_| {
+            Box::new(Counter { t: 0, total: 0, length: 200, nan_from: 40 }) as Box<dyn TrainEnv>
+        })
+        .collect();
     let resumed = Trainer::resume_with_envs(&RunDir::new(&dir), &[], envs).unwrap();
     assert_eq!(resumed.iteration(), 3);
     assert!(resumed.policy().params().iter().all(|p| p.is_finite()));
@@ -377,7 +362,10 @@ fn a_stop_request_checkpoints_and_ends_cleanly() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("stop");
-    let s = Trainer::new(config).unwrap().run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
+    let s = Trainer::new(config)
+        .unwrap()
+        .run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() })
+        .unwrap();
     assert!(s.interrupted);
     assert_eq!(Trainer::resume(&RunDir::new(&dir), &[]).unwrap().iteration(), 0);
     std::fs::remove_dir_all(dir).unwrap();
@@ -390,7 +378,10 @@ fn checkpoints_of_another_state_format_are_refused() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &["iterations=50".into()]).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(true);
     let dir = tmp("format");
-    Trainer::new(config).unwrap().run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() }).unwrap();
+    Trainer::new(config)
+        .unwrap()
+        .run_in(&RunDir::new(&dir), RunOptions { stop: Some(&stop), ..RunOptions::default() })
+        .unwrap();
     let state = dir.join("checkpoint/state.bin");
     let mut bytes = std::fs::read(&state).unwrap();
     assert_eq!(bytes[0], 7, "format 7 as one varint byte");
@@ -398,7 +389,10 @@ fn checkpoints_of_another_state_format_are_refused() {
         bytes[0] = version;
         std::fs::write(&state, &bytes).unwrap();
         let e = Trainer::resume(&RunDir::new(&dir), &[]).err().expect("refused").to_string();
-        assert!(e.contains(&format!("written by {word} swarm-bench (state format {version}")), "{e}");
+        assert!(
+            e.contains(&format!("written by {word} swarm-bench (state format {version}")),
+            "{e}"
+        );
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -411,7 +405,9 @@ fn pendulum_steps_like_gymnasium() {
     let (r, over) = p.step(1.0);
     assert!((r + (0.25 + 0.1 * 0.01 + 0.001)).abs() < 1e-12);
     let dot = 0.1 + (15.0 * 0.5f64.sin() + 3.0) * 0.05;
-    assert!((p.theta_dot - dot).abs() < 1e-12 && (p.theta - (0.5 + dot * 0.05)).abs() < 1e-12 && !over);
+    assert!(
+        (p.theta_dot - dot).abs() < 1e-12 && (p.theta - (0.5 + dot * 0.05)).abs() < 1e-12 && !over
+    );
     // torque clipped to 2, speed to 8, angle cost normalised
     p.theta = 3.0 * std::f64::consts::PI;
     p.theta_dot = 7.9;
@@ -429,11 +425,18 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     use swarm_bench::train::{evaluate, with_counts, EvalPolicy};
     let config = TrainConfig::from_toml(
         &SMALL_SWARM,
-        &["network.architecture=mlp".into(), "network.mlp_hidden=[16, 8]".into(), "network.log_std=free".into()],
+        &[
+            "network.architecture=mlp".into(),
+            "network.mlp_hidden=[16, 8]".into(),
+            "network.log_std=free".into(),
+        ],
     )
     .unwrap();
     // 3 agents, 2 objects, velocity agents: 2 x 5 + 2 x 6 + 4 + 1 = 27 padded values
-    assert_eq!(config.policy_spec().flat.as_ref().unwrap().input_dim, swarm_bench::sim::observe::flat_padded_dim(Default::default(), 3, 2));
+    assert_eq!(
+        config.policy_spec().flat.as_ref().unwrap().input_dim,
+        swarm_bench::sim::observe::flat_padded_dim(Default::default(), 3, 2)
+    );
     let mut t = Trainer::new(config.clone()).unwrap();
     let log = t.iterate().unwrap();
     assert!(log.kl.is_finite() && log.samples == 2 * 24 * 2);
@@ -445,7 +448,10 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
     let dme = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
     let t = Trainer::new(dme.clone()).unwrap();
     let bigger = with_counts(&dme, Some(7), Some(1)).unwrap();
-    assert!(evaluate(&bigger, EvalPolicy::Deterministic(t.policy()), 1, 5).unwrap().mean_return.is_finite());
+    assert!(evaluate(&bigger, EvalPolicy::Deterministic(t.policy()), 1, 5)
+        .unwrap()
+        .mean_return
+        .is_finite());
 }
 
 /// The value fit runs on its own thread beside the policy step and the next sampling; when it
@@ -454,7 +460,8 @@ fn the_mlp_baseline_trains_on_padded_observations_and_refuses_larger_swarms() {
 #[test]
 fn when_the_value_fit_is_waited_for_changes_no_result() {
     let config = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
-    let (mut eager, mut overlapped) = (Trainer::new(config.clone()).unwrap(), Trainer::new(config).unwrap());
+    let (mut eager, mut overlapped) =
+        (Trainer::new(config.clone()).unwrap(), Trainer::new(config).unwrap());
     let mut logs = (Vec::new(), Vec::new());
     for _ in 0..3 {
         let l = eager.iterate().unwrap();
@@ -479,7 +486,8 @@ fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
     let t = Trainer::new(config).unwrap();
     let bytes = t.policy().to_safetensors().unwrap();
     assert!(GaussianPolicy::<f32>::from_safetensors(&bytes).is_ok());
-    let edited = dme_suite::fixtures::edit_header(&bytes, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+    let edited =
+        dme_suite::fixtures::edit_header(&bytes, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
     assert_ne!(edited, bytes);
     let e = GaussianPolicy::<f32>::from_safetensors(&edited).expect_err("refused").to_string();
     assert!(e.contains("log_std[1] = 1e39"), "{e}");
@@ -496,7 +504,10 @@ fn push_runs_are_judged_by_their_return() {
     assert_eq!(c.assembled, None);
     let se = c.return_standard_error();
     assert!(se > 0.0, "the episodes differ");
-    assert_eq!(c.learned, Some(c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * se));
+    assert_eq!(
+        c.learned,
+        Some(c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * se)
+    );
     assert!(c.summary().contains("standard errors"), "{}", c.summary());
     // by hand: the two sample variances over n, added
     let var = |r: &[f64]| {
@@ -512,24 +523,35 @@ fn push_runs_are_judged_by_their_return() {
 fn segregation_runs_are_judged_by_their_return_and_their_spread() {
     let two_types = SMALL_SWARM.replace(
         "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2",
-        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
+        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = \
+            2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
     );
     assert_ne!(two_types, *SMALL_SWARM);
-    let config = TrainConfig::from_toml(&two_types, &["env.scenario.task=segregate".into()]).unwrap();
+    let config =
+        TrainConfig::from_toml(&two_types, &["env.scenario.task=segregate".into()]).unwrap();
     let t = Trainer::new(config.clone()).unwrap();
     let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
     assert_eq!((c.task, c.assembled), (Some(swarm_bench::sim::task::Task::Segregate), None));
-    let (spread, random) = (c.trained.mean_final_within_group_spread.unwrap(), c.random.mean_final_within_group_spread.unwrap());
-    let by_return = c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * c.return_standard_error();
+    let (spread, random) = (
+        c.trained.mean_final_within_group_spread.unwrap(),
+        c.random.mean_final_within_group_spread.unwrap(),
+    );
+    let by_return = c.return_difference
+        > swarm_bench::train::LEARNED_STANDARD_ERRORS * c.return_standard_error();
     assert_eq!(c.learned, Some(by_return && spread < random));
     assert_eq!(c.trained.final_type_spreads.len(), 6);
     // the within-group spread is the mean over the objects: here, of the two types' spreads
     let mean = c.trained.final_type_spreads.iter().map(|s| (s[0] + s[1]) / 2.0).sum::<f64>() / 6.0;
     assert!((mean - spread).abs() < 1e-6, "{mean} {spread}");
-    assert!(c.summary().contains("within-group spread") && c.summary().contains("between the groups"), "{}", c.summary());
+    assert!(
+        c.summary().contains("within-group spread") && c.summary().contains("between the groups"),
+        "{}",
+        c.summary()
+    );
     // an assembly eval has none of these
     let assembly = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
-    let e = swarm_bench::train::evaluate(&assembly, swarm_bench::train::EvalPolicy::Random, 2, 3).unwrap();
+    let e = swarm_bench::train::evaluate(&assembly, swarm_bench::train::EvalPolicy::Random, 2, 3)
+        .unwrap();
     assert!(e.mean_final_within_group_spread.is_none() && e.final_type_spreads.is_empty());
     assert!(!serde_json::to_string(&e).unwrap().contains("spread"));
 }

@@ -1,6 +1,7 @@
 //! Runs one benchmark shape in a loop, for profilers: `cargo run --release --bin
 //! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000 10 softmax`; modes
-//! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`), `fwd_bwd`, `jvp_vjp` (the passes of
+//! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`), `fwd_bwd`, `jvp_vjp` (the passes
+//! of
 //! one Fisher-vector product on a recorded tape) and `fit` (a value-fit step: forward, MSE,
 //! backward, Adam); `-- pointcloud
 //! max step 100` runs the classifier's training step (forward, cross-entropy, backward, Adam).
@@ -25,10 +26,12 @@ fn main() {
             (n, i, vec![])
         }
     };
-    let mut adam = dme::optim::Adam::new(dme::optim::AdamConfig::default(), net.num_params()).unwrap();
+    let mut adam =
+        dme::optim::Adam::new(dme::optim::AdamConfig::default(), net.num_params()).unwrap();
     let cot = ndarray::Array2::<f32>::ones((input.batch_size(), net.output_dim()));
     let mut grad = vec![0.0f32; net.num_params()];
-    let mut ws = if mode == "fwd_free" { dme::Workspace::allocation_free() } else { dme::Workspace::new() };
+    let mut ws =
+        if mode == "fwd_free" { dme::Workspace::allocation_free() } else { dme::Workspace::new() };
     // 20 rounds; the fastest round is the figure least disturbed by other load on the machine.
     // They run on a thread of rayon's pool (RAYON_NUM_THREADS threads), as the trainer's parts
     // do, so that one thread means no hand-off at all.
@@ -42,11 +45,18 @@ fn main() {
             let t = std::time::Instant::now();
             for _ in 0..per {
                 if mode == "step" {
-                    dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::softmax_cross_entropy(y, &labels)).unwrap();
+                    dme::fit::step(&mut net, &mut adam, &input, |y| {
+                        dme::loss::softmax_cross_entropy(y, &labels)
+                    })
+                    .unwrap();
                 } else if mode == "fit" {
                     // a value-fit step: MSE against a constant target, the gradient, Adam
-                    let t = ndarray::Array2::<f32>::from_elem((input.batch_size(), net.output_dim()), 0.5);
-                    dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::mse(y, t.view())).unwrap();
+                    let t = ndarray::Array2::<f32>::from_elem(
+                        (input.batch_size(), net.output_dim()),
+                        0.5,
+                    );
+                    dme::fit::step(&mut net, &mut adam, &input, |y| dme::loss::mse(y, t.view()))
+                        .unwrap();
                 } else if mode == "jvp_vjp" {
                     // one Fisher-vector product's passes on a recorded tape
                     let tape = fvp_tape.as_ref().expect("recorded for this mode");
@@ -63,5 +73,8 @@ fn main() {
         }
         best
     });
-    println!("{which} {kind} {mode}: {:.4} ms per iteration (best of 20 rounds of {per})", best * 1e3);
+    println!(
+        "{which} {kind} {mode}: {:.4} ms per iteration (best of 20 rounds of {per})",
+        best * 1e3
+    );
 }

@@ -33,7 +33,9 @@ pub fn write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 fn destination(path: &Path) -> std::io::Result<Option<PathBuf>> {
     match std::fs::metadata(path) {
         Ok(m) if !m.is_file() && !m.is_dir() => Ok(None),
-        Ok(_) if std::fs::symlink_metadata(path)?.file_type().is_symlink() => Ok(Some(std::fs::canonicalize(path)?)),
+        Ok(_) if std::fs::symlink_metadata(path)?.file_type().is_symlink() => {
+            Ok(Some(std::fs::canonicalize(path)?))
+        }
         _ => Ok(Some(path.to_path_buf())),
     }
 }
@@ -54,7 +56,9 @@ impl AtomicFile {
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let out = match destination(path)? {
             Some(target) => Output::Replace(BufWriter::new(AtomicWriteFile::open(target)?)),
-            None => Output::InPlace(BufWriter::new(std::fs::OpenOptions::new().write(true).open(path)?)),
+            None => {
+                Output::InPlace(BufWriter::new(std::fs::OpenOptions::new().write(true).open(path)?))
+            }
         };
         Ok(AtomicFile { out })
     }

@@ -3,8 +3,8 @@
 
 use crate::error::Result;
 use crate::network::{NetworkInput, SetNetwork};
-use crate::set::SetBatch;
 use crate::scalar::Scalar;
+use crate::set::SetBatch;
 use ndarray::{Array1, Array2};
 use rand::Rng;
 
@@ -41,7 +41,10 @@ impl<F: Scalar> MEmbedding<F> {
     }
     /// Embeds every set: `[n_sets, output_dim]`.
     pub fn forward(&self, x: &SetBatch<F>) -> Result<Array2<F>> {
-        self.net.forward(&NetworkInput::new(vec![(self.net.spec().sets[0].name.as_str(), x.clone())], None)?)
+        self.net.forward(&NetworkInput::new(
+            vec![(self.net.spec().sets[0].name.as_str(), x.clone())],
+            None,
+        )?)
     }
     /// The temperatures of the softmax pooling, if any.
     pub fn beta(&self) -> Option<Array1<F>> {

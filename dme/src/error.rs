@@ -16,7 +16,8 @@ pub enum SetError {
     #[error("offsets[0] must be 0, found {0}")]
     FirstOffset(usize),
     /// An offset was smaller than the one before it.
-    #[error("offsets decrease at index {index}: offsets[{index}] = {value} < offsets[{}] = {previous}", index - 1)]
+    #[error("offsets decrease at index {index}: offsets[{index}] = {value} < offsets[{}] = \
+        {previous}", index - 1)]
     Decreasing {
         /// The index of the offending offset.
         index: usize,
@@ -202,6 +203,8 @@ pub type Result<T> = std::result::Result<T, Error>;
 pub(crate) fn check_finite<F: crate::scalar::Scalar>(what: &str, xs: &[F]) -> Result<()> {
     match xs.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
-        Some(index) => Err(Error::NonFinite { what: what.to_string(), index, value: xs[index].as_f64() }),
+        Some(index) => {
+            Err(Error::NonFinite { what: what.to_string(), index, value: xs[index].as_f64() })
+        }
     }
 }

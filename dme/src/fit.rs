@@ -3,12 +3,18 @@
 //! cotangent, the gradient, an Adam step). The examples' training loops are built from these.
 //!
 //! ```
-//! use dme::{fit, loss, optim::{Adam, AdamConfig}, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
+//! use dme::{
+//!     fit, loss,
+//!     optim::{Adam, AdamConfig},
+//!     NetworkInput, SetBatch, SetNetwork, SetNetworkSpec,
+//! };
 //! use ndarray::array;
 //! use rand::SeedableRng;
 //! let spec: SetNetworkSpec = toml::from_str(
-//!     "[[sets]]\nname = \"x\"\ninput_dim = 1\nphi = [8]\npooling = \"max\"\n[head]\noutput_dim = 1\n",
-//! ).unwrap();
+//!     "[[sets]]\nname = \"x\"\ninput_dim = 1\nphi = [8]\npooling = \"max\"\n\
+//!      [head]\noutput_dim = 1\n",
+//! )
+//! .unwrap();
 //! let mut rng = rand::rngs::StdRng::seed_from_u64(0);
 //! let mut net = SetNetwork::<f32>::new(spec, &mut rng)?;
 //! let mut adam = Adam::new(AdamConfig::default(), net.num_params())?;
@@ -26,8 +32,8 @@
 
 use crate::error::{Error, Result};
 use crate::loss::Loss;
-use crate::optim::Adam;
 use crate::network::{NetworkInput, SetNetwork};
+use crate::optim::Adam;
 use crate::scalar::Scalar;
 use ndarray::ArrayView2;
 use rand::seq::SliceRandom;
@@ -48,7 +54,12 @@ impl Minibatches {
         if size == 0 {
             return Err(Error::Input("a minibatch needs at least one sample".into()));
         }
-        crate::limits::check(|| "the samples of a pass".into(), n as u128, crate::limits::MAX_SETS, "MAX_SETS")?;
+        crate::limits::check(
+            || "the samples of a pass".into(),
+            n as u128,
+            crate::limits::MAX_SETS,
+            "MAX_SETS",
+        )?;
         let mut order: Vec<usize> = (0..n).collect();
         order.shuffle(rng);
         Ok(Minibatches { order, size, pos: 0 })

@@ -29,7 +29,10 @@ impl Strides {
 
 /// `c = a · b` (or `c += a · b` when `accumulate`), `a` is `m x k`, `b` is `k x n`, `c` is a
 /// row-major `m x n` block with row stride `c_row`.
-#[allow(clippy::too_many_arguments, reason = "a product's sizes, strides and buffers, as BLAS takes them")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "a product's sizes, strides and buffers, as BLAS takes them"
+)]
 pub(crate) fn matmul<F: Scalar>(
     m: usize,
     n: usize,
@@ -121,7 +124,12 @@ pub(crate) fn isa() -> Isa {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
-            let v3 = has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt");
+            let v3 = has!("avx2")
+                && has!("fma")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("lzcnt")
+                && has!("popcnt");
             if v3 && has!("avx512f") && has!("avx512vl") && has!("avx512dq") && has!("avx512bw") {
                 return Isa::V4;
             }
@@ -179,7 +187,14 @@ fn madd<F: Scalar, const FMA: bool>(acc: F, x: F, y: F) -> F {
 }
 
 #[inline(always)]
-fn rows_kernel<F: Scalar, const MR: usize, const NR: usize, const FMA: bool>(m: usize, n: usize, k: usize, a: &[F], b: &[F], c: &mut [F]) {
+fn rows_kernel<F: Scalar, const MR: usize, const NR: usize, const FMA: bool>(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[F],
+    b: &[F],
+    c: &mut [F],
+) {
     let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
     let full_rows = m - m % MR;
     let full_cols = n - n % NR;

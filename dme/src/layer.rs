@@ -23,8 +23,8 @@
 
 use crate::error::{Error, Result};
 use crate::kernel::{matmul, matmul_rows, Strides};
-use crate::spec::Activation;
 use crate::scalar::Scalar;
+use crate::spec::Activation;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
 // The arithmetic of the activations; the enum itself and its parsing are in `crate::spec`.
@@ -55,7 +55,9 @@ impl Activation {
         debug_assert_eq!(y.len(), d.len());
         match self {
             Activation::Identity => {}
-            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= step(y, F::one(), F::zero())),
+            Activation::Relu => {
+                d.iter_mut().zip(y).for_each(|(d, &y)| *d *= step(y, F::one(), F::zero()))
+            }
             Activation::LeakyRelu(s) => {
                 let s = F::cast_from(s);
                 d.iter_mut().zip(y).for_each(|(d, &y)| *d *= step(y, F::one(), s));
@@ -63,7 +65,9 @@ impl Activation {
             Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= F::one() - y * y),
             Activation::Elu(a) => {
                 let a = F::cast_from(a);
-                d.iter_mut().zip(y).for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * (y + a) });
+                d.iter_mut()
+                    .zip(y)
+                    .for_each(|(d, &y)| *d = if y > F::zero() { *d } else { *d * (y + a) });
             }
         }
     }
@@ -93,14 +97,20 @@ fn step<F: Scalar>(y: F, hi: F, lo: F) -> F {
 }
 
 /// `tanh` through the vectorised exp: `(1 - e) / (1 + e)` with `e = exp(-2|x|)`, and below
-/// |x| = 1/16 (where that cancels) its Taylor series to x¹³ (within 16 ulp of libm in f64, 8 in f32). libm's
-/// scalar `tanhf` was half the time of a tanh MLP's training step.
+/// `|x| = 1/16` (where that cancels) its Taylor series to x¹³ (within 16 ulp of libm in f64, 8
+/// in f32). libm's scalar `tanhf` was half the time of a tanh MLP's training step.
 fn tanh_in_place<F: Scalar>(xs: &mut [F]) {
     const CHUNK: usize = 64;
     let c = |x: f64| F::cast_from(x);
     let (small, limit, two, one) = (c(0.0625), c(20.0), c(2.0), F::one());
-    let (c3, c5, c7, c9, c11, c13) =
-        (c(-1.0 / 3.0), c(2.0 / 15.0), c(-17.0 / 315.0), c(62.0 / 2835.0), c(-1382.0 / 155_925.0), c(21_844.0 / 6_081_075.0));
+    let (c3, c5, c7, c9, c11, c13) = (
+        c(-1.0 / 3.0),
+        c(2.0 / 15.0),
+        c(-17.0 / 315.0),
+        c(62.0 / 2835.0),
+        c(-1382.0 / 155_925.0),
+        c(21_844.0 / 6_081_075.0),
+    );
     let mut e = [F::zero(); CHUNK];
     for chunk in xs.chunks_mut(CHUNK) {
         let e = &mut e[..chunk.len()];
@@ -111,7 +121,8 @@ fn tanh_in_place<F: Scalar>(xs: &mut [F]) {
         for (x, &ei) in chunk.iter_mut().zip(e.iter()) {
             let a = x.abs();
             let a2 = a * a;
-            let series = a * (one + a2 * (c3 + a2 * (c5 + a2 * (c7 + a2 * (c9 + a2 * (c11 + a2 * c13))))));
+            let series =
+                a * (one + a2 * (c3 + a2 * (c5 + a2 * (c7 + a2 * (c9 + a2 * (c11 + a2 * c13))))));
             let t = if a < small { series } else { (one - ei) / (one + ei) };
             *x = if *x < F::zero() {
                 -t
@@ -154,10 +165,19 @@ impl DenseSlot {
     /// products of up to `fast.max_rows` rows run in the allocation-free kernel; larger ones,
     /// and all without `fast`, in `gemm`.
     #[inline(always)]
-    pub fn forward<F: Scalar>(&self, p: &[F], fast: Option<FastWeights<'_, F>>, x: &[F], n: usize, y: &mut Vec<F>) {
+    pub fn forward<F: Scalar>(
+        &self,
+        p: &[F],
+        fast: Option<FastWeights<'_, F>>,
+        x: &[F],
+        n: usize,
+        y: &mut Vec<F>,
+    ) {
         y.resize(n * self.dout, F::zero());
         match fast {
-            Some(f) if n <= f.max_rows => matmul_rows(n, self.dout, self.din, x, self.weight(f.wt), y),
+            Some(f) if n <= f.max_rows => {
+                matmul_rows(n, self.dout, self.din, x, self.weight(f.wt), y)
+            }
             _ => matmul(
                 n,
                 self.dout,
@@ -190,7 +210,8 @@ impl DenseSlot {
     /// is scratch for the bias sums ([`crate::sum`]).
     #[allow(
         clippy::too_many_arguments,
-        reason = "a layer's parameters, input, output, tangents and accumulators, separate borrows in the hot path"
+        reason = "a layer's parameters, input, output, tangents and accumulators, separate borrows \
+            in the hot path"
     )]
     #[inline(always)]
     pub fn backward<F: Scalar>(
@@ -227,7 +248,18 @@ impl DenseSlot {
         );
         if let Some(dx) = dx {
             dx.resize(n * din, F::zero());
-            matmul(n, din, dout, dy, Strides::rows(dout), self.weight(p), Strides::rows(din), dx, din, false);
+            matmul(
+                n,
+                din,
+                dout,
+                dy,
+                Strides::rows(dout),
+                self.weight(p),
+                Strides::rows(din),
+                dx,
+                din,
+                false,
+            );
         }
     }
 
@@ -235,15 +267,47 @@ impl DenseSlot {
     /// (a whole flat tangent buffer) and an optional input tangent `dx`.
     #[allow(
         clippy::too_many_arguments,
-        reason = "a layer's parameters, input, output, tangents and accumulators, separate borrows in the hot path"
+        reason = "a layer's parameters, input, output, tangents and accumulators, separate borrows \
+            in the hot path"
     )]
     #[inline(always)]
-    pub fn jvp<F: Scalar>(&self, p: &[F], tp: &[F], x: &[F], y: &[F], dx: Option<&[F]>, n: usize, dy: &mut Vec<F>) {
+    pub fn jvp<F: Scalar>(
+        &self,
+        p: &[F],
+        tp: &[F],
+        x: &[F],
+        y: &[F],
+        dx: Option<&[F]>,
+        n: usize,
+        dy: &mut Vec<F>,
+    ) {
         let (din, dout) = (self.din, self.dout);
         dy.resize(n * dout, F::zero());
-        matmul(n, dout, din, x, Strides::rows(din), self.weight(tp), Strides::transposed(din), dy, dout, false);
+        matmul(
+            n,
+            dout,
+            din,
+            x,
+            Strides::rows(din),
+            self.weight(tp),
+            Strides::transposed(din),
+            dy,
+            dout,
+            false,
+        );
         if let Some(dx) = dx {
-            matmul(n, dout, din, dx, Strides::rows(din), self.weight(p), Strides::transposed(din), dy, dout, true);
+            matmul(
+                n,
+                dout,
+                din,
+                dx,
+                Strides::rows(din),
+                self.weight(p),
+                Strides::transposed(din),
+                dy,
+                dout,
+                true,
+            );
         }
         Activation::Identity.bias_apply(dy, self.bias(tp));
         self.act.scale_by_derivative(y, dy);
@@ -272,9 +336,17 @@ pub struct DenseGrads<F> {
 
 impl<'a, F: Scalar> Dense<'a, F> {
     /// Checks that `bias` has `weight.nrows()` entries.
-    pub fn new(weight: ArrayView2<'a, F>, bias: ArrayView1<'a, F>, activation: Activation) -> Result<Self> {
+    pub fn new(
+        weight: ArrayView2<'a, F>,
+        bias: ArrayView1<'a, F>,
+        activation: Activation,
+    ) -> Result<Self> {
         if bias.len() != weight.nrows() {
-            return Err(Error::Shape { what: "dense bias".into(), expected: vec![weight.nrows()], found: vec![bias.len()] });
+            return Err(Error::Shape {
+                what: "dense bias".into(),
+                expected: vec![weight.nrows()],
+                found: vec![bias.len()],
+            });
         }
         Ok(Dense { weight, bias, activation })
     }
@@ -286,7 +358,11 @@ impl<'a, F: Scalar> Dense<'a, F> {
     }
     fn check_x(&self, what: &str, x: &ArrayView2<F>, n: usize) -> Result<Vec<F>> {
         if x.dim() != (n, self.weight.ncols()) {
-            return Err(Error::Shape { what: what.into(), expected: vec![n, self.weight.ncols()], found: x.shape().to_vec() });
+            return Err(Error::Shape {
+                what: what.into(),
+                expected: vec![n, self.weight.ncols()],
+                found: x.shape().to_vec(),
+            });
         }
         Ok(x.iter().copied().collect())
     }
@@ -301,14 +377,23 @@ impl<'a, F: Scalar> Dense<'a, F> {
     }
     /// Reverse mode: given the input `x`, the output `y` of [`Dense::forward`] and the output
     /// cotangent `dy`, the gradients with respect to `x`, the weight and the bias.
-    pub fn vjp(&self, x: ArrayView2<F>, y: ArrayView2<F>, dy: ArrayView2<F>) -> Result<DenseGrads<F>> {
+    pub fn vjp(
+        &self,
+        x: ArrayView2<F>,
+        y: ArrayView2<F>,
+        dy: ArrayView2<F>,
+    ) -> Result<DenseGrads<F>> {
         let n = x.nrows();
         let xs = self.check_x("dense input", &x, n)?;
         let (slot, p) = self.slot();
         let want = [n, slot.dout];
         for (what, a) in [("dense output", &y), ("dense output cotangent", &dy)] {
             if a.shape() != want {
-                return Err(Error::Shape { what: what.into(), expected: want.to_vec(), found: a.shape().to_vec() });
+                return Err(Error::Shape {
+                    what: what.into(),
+                    expected: want.to_vec(),
+                    found: a.shape().to_vec(),
+                });
             }
         }
         let ys: Vec<F> = y.iter().copied().collect();
@@ -347,7 +432,11 @@ impl<'a, F: Scalar> Dense<'a, F> {
         tp.extend(dbias.iter().copied());
         let ys: Vec<F> = y.iter().copied().collect();
         if ys.len() != n * slot.dout {
-            return Err(Error::Shape { what: "dense output".into(), expected: vec![n, slot.dout], found: y.shape().to_vec() });
+            return Err(Error::Shape {
+                what: "dense output".into(),
+                expected: vec![n, slot.dout],
+                found: y.shape().to_vec(),
+            });
         }
         let mut dy = Vec::new();
         slot.jvp(&p, &tp, &xs, &ys, Some(&dxs), n, &mut dy);

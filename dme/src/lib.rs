@@ -2,7 +2,8 @@
 //!
 //! Permutation-invariant networks on sets, after Gebhardt, Hüttenrauch and Neumann, "Using
 //! M-Embeddings to Learn Control Strategies for Robot Swarms" (Swarm Intelligence, 2020;
-//! Section 3, the equations cited below are that paper's): every element of a set goes through the same
+//! Section 3, the equations cited below are that paper's): every element of a set goes through the
+//! same
 //! feature network phi, and a pooling — mean (eq. 7), max (eq. 8) or softmax with a learnable
 //! temperature per feature (eq. 9), plus sum, min and concatenations of them — turns the set
 //! into one vector, whatever the number or order of its elements. A [`SetNetwork`] (Fig. 4)
@@ -14,7 +15,9 @@
 //! are `J^T M J v`.
 //!
 //! ```
-//! use dme::{EmbeddingSpec, HeadSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
+//! use dme::{
+//!     EmbeddingSpec, HeadSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec,
+//! };
 //! use ndarray::array;
 //! use rand::SeedableRng;
 //!
@@ -63,7 +66,12 @@ pub mod testing;
 pub use embedding::MEmbedding;
 pub use error::{Error, Result, SetError};
 pub use kernel::instruction_set;
-pub use network::{Gradients, InputArrays, NetworkInput, SetNetwork, Tape, Workspace, TILE_ROWS, TILE_SETS};
+pub use network::{
+    Gradients, InputArrays, NetworkInput, SetNetwork, Tape, Workspace, TILE_ROWS, TILE_SETS,
+};
 pub use scalar::Scalar;
 pub use set::{SetBatch, SetBatchBuilder};
-pub use spec::{Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings, SetNetworkSpec};
+pub use spec::{
+    Activation, BetaInit, EmbeddingSpec, FlatSpec, HeadSpec, Init, Pooling, Poolings,
+    SetNetworkSpec,
+};

@@ -5,11 +5,11 @@
 //!
 //! | limit | value | what it bounds |
 //! |---|---|---|
-//! | [`MAX_WIDTH`] | 65,536 | any width: a set's `input_dim`, every phi, flat and head width, `output_dim` |
+//! | [`MAX_WIDTH`] | 65,536 | any width: `input_dim`, phi, flat and head widths, `output_dim` |
 //! | [`MAX_PARAMS`] | 16,777,216 | parameters of one network (64 MiB as f32) |
 //! | [`MAX_SETS`] | 16,777,216 | sets in one batch |
-//! | [`MAX_SET_SLOTS`] | 33,554,432 | sets x width of one batch: what one pooling outputs (128 MiB as f32) |
-//! | [`MAX_ELEMENTS`] | 268,435,456 | values of one array built from sizes alone (`SetBatch::select`) |
+//! | [`MAX_SET_SLOTS`] | 33,554,432 | sets x width of a batch: a pooling's output (128 MiB, f32) |
+//! | [`MAX_ELEMENTS`] | 268,435,456 | values of an array made from sizes (`SetBatch::select`) |
 //!
 //! The largest uses in this repository stay well inside: the paper-scale swarm config pools
 //! 819,200 samples per batch (at most 5 features per set, 4.1 million slots), and 32 point clouds
@@ -36,7 +36,12 @@ pub const MAX_ELEMENTS: usize = 1 << 28;
 
 /// `Err(Error::Limit)` when `value > limit`. `value` is a u128 so that products of sizes can be
 /// formed without wrapping.
-pub(crate) fn check(what: impl FnOnce() -> String, value: u128, limit: usize, name: &'static str) -> Result<()> {
+pub(crate) fn check(
+    what: impl FnOnce() -> String,
+    value: u128,
+    limit: usize,
+    name: &'static str,
+) -> Result<()> {
     if value > limit as u128 {
         return Err(Error::Limit { what: what(), value, limit, name });
     }

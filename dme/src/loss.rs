@@ -3,7 +3,8 @@
 //! [`SetNetwork::vjp`](crate::SetNetwork::vjp) takes. All three average over the batch.
 //!
 //! - Softmax cross-entropy over logits `z` (`n x k`) and labels `y`:
-//!   `L = (1/n) Σ_i [log Σ_c exp(z_ic) − z_{i,y_i}]`, `dL/dz_ic = (softmax(z_i)_c − [c = y_i]) / n`.
+//!   `L = (1/n) Σ_i [log Σ_c exp(z_ic) − z_{i,y_i}]`, `dL/dz_ic = (softmax(z_i)_c − [c = y_i]) /
+//! n`.
 //!   The row maximum is subtracted before `exp`, so any finite logits give finite results.
 //! - Mean squared error: `L = (1/(n d)) Σ (p − t)²`, `dL/dp = 2 (p − t) / (n d)`.
 //! - L1: `L = (1/(n d)) Σ |p − t|`, `dL/dp = sign(p − t) / (n d)` (0 where `p = t`).
@@ -42,11 +43,18 @@ fn finite_rows<F: Scalar>(what: &str, x: ArrayView2<F>) -> Result<()> {
 }
 
 /// Softmax cross-entropy of `logits` (`n x classes`) against integer `labels` (one per row).
-pub fn softmax_cross_entropy<F: Scalar>(logits: ArrayView2<F>, labels: &[usize]) -> Result<Loss<F>> {
+pub fn softmax_cross_entropy<F: Scalar>(
+    logits: ArrayView2<F>,
+    labels: &[usize],
+) -> Result<Loss<F>> {
     finite_rows("logits", logits)?;
     let (n, k) = logits.dim();
     if labels.len() != n {
-        return Err(Error::Shape { what: "labels".into(), expected: vec![n], found: vec![labels.len()] });
+        return Err(Error::Shape {
+            what: "labels".into(),
+            expected: vec![n],
+            found: vec![labels.len()],
+        });
     }
     if let Some((sample, &label)) = labels.iter().enumerate().find(|&(_, &l)| l >= k) {
         return Err(Error::Label { sample, label, classes: k });
@@ -66,10 +74,18 @@ pub fn softmax_cross_entropy<F: Scalar>(logits: ArrayView2<F>, labels: &[usize])
     Ok(Loss { value: total / n as f64, cotangent: cot })
 }
 
-fn elementwise<F: Scalar>(pred: ArrayView2<F>, target: ArrayView2<F>, f: impl Fn(f64) -> (f64, f64)) -> Result<Loss<F>> {
+fn elementwise<F: Scalar>(
+    pred: ArrayView2<F>,
+    target: ArrayView2<F>,
+    f: impl Fn(f64) -> (f64, f64),
+) -> Result<Loss<F>> {
     finite_rows("predictions", pred)?;
     if target.dim() != pred.dim() {
-        return Err(Error::Shape { what: "targets".into(), expected: pred.shape().to_vec(), found: target.shape().to_vec() });
+        return Err(Error::Shape {
+            what: "targets".into(),
+            expected: pred.shape().to_vec(),
+            found: target.shape().to_vec(),
+        });
     }
     finite_rows("targets", target)?;
     let count = pred.len() as f64;

@@ -38,7 +38,9 @@ impl Default for AdamConfig {
 
 impl AdamConfig {
     fn validate(&self) -> Result<()> {
-        let bad = |name, value: f64, reason| Err(Error::Hyperparameter { name, value: value.to_string(), reason });
+        let bad = |name, value: f64, reason| {
+            Err(Error::Hyperparameter { name, value: value.to_string(), reason })
+        };
         if !(self.lr > 0.0 && self.lr.is_finite()) {
             return bad("lr", self.lr, "must be finite and > 0");
         }
@@ -90,12 +92,20 @@ impl Adam {
     pub fn validate_for(&self, n: usize) -> Result<()> {
         self.config.validate()?;
         if self.m.len() != n || self.v.len() != n {
-            return Err(Error::Shape { what: "Adam moments".into(), expected: vec![n], found: vec![self.m.len(), self.v.len()] });
+            return Err(Error::Shape {
+                what: "Adam moments".into(),
+                expected: vec![n],
+                found: vec![self.m.len(), self.v.len()],
+            });
         }
         check_finite("Adam first moments", &self.m)?;
         check_finite("Adam second moments", &self.v)?;
         if let Some(index) = self.v.iter().position(|&x| x < 0.0) {
-            return Err(Error::NonFinite { what: "Adam second moments (negative)".into(), index, value: self.v[index] });
+            return Err(Error::NonFinite {
+                what: "Adam second moments (negative)".into(),
+                index,
+                value: self.v[index],
+            });
         }
         Ok(())
     }
@@ -115,7 +125,9 @@ impl Adam {
         let b1t = 1.0 - c.beta1.powi(self.t.min(i32::MAX as u64) as i32);
         let b2t = 1.0 - c.beta2.powi(self.t.min(i32::MAX as u64) as i32);
         let step = c.lr * b2t.sqrt() / b1t;
-        for ((p, &g), (m, v)) in params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(self.v.iter_mut())) {
+        for ((p, &g), (m, v)) in
+            params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(self.v.iter_mut()))
+        {
             let g = g.as_f64();
             *m = c.beta1 * *m + (1.0 - c.beta1) * g;
             *v = c.beta2 * *v + (1.0 - c.beta2) * g * g;
@@ -168,13 +180,20 @@ mod tests {
 
     #[test]
     fn bad_settings_and_gradients_are_rejected() {
-        let e = Adam::new(AdamConfig { lr: -1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
+        let e =
+            Adam::new(AdamConfig { lr: -1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
         assert!(e.contains("invalid hyperparameter lr = -1: must be finite and > 0"), "{e}");
-        let e = Adam::new(AdamConfig { beta2: 1.0, ..AdamConfig::default() }, 1).unwrap_err().to_string();
+        let e = Adam::new(AdamConfig { beta2: 1.0, ..AdamConfig::default() }, 1)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("beta2"), "{e}");
         let mut adam = Adam::new(AdamConfig::default(), 2).unwrap();
         let mut p = vec![0.0f32; 2];
-        assert!(adam.step(&mut p, &[f32::NAN, 0.0]).unwrap_err().to_string().contains("non-finite value NaN in gradient"));
+        assert!(adam
+            .step(&mut p, &[f32::NAN, 0.0])
+            .unwrap_err()
+            .to_string()
+            .contains("non-finite value NaN in gradient"));
         assert!(adam.step(&mut p, &[1.0]).is_err());
         assert_eq!((p, adam.steps()), (vec![0.0, 0.0], 0), "a rejected step changes nothing");
     }

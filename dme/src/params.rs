@@ -12,7 +12,8 @@
 //! ```
 //! use dme::{SetNetwork, SetNetworkSpec};
 //! use rand::SeedableRng;
-//! let spec: SetNetworkSpec = toml::from_str(r#"
+//! let spec: SetNetworkSpec = toml::from_str(
+//!     r#"
 //!     [[sets]]
 //!     name = "agents"
 //!     input_dim = 3
@@ -20,10 +21,15 @@
 //!     pooling = "softmax"
 //!     [head]
 //!     output_dim = 2
-//! "#).unwrap();
+//! "#,
+//! )
+//! .unwrap();
 //! let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(1))?;
 //! let names: Vec<&str> = net.layout().entries().iter().map(|e| e.name.as_str()).collect();
-//! assert_eq!(names, ["agents.phi.0.weight", "agents.phi.0.bias", "agents.beta", "head.0.weight", "head.0.bias"]);
+//! assert_eq!(
+//!     names,
+//!     ["agents.phi.0.weight", "agents.phi.0.bias", "agents.beta", "head.0.weight", "head.0.bias"]
+//! );
 //! assert_eq!(net.param("agents.phi.0.weight")?.shape(), &[8, 3]);
 //! # Ok::<(), dme::Error>(())
 //! ```
@@ -101,41 +107,64 @@ impl ParamLayout {
         Ok(ArrayViewD::from_shape(IxDyn(&e.shape), &buf[e.range()]).expect("layout matches"))
     }
     /// A mutable named view into a flat buffer.
-    pub fn view_mut<'a, F: Scalar>(&self, buf: &'a mut [F], name: &str) -> Result<ArrayViewMutD<'a, F>> {
+    pub fn view_mut<'a, F: Scalar>(
+        &self,
+        buf: &'a mut [F],
+        name: &str,
+    ) -> Result<ArrayViewMutD<'a, F>> {
         self.check_len(buf.len())?;
         let e = self.entry(name)?;
         Ok(ArrayViewMutD::from_shape(IxDyn(&e.shape), &mut buf[e.range()]).expect("layout matches"))
     }
     pub(crate) fn check_len(&self, found: usize) -> Result<()> {
         if found != self.len {
-            return Err(Error::Shape { what: "flat parameter buffer".into(), expected: vec![self.len], found: vec![found] });
+            return Err(Error::Shape {
+                what: "flat parameter buffer".into(),
+                expected: vec![self.len],
+                found: vec![found],
+            });
         }
         Ok(())
     }
 
     /// Serialises a buffer in this layout as safetensors bytes with the given metadata.
-    pub fn to_safetensors<F: Scalar>(&self, buf: &[F], metadata: HashMap<String, String>) -> Result<Vec<u8>> {
+    pub fn to_safetensors<F: Scalar>(
+        &self,
+        buf: &[F],
+        metadata: HashMap<String, String>,
+    ) -> Result<Vec<u8>> {
         self.check_len(buf.len())?;
-        let tensors: Vec<(String, RawTensor)> =
-            self.entries.iter().map(|e| (e.name.clone(), RawTensor::from_scalars(e.shape.clone(), &buf[e.range()]))).collect();
-        safetensors::serialize(tensors, Some(metadata)).map_err(|e| Error::Checkpoint(e.to_string()))
+        let tensors: Vec<(String, RawTensor)> = self
+            .entries
+            .iter()
+            .map(|e| (e.name.clone(), RawTensor::from_scalars(e.shape.clone(), &buf[e.range()])))
+            .collect();
+        safetensors::serialize(tensors, Some(metadata))
+            .map_err(|e| Error::Checkpoint(e.to_string()))
     }
 
     /// Reads a buffer in this layout from safetensors bytes: every tensor of the layout must be
     /// present with its shape and dtype `F`, no other tensor may be present, every value must
     /// be finite.
     pub fn from_safetensors<F: Scalar>(&self, bytes: &[u8]) -> Result<Vec<F>> {
-        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| Error::Checkpoint(e.to_string()))?;
-        let mut extra: Vec<&str> = st.names().into_iter().filter(|n| self.entry(n).is_err()).collect();
+        let st = safetensors::SafeTensors::deserialize(bytes)
+            .map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let mut extra: Vec<&str> =
+            st.names().into_iter().filter(|n| self.entry(n).is_err()).collect();
         if !extra.is_empty() {
             extra.sort_unstable();
-            return Err(Error::Checkpoint(format!("the file has tensors the network does not: {}", extra.join(", "))));
+            return Err(Error::Checkpoint(format!(
+                "the file has tensors the network does not: {}",
+                extra.join(", ")
+            )));
         }
         // every tensor's shape and type first: then the values fill exactly what the file holds,
         // and the one allocation below is no larger than the file
         let mut tensors = Vec::with_capacity(self.entries.len());
         for e in &self.entries {
-            let t = st.tensor(&e.name).map_err(|_| Error::Checkpoint(format!("tensor {} is missing from the file", e.name)))?;
+            let t = st.tensor(&e.name).map_err(|_| {
+                Error::Checkpoint(format!("tensor {} is missing from the file", e.name))
+            })?;
             if t.shape() != e.shape.as_slice() {
                 return Err(Error::Checkpoint(format!(
                     "tensor {} has shape {:?} in the file, the network needs {:?}",
@@ -145,7 +174,12 @@ impl ParamLayout {
                 )));
             }
             if t.dtype() != F::DTYPE {
-                return Err(Error::Checkpoint(format!("tensor {} is {:?} in the file, the network is {}", e.name, t.dtype(), F::NAME)));
+                return Err(Error::Checkpoint(format!(
+                    "tensor {} is {:?} in the file, the network is {}",
+                    e.name,
+                    t.dtype(),
+                    F::NAME
+                )));
             }
             tensors.push(t);
         }
@@ -161,7 +195,8 @@ impl ParamLayout {
 
 /// Reads the metadata of safetensors bytes (all of it, dme's `dme.*` keys included).
 pub fn read_metadata(bytes: &[u8]) -> Result<HashMap<String, String>> {
-    let (_, meta) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| Error::Checkpoint(e.to_string()))?;
+    let (_, meta) = safetensors::SafeTensors::read_metadata(bytes)
+        .map_err(|e| Error::Checkpoint(e.to_string()))?;
     Ok(meta.metadata().clone().unwrap_or_default())
 }
 

@@ -25,10 +25,10 @@
 //!   beta > 0: `max - m <= (N - 1) / (e * beta)`.
 
 use crate::error::{Error, Result};
+use crate::scalar::Scalar;
 use crate::set::SetBatch;
 use crate::spec::Pooling;
 use crate::sum;
-use crate::scalar::Scalar;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
 /// Where one pooling reads and writes inside a tile (all row-major).
@@ -66,7 +66,14 @@ impl Pooling {
     /// `h`) receives the weights (normalised only with `keep_weights`, as the derivatives need
     /// them). `scratch` must hold `2 d` values: the f64 sums ([`crate::sum`]).
     #[inline(always)]
-    pub(crate) fn forward_tile<F: Scalar>(self, io: &PoolIo<F>, out: &mut [F], w: &mut [F], scratch: &mut [f64], keep_weights: bool) {
+    pub(crate) fn forward_tile<F: Scalar>(
+        self,
+        io: &PoolIo<F>,
+        out: &mut [F],
+        w: &mut [F],
+        scratch: &mut [f64],
+        keep_weights: bool,
+    ) {
         let d = io.d;
         for s in 0..io.n_sets() {
             let (r0, r1) = io.rows(s);
@@ -112,18 +119,29 @@ impl Pooling {
                     total.fill(0.0);
                     num.fill(0.0);
                     for (wr, hr) in ws.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
-                        wr.iter_mut().zip(hr).zip(beta).zip(o.iter()).for_each(|(((w, &h), &b), &z)| *w = b * h - z);
+                        wr.iter_mut()
+                            .zip(hr)
+                            .zip(beta)
+                            .zip(o.iter())
+                            .for_each(|(((w, &h), &b), &z)| *w = b * h - z);
                         F::exp_in_place(wr);
-                        total.iter_mut().zip(num.iter_mut()).zip(wr.iter()).zip(hr).for_each(|(((s, n), &w), &h)| {
-                            *s += w.as_f64();
-                            *n += (w * h).as_f64();
-                        });
+                        total.iter_mut().zip(num.iter_mut()).zip(wr.iter()).zip(hr).for_each(
+                            |(((s, n), &w), &h)| {
+                                *s += w.as_f64();
+                                *n += (w * h).as_f64();
+                            },
+                        );
                     }
-                    o.iter_mut().zip(num.iter()).zip(total.iter()).for_each(|((a, &n), &s)| *a = F::cast_from(n / s));
+                    o.iter_mut()
+                        .zip(num.iter())
+                        .zip(total.iter())
+                        .for_each(|((a, &n), &s)| *a = F::cast_from(n / s));
                     if keep_weights {
                         // the normalised weights, each rounded once
                         for wr in ws.chunks_exact_mut(d) {
-                            wr.iter_mut().zip(total.iter()).for_each(|(w, &s)| *w = F::cast_from(w.as_f64() / s));
+                            wr.iter_mut()
+                                .zip(total.iter())
+                                .for_each(|(w, &s)| *w = F::cast_from(w.as_f64() / s));
                         }
                     }
                 }
@@ -135,7 +153,8 @@ impl Pooling {
     /// given the pooled outputs `out` and the cotangents `g` (both laid out as in [`PoolIo`]).
     #[allow(
         clippy::too_many_arguments,
-        reason = "the tile buffers of one pass stay separate borrows, so the compiler sees they never alias"
+        reason = "the tile buffers of one pass stay separate borrows, so the compiler sees they \
+            never alias"
     )]
     #[inline(always)]
     pub(crate) fn backward_tile<F: Scalar>(
@@ -170,7 +189,9 @@ impl Pooling {
                         _ => F::one(),
                     };
                     for row in dhs.chunks_exact_mut(d) {
-                        row.iter_mut().zip(gs).for_each(|(a, &g)| *a = if overwrite { g * scale } else { *a + g * scale });
+                        row.iter_mut().zip(gs).for_each(|(a, &g)| {
+                            *a = if overwrite { g * scale } else { *a + g * scale }
+                        });
                     }
                 }
                 Pooling::Max | Pooling::Min => {
@@ -180,10 +201,12 @@ impl Pooling {
                     let share = &mut scratch[..d];
                     share.iter_mut().zip(gs).for_each(|(c, &g)| *c *= g);
                     for (row, hr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)) {
-                        row.iter_mut().zip(hr).zip(m).zip(share.iter()).for_each(|(((r, &h), &m), &g)| {
-                            let v = if h == m { g } else { F::zero() };
-                            *r = if overwrite { v } else { *r + v };
-                        });
+                        row.iter_mut().zip(hr).zip(m).zip(share.iter()).for_each(
+                            |(((r, &h), &m), &g)| {
+                                let v = if h == m { g } else { F::zero() };
+                                *r = if overwrite { v } else { *r + v };
+                            },
+                        );
                     }
                 }
                 Pooling::Softmax => {
@@ -191,16 +214,23 @@ impl Pooling {
                     let ws = &w[r0 * d..r1 * d];
                     let beta = &io.beta[..d];
                     let dbeta = &mut dbeta[..d];
-                    for ((row, hr), wr) in dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
-                        row.iter_mut().zip(hr).zip(wr).zip(m).zip(gs).zip(beta).zip(dbeta.iter_mut()).for_each(
-                            |((((((r, &h), &w), &m), &g), &b), db)| {
+                    for ((row, hr), wr) in
+                        dhs.chunks_exact_mut(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d))
+                    {
+                        row.iter_mut()
+                            .zip(hr)
+                            .zip(wr)
+                            .zip(m)
+                            .zip(gs)
+                            .zip(beta)
+                            .zip(dbeta.iter_mut())
+                            .for_each(|((((((r, &h), &w), &m), &g), &b), db)| {
                                 let c = h - m;
                                 let gw = g * w;
                                 let v = gw * (F::one() + b * c);
                                 *r = if overwrite { v } else { *r + v };
                                 *db += (gw * c * c).as_f64();
-                            },
-                        );
+                            });
                     }
                 }
             }
@@ -211,7 +241,8 @@ impl Pooling {
     /// feature tangent `dh` and (softmax) the temperature tangent `dbeta`.
     #[allow(
         clippy::too_many_arguments,
-        reason = "the tile buffers of one pass stay separate borrows, so the compiler sees they never alias"
+        reason = "the tile buffers of one pass stay separate borrows, so the compiler sees they \
+            never alias"
     )]
     #[inline(always)]
     pub(crate) fn jvp_tile<F: Scalar>(
@@ -252,9 +283,11 @@ impl Pooling {
                     tie_shares(hs, m, d, scratch);
                     let share = &scratch[..d];
                     for (dr, hr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)) {
-                        a.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(|((((a, &t), &h), &m), &c)| {
-                            *a += if h == m { (t * c).as_f64() } else { 0.0 };
-                        });
+                        a.iter_mut().zip(dr).zip(hr).zip(m).zip(share).for_each(
+                            |((((a, &t), &h), &m), &c)| {
+                                *a += if h == m { (t * c).as_f64() } else { 0.0 };
+                            },
+                        );
                     }
                 }
                 Pooling::Softmax => {
@@ -262,7 +295,9 @@ impl Pooling {
                     let ws = &w[r0 * d..r1 * d];
                     let beta = &io.beta[..d];
                     let dbeta = &dbeta[..d];
-                    for ((dr, hr), wr) in dhs.chunks_exact(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d)) {
+                    for ((dr, hr), wr) in
+                        dhs.chunks_exact(d).zip(hs.chunks_exact(d)).zip(ws.chunks_exact(d))
+                    {
                         a.iter_mut().zip(dr).zip(hr).zip(wr).zip(m).zip(beta).zip(dbeta).for_each(
                             |((((((a, &t), &h), &w), &m), &b), &db)| {
                                 let c = h - m;
@@ -284,13 +319,21 @@ fn tie_shares<F: Scalar>(hs: &[F], m: &[F], d: usize, scratch: &mut Vec<F>) {
     scratch.resize(d, F::zero());
     let counts = &mut scratch[..d];
     for hr in hs.chunks_exact(d) {
-        counts.iter_mut().zip(hr).zip(m).for_each(|((c, &h), &m)| *c += if h == m { F::one() } else { F::zero() });
+        counts
+            .iter_mut()
+            .zip(hr)
+            .zip(m)
+            .for_each(|((c, &h), &m)| *c += if h == m { F::one() } else { F::zero() });
     }
     counts.iter_mut().for_each(|c| *c = F::one() / *c);
 }
 
 /// Checks a multi-pooling list: non-empty, no pooling twice.
-fn check_beta<F: Scalar>(poolings: &[Pooling], d: usize, beta: Option<ArrayView1<F>>) -> Result<Vec<F>> {
+fn check_beta<F: Scalar>(
+    poolings: &[Pooling],
+    d: usize,
+    beta: Option<ArrayView1<F>>,
+) -> Result<Vec<F>> {
     crate::spec::validate_poolings(poolings).map_err(Error::Spec)?;
     let needs = poolings.contains(&Pooling::Softmax);
     match (needs, beta) {
@@ -299,14 +342,24 @@ fn check_beta<F: Scalar>(poolings: &[Pooling], d: usize, beta: Option<ArrayView1
             crate::error::check_finite("beta", &v)?;
             Ok(v)
         }
-        (true, Some(b)) => Err(Error::Shape { what: "beta".into(), expected: vec![d], found: vec![b.len()] }),
+        (true, Some(b)) => {
+            Err(Error::Shape { what: "beta".into(), expected: vec![d], found: vec![b.len()] })
+        }
         (true, None) => Err(Error::Input("softmax pooling needs beta".into())),
         (false, _) => Ok(Vec::new()),
     }
 }
 
 fn io<'a, F: Scalar>(x: &'a SetBatch<F>, beta: &'a [F], k: usize, i: usize) -> PoolIo<'a, F> {
-    PoolIo { h: x.as_slice(), d: x.dim(), offsets: x.offsets(), beta, stride: k * x.dim(), col: i * x.dim(), mean_scale: 1.0 }
+    PoolIo {
+        h: x.as_slice(),
+        d: x.dim(),
+        offsets: x.offsets(),
+        beta,
+        stride: k * x.dim(),
+        col: i * x.dim(),
+        mean_scale: 1.0,
+    }
 }
 
 /// The checked temperatures, the pooled outputs and the softmax weights of one batch: what
@@ -322,14 +375,23 @@ struct Pooled<F> {
 pub(crate) fn overflow_reason<F: Scalar>(p: Pooling, input: &str) -> String {
     match p {
         Pooling::Softmax => {
-            format!("beta * {input} exceeds the range of {} (|beta_j * {input}_ij| must stay below {:e})", F::NAME, F::max_value().as_f64())
+            format!(
+                "beta * {input} exceeds the range of {} (|beta_j * {input}_ij| must stay below \
+                {:e})",
+                F::NAME,
+                F::max_value().as_f64()
+            )
         }
         Pooling::Mean | Pooling::Sum => "the sum over the set overflows".into(),
         _ => format!("{input} overflows"),
     }
 }
 
-fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Pooled<F>> {
+fn pool_all<F: Scalar>(
+    poolings: &[Pooling],
+    x: &SetBatch<F>,
+    beta: Option<ArrayView1<F>>,
+) -> Result<Pooled<F>> {
     let beta = check_beta(poolings, x.dim(), beta)?;
     let k = poolings.len();
     let mut out = vec![F::zero(); x.n_sets() * k * x.dim()];
@@ -342,14 +404,22 @@ fn pool_all<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<Array
     if let Some(i) = out.iter().position(|v| !v.is_finite()) {
         let (d, col) = (x.dim(), i % (k * x.dim()));
         let (p, j) = (poolings[col / d], col % d);
-        return Err(Error::Overflow(format!("{p:?} pooling of set {}, feature {j}: {}", i / (k * d), overflow_reason::<F>(p, "x"))));
+        return Err(Error::Overflow(format!(
+            "{p:?} pooling of set {}, feature {j}: {}",
+            i / (k * d),
+            overflow_reason::<F>(p, "x")
+        )));
     }
     Ok(Pooled { beta, out, w })
 }
 
 /// Pools every set of `x`: output `[n_sets, poolings.len() * dim]`. `beta` (length `dim`) is
 /// required when the list holds [`Pooling::Softmax`].
-pub fn forward<F: Scalar>(poolings: &[Pooling], x: &SetBatch<F>, beta: Option<ArrayView1<F>>) -> Result<Array2<F>> {
+pub fn forward<F: Scalar>(
+    poolings: &[Pooling],
+    x: &SetBatch<F>,
+    beta: Option<ArrayView1<F>>,
+) -> Result<Array2<F>> {
     let out = pool_all(poolings, x, beta)?.out;
     Ok(Array2::from_shape_vec((x.n_sets(), poolings.len() * x.dim()), out).expect("shape"))
 }
@@ -366,7 +436,11 @@ pub fn vjp<F: Scalar>(
     let k = poolings.len();
     let shape = (x.n_sets(), k * x.dim());
     if cotangent.dim() != shape {
-        return Err(Error::Shape { what: "pooling cotangent".into(), expected: vec![shape.0, shape.1], found: cotangent.shape().to_vec() });
+        return Err(Error::Shape {
+            what: "pooling cotangent".into(),
+            expected: vec![shape.0, shape.1],
+            found: cotangent.shape().to_vec(),
+        });
     }
     let g: Vec<F> = cotangent.iter().copied().collect();
     crate::error::check_finite("pooling cotangent", &g)?;
@@ -378,7 +452,9 @@ pub fn vjp<F: Scalar>(
     }
     let db: Vec<F> = db64.iter().map(|&v| F::cast_from(v)).collect();
     if dx.iter().chain(&db).any(|v| !v.is_finite()) {
-        return Err(Error::Overflow("the pooling's gradient overflows (cotangent too large for this float type)".into()));
+        return Err(Error::Overflow(
+            "the pooling's gradient overflows (cotangent too large for this float type)".into(),
+        ));
     }
     let dx = Array2::from_shape_vec((x.n_rows(), x.dim()), dx).expect("shape");
     Ok((dx, poolings.contains(&Pooling::Softmax).then(|| Array1::from(db))))
@@ -395,11 +471,21 @@ pub fn jvp<F: Scalar>(
 ) -> Result<Array2<F>> {
     let Pooled { beta, out, w } = pool_all(poolings, x, beta)?;
     if dx.dim() != (x.n_rows(), x.dim()) {
-        return Err(Error::Shape { what: "pooling input tangent".into(), expected: vec![x.n_rows(), x.dim()], found: dx.shape().to_vec() });
+        return Err(Error::Shape {
+            what: "pooling input tangent".into(),
+            expected: vec![x.n_rows(), x.dim()],
+            found: dx.shape().to_vec(),
+        });
     }
     let dbeta: Vec<F> = match dbeta {
         Some(b) if b.len() == x.dim() => b.iter().copied().collect(),
-        Some(b) => return Err(Error::Shape { what: "beta tangent".into(), expected: vec![x.dim()], found: vec![b.len()] }),
+        Some(b) => {
+            return Err(Error::Shape {
+                what: "beta tangent".into(),
+                expected: vec![x.dim()],
+                found: vec![b.len()],
+            })
+        }
         None => vec![F::zero(); x.dim()],
     };
     crate::error::check_finite("beta tangent", &dbeta)?;
@@ -412,7 +498,9 @@ pub fn jvp<F: Scalar>(
         p.jvp_tile(&io(x, &beta, k, i), &out, &w, &dxs, &dbeta, &mut dout, &mut scratch, &mut acc);
     }
     if dout.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Overflow("the pooling's tangent overflows (tangent too large for this float type)".into()));
+        return Err(Error::Overflow(
+            "the pooling's tangent overflows (tangent too large for this float type)".into(),
+        ));
     }
     Ok(Array2::from_shape_vec((x.n_sets(), k * x.dim()), dout).expect("shape"))
 }
@@ -429,19 +517,23 @@ mod tests {
         assert_eq!(dx, array![[1.0, 0.5], [1.0, 0.0], [1.0, 0.5]]);
         let (dx, _) = vjp(&[Pooling::Min], &x, None, array![[3.0, 1.0]].view()).unwrap();
         assert_eq!(dx, array![[1.0, 0.0], [1.0, 1.0], [1.0, 0.0]]);
-        let t = jvp(&[Pooling::Max], &x, None, array![[1.0, 4.0], [2.0, 5.0], [6.0, 8.0]].view(), None).unwrap();
+        let t =
+            jvp(&[Pooling::Max], &x, None, array![[1.0, 4.0], [2.0, 5.0], [6.0, 8.0]].view(), None)
+                .unwrap();
         assert_eq!(t, array![[3.0, 6.0]]);
     }
 
     #[test]
     fn softmax_is_finite_for_huge_temperatures() {
-        let x = SetBatch::new(array![[-3.0f32, 0.5], [2.0, 0.25], [1.0, -1.0]], vec![0, 3]).unwrap();
+        let x =
+            SetBatch::new(array![[-3.0f32, 0.5], [2.0, 0.25], [1.0, -1.0]], vec![0, 3]).unwrap();
         for b in [1e4f32, -1e4] {
             let beta = array![b, b];
             let y = forward(&[Pooling::Softmax], &x, Some(beta.view())).unwrap();
             let expect = if b > 0.0 { [2.0, 0.5] } else { [-3.0, -1.0] };
             assert_eq!(y.as_slice().unwrap(), &expect);
-            let (dx, db) = vjp(&[Pooling::Softmax], &x, Some(beta.view()), array![[1.0, 1.0]].view()).unwrap();
+            let (dx, db) =
+                vjp(&[Pooling::Softmax], &x, Some(beta.view()), array![[1.0, 1.0]].view()).unwrap();
             assert!(dx.iter().chain(db.unwrap().iter()).all(|v| v.is_finite()));
         }
     }
@@ -453,7 +545,9 @@ mod tests {
         assert!(e.contains("pooling mean is listed twice"), "{e}");
         let e = forward(&[Pooling::Softmax], &x, None).unwrap_err().to_string();
         assert!(e.contains("softmax pooling needs beta"), "{e}");
-        let e = forward(&[Pooling::Softmax], &x, Some(array![1.0, 2.0].view())).unwrap_err().to_string();
+        let e = forward(&[Pooling::Softmax], &x, Some(array![1.0, 2.0].view()))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("beta: expected shape [1], found [2]"), "{e}");
     }
 }

@@ -16,7 +16,9 @@ use std::fmt::Debug;
 /// Everything dme needs beyond ndarray's [`NdFloat`]: conversion to and from `f64`, the
 /// safetensors dtype, and an exponential over slices written so that the compiler vectorises it
 /// (softmax pooling spends most of its time there; `f32::exp` is a scalar libm call).
-pub trait Scalar: NdFloat + SampleUniform + Default + Debug + Send + Sync + bytemuck_like::Pod + 'static {
+pub trait Scalar:
+    NdFloat + SampleUniform + Default + Debug + Send + Sync + bytemuck_like::Pod + 'static
+{
     /// The safetensors dtype of this type.
     const DTYPE: safetensors::Dtype;
     /// The type's name as users write it (`"f32"` or `"f64"`).
@@ -89,7 +91,10 @@ impl Scalar for f64 {
         }
     }
     fn read_le_bytes(bytes: &[u8]) -> Vec<Self> {
-        bytes.chunks_exact(8).map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]])).collect()
+        bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect()
     }
 }
 

@@ -39,7 +39,8 @@ impl<F: Scalar> SetBatch<F> {
     pub fn new(data: Array2<F>, offsets: Vec<usize>) -> Result<Self> {
         check_offsets(&offsets, data.nrows())?;
         check_size(offsets.len() - 1, data.ncols())?;
-        let data = if data.is_standard_layout() { data } else { data.as_standard_layout().into_owned() };
+        let data =
+            if data.is_standard_layout() { data } else { data.as_standard_layout().into_owned() };
         check_values(&data)?;
         Ok(SetBatch { data, offsets })
     }
@@ -80,7 +81,9 @@ impl<F: Scalar> SetBatch<F> {
     pub fn from_padded(padded: ArrayView3<F>, mask: ArrayView2<bool>) -> Result<Self> {
         let (n, l, d) = padded.dim();
         if mask.dim() != (n, l) {
-            return Err(SetError::MaskShape { padded: [n, l], mask: [mask.nrows(), mask.ncols()] }.into());
+            return Err(
+                SetError::MaskShape { padded: [n, l], mask: [mask.nrows(), mask.ncols()] }.into()
+            );
         }
         let rows = mask.iter().filter(|&&m| m).count();
         let mut data = Vec::with_capacity(rows * d);
@@ -175,7 +178,11 @@ impl<F: Scalar> SetBatch<F> {
     pub fn concat(parts: &[&SetBatch<F>]) -> Result<Self> {
         let dim = match parts.first() {
             Some(p) => p.dim(),
-            None => return Err(crate::error::Error::Input("concat needs at least one set batch".into())),
+            None => {
+                return Err(crate::error::Error::Input(
+                    "concat needs at least one set batch".into(),
+                ))
+            }
         };
         if let Some(p) = parts.iter().find(|p| p.dim() != dim) {
             return Err(SetError::Width { expected: dim, found: p.dim() }.into());
@@ -192,13 +199,19 @@ impl<F: Scalar> SetBatch<F> {
             offsets.extend(p.offsets[1..].iter().map(|o| o + base));
         }
         // every part already holds the invariants, so the result does too
-        Ok(SetBatch { data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"), offsets })
+        Ok(SetBatch {
+            data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"),
+            offsets,
+        })
     }
 
     /// The sets at `indices` (in that order, repeats allowed).
     pub fn select(&self, indices: &[usize]) -> Result<Self> {
         if let Some(&bad) = indices.iter().find(|&&i| i >= self.n_sets()) {
-            return Err(crate::error::Error::Input(format!("set index {bad} out of range for a batch of {} sets", self.n_sets())));
+            return Err(crate::error::Error::Input(format!(
+                "set index {bad} out of range for a batch of {} sets",
+                self.n_sets()
+            )));
         }
         let dim = self.dim();
         check_size(indices.len(), dim)?;
@@ -221,7 +234,10 @@ impl<F: Scalar> SetBatch<F> {
             acc += self.set_len(i);
             offsets.push(acc);
         }
-        Ok(SetBatch { data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"), offsets })
+        Ok(SetBatch {
+            data: Array2::from_shape_vec((rows, dim), data).expect("whole rows"),
+            offsets,
+        })
     }
 
     /// A new batch with the same offsets and other rows of the same shape (for example
@@ -244,8 +260,8 @@ impl<F: Scalar> SetBatch<F> {
 /// ```
 /// let mut b = dme::SetBatchBuilder::<f32>::new(2);
 /// b.push_row(&[1.0, 2.0])?;
-/// b.finish_set();          // set 0 = {(1, 2)}
-/// b.finish_set();          // set 1 = {}
+/// b.finish_set(); // set 0 = {(1, 2)}
+/// b.finish_set(); // set 1 = {}
 /// let batch = b.build()?;
 /// assert_eq!(batch.offsets(), &[0, 1, 1]);
 /// # Ok::<(), dme::Error>(())
@@ -291,7 +307,8 @@ impl<F: Scalar> SetBatchBuilder<F> {
     /// `finish_set` are left out).
     pub fn build(&self) -> Result<SetBatch<F>> {
         let rows = *self.offsets.last().expect("offsets start with 0");
-        let data = Array2::from_shape_vec((rows, self.dim), self.data[..rows * self.dim].to_vec()).expect("whole rows");
+        let data = Array2::from_shape_vec((rows, self.dim), self.data[..rows * self.dim].to_vec())
+            .expect("whole rows");
         SetBatch::new(data, self.offsets.clone())
     }
 }
@@ -303,7 +320,11 @@ fn check_offsets(offsets: &[usize], rows: usize) -> std::result::Result<(), SetE
     }
     for i in 1..offsets.len() {
         if offsets[i] < offsets[i - 1] {
-            return Err(SetError::Decreasing { index: i, value: offsets[i], previous: offsets[i - 1] });
+            return Err(SetError::Decreasing {
+                index: i,
+                value: offsets[i],
+                previous: offsets[i - 1],
+            });
         }
     }
     let last = *offsets.last().unwrap();
@@ -321,14 +342,23 @@ fn check_size(n_sets: usize, dim: usize) -> Result<()> {
     }
     crate::limits::width(|| "the set dimension".into(), dim)?;
     check(|| "the number of sets".into(), n_sets as u128, MAX_SETS, "MAX_SETS")?;
-    check(|| "sets x dimension".into(), n_sets as u128 * dim as u128, MAX_SET_SLOTS, "MAX_SET_SLOTS")
+    check(
+        || "sets x dimension".into(),
+        n_sets as u128 * dim as u128,
+        MAX_SET_SLOTS,
+        "MAX_SET_SLOTS",
+    )
 }
 
 fn check_values<F: Scalar>(data: &Array2<F>) -> std::result::Result<(), SetError> {
     let d = data.ncols();
     match data.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(SetError::NonFinite { row: i / d, column: i % d, value: data.iter().nth(i).unwrap().as_f64() }),
+        Some(i) => Err(SetError::NonFinite {
+            row: i / d,
+            column: i % d,
+            value: data.iter().nth(i).unwrap().as_f64(),
+        }),
     }
 }
 
@@ -375,13 +405,20 @@ mod tests {
         assert_eq!(b.offsets(), &[0, 1, 2]);
         assert_eq!(b.data(), array![[1.0], [2.0]]);
         let bad = array![[true, false, true]];
-        assert!(SetBatch::from_padded(p.view(), bad.view()).unwrap_err().to_string().contains("mask shape"));
+        assert!(SetBatch::from_padded(p.view(), bad.view())
+            .unwrap_err()
+            .to_string()
+            .contains("mask shape"));
     }
 
     #[test]
     fn builder_rejects_wrong_width() {
         let mut b = SetBatchBuilder::<f64>::new(3);
-        assert!(b.push_row(&[1.0]).unwrap_err().to_string().contains("row width 1 does not match the set dimension 3"));
+        assert!(b
+            .push_row(&[1.0])
+            .unwrap_err()
+            .to_string()
+            .contains("row width 1 does not match the set dimension 3"));
         b.push_row(&[1.0, 2.0, 3.0]).unwrap();
         b.finish_set();
         assert_eq!(b.build().unwrap().n_rows(), 1);

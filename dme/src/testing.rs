@@ -20,8 +20,8 @@
 //! derivative agrees with none of them.
 
 use crate::network::{InputArrays, NetworkInput, SetNetwork};
-use crate::set::SetBatch;
 use crate::scalar::Scalar;
+use crate::set::SetBatch;
 use ndarray::Array2;
 use proptest::prelude::*;
 use rand::seq::SliceRandom;
@@ -29,12 +29,20 @@ use rand::SeedableRng;
 
 /// Ragged batches of 1..=`max_sets` sets with 0..=`max_len` elements of width `dim`, values in
 /// `[-2, 2]`.
-pub fn ragged_batch(dim: usize, max_sets: usize, max_len: usize) -> impl Strategy<Value = SetBatch<f64>> {
+pub fn ragged_batch(
+    dim: usize,
+    max_sets: usize,
+    max_len: usize,
+) -> impl Strategy<Value = SetBatch<f64>> {
     ragged_batch_with(dim, 1..=max_sets, 0..=max_len)
 }
 
 /// Like [`ragged_batch`] with no empty set.
-pub fn nonempty_ragged_batch(dim: usize, max_sets: usize, max_len: usize) -> impl Strategy<Value = SetBatch<f64>> {
+pub fn nonempty_ragged_batch(
+    dim: usize,
+    max_sets: usize,
+    max_len: usize,
+) -> impl Strategy<Value = SetBatch<f64>> {
     ragged_batch_with(dim, 1..=max_sets, 1..=max_len.max(1))
 }
 
@@ -98,7 +106,10 @@ pub fn assert_permutation_invariant<F: Scalar>(
     if d <= tol {
         Ok(())
     } else {
-        Err(format!("output changed by {d:e} (tolerance {tol:e}) when elements were shuffled within their sets"))
+        Err(format!(
+            "output changed by {d:e} (tolerance {tol:e}) when elements were shuffled \
+            within their sets"
+        ))
     }
 }
 
@@ -111,14 +122,22 @@ pub fn assert_network_permutation_invariant<F: Scalar>(
     tol: f64,
 ) -> Result<(), String> {
     let a = net.forward(input).map_err(|e| e.to_string())?;
-    let sets = input.sets().iter().enumerate().map(|(i, s)| permute_within_sets(s, seed.wrapping_add(i as u64))).collect();
-    let shuffled = input.with_data(sets, input.flat().map(|f| f.to_owned())).map_err(|e| e.to_string())?;
+    let sets = input
+        .sets()
+        .iter()
+        .enumerate()
+        .map(|(i, s)| permute_within_sets(s, seed.wrapping_add(i as u64)))
+        .collect();
+    let shuffled =
+        input.with_data(sets, input.flat().map(|f| f.to_owned())).map_err(|e| e.to_string())?;
     let b = net.forward(&shuffled).map_err(|e| e.to_string())?;
     let d = max_rel_diff(&a, &b);
     if d <= tol {
         Ok(())
     } else {
-        Err(format!("network output changed by {d:e} (tolerance {tol:e}) under within-set shuffles"))
+        Err(format!(
+            "network output changed by {d:e} (tolerance {tol:e}) under within-set shuffles"
+        ))
     }
 }
 
@@ -145,7 +164,12 @@ fn rel(a: f64, b: f64) -> f64 {
 
 /// Checks one coordinate: `g` against differences of `h(t)` around t = 0. The one-sided
 /// differences are second order, `(-3h(0) + 4h(e/2) - h(e)) / e`, and stay on one side.
-fn check_coord(what: &str, g: f64, h: &mut dyn FnMut(f64) -> f64, c: FdConfig) -> Result<(), String> {
+fn check_coord(
+    what: &str,
+    g: f64,
+    h: &mut dyn FnMut(f64) -> f64,
+    c: FdConfig,
+) -> Result<(), String> {
     let e = c.eps;
     let (fp, fm) = (h(e), h(-e));
     let central = (fp - fm) / (2.0 * e);
@@ -158,14 +182,21 @@ fn check_coord(what: &str, g: f64, h: &mut dyn FnMut(f64) -> f64, c: FdConfig) -
     if rel(g, fwd) <= c.one_sided_tol || rel(g, bwd) <= c.one_sided_tol {
         return Ok(());
     }
-    Err(format!("{what}: analytic {g:e}, central difference {central:e} (one-sided {fwd:e}, {bwd:e})"))
+    Err(format!(
+        "{what}: analytic {g:e}, central difference {central:e} (one-sided {fwd:e}, {bwd:e})"
+    ))
 }
 
 fn dot(a: &Array2<f64>, b: &Array2<f64>) -> f64 {
     a.iter().zip(b.iter()).map(|(x, y)| x * y).sum()
 }
 
-fn perturbed_input(input: &NetworkInput<f64>, which: Option<usize>, idx: usize, t: f64) -> NetworkInput<f64> {
+fn perturbed_input(
+    input: &NetworkInput<f64>,
+    which: Option<usize>,
+    idx: usize,
+    t: f64,
+) -> NetworkInput<f64> {
     let mut sets: Vec<SetBatch<f64>> = input.sets().to_vec();
     let mut flat = input.flat().map(|f| f.to_owned());
     match which {
@@ -184,12 +215,18 @@ fn perturbed_input(input: &NetworkInput<f64>, which: Option<usize>, idx: usize, 
 
 /// Checks [`SetNetwork::vjp`] — parameter and input gradients of `<u, f(θ, x)>` — against
 /// finite differences.
-pub fn check_vjp(net: &SetNetwork<f64>, input: &NetworkInput<f64>, u: &Array2<f64>, c: FdConfig) -> Result<(), String> {
+pub fn check_vjp(
+    net: &SetNetwork<f64>,
+    input: &NetworkInput<f64>,
+    u: &Array2<f64>,
+    c: FdConfig,
+) -> Result<(), String> {
     let tape = net.forward_tape(input).map_err(|e| e.to_string())?;
     let g = net.vjp(&tape, u.view(), true).map_err(|e| e.to_string())?;
     let mut probe = net.clone();
     for k in 0..net.num_params() {
-        let name = &net.layout().entries().iter().find(|e| e.range().contains(&k)).expect("covered").name;
+        let name =
+            &net.layout().entries().iter().find(|e| e.range().contains(&k)).expect("covered").name;
         let mut h = |t: f64| {
             let mut p = net.params().to_vec();
             p[k] += t;
@@ -201,27 +238,42 @@ pub fn check_vjp(net: &SetNetwork<f64>, input: &NetworkInput<f64>, u: &Array2<f6
     let gi = g.inputs.expect("asked for");
     for (s, arr) in gi.sets.iter().enumerate() {
         for (idx, &gv) in arr.iter().enumerate() {
-            let mut h = |t: f64| dot(u, &net.forward(&perturbed_input(input, Some(s), idx, t)).expect("valid"));
+            let mut h = |t: f64| {
+                dot(u, &net.forward(&perturbed_input(input, Some(s), idx, t)).expect("valid"))
+            };
             check_coord(&format!("d/d(set {s} value {idx})"), gv, &mut h, c)?;
         }
     }
     if let Some(f) = &gi.flat {
         for (idx, &gv) in f.iter().enumerate() {
-            let mut h = |t: f64| dot(u, &net.forward(&perturbed_input(input, None, idx, t)).expect("valid"));
+            let mut h = |t: f64| {
+                dot(u, &net.forward(&perturbed_input(input, None, idx, t)).expect("valid"))
+            };
             check_coord(&format!("d/d(flat value {idx})"), gv, &mut h, c)?;
         }
     }
     Ok(())
 }
 
-fn along(net: &SetNetwork<f64>, input: &NetworkInput<f64>, v: &[f64], dx: Option<&InputArrays<f64>>, t: f64) -> Array2<f64> {
+fn along(
+    net: &SetNetwork<f64>,
+    input: &NetworkInput<f64>,
+    v: &[f64],
+    dx: Option<&InputArrays<f64>>,
+    t: f64,
+) -> Array2<f64> {
     let mut probe = net.clone();
     let p: Vec<f64> = net.params().iter().zip(v).map(|(a, b)| a + t * b).collect();
     probe.set_params(&p).expect("finite");
     let moved = match dx {
         None => input.clone(),
         Some(d) => {
-            let sets = input.sets().iter().zip(&d.sets).map(|(s, ds)| s.with_data(&s.data() + &(ds * t)).expect("same shape")).collect();
+            let sets = input
+                .sets()
+                .iter()
+                .zip(&d.sets)
+                .map(|(s, ds)| s.with_data(&s.data() + &(ds * t)).expect("same shape"))
+                .collect();
             let flat = input.flat().map(|f| &f + &(d.flat.as_ref().expect("flat tangent") * t));
             input.with_data(sets, flat).expect("same shapes")
         }
@@ -279,8 +331,12 @@ pub fn check_vjp_jvp_consistent(
 }
 
 /// Arrays shaped like `input` with values from `rng` in `[-1, 1]` (tangents and cotangents).
-pub fn random_input_arrays<R: rand::Rng>(input: &NetworkInput<f64>, rng: &mut R) -> InputArrays<f64> {
-    let mut fill = |r: usize, c: usize| Array2::from_shape_fn((r, c), |_| rng.random_range(-1.0..1.0));
+pub fn random_input_arrays<R: rand::Rng>(
+    input: &NetworkInput<f64>,
+    rng: &mut R,
+) -> InputArrays<f64> {
+    let mut fill =
+        |r: usize, c: usize| Array2::from_shape_fn((r, c), |_| rng.random_range(-1.0..1.0));
     InputArrays {
         sets: input.sets().iter().map(|s| fill(s.n_rows(), s.dim())).collect(),
         flat: input.flat().map(|f| fill(f.nrows(), f.ncols())),
@@ -294,13 +350,21 @@ pub fn random_input_arrays<R: rand::Rng>(input: &NetworkInput<f64>, rng: &mut R)
 /// ```
 /// use dme::{testing::random_input, SetNetwork, SetNetworkSpec};
 /// use rand::SeedableRng;
-/// let spec: SetNetworkSpec = toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"max\"\n").unwrap();
+/// let spec: SetNetworkSpec =
+///     toml::from_str("[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"max\"\n")
+///         .unwrap();
 /// let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
 /// let x = random_input(&net, 10, 5, 1.0, 7);
 /// assert_eq!(x.batch_size(), 10);
 /// # Ok::<(), dme::Error>(())
 /// ```
-pub fn random_input(net: &SetNetwork<f32>, batch: usize, max_rows: usize, scale: f32, seed: u64) -> NetworkInput<f32> {
+pub fn random_input(
+    net: &SetNetwork<f32>,
+    batch: usize,
+    max_rows: usize,
+    scale: f32,
+    seed: u64,
+) -> NetworkInput<f32> {
     use rand::Rng;
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);
     let s = net.spec();
@@ -309,10 +373,15 @@ pub fn random_input(net: &SetNetwork<f32>, batch: usize, max_rows: usize, scale:
         .iter()
         .map(|e| {
             let lengths: Vec<usize> = (0..batch).map(|_| r.random_range(0..=max_rows)).collect();
-            let x = Array2::from_shape_fn((lengths.iter().sum(), e.input_dim), |_| r.random_range(-scale..scale));
+            let x = Array2::from_shape_fn((lengths.iter().sum(), e.input_dim), |_| {
+                r.random_range(-scale..scale)
+            });
             (e.name.as_str(), SetBatch::from_lengths(x, &lengths).expect("whole rows"))
         })
         .collect();
-    let flat = s.flat.as_ref().map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-scale..scale)));
+    let flat = s
+        .flat
+        .as_ref()
+        .map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-scale..scale)));
     NetworkInput::new(sets, flat).expect("the network's own inputs")
 }

@@ -72,9 +72,21 @@ fn warm_forward_with_allocates_nothing() {
     let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0)).unwrap();
     // one tile (the per-step policy call of a 10-agent swarm) and many tiles in parallel
     for (batch, free) in [(10usize, false), (1000, true), (1000, false)] {
-        let a = SetBatch::from_lengths(ndarray::Array2::from_elem((batch * 9, 5), 0.1f32), &vec![9; batch]).unwrap();
-        let o = SetBatch::from_lengths(ndarray::Array2::from_elem((batch * 4, 6), 0.2f32), &vec![4; batch]).unwrap();
-        let input = NetworkInput::new(vec![("agents", a), ("objects", o)], Some(ndarray::Array2::from_elem((batch, 4), 0.3f32))).unwrap();
+        let a = SetBatch::from_lengths(
+            ndarray::Array2::from_elem((batch * 9, 5), 0.1f32),
+            &vec![9; batch],
+        )
+        .unwrap();
+        let o = SetBatch::from_lengths(
+            ndarray::Array2::from_elem((batch * 4, 6), 0.2f32),
+            &vec![4; batch],
+        )
+        .unwrap();
+        let input = NetworkInput::new(
+            vec![("agents", a), ("objects", o)],
+            Some(ndarray::Array2::from_elem((batch, 4), 0.3f32)),
+        )
+        .unwrap();
         let mut ws = if free { Workspace::allocation_free() } else { Workspace::new() };
         let first = net.forward_with(&input, &mut ws).unwrap().to_owned();
         let _ = net.forward_with(&input, &mut ws).unwrap();
@@ -85,12 +97,21 @@ fn warm_forward_with_allocates_nothing() {
         }
         let after = ALLOCS.load(Ordering::SeqCst);
         if batch <= 10 || free {
-            assert_eq!(after - before, 0, "batch {batch}: {} allocations in 20 warm calls", after - before);
+            assert_eq!(
+                after - before,
+                0,
+                "batch {batch}: {} allocations in 20 warm calls",
+                after - before
+            );
         } else {
             // Workspace::new hands products above 256 rows to gemm, which allocates its packing
             // buffers (two per product); dme itself allocates nothing per tile.
             let tiles = batch.div_ceil(dme::TILE_SETS);
-            assert!(after - before <= 20 * tiles * 6 * 2, "batch {batch}: {} allocations in 20 warm calls", after - before);
+            assert!(
+                after - before <= 20 * tiles * 6 * 2,
+                "batch {batch}: {} allocations in 20 warm calls",
+                after - before
+            );
         }
     }
 }

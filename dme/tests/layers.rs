@@ -18,7 +18,8 @@ const ACTS: [Activation; 6] = [
 proptest! {
     /// d act(x)/dx from the output, against central differences, away from the kink at 0.
     #[test]
-    fn activation_derivatives(x in prop::collection::vec(prop_oneof![-3.0f64..-1e-3, 1e-3f64..3.0], 1..20)) {
+    fn activation_derivatives(x in prop::collection::vec(prop_oneof![-3.0f64..-1e-3, 1e-3f64..3.0],
+        1..20)) {
         for a in ACTS {
             let mut y = x.clone();
             a.apply(&mut y);
@@ -30,17 +31,20 @@ proptest! {
                 a.apply(&mut p);
                 a.apply(&mut m);
                 let fd = (p[0] - m[0]) / (2.0 * eps);
-                prop_assert!((d[i] - fd).abs() <= 1e-6 * (1.0 + fd.abs()), "{a} at {}: {} vs {fd}", x[i], d[i]);
+                prop_assert!((d[i] - fd).abs() <= 1e-6 * (1.0 + fd.abs()), "{a} at {}: {} vs {fd}",
+                    x[i], d[i]);
             }
         }
     }
 
     /// Dense VJP (input, weight, bias) and JVP against central differences; transposition.
     #[test]
-    fn dense_derivatives(seed in any::<u64>(), n in 1usize..6, din in 1usize..5, dout in 1usize..5, k in 0usize..6) {
+    fn dense_derivatives(seed in any::<u64>(), n in 1usize..6, din in 1usize..5, dout in 1usize..5,
+        k in 0usize..6) {
         use rand::{Rng, SeedableRng};
         let mut r = rand::rngs::StdRng::seed_from_u64(seed);
-        let mut m = |a: usize, b: usize| Array2::from_shape_fn((a, b), |_| r.random_range(-1.0..1.0));
+        let mut m = |a: usize, b: usize| Array2::from_shape_fn((a, b), |_|
+            r.random_range(-1.0..1.0));
         let (w, x, dy, dx, dw) = (m(dout, din), m(n, din), m(n, dout), m(n, din), m(dout, din));
         let b = Array1::from_shape_fn(dout, |i| 0.1 * i as f64 - 0.2);
         let db = Array1::from_shape_fn(dout, |i| 0.3 - 0.05 * i as f64);
@@ -52,10 +56,13 @@ proptest! {
         prop_assume!(pre.iter().all(|v| v.abs() > 1e-4));
         let g = layer.vjp(x.view(), y.view(), dy.view()).unwrap();
         let eps = 1e-6;
-        let f = |x: &Array2<f64>, w: &Array2<f64>, b: &Array1<f64>| (Dense::new(w.view(), b.view(), act).unwrap().forward(x.view()).unwrap() * &dy).sum();
+        let f = |x: &Array2<f64>, w: &Array2<f64>, b: &Array1<f64>| (Dense::new(w.view(), b.view(),
+            act).unwrap().forward(x.view()).unwrap() * &dy).sum();
         let j = layer.jvp(x.view(), y.view(), dx.view(), dw.view(), db.view()).unwrap();
-        let fd_j = (Dense::new((&w + &(&dw * eps)).view(), (&b + &(&db * eps)).view(), act).unwrap().forward((&x + &(&dx * eps)).view()).unwrap()
-            - Dense::new((&w - &(&dw * eps)).view(), (&b - &(&db * eps)).view(), act).unwrap().forward((&x - &(&dx * eps)).view()).unwrap())
+        let fd_j = (Dense::new((&w + &(&dw * eps)).view(), (&b + &(&db * eps)).view(),
+            act).unwrap().forward((&x + &(&dx * eps)).view()).unwrap()
+            - Dense::new((&w - &(&dw * eps)).view(), (&b - &(&db * eps)).view(),
+                act).unwrap().forward((&x - &(&dx * eps)).view()).unwrap())
             / (2.0 * eps);
         prop_assert!(max_rel_diff(&j, &fd_j) <= 1e-6);
         for i in 0..n * din {
@@ -85,7 +92,8 @@ proptest! {
 #[test]
 fn dense_rejects_mismatched_shapes() {
     let w = Array2::<f64>::zeros((3, 2));
-    let e = Dense::new(w.view(), Array1::zeros(2).view(), Activation::Relu).unwrap_err().to_string();
+    let e =
+        Dense::new(w.view(), Array1::zeros(2).view(), Activation::Relu).unwrap_err().to_string();
     assert!(e.contains("dense bias: expected shape [3], found [2]"), "{e}");
     let b3 = Array1::zeros(3);
     let d = Dense::new(w.view(), b3.view(), Activation::Relu).unwrap();
@@ -96,7 +104,10 @@ fn dense_rejects_mismatched_shapes() {
 #[test]
 fn tanh_matches_the_standard_library() {
     // dme's tanh runs through its vectorised exp; it must agree with libm everywhere
-    let xs: Vec<f64> = (-4000..=4000).map(|i| i as f64 * 0.005).chain([1e-300, -1e-12, 0.0625, -0.0625, 30.0, -700.0, 1e6]).collect();
+    let xs: Vec<f64> = (-4000..=4000)
+        .map(|i| i as f64 * 0.005)
+        .chain([1e-300, -1e-12, 0.0625, -0.0625, 30.0, -700.0, 1e6])
+        .collect();
     let mut y64 = xs.clone();
     Activation::Tanh.apply(&mut y64);
     for (x, y) in xs.iter().zip(&y64) {

@@ -2,11 +2,14 @@
 //! network (VJP and JVP), VJP/JVP consistency, fast path, determinism, save/load.
 
 use dme::testing::{
-    assert_network_permutation_invariant, assert_permutation_invariant, check_jvp, check_vjp, check_vjp_jvp_consistent, max_rel_diff,
-    ragged_batch, random_input_arrays, FdConfig,
+    assert_network_permutation_invariant, assert_permutation_invariant, check_jvp, check_vjp,
+    check_vjp_jvp_consistent, max_rel_diff, ragged_batch, random_input_arrays, FdConfig,
 };
 use dme::{Activation, FlatSpec, HeadSpec};
-use dme::{EmbeddingSpec, Init, MEmbedding, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec, Workspace};
+use dme::{
+    EmbeddingSpec, Init, MEmbedding, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec,
+    Workspace,
+};
 use ndarray::Array2;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -30,10 +33,19 @@ fn head(widths: Vec<usize>, act: Activation, out: usize) -> HeadSpec {
 fn swarm_spec(pa: Vec<Pooling>, po: Vec<Pooling>, act: Activation, width: usize) -> SetNetworkSpec {
     SetNetworkSpec {
         sets: vec![
-            EmbeddingSpec::new("agents", 5, vec![width], pa).with_activation(act).with_beta_init(dme::BetaInit::Uniform(-2.0, 2.0)),
-            EmbeddingSpec::new("objects", 3, vec![width, width], po).with_activation(act).with_beta_init(dme::BetaInit::Uniform(0.0, 3.0)),
+            EmbeddingSpec::new("agents", 5, vec![width], pa)
+                .with_activation(act)
+                .with_beta_init(dme::BetaInit::Uniform(-2.0, 2.0)),
+            EmbeddingSpec::new("objects", 3, vec![width, width], po)
+                .with_activation(act)
+                .with_beta_init(dme::BetaInit::Uniform(0.0, 3.0)),
         ],
-        flat: Some(FlatSpec { input_dim: 4, widths: vec![width], activation: act, init: Init::Orthogonal(1.4) }),
+        flat: Some(FlatSpec {
+            input_dim: 4,
+            widths: vec![width],
+            activation: act,
+            init: Init::Orthogonal(1.4),
+        }),
         head: Some(head(vec![width], act, 3)),
     }
 }
@@ -42,9 +54,14 @@ fn random_flat(n: usize, d: usize, r: &mut impl Rng) -> Array2<f64> {
     Array2::from_shape_fn((n, d), |_| r.random_range(-1.0..1.0))
 }
 
-fn swarm_input(agents: SetBatch<f64>, objects: SetBatch<f64>, r: &mut impl Rng) -> NetworkInput<f64> {
+fn swarm_input(
+    agents: SetBatch<f64>,
+    objects: SetBatch<f64>,
+    r: &mut impl Rng,
+) -> NetworkInput<f64> {
     let n = agents.n_sets();
-    NetworkInput::new(vec![("agents", agents), ("objects", objects)], Some(random_flat(n, 4, r))).unwrap()
+    NetworkInput::new(vec![("agents", agents), ("objects", objects)], Some(random_flat(n, 4, r)))
+        .unwrap()
 }
 
 proptest! {
@@ -64,7 +81,8 @@ proptest! {
         let lens: Vec<usize> = (0..n).map(|_| r.random_range(0..4)).collect();
         let rows: usize = lens.iter().sum();
         let objects = SetBatch::from_lengths(random_flat(rows, 3, &mut r), &lens).unwrap();
-        let spec = swarm_spec(vec![all[k]], vec![all[(k + 2) % 5], all[k]], Activation::LEAKY_RELU, 16);
+        let spec = swarm_spec(vec![all[k]], vec![all[(k + 2) % 5], all[k]], Activation::LEAKY_RELU,
+            16);
         let net = SetNetwork::<f64>::new(spec, &mut r).unwrap();
         let input = swarm_input(agents, objects, &mut r);
         prop_assert!(assert_network_permutation_invariant(&net, &input, seed, 1e-12).is_ok());
@@ -73,9 +91,13 @@ proptest! {
     /// Every M-embedding (each pooling, and a multi-pooling) is permutation invariant.
     #[test]
     fn embedding_permutation_invariance(x in ragged_batch(4, 8, 9), seed in any::<u64>()) {
-        for pool in [vec![Pooling::Mean], vec![Pooling::Max], vec![Pooling::Softmax], vec![Pooling::Sum], vec![Pooling::Min], vec![Pooling::Softmax, Pooling::Mean, Pooling::Max]] {
-            let emb = MEmbedding::<f64>::new(EmbeddingSpec::new("x", 4, vec![16, 8], pool), &mut rng(seed)).unwrap();
-            prop_assert!(assert_permutation_invariant(|b| emb.forward(b).unwrap(), &x, seed, 1e-12).is_ok());
+        for pool in [vec![Pooling::Mean], vec![Pooling::Max], vec![Pooling::Softmax],
+            vec![Pooling::Sum], vec![Pooling::Min], vec![Pooling::Softmax, Pooling::Mean,
+                Pooling::Max]] {
+            let emb = MEmbedding::<f64>::new(EmbeddingSpec::new("x", 4, vec![16, 8], pool), &mut
+                rng(seed)).unwrap();
+            prop_assert!(assert_permutation_invariant(|b| emb.forward(b).unwrap(), &x, seed,
+                1e-12).is_ok());
         }
     }
 
@@ -86,24 +108,33 @@ proptest! {
         let mut r = rng(seed);
         let n = agents.n_sets();
         let lens: Vec<usize> = (0..n).map(|_| r.random_range(0..3)).collect();
-        let objects = SetBatch::from_lengths(random_flat(lens.iter().sum(), 3, &mut r), &lens).unwrap();
-        let net = SetNetwork::<f64>::new(swarm_spec(vec![Pooling::Softmax], vec![Pooling::Max], Activation::Tanh, 8), &mut r).unwrap();
+        let objects = SetBatch::from_lengths(random_flat(lens.iter().sum(), 3, &mut r),
+            &lens).unwrap();
+        let net = SetNetwork::<f64>::new(swarm_spec(vec![Pooling::Softmax], vec![Pooling::Max],
+            Activation::Tanh, 8), &mut r).unwrap();
         let input = swarm_input(agents.clone(), objects.clone(), &mut r);
         let all = net.forward(&input).unwrap();
         let tape = net.forward_tape(&input).unwrap();
         prop_assert!(max_rel_diff(&all, &tape.output().to_owned()) <= 1e-12);
         for s in [0, n / 2, n - 1] {
             let one = |b: &SetBatch<f64>| SetBatch::from_sets(b.dim(), &[b.set(s)]).unwrap();
-            let single = NetworkInput::new(vec![("agents", one(&agents)), ("objects", one(&objects))], Some(input.flat().unwrap().slice(ndarray::s![s..s + 1, ..]).to_owned())).unwrap();
+            let single = NetworkInput::new(vec![("agents", one(&agents)), ("objects",
+                one(&objects))], Some(input.flat().unwrap().slice(ndarray::s![s..s + 1,
+                    ..]).to_owned())).unwrap();
             let y = net.forward(&single).unwrap();
-            prop_assert!(max_rel_diff(&y, &all.slice(ndarray::s![s..s + 1, ..]).to_owned()) <= 1e-12);
+            prop_assert!(max_rel_diff(&y, &all.slice(ndarray::s![s..s + 1, ..]).to_owned()) <=
+                1e-12);
         }
     }
 }
 
 /// VJP against finite differences, JVP with and without an input tangent against finite
 /// differences, and the two against each other, for random directions.
-fn check_both_modes(net: &SetNetwork<f64>, input: &NetworkInput<f64>, r: &mut impl Rng) -> Result<(), String> {
+fn check_both_modes(
+    net: &SetNetwork<f64>,
+    input: &NetworkInput<f64>,
+    r: &mut impl Rng,
+) -> Result<(), String> {
     let u = random_flat(input.batch_size(), net.output_dim(), r);
     check_vjp(net, input, &u, FdConfig::default())?;
     let v: Vec<f64> = (0..net.num_params()).map(|_| r.random_range(-1.0..1.0)).collect();
@@ -162,19 +193,30 @@ fn mean_scale_scales_the_mean_and_its_derivatives() {
     for s in 0..3 {
         for j in 0..16 {
             let want = if (10..13).contains(&j) { before[[s, j]] / 64.0 } else { before[[s, j]] };
-            assert!((after[[s, j]] - want).abs() <= 1e-15 * want.abs().max(1.0), "sample {s}, column {j}");
+            assert!(
+                (after[[s, j]] - want).abs() <= 1e-15 * want.abs().max(1.0),
+                "sample {s}, column {j}"
+            );
         }
     }
     // a phi network and a head around the scaled mean: exact gradients in both modes
-    let mut deep = SetNetwork::<f64>::new(swarm_spec(vec![Pooling::Max], vec![Pooling::Mean], Activation::LEAKY_RELU, 6), &mut r).unwrap();
+    let mut deep = SetNetwork::<f64>::new(
+        swarm_spec(vec![Pooling::Max], vec![Pooling::Mean], Activation::LEAKY_RELU, 6),
+        &mut r,
+    )
+    .unwrap();
     deep.set_mean_scale("objects", 1.0 / 40.0).unwrap();
     deep.set_mean_scale("agents", 3.0).unwrap();
     let agents = SetBatch::from_lengths(random_flat(5, 5, &mut r), &[2, 0, 3]).unwrap();
     let objects = SetBatch::from_lengths(random_flat(3, 3, &mut r), &[1, 2, 0]).unwrap();
     let input = swarm_input(agents, objects, &mut r);
     check_both_modes(&deep, &input, &mut r).unwrap();
-    let err = |net: &mut SetNetwork<f64>, set: &str, v: f64| net.set_mean_scale(set, v).unwrap_err().to_string();
-    assert!(err(&mut net, "boxes", 0.5).contains("no set input \"boxes\" (its sets: agents, objects)"));
+    let err = |net: &mut SetNetwork<f64>, set: &str, v: f64| {
+        net.set_mean_scale(set, v).unwrap_err().to_string()
+    };
+    assert!(
+        err(&mut net, "boxes", 0.5).contains("no set input \"boxes\" (its sets: agents, objects)")
+    );
     for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(err(&mut net, "objects", v).contains("must be finite and > 0"), "{v}");
     }
@@ -194,7 +236,8 @@ fn raw_row_sets_have_exact_gradients_in_both_modes() {
         SetNetworkSpec {
             sets: vec![
                 EmbeddingSpec::new("agents", 4, vec![], vec![Pooling::Mean, Pooling::Max]),
-                EmbeddingSpec::new("objects", 3, vec![5], vec![Pooling::Softmax]).with_beta_init(dme::BetaInit::Uniform(0.0, 2.0)),
+                EmbeddingSpec::new("objects", 3, vec![5], vec![Pooling::Softmax])
+                    .with_beta_init(dme::BetaInit::Uniform(0.0, 2.0)),
             ],
             flat: Some(FlatSpec::new(4, vec![])),
             head: Some(head(vec![6], Activation::Tanh, 3)),
@@ -202,7 +245,8 @@ fn raw_row_sets_have_exact_gradients_in_both_modes() {
         // raw rows straight to the output: no layer anywhere on the set branch
         SetNetworkSpec {
             sets: vec![
-                EmbeddingSpec::new("agents", 4, vec![], vec![Pooling::Softmax, Pooling::Sum]).with_beta_init(dme::BetaInit::Constant(0.7)),
+                EmbeddingSpec::new("agents", 4, vec![], vec![Pooling::Softmax, Pooling::Sum])
+                    .with_beta_init(dme::BetaInit::Constant(0.7)),
                 EmbeddingSpec::new("objects", 3, vec![], vec![Pooling::Min]),
             ],
             flat: None,
@@ -216,7 +260,8 @@ fn raw_row_sets_have_exact_gradients_in_both_modes() {
         let agents = SetBatch::from_lengths(random_flat(6, 4, &mut r), &[2, 0, 3, 1]).unwrap();
         let objects = SetBatch::from_lengths(random_flat(4, 3, &mut r), &[1, 2, 0, 1]).unwrap();
         let flat = has_flat.then(|| random_flat(4, 4, &mut r));
-        let input = NetworkInput::new(vec![("agents", agents), ("objects", objects)], flat).unwrap();
+        let input =
+            NetworkInput::new(vec![("agents", agents), ("objects", objects)], flat).unwrap();
         check_both_modes(&net, &input, &mut r).unwrap_or_else(|e| panic!("case {i}: {e}"));
     }
 }
@@ -225,7 +270,9 @@ fn raw_row_sets_have_exact_gradients_in_both_modes() {
 #[test]
 fn mlp_without_sets_has_exact_gradients() {
     let mut r = rng(5);
-    let net = SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![7, 5], Activation::Tanh, 2), &mut r).unwrap();
+    let net =
+        SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![7, 5], Activation::Tanh, 2), &mut r)
+            .unwrap();
     let input = NetworkInput::new(vec![], Some(random_flat(40, 3, &mut r))).unwrap();
     let u = random_flat(40, 2, &mut r);
     check_vjp(&net, &input, &u, FdConfig::default()).unwrap();
@@ -246,17 +293,24 @@ fn gradients_are_deterministic_across_thread_counts() {
     let lens: Vec<usize> = (0..n).map(|_| r.random_range(0..4)).collect();
     let objects = SetBatch::from_lengths(random_flat(lens.iter().sum(), 3, &mut r), &lens).unwrap();
     let input = swarm_input(agents, objects, &mut r);
-    let net = SetNetwork::<f32>::new(swarm_spec(vec![Pooling::Softmax], vec![Pooling::Max], Activation::LEAKY_RELU, 16), &mut r).unwrap();
-    let input32 = NetworkInput::new(
-        input
-            .set_names()
-            .iter()
-            .map(String::as_str)
-            .zip(input.sets().iter().map(|s| SetBatch::new(s.data().mapv(|v| v as f32), s.offsets().to_vec()).unwrap()))
-            .collect(),
-        input.flat().map(|f| f.mapv(|v| v as f32)),
+    let net = SetNetwork::<f32>::new(
+        swarm_spec(vec![Pooling::Softmax], vec![Pooling::Max], Activation::LEAKY_RELU, 16),
+        &mut r,
     )
     .unwrap();
+    let input32 =
+        NetworkInput::new(
+            input
+                .set_names()
+                .iter()
+                .map(String::as_str)
+                .zip(input.sets().iter().map(|s| {
+                    SetBatch::new(s.data().mapv(|v| v as f32), s.offsets().to_vec()).unwrap()
+                }))
+                .collect(),
+            input.flat().map(|f| f.mapv(|v| v as f32)),
+        )
+        .unwrap();
     let u = Array2::from_shape_fn((n, 3), |(i, j)| ((i * 3 + j) as f32 * 0.37).sin());
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -290,15 +344,25 @@ fn gradients_are_deterministic_across_thread_counts() {
 #[test]
 fn fast_path_matches_training_path_and_reuses_its_workspace() {
     let mut r = rng(11);
-    let net = SetNetwork::<f32>::new(swarm_spec(vec![Pooling::Mean], vec![Pooling::Softmax], Activation::LEAKY_RELU, 32), &mut r).unwrap();
+    let net = SetNetwork::<f32>::new(
+        swarm_spec(vec![Pooling::Mean], vec![Pooling::Softmax], Activation::LEAKY_RELU, 32),
+        &mut r,
+    )
+    .unwrap();
     let mut ws = Workspace::new();
     for n in [1usize, 10, 100, 10] {
         let lens: Vec<usize> = (0..n).map(|i| i % 7).collect();
-        let agents =
-            SetBatch::from_lengths(Array2::from_shape_fn((lens.iter().sum(), 5), |(i, j)| ((i + 2 * j) as f32).sin()), &lens).unwrap();
+        let agents = SetBatch::from_lengths(
+            Array2::from_shape_fn((lens.iter().sum(), 5), |(i, j)| ((i + 2 * j) as f32).sin()),
+            &lens,
+        )
+        .unwrap();
         let lens: Vec<usize> = (0..n).map(|i| 1 + i % 3).collect();
-        let objects =
-            SetBatch::from_lengths(Array2::from_shape_fn((lens.iter().sum(), 3), |(i, j)| ((i * j) as f32).cos()), &lens).unwrap();
+        let objects = SetBatch::from_lengths(
+            Array2::from_shape_fn((lens.iter().sum(), 3), |(i, j)| ((i * j) as f32).cos()),
+            &lens,
+        )
+        .unwrap();
         let input = NetworkInput::new(
             vec![("agents", agents), ("objects", objects)],
             Some(Array2::from_shape_fn((n, 4), |(i, j)| (i as f32 - j as f32) * 0.1)),
@@ -314,12 +378,16 @@ fn fast_path_matches_training_path_and_reuses_its_workspace() {
 fn f32_and_f64_agree() {
     let spec = swarm_spec(vec![Pooling::Softmax], vec![Pooling::Max], Activation::LEAKY_RELU, 16);
     let n64 = SetNetwork::<f64>::new(spec.clone(), &mut rng(3)).unwrap();
-    let n32 = SetNetwork::<f32>::from_params(spec, n64.params().iter().map(|&v| v as f32).collect()).unwrap();
+    let n32 =
+        SetNetwork::<f32>::from_params(spec, n64.params().iter().map(|&v| v as f32).collect())
+            .unwrap();
     let mut r = rng(4);
     let agents = SetBatch::from_lengths(random_flat(9, 5, &mut r), &[4, 5]).unwrap();
     let objects = SetBatch::from_lengths(random_flat(3, 3, &mut r), &[1, 2]).unwrap();
     let input = swarm_input(agents, objects, &mut r);
-    let to32 = |s: &SetBatch<f64>| SetBatch::new(s.data().mapv(|v| v as f32), s.offsets().to_vec()).unwrap();
+    let to32 = |s: &SetBatch<f64>| {
+        SetBatch::new(s.data().mapv(|v| v as f32), s.offsets().to_vec()).unwrap()
+    };
     let input32 = NetworkInput::new(
         input.set_names().iter().map(String::as_str).zip(input.sets().iter().map(to32)).collect(),
         input.flat().map(|f| f.mapv(|v| v as f32)),
@@ -333,30 +401,52 @@ fn f32_and_f64_agree() {
 #[test]
 fn stale_tapes_and_bad_inputs_are_rejected() {
     let mut r = rng(1);
-    let mut net = SetNetwork::<f64>::new(swarm_spec(vec![Pooling::Mean], vec![Pooling::Max], Activation::Relu, 4), &mut r).unwrap();
+    let mut net = SetNetwork::<f64>::new(
+        swarm_spec(vec![Pooling::Mean], vec![Pooling::Max], Activation::Relu, 4),
+        &mut r,
+    )
+    .unwrap();
     let agents = SetBatch::from_lengths(random_flat(2, 5, &mut r), &[1, 1]).unwrap();
     let objects = SetBatch::from_lengths(random_flat(2, 3, &mut r), &[2, 0]).unwrap();
     let input = swarm_input(agents.clone(), objects.clone(), &mut r);
     let tape = net.forward_tape(&input).unwrap();
     let other = SetNetwork::<f64>::new(net.spec().clone(), &mut r).unwrap();
-    assert!(other.vjp(&tape, Array2::ones((2, 3)).view(), false).unwrap_err().to_string().contains("stale tape"));
+    assert!(other
+        .vjp(&tape, Array2::ones((2, 3)).view(), false)
+        .unwrap_err()
+        .to_string()
+        .contains("stale tape"));
     let e = net.vjp(&tape, Array2::ones((2, 4)).view(), false).unwrap_err().to_string();
     assert!(e.contains("output cotangent: expected shape [2, 3], found [2, 4]"), "{e}");
     let mut nan = Array2::ones((2, 3));
     nan[[1, 2]] = f64::NAN;
-    assert!(net.vjp(&tape, nan.view(), false).unwrap_err().to_string().contains("non-finite value NaN in output cotangent"));
+    assert!(net
+        .vjp(&tape, nan.view(), false)
+        .unwrap_err()
+        .to_string()
+        .contains("non-finite value NaN in output cotangent"));
     let p = net.params().to_vec();
     net.set_params(&p).unwrap();
-    assert!(net.vjp(&tape, Array2::ones((2, 3)).view(), false).is_err(), "set_params invalidates tapes");
+    assert!(
+        net.vjp(&tape, Array2::ones((2, 3)).view(), false).is_err(),
+        "set_params invalidates tapes"
+    );
     // wrong number of set inputs, wrong width, wrong batch sizes
     let e = net
-        .forward(&NetworkInput::new(vec![("agents", agents.clone())], Some(random_flat(2, 4, &mut r))).unwrap())
+        .forward(
+            &NetworkInput::new(vec![("agents", agents.clone())], Some(random_flat(2, 4, &mut r)))
+                .unwrap(),
+        )
         .unwrap_err()
         .to_string();
     assert!(e.contains("the network has 2 set inputs (agents, objects), the input has 1"), "{e}");
     let e = net
         .forward(
-            &NetworkInput::new(vec![("agents", objects.clone()), ("objects", objects.clone())], Some(random_flat(2, 4, &mut r))).unwrap(),
+            &NetworkInput::new(
+                vec![("agents", objects.clone()), ("objects", objects.clone())],
+                Some(random_flat(2, 4, &mut r)),
+            )
+            .unwrap(),
         )
         .unwrap_err()
         .to_string();
@@ -371,12 +461,24 @@ fn stale_tapes_and_bad_inputs_are_rejected() {
         head: None,
     };
     let same_width = SetNetwork::<f64>::new(spec, &mut r).unwrap();
-    let swapped = NetworkInput::new(vec![("objects", objects.clone()), ("agents", objects.clone())], None).unwrap();
+    let swapped =
+        NetworkInput::new(vec![("objects", objects.clone()), ("agents", objects.clone())], None)
+            .unwrap();
     let e = same_width.forward(&swapped).unwrap_err().to_string();
-    assert!(e.contains("set input 0 is named \"objects\", the network's set input 0 is \"agents\""), "{e}");
-    let e = NetworkInput::new(vec![("agents", objects.clone()), ("agents", objects.clone())], None).unwrap_err().to_string();
+    assert!(
+        e.contains("set input 0 is named \"objects\", the network's set input 0 is \"agents\""),
+        "{e}"
+    );
+    let e = NetworkInput::new(vec![("agents", objects.clone()), ("agents", objects.clone())], None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("the name \"agents\" is used twice"), "{e}");
-    let e = NetworkInput::new(vec![("agents", agents), ("objects", objects)], Some(random_flat(3, 4, &mut r))).unwrap_err().to_string();
+    let e = NetworkInput::new(
+        vec![("agents", agents), ("objects", objects)],
+        Some(random_flat(3, 4, &mut r)),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("the flat input has 3 rows, the set inputs have 2 samples"), "{e}");
     let e = net.set_params(&[1.0]).unwrap_err().to_string();
     assert!(e.contains("flat parameter buffer: expected shape"), "{e}");
@@ -414,26 +516,45 @@ fn specs_parse_from_toml_and_errors_name_the_field() {
     let e = toml::from_str::<SetNetworkSpec>(&bad_act).unwrap_err().to_string();
     assert!(e.contains("slope must be in [0, 1]"), "{e}");
     let bad_beta = good.replace("uniform(0, 10)", "uniform(10, 0)");
-    assert!(toml::from_str::<SetNetworkSpec>(&bad_beta).unwrap_err().to_string().contains("LOW < HIGH"));
+    assert!(toml::from_str::<SetNetworkSpec>(&bad_beta)
+        .unwrap_err()
+        .to_string()
+        .contains("LOW < HIGH"));
     let mut dup = spec.clone();
     dup.sets.push(dup.sets[0].clone());
     let e = SetNetwork::<f32>::new(dup, &mut rng(0)).unwrap_err().to_string();
     assert!(e.contains("set name \"objects\" is used twice"), "{e}");
     let none = SetNetworkSpec { sets: vec![], flat: None, head: spec.head.clone() };
-    assert!(SetNetwork::<f32>::new(none, &mut rng(0)).unwrap_err().to_string().contains("the network has no input"));
+    assert!(SetNetwork::<f32>::new(none, &mut rng(0))
+        .unwrap_err()
+        .to_string()
+        .contains("the network has no input"));
     let mut twice = spec.clone();
     twice.sets[0].pooling = vec![Pooling::Max, Pooling::Max].into();
-    assert!(SetNetwork::<f32>::new(twice, &mut rng(0)).unwrap_err().to_string().contains("pooling max is listed twice"));
+    assert!(SetNetwork::<f32>::new(twice, &mut rng(0))
+        .unwrap_err()
+        .to_string()
+        .contains("pooling max is listed twice"));
 }
 
 #[test]
 fn initial_betas_follow_the_spec() {
-    let e = MEmbedding::<f64>::new(EmbeddingSpec::new("s", 2, vec![64], vec![Pooling::Softmax]), &mut rng(2)).unwrap();
+    let e = MEmbedding::<f64>::new(
+        EmbeddingSpec::new("s", 2, vec![64], vec![Pooling::Softmax]),
+        &mut rng(2),
+    )
+    .unwrap();
     let b = e.beta().unwrap();
     assert!(b.iter().all(|&v| (0.0..10.0).contains(&v)));
     assert!(b.iter().any(|&v| v > 5.0) && b.iter().any(|&v| v < 5.0));
-    let spec = EmbeddingSpec::new("s", 2, vec![8], vec![Pooling::Softmax]).with_beta_init(dme::BetaInit::Constant(1.5));
-    assert!(MEmbedding::<f64>::new(spec, &mut rng(2)).unwrap().beta().unwrap().iter().all(|&v| v == 1.5));
+    let spec = EmbeddingSpec::new("s", 2, vec![8], vec![Pooling::Softmax])
+        .with_beta_init(dme::BetaInit::Constant(1.5));
+    assert!(MEmbedding::<f64>::new(spec, &mut rng(2))
+        .unwrap()
+        .beta()
+        .unwrap()
+        .iter()
+        .all(|&v| v == 1.5));
 }
 
 #[test]

@@ -70,7 +70,10 @@ fn the_integer_network_follows_the_float_one() {
             let (real, int) = (n.forward(&x).unwrap(), q.forward_f32(&x).unwrap());
             let range = real.iter().fold(0.0f32, |m, v| m.max(v.abs()));
             let mae = (&real - &int).iter().map(|e| e.abs()).sum::<f32>() / real.len() as f32;
-            assert!(mae < tolerance * range, "seed {seed}: mean error {mae} of outputs up to {range}");
+            assert!(
+                mae < tolerance * range,
+                "seed {seed}: mean error {mae} of outputs up to {range}"
+            );
         }
     }
 }
@@ -94,13 +97,25 @@ fn integer_outputs_are_exactly_permutation_invariant_and_empty_sets_pool_to_zero
     }
     assert_eq!(q.forward(&rev).unwrap(), y);
     // a sample with no rows at all: the head sees zeros
-    let empty =
-        NetworkInput::new(n.spec().sets.iter().map(|e| (e.name.as_str(), SetBatch::empty(1, e.input_dim).unwrap())).collect(), None)
-            .unwrap();
+    let empty = NetworkInput::new(
+        n.spec()
+            .sets
+            .iter()
+            .map(|e| (e.name.as_str(), SetBatch::empty(1, e.input_dim).unwrap()))
+            .collect(),
+        None,
+    )
+    .unwrap();
     let head_of_zeros = q.forward(&q.quantize_input(&empty).unwrap()).unwrap();
     let real = n.forward(&empty).unwrap();
-    let err = (head_of_zeros.mapv(|v| v as f32 * q.output_scale() as f32) - &real).iter().fold(0.0f32, |m, e| m.max(e.abs()));
-    assert!(err <= 2.0 * q.output_scale() as f32 + 0.02 * real.iter().fold(0.0f32, |m, v| m.max(v.abs())), "{err}");
+    let err = (head_of_zeros.mapv(|v| v as f32 * q.output_scale() as f32) - &real)
+        .iter()
+        .fold(0.0f32, |m, e| m.max(e.abs()));
+    assert!(
+        err <= 2.0 * q.output_scale() as f32
+            + 0.02 * real.iter().fold(0.0f32, |m, v| m.max(v.abs())),
+        "{err}"
+    );
 }
 
 fn quantize_err(n: &SetNetwork<f32>) -> String {
@@ -148,7 +163,11 @@ fn a_bias_beyond_int32_is_refused_with_its_figure() {
     p[w].iter_mut().for_each(|v| *v = 1e-30);
     p[b.start] = 1000.0;
     let e = quantize_err(&n);
-    assert!(e.contains("integer network: head.1: the bias of output 0 is") && e.contains("beyond int32"), "{e}");
+    assert!(
+        e.contains("integer network: head.1: the bias of output 0 is")
+            && e.contains("beyond int32"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -163,7 +182,13 @@ fn a_multiplier_with_too_few_bits_is_refused() {
     let bias = n.layout().entries().iter().find(|e| e.name == "head.1.bias").unwrap().offset;
     n.params_mut()[bias] = b as f32;
     let e = QuantizedNetwork::quantize(&n, &[x]).unwrap_err().to_string();
-    assert!(e.contains("integer network: head.1 (output 0): its requantisation multiplier has 4 bits, fewer than the 9"), "{e}");
+    assert!(
+        e.contains(
+            "integer network: head.1 (output 0): its requantisation multiplier has 4 \
+        bits, fewer than the 9"
+        ),
+        "{e}"
+    );
 }
 
 #[test]
@@ -173,41 +198,70 @@ fn inputs_that_do_not_fit_are_errors() {
     let q = QuantizedNetwork::quantize(&n, std::slice::from_ref(&x)).unwrap();
     let mut qx = q.quantize_input(&x).unwrap();
     qx.sets[0].offsets[3] = 1000;
-    assert!(q.forward(&qx).unwrap_err().to_string().contains("offsets that must start at 0, never decrease"));
+    assert!(q
+        .forward(&qx)
+        .unwrap_err()
+        .to_string()
+        .contains("offsets that must start at 0, never decrease"));
     // more rows than the integer path takes
     let big = NetworkInput::new(
         vec![
-            ("agents", SetBatch::new(Array2::zeros((MAX_ROWS + 1, 5)), vec![0, MAX_ROWS + 1]).unwrap()),
+            (
+                "agents",
+                SetBatch::new(Array2::zeros((MAX_ROWS + 1, 5)), vec![0, MAX_ROWS + 1]).unwrap(),
+            ),
             ("objects", SetBatch::empty(1, 5).unwrap()),
         ],
         Some(Array2::zeros((1, 4))),
     )
     .unwrap();
     let e = q.forward_f32(&big).unwrap_err().to_string();
-    assert!(e.contains("set 0 of input \"agents\" has 256 rows, beyond the 255 of the integer path"), "{e}");
-    assert!(QuantizedNetwork::quantize(&n, &[]).unwrap_err().to_string().contains("the calibration holds no sample"));
+    assert!(
+        e.contains("set 0 of input \"agents\" has 256 rows, beyond the 255 of the integer path"),
+        "{e}"
+    );
+    assert!(QuantizedNetwork::quantize(&n, &[])
+        .unwrap_err()
+        .to_string()
+        .contains("the calibration holds no sample"));
 }
 
 #[test]
 fn export_refuses_what_the_target_cannot_hold() {
-    let wide =
-        net(&POLICY.replace("widths = [64]\n    activation = \"leaky_relu(0.2)\"\n    output_dim", "widths = [300]\n    output_dim"), 0);
+    let wide = net(
+        &POLICY.replace(
+            "widths = [64]\n    activation = \"leaky_relu(0.2)\"\n    output_dim",
+            "widths = [300]\n    output_dim",
+        ),
+        0,
+    );
     let q = QuantizedNetwork::quantize(&wide, &[inputs(&wide, 20, 4, 1)]).unwrap();
     let e = q.to_c("policy", &ATMEGA328P).unwrap_err();
     assert!(matches!(&e, Error::Quantize { layer, .. } if layer == "head.0"), "{e}");
     assert!(e.to_string().contains("it is 300 x 192 wide, beyond the 255 of atmega328p"), "{e}");
     assert!(q.to_c("policy", &HOST).is_ok());
     let big = net(
-        &POLICY.replace("widths = [64]\n    activation = \"leaky_relu(0.2)\"\n    output_dim", "widths = [250, 250]\n    output_dim"),
+        &POLICY.replace(
+            "widths = [64]\n    activation = \"leaky_relu(0.2)\"\n    output_dim",
+            "widths = [250, 250]\n    output_dim",
+        ),
         0,
     );
     let q = QuantizedNetwork::quantize(&big, &[inputs(&big, 20, 4, 1)]).unwrap();
     let e = q.to_c("policy", &ATMEGA328P).unwrap_err().to_string();
-    assert!(e.contains("the tables take") && e.contains("beyond the 26624 of flash of atmega328p"), "{e}");
+    assert!(
+        e.contains("the tables take") && e.contains("beyond the 26624 of flash of atmega328p"),
+        "{e}"
+    );
     let small = net(POLICY, 0);
     let q = QuantizedNetwork::quantize(&small, &[inputs(&small, 20, 4, 1)]).unwrap();
     assert!(q.to_c("2fast", &HOST).unwrap_err().to_string().contains("C prefix \"2fast\""));
     let c = q.to_c("policy", &ATMEGA328P).unwrap();
-    assert!(c.header.contains("void policy_act(const int8_t *x_agents, uint8_t n_agents, const int8_t *x_objects, uint8_t n_objects, const int8_t *flat, int8_t *out);"));
-    assert!(!c.source.contains("float") && !c.source.contains("double") && !c.source.contains("malloc"));
+    assert!(c.header.contains(
+        "void policy_act(const int8_t *x_agents, uint8_t n_agents, const \
+        int8_t *x_objects, uint8_t n_objects, const int8_t *flat, int8_t *out);"
+    ));
+    assert!(
+        !c.source.contains("float") && !c.source.contains("double") && !c.source.contains("malloc")
+    );
 }

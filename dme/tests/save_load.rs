@@ -58,7 +58,10 @@ fn names_and_order_are_documented_ones() {
     assert_eq!(n.param("objects.phi.1.weight").unwrap().shape(), &[8, 16]);
     assert_eq!(n.param("head.0.weight").unwrap().shape(), &[12, 16 * 2 + 8 + 8]);
     let e = n.param("objects.beta").unwrap_err().to_string();
-    assert!(e.contains("unknown parameter \"objects.beta\"; the network has: agents.phi.0.weight"), "{e}");
+    assert!(
+        e.contains("unknown parameter \"objects.beta\"; the network has: agents.phi.0.weight"),
+        "{e}"
+    );
     // offsets tile the buffer in order
     let mut next = 0;
     for e in n.layout().entries() {
@@ -86,7 +89,11 @@ fn flat_and_safetensors_round_trips_are_bit_exact() {
     // same outputs, bit for bit
     let a = SetBatch::from_lengths(ndarray::Array2::from_elem((3, 5), 0.25f32), &[2, 1]).unwrap();
     let o = SetBatch::from_lengths(ndarray::Array2::from_elem((2, 6), -0.5f32), &[0, 2]).unwrap();
-    let input = NetworkInput::new(vec![("agents", a), ("objects", o)], Some(ndarray::Array2::from_elem((2, 4), 1.0f32))).unwrap();
+    let input = NetworkInput::new(
+        vec![("agents", a), ("objects", o)],
+        Some(ndarray::Array2::from_elem((2, 4), 1.0f32)),
+    )
+    .unwrap();
     assert_eq!(n.forward(&input).unwrap(), loaded.forward(&input).unwrap());
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -101,9 +108,15 @@ fn mismatched_files_are_rejected_with_the_reason() {
     // a network with another shape
     let mut other_spec = spec();
     other_spec.sets[1].phi = vec![16, 9];
-    let mut other = SetNetwork::<f32>::new(other_spec, &mut rand::rngs::StdRng::seed_from_u64(1)).unwrap();
+    let mut other =
+        SetNetwork::<f32>::new(other_spec, &mut rand::rngs::StdRng::seed_from_u64(1)).unwrap();
     let e = other.load_params_safetensors(&bytes).unwrap_err().to_string();
-    assert!(e.contains("tensor objects.phi.1.weight has shape [8, 16] in the file, the network needs [9, 16]"), "{e}");
+    assert!(
+        e.contains(
+            "tensor objects.phi.1.weight has shape [8, 16] in the file, the network needs [9, 16]"
+        ),
+        "{e}"
+    );
     // a network with another set name: missing and extra tensors
     let mut renamed = spec();
     renamed.sets[0].name = "swarm".into();
@@ -112,7 +125,10 @@ fn mismatched_files_are_rejected_with_the_reason() {
     assert!(e.contains("the file has tensors the network does not: agents.beta"), "{e}");
     // a file without the spec, and garbage
     let plain = n.layout().to_safetensors(n.params(), Default::default()).unwrap();
-    assert!(SetNetwork::<f32>::from_safetensors(&plain).unwrap_err().to_string().contains("no dme.spec metadata"));
+    assert!(SetNetwork::<f32>::from_safetensors(&plain)
+        .unwrap_err()
+        .to_string()
+        .contains("no dme.spec metadata"));
     assert!(SetNetwork::<f32>::from_safetensors(b"not a file").is_err());
     let e = SetNetwork::<f32>::load("/nonexistent/model.safetensors").unwrap_err().to_string();
     assert!(e.contains("i/o error on /nonexistent/model.safetensors"), "{e}");

@@ -1,12 +1,15 @@
 //! The sums over a set's rows in f32 networks (pooled sums, bias and temperature gradients,
 //! pooled tangents) stay within 1e-6 of the sum of their terms' magnitudes at 65,536 rows
 //! (a feature's magnitude being that of the products it is made of, as its own f32 rounding
-//! is relative to those), against an f64 reference computed here from the same f32 values: once in one set of
+//! is relative to those), against an f64 reference computed here from the same f32 values: once in
+//! one set of
 //! 65,536 rows (sums inside a tile) and once over 65,536 sets of one row (sums across 1,024
 //! tiles and their groups). A running f32 sum is off by about 6e-4 there.
 
 use dme::Activation;
-use dme::{BetaInit, EmbeddingSpec, Init, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
+use dme::{
+    BetaInit, EmbeddingSpec, Init, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec,
+};
 use ndarray::Array2;
 use rand::{Rng, SeedableRng};
 
@@ -59,9 +62,11 @@ fn check(net: &SetNetwork<f32>, lengths: &[usize]) {
     let batch = SetBatch::from_lengths(x.clone(), lengths).unwrap();
     let offsets = batch.offsets().to_vec();
     let input = NetworkInput::new(vec![("x", batch)], None).unwrap();
-    let (w, b, beta) = (param(net, "x.phi.0.weight"), param(net, "x.phi.0.bias"), param(net, "x.beta"));
+    let (w, b, beta) =
+        (param(net, "x.phi.0.weight"), param(net, "x.phi.0.bias"), param(net, "x.beta"));
     let sets = lengths.len();
-    let g: Vec<f64> = (0..2 * D_PHI).map(|k| if k % 3 == 0 { -1.0 } else { 0.5 + k as f64 / 7.0 }).collect();
+    let g: Vec<f64> =
+        (0..2 * D_PHI).map(|k| if k % 3 == 0 { -1.0 } else { 0.5 + k as f64 / 7.0 }).collect();
     let cot = Array2::<f32>::from_shape_fn((sets, 2 * D_PHI), |(_, k)| g[k] as f32);
     let t_beta: Vec<f64> = (0..D_PHI).map(|j| if j % 2 == 0 { 0.3 } else { -0.8 }).collect();
 
@@ -83,11 +88,26 @@ fn check(net: &SetNetwork<f32>, lengths: &[usize]) {
         let (r0, r1) = (offsets[s], offsets[s + 1]);
         let n = (r1 - r0) as f64;
         let h: Vec<Vec<f64>> = (r0..r1)
-            .map(|i| (0..D_PHI).map(|j| b[j] + (0..D_IN).map(|k| w[j * D_IN + k] * x[[i, k]] as f64).sum::<f64>()).collect())
+            .map(|i| {
+                (0..D_PHI)
+                    .map(|j| {
+                        b[j] + (0..D_IN).map(|k| w[j * D_IN + k] * x[[i, k]] as f64).sum::<f64>()
+                    })
+                    .collect()
+            })
             .collect();
         // the magnitude of the terms of each feature: its rounding in f32 is relative to it
         let hmag: Vec<Vec<f64>> = (r0..r1)
-            .map(|i| (0..D_PHI).map(|j| b[j].abs() + (0..D_IN).map(|k| (w[j * D_IN + k] * x[[i, k]] as f64).abs()).sum::<f64>()).collect())
+            .map(|i| {
+                (0..D_PHI)
+                    .map(|j| {
+                        b[j].abs()
+                            + (0..D_IN)
+                                .map(|k| (w[j * D_IN + k] * x[[i, k]] as f64).abs())
+                                .sum::<f64>()
+                    })
+                    .collect()
+            })
             .collect();
         let mut mean = vec![0.0; D_PHI];
         let mut mean_size = vec![0.0; D_PHI];
@@ -109,7 +129,8 @@ fn check(net: &SetNetwork<f32>, lengths: &[usize]) {
                 // dL/dh_ij: its sum over every row is phi's bias gradient (eq. 7, 9)
                 let dh = g[j] / n + g[D_PHI + j] * wi * (1.0 + beta[j] * c);
                 exact[0][j] += dh;
-                size[0][j] += (g[j] / n).abs() + (g[D_PHI + j] * wi).abs() * (1.0 + (beta[j] * cmag).abs());
+                size[0][j] +=
+                    (g[j] / n).abs() + (g[D_PHI + j] * wi).abs() * (1.0 + (beta[j] * cmag).abs());
                 let db = g[D_PHI + j] * wi * c * c;
                 exact[1][j] += db;
                 size[1][j] += (g[D_PHI + j] * wi).abs() * cmag * cmag;

@@ -6,7 +6,8 @@
 use clap::Parser;
 use std::path::PathBuf;
 use swarm_bench::experiment::{
-    curves_beside, run_experiment, run_transfer, write_report, write_transfer_report, ExperimentOptions, Scale, Shard,
+    curves_beside, run_experiment, run_transfer, write_report, write_transfer_report,
+    ExperimentOptions, Scale, Shard,
 };
 
 /// The arguments of a reproduction example.
@@ -20,7 +21,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// This machine's share of the runs, `I/N` (0-based), to split them between machines.
-    #[arg(long, default_value = "0/1", value_parser = |s: &str| Shard::parse(s).map_err(|e| e.to_string()))]
+    #[arg(long, default_value = "0/1", value_parser = |s: &str| Shard::parse(s).map_err(|e|
+        e.to_string()))]
     pub shard: Shard,
     /// Only gather what is there into the report (the transfer grid from its `transfer.csv`);
     /// train and evaluate nothing.
@@ -40,23 +42,37 @@ pub fn main(names: &[&str]) -> Result<(), Box<dyn std::error::Error>> {
         let experiment = args.scale.experiment(&root, name)?;
         if !args.report_only {
             let t = std::time::Instant::now();
-            let options = ExperimentOptions { shard: args.shard, jobs: args.jobs, stop: None, verbose: true };
+            let options =
+                ExperimentOptions { shard: args.shard, jobs: args.jobs, stop: None, verbose: true };
             let s = run_experiment(&experiment, options)?;
-            eprintln!("{name}: {} runs trained in {:.0} s ({} finished before)", s.finished, t.elapsed().as_secs_f64(), s.skipped);
+            eprintln!(
+                "{name}: {} runs trained in {:.0} s ({} finished before)",
+                s.finished,
+                t.elapsed().as_secs_f64(),
+                s.skipped
+            );
         }
         let (mut files, summary) = write_report(&experiment)?;
         println!("{summary}");
         if args.scale == Scale::Paper {
             // the paper-scale curves beside the quick ones, by env steps
             let quick = Scale::Quick.experiment(&root, name)?;
-            let policies: Vec<&str> = experiment.params.policies.iter().map(|p| p.name.as_str()).collect();
-            files.extend(curves_beside([&experiment, &quick], ["paper", "quick"], &policies, "beside-quick")?);
+            let policies: Vec<&str> =
+                experiment.params.policies.iter().map(|p| p.name.as_str()).collect();
+            files.extend(curves_beside(
+                [&experiment, &quick],
+                ["paper", "quick"],
+                &policies,
+                "beside-quick",
+            )?);
         }
         if experiment.params.transfer.is_some() {
             // the committed results keep no policy files: their grid is remade from transfer.csv
             let grid = match args.report_only {
                 true => write_transfer_report(&experiment)?,
-                false => Some(run_transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?),
+                false => {
+                    Some(run_transfer(&experiment, &mut |line| eprintln!("transfer: {line}"))?)
+                }
             };
             match grid {
                 Some((more, grid)) => {

@@ -33,9 +33,13 @@ pub struct Campaign {
 
 /// Runs `campaign` in children started by `relaunch` (a command that starts this same program
 /// in a way that reaches [`child_main`]; the driver adds the environment variable).
-pub fn run_campaign(campaign: &Campaign, relaunch: &dyn Fn() -> Command) -> std::io::Result<Report> {
+pub fn run_campaign(
+    campaign: &Campaign,
+    relaunch: &dyn Fn() -> Command,
+) -> std::io::Result<Report> {
     let t = Instant::now();
-    let mut report = Report { target: campaign.target.clone(), inputs: campaign.inputs, ..Report::default() };
+    let mut report =
+        Report { target: campaign.target.clone(), inputs: campaign.inputs, ..Report::default() };
     let mut next = 0;
     while next < campaign.inputs {
         let end = (next + BATCH).min(campaign.inputs);
@@ -67,7 +71,13 @@ fn parse(line: &str) -> Option<Line> {
 }
 
 /// One child over `first..end`; returns where the next child starts.
-fn run_child(campaign: &Campaign, first: usize, end: usize, relaunch: &dyn Fn() -> Command, report: &mut Report) -> std::io::Result<usize> {
+fn run_child(
+    campaign: &Campaign,
+    first: usize,
+    end: usize,
+    relaunch: &dyn Fn() -> Command,
+    report: &mut Report,
+) -> std::io::Result<usize> {
     let mut cmd = relaunch();
     // without a backtrace, the end of stderr is the abort's own message
     cmd.env(CHILD_ENV, format!("{} {} {first} {end}", campaign.target, campaign.seed))
@@ -128,7 +138,11 @@ fn run_child(campaign: &Campaign, first: usize, end: usize, relaunch: &dyn Fn() 
                     return Ok(end);
                 }
                 let i = current.unwrap_or(done_upto);
-                report.findings.push(Finding { index: i, kind: FindingKind::Abort, message: format!("{status}: {tail}") });
+                report.findings.push(Finding {
+                    index: i,
+                    kind: FindingKind::Abort,
+                    message: format!("{status}: {tail}"),
+                });
                 return Ok(i + 1);
             }
         }
@@ -141,30 +155,46 @@ pub fn child_main(targets: &[&dyn Target]) {
     let Ok(spec) = std::env::var(CHILD_ENV) else { return };
     let parts: Vec<&str> = spec.split(' ').collect();
     let [name, seed, first, end] = parts[..] else { panic!("bad {CHILD_ENV}: {spec:?}") };
-    let (seed, first, end): (u64, usize, usize) = (seed.parse().unwrap(), first.parse().unwrap(), end.parse().unwrap());
-    let target = targets.iter().find(|t| t.name() == name).unwrap_or_else(|| panic!("no fuzz target {name:?}"));
+    let (seed, first, end): (u64, usize, usize) =
+        (seed.parse().unwrap(), first.parse().unwrap(), end.parse().unwrap());
+    let target = targets
+        .iter()
+        .find(|t| t.name() == name)
+        .unwrap_or_else(|| panic!("no fuzz target {name:?}"));
     limit_address_space(MEMORY_LIMIT);
     let last_panic = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
     let hook_store = last_panic.clone();
     std::panic::set_hook(Box::new(move |info| {
-        let msg = info.payload().downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| info.payload().downcast_ref::<String>().cloned());
-        let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
-        *hook_store.lock().unwrap_or_else(|e| e.into_inner()) = format!("{}{at}", msg.unwrap_or_default());
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned());
+        let at =
+            info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        *hook_store.lock().unwrap_or_else(|e| e.into_inner()) =
+            format!("{}{at}", msg.unwrap_or_default());
     }));
     let corpus = target.corpus();
     let mut out = std::io::stdout().lock();
     for i in first..end {
         let input = mutate::input(&corpus, seed, i);
-        writeln!(out, "{MARK} start {i}").and_then(|()| out.flush()).expect("the driver reads stdout");
+        writeln!(out, "{MARK} start {i}")
+            .and_then(|()| out.flush())
+            .expect("the driver reads stdout");
         let verdict = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| target.run(&input)))
-            .unwrap_or_else(|_| Verdict::Panic(last_panic.lock().unwrap_or_else(|e| e.into_inner()).clone()));
+            .unwrap_or_else(|_| {
+                Verdict::Panic(last_panic.lock().unwrap_or_else(|e| e.into_inner()).clone())
+            });
         let (what, msg) = match &verdict {
             Verdict::Accepted => ("accepted", String::new()),
             Verdict::Rejected(m) => ("rejected", m.clone()),
             Verdict::Wrong(m) => ("wrong", m.clone()),
             Verdict::Panic(m) => ("panic", m.clone()),
         };
-        writeln!(out, "{MARK} {what} {i} {}", msg.replace(['\n', '\r'], " ")).and_then(|()| out.flush()).expect("the driver reads stdout");
+        writeln!(out, "{MARK} {what} {i} {}", msg.replace(['\n', '\r'], " "))
+            .and_then(|()| out.flush())
+            .expect("the driver reads stdout");
     }
     std::process::exit(0);
 }

@@ -88,15 +88,20 @@ impl Report {
         match verdict {
             Verdict::Accepted => self.accepted += 1,
             Verdict::Rejected(_) => self.rejected += 1,
-            Verdict::Wrong(message) => self.findings.push(Finding { index, kind: FindingKind::Wrong, message }),
-            Verdict::Panic(message) => self.findings.push(Finding { index, kind: FindingKind::Panic, message }),
+            Verdict::Wrong(message) => {
+                self.findings.push(Finding { index, kind: FindingKind::Wrong, message })
+            }
+            Verdict::Panic(message) => {
+                self.findings.push(Finding { index, kind: FindingKind::Panic, message })
+            }
         }
     }
 
     /// The findings grouped by kind and message with its numbers blanked (one line per distinct
     /// defect, with how many inputs showed it and the first of them).
     pub fn distinct(&self) -> Vec<(FindingKind, String, usize, usize)> {
-        let mut groups: std::collections::BTreeMap<(FindingKind, String), (usize, usize, String)> = Default::default();
+        let mut groups: std::collections::BTreeMap<(FindingKind, String), (usize, usize, String)> =
+            Default::default();
         for f in &self.findings {
             // every run of digits one '#': sizes and indices vary, the defect does not
             let mut key = String::new();

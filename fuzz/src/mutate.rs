@@ -37,8 +37,20 @@ pub const BOUNDARY_TEXT: [&str; 26] = [
 ];
 
 /// The same boundaries as little-endian integers, for binary fields.
-pub const BOUNDARY_INT: [u64; 12] =
-    [0, 1, 2, u64::MAX, 1 << 31, (1 << 32) - 1, 1 << 32, 1 << 62, (1 << 63) - 1, 1 << 63, (1 << 63) + 1, 1_000_000_000];
+pub const BOUNDARY_INT: [u64; 12] = [
+    0,
+    1,
+    2,
+    u64::MAX,
+    1 << 31,
+    (1 << 32) - 1,
+    1 << 32,
+    1 << 62,
+    (1 << 63) - 1,
+    1 << 63,
+    (1 << 63) + 1,
+    1_000_000_000,
+];
 
 /// The `index`-th input of a campaign: the corpus entries themselves first (the seed corpus and
 /// the known repros run unchanged), then mutants of them, each fixed by `(seed, index)` alone so
@@ -47,7 +59,8 @@ pub fn input(corpus: &[Vec<u8>], seed: u64, index: usize) -> Vec<u8> {
     if index < corpus.len() {
         return corpus[index].clone();
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
     let mut x = corpus[rng.random_range(0..corpus.len())].clone();
     for _ in 0..rng.random_range(1..=3) {
         mutate(&mut x, corpus, &mut rng);
@@ -97,7 +110,8 @@ fn mutate(x: &mut Vec<u8>, corpus: &[Vec<u8>], rng: &mut impl Rng) {
             // a one-byte varint (a small count or index in postcard) made a boundary value
             let small: Vec<usize> = (0..x.len()).filter(|&i| x[i] < 0x80).collect();
             if let Some(&at) = small.get(rng.random_range(0..small.len().max(1))) {
-                let v = [20, 198, 100_000, 1 << 32, (1 << 63) - 1, u64::MAX][rng.random_range(0..6)];
+                let v =
+                    [20, 198, 100_000, 1 << 32, (1 << 63) - 1, u64::MAX][rng.random_range(0..6)];
                 x.splice(at..=at, varint(v));
             }
         }
@@ -142,7 +156,13 @@ fn edit_number(x: &mut Vec<u8>, rng: &mut impl Rng) -> bool {
                 a -= 1;
             }
             let mut b = i;
-            while b < x.len() && (x[b].is_ascii_digit() || x[b] == b'.' || x[b] == b'e' || x[b] == b'E' || x[b] == b'+') {
+            while b < x.len()
+                && (x[b].is_ascii_digit()
+                    || x[b] == b'.'
+                    || x[b] == b'e'
+                    || x[b] == b'E'
+                    || x[b] == b'+')
+            {
                 b += 1;
             }
             spans.push((a, b));
@@ -170,7 +190,8 @@ mod tests {
         assert_eq!(input(&corpus, 5, 0), corpus[0]);
         assert_eq!(input(&corpus, 5, 1), corpus[1]);
         assert_eq!(input(&corpus, 5, 17), input(&corpus, 5, 17));
-        let distinct: std::collections::BTreeSet<Vec<u8>> = (2..200).map(|i| input(&corpus, 5, i)).collect();
+        let distinct: std::collections::BTreeSet<Vec<u8>> =
+            (2..200).map(|i| input(&corpus, 5, i)).collect();
         assert!(distinct.len() > 100, "{}", distinct.len());
         assert!(distinct.iter().any(|x| x.windows(19).any(|w| w == b"9223372036854775807")));
     }

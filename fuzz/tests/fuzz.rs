@@ -21,9 +21,16 @@ fn campaign(name: &str) {
         c.args([test.as_str(), "--exact", "--nocapture", "--test-threads=1"]);
         c
     };
-    let report = run_campaign(&Campaign { target: name.into(), inputs: budget, seed: SEED }, &relaunch).expect("children start");
+    let report =
+        run_campaign(&Campaign { target: name.into(), inputs: budget, seed: SEED }, &relaunch)
+            .expect("children start");
     eprintln!("{}", report.summary());
-    assert_eq!(report.accepted + report.rejected + report.findings.len(), budget, "{}", report.summary());
+    assert_eq!(
+        report.accepted + report.rejected + report.findings.len(),
+        budget,
+        "{}",
+        report.summary()
+    );
     assert!(report.findings.is_empty(), "{}", report.summary());
 }
 

@@ -19,7 +19,8 @@ pub fn crash_point(name: &str) {
     static HITS: std::sync::Mutex<Vec<(String, usize)>> = std::sync::Mutex::new(Vec::new());
     for (var, stall) in [(CRASH_AT, false), (STALL_AT, true)] {
         let Ok(spec) = std::env::var(var) else { continue };
-        let (target, k) = spec.split_once('#').map_or((spec.as_str(), 1), |(n, k)| (n, k.parse().unwrap_or(1)));
+        let (target, k) =
+            spec.split_once('#').map_or((spec.as_str(), 1), |(n, k)| (n, k.parse().unwrap_or(1)));
         if target != name {
             continue;
         }

@@ -3,7 +3,8 @@
 //!
 //! The folders follow the data flow:
 //! - [`sim`]: scenario → world → observations and task rewards → env (episodes, many in parallel);
-//! - [`rl`]: policy, rollouts, the TRPO update with GAE and the value fit, Pendulum as a sanity env;
+//! - [`rl`]: policy, rollouts, the TRPO update with GAE and the value fit, Pendulum as a sanity
+//!   env;
 //! - [`train`]: a run — config, networks, loop, log, checkpoints, evaluation;
 //! - [`experiment`]: many runs (policies x seeds) from one file, sharded, resumable, reported;
 //! - [`export`]: a trained policy in integers, as C for a Kilobot's microcontroller;

@@ -11,7 +11,11 @@ fn rollout_writes_one_row_per_body_and_step() {
     let dir = std::env::temp_dir().join(format!("swarm-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("trace.csv");
-    let st = bin().args(["rollout", "--policy", "constant", "--action", "1,0", "--steps", "20", "--out"]).arg(&out).status().unwrap();
+    let st = bin()
+        .args(["rollout", "--policy", "constant", "--action", "1,0", "--steps", "20", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
     assert!(st.success());
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();
@@ -33,7 +37,10 @@ fn bench_env_prints_the_rates_as_json() {
 #[test]
 fn bad_input_is_a_clear_error() {
     // a failure exits 1, a usage error 2 (clap's code)
-    let o = bin().args(["rollout", "--scenario", "/nonexistent.toml", "--out", "/tmp/x.csv"]).output().unwrap();
+    let o = bin()
+        .args(["rollout", "--scenario", "/nonexistent.toml", "--out", "/tmp/x.csv"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read /nonexistent.toml"));
     let o = bin().args(["rollout", "--action", "3,0", "--out", "/tmp/x.csv"]).output().unwrap();
@@ -54,7 +61,8 @@ fn render_writes_an_animated_gif_and_png_frames() {
         .status()
         .unwrap();
     assert!(st.success());
-    let mut dec = gif::DecodeOptions::new().read_info(std::fs::File::open(&gif_path).unwrap()).unwrap();
+    let mut dec =
+        gif::DecodeOptions::new().read_info(std::fs::File::open(&gif_path).unwrap()).unwrap();
     let mut n = 0;
     while let Some(f) = dec.read_next_frame().unwrap() {
         assert_eq!((f.width, f.height), (64, 64));
@@ -96,37 +104,72 @@ fn train_eval_render_and_resume_a_run() {
     let cfg = dir.join("tiny.toml");
     std::fs::write(&cfg, TINY_SWARM).unwrap();
     let run = dir.join("run");
-    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).output().unwrap();
+    let o = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["config.toml", "log.csv", "policy.safetensors", "value.safetensors", "checkpoint/state.bin", "checkpoint/policy.safetensors"]
-    {
+    for f in [
+        "config.toml",
+        "log.csv",
+        "policy.safetensors",
+        "value.safetensors",
+        "checkpoint/state.bin",
+        "checkpoint/policy.safetensors",
+    ] {
         assert!(run.join(f).exists(), "{f} missing");
     }
     let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 3);
-    assert!(log.starts_with("iteration,env_steps,return_mean,return_std,return_min,return_max,episodes,episode_length"));
+    assert!(log.starts_with(
+        "iteration,env_steps,return_mean,return_std,return_min,return_max,episodes,episode_length"
+    ));
     // a second train into the same folder is refused; --resume continues it
-    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).output().unwrap();
+    let o = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run"));
     // also when a crash between the checkpoint swap's renames left only checkpoint.old
     let crashed = dir.join("crashed");
     std::fs::create_dir_all(crashed.join("checkpoint.old")).unwrap();
-    let o = bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&crashed).output().unwrap();
+    let o = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&crashed)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run (checkpoint.old)"));
     assert!(crashed.join("checkpoint.old").exists() && !crashed.join("log.csv").exists());
-    let o = bin().args(["train", "--quiet", "--set", "iterations=3", "--resume"]).arg(&run).output().unwrap();
+    let o = bin()
+        .args(["train", "--quiet", "--set", "iterations=3", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_to_string(run.join("log.csv")).unwrap().lines().count(), 4);
     // evaluation: JSON with mean_return, with other counts for a DME policy
-    let o = bin().args(["eval", "--episodes", "2", "--agents", "5", "--objects", "3", "--run"]).arg(&run).output().unwrap();
+    let o = bin()
+        .args(["eval", "--episodes", "2", "--agents", "5", "--objects", "3", "--run"])
+        .arg(&run)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["mean_return"].as_f64().unwrap().is_finite());
     assert_eq!(v["agents"], 5);
     assert_eq!(v["returns"].as_array().unwrap().len(), 2);
-    let o = bin().args(["eval", "--episodes", "2", "--random", "--run"]).arg(&run).output().unwrap();
+    let o =
+        bin().args(["eval", "--episodes", "2", "--random", "--run"]).arg(&run).output().unwrap();
     assert!(o.status.success());
     // a reader that closes stdout early (`| head -3`) ends the command quietly, with success
     let mut child = bin()
@@ -138,14 +181,34 @@ fn train_eval_render_and_resume_a_run() {
         .unwrap();
     drop(child.stdout.take());
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success() && o.stderr.is_empty(), "{:?} {}", o.status, String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success() && o.stderr.is_empty(),
+        "{:?} {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
     // options that do not apply together are refused
-    let o = bin().args(["render", "--policy", "constant", "--run"]).arg(&run).args(["--out", "/tmp/x.gif"]).output().unwrap();
+    let o = bin()
+        .args(["render", "--policy", "constant", "--run"])
+        .arg(&run)
+        .args(["--out", "/tmp/x.gif"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("cannot be used with"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     // the trained policy as a GIF
     let gif = dir.join("run.gif");
-    let o = bin().args(["render", "--steps", "8", "--size", "64", "--run"]).arg(&run).arg("--out").arg(&gif).output().unwrap();
+    let o = bin()
+        .args(["render", "--steps", "8", "--size", "64", "--run"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&gif)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(std::fs::metadata(&gif).unwrap().len() > 100);
     // bad configs are clear errors
@@ -157,22 +220,51 @@ fn train_eval_render_and_resume_a_run() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("trpo.max_kl = -1"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("trpo.max_kl = -1"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     // export as integer C: the run's policy with its three files, and the refusals by name
     let c = dir.join("c");
-    let o = bin().args(["export", "--calibration-episodes", "1", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    let o = bin()
+        .args(["export", "--calibration-episodes", "1", "--run"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&c)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("integer against f32 on"));
     for f in ["policy.h", "policy.c", "export.json"] {
         assert!(c.join(f).exists(), "{f} missing");
     }
-    let o = bin().args(["export", "--target", "pdp11", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    let o = bin()
+        .args(["export", "--target", "pdp11", "--run"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&c)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown target \"pdp11\" (known: atmega328p, host)"));
-    let o = bin().args(["export", "--prefix", "9lives", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("unknown target \"pdp11\" (known: atmega328p, host)"));
+    let o = bin()
+        .args(["export", "--prefix", "9lives", "--run"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&c)
+        .output()
+        .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("--prefix \"9lives\"") && e.contains("C identifier"), "{e}");
-    let o = bin().args(["export", "--calibration-episodes", "0", "--run"]).arg(&run).arg("--out").arg(&c).output().unwrap();
+    let o = bin()
+        .args(["export", "--calibration-episodes", "0", "--run"])
+        .arg(&run)
+        .arg("--out")
+        .arg(&c)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     // raw-row embeddings (phi = []) train: their Fisher-vector products once panicked
     let o = bin()
@@ -195,8 +287,15 @@ fn a_stop_request_ends_a_long_iteration_within_the_grace_time() {
     // the first iteration checkpoints; the second never ends (a stall point)
     std::fs::write(&cfg, TINY_SWARM).unwrap();
     let run = dir.join("run");
-    let o =
-        bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--set").arg("iterations=1").arg("--out").arg(&run).output().unwrap();
+    let o = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--set")
+        .arg("iterations=1")
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut child = bin()
         .args(["train", "--quiet", "--set", "iterations=2", "--resume"])
@@ -216,14 +315,22 @@ fn a_stop_request_ends_a_long_iteration_within_the_grace_time() {
         seen.extend(&buf[..n]);
     }
     let t = std::time::Instant::now();
-    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    assert!(Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
     std::io::Read::read_to_end(&mut err_pipe, &mut seen).unwrap();
     let status = child.wait().unwrap();
     let err = String::from_utf8_lossy(&seen);
     assert_eq!(status.code(), Some(130), "{err}");
     assert!(err.contains("did not finish within 1 s"), "{err}");
     assert!(t.elapsed().as_secs() < 30, "the stop took {:?}", t.elapsed());
-    assert_eq!(swarm_bench::train::RunDir::new(&run).checkpoint_iteration().unwrap(), 1, "the last checkpoint is kept");
+    assert_eq!(
+        swarm_bench::train::RunDir::new(&run).checkpoint_iteration().unwrap(),
+        1,
+        "the last checkpoint is kept"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -235,12 +342,20 @@ fn sigint_checkpoints_and_exits_cleanly() {
     let cfg = dir.join("tiny.toml");
     std::fs::write(
         &cfg,
-        TINY_SWARM.replace("iterations = 2", "iterations = 100000").replace("checkpoint_every = 1", "checkpoint_every = 100000"),
+        TINY_SWARM
+            .replace("iterations = 2", "iterations = 100000")
+            .replace("checkpoint_every = 1", "checkpoint_every = 100000"),
     )
     .unwrap();
     let run = dir.join("run");
-    let child =
-        bin().args(["train", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&run).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let child = bin()
+        .args(["train", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&run)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
     // wait until it is training, then interrupt it as Ctrl-C would
     let t = std::time::Instant::now();
     while !run.join("log.csv").exists() && t.elapsed().as_secs() < 60 {
@@ -266,28 +381,57 @@ fn the_slurm_script_runs_every_run_once() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(
         dir.join("base.toml"),
-        "iterations = 1\nenvs = 1\nsteps_per_env = 16\nrecord_agents = 2\n[env]\nkind = \"swarm\"\n[env.scenario]\ntask = \"assemble\"\nepisode_length = 16\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2\n[network]\nphi = [4]\nproprio = [4]\nhead = [4]\n[trpo]\nvalue_minibatch = 8\nvalue_epochs = 1\n",
+        "iterations = 1\nenvs = 1\nsteps_per_env = 16\nrecord_agents = 2\n[env]\nkind = \
+            \"swarm\"\n[env.scenario]\ntask = \"assemble\"\nepisode_length = \
+            16\n[env.scenario.agents]\ncount = 2\n[[env.scenario.objects]]\nshape = \
+            \"square\"\nsize = 0.1\ncount = 2\n[network]\nphi = [4]\nproprio = [4]\nhead = \
+            [4]\n[trpo]\nvalue_minibatch = 8\nvalue_epochs = 1\n",
     )
     .unwrap();
     std::fs::write(
         dir.join("tiny.toml"),
-        "name = \"tiny\"\nbase = \"base.toml\"\nout = \"runs\"\nseeds = [1, 2, 3]\n[eval]\nepisodes = 1\n[[policies]]\nname = \"mean/max\"\n[[policies]]\nname = \"max/max\"\n",
+        "name = \"tiny\"\nbase = \"base.toml\"\nout = \"runs\"\nseeds = [1, 2, \
+            3]\n[eval]\nepisodes = 1\n[[policies]]\nname = \"mean/max\"\n[[policies]]\nname = \
+            \"max/max\"\n",
     )
     .unwrap();
     let o = bin()
         .current_dir(&dir)
-        .args(["experiment", "slurm", "tiny.toml", "--shards", "4", "--cpus-per-task", "1", "--out", "tiny.slurm"])
+        .args([
+            "experiment",
+            "slurm",
+            "tiny.toml",
+            "--shards",
+            "4",
+            "--cpus-per-task",
+            "1",
+            "--out",
+            "tiny.slurm",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let script = std::fs::read_to_string(dir.join("tiny.slurm")).unwrap();
-    assert!(script.contains("#SBATCH --array=0-3") && script.contains("#SBATCH --cpus-per-task=1"), "{script}");
+    assert!(
+        script.contains("#SBATCH --array=0-3") && script.contains("#SBATCH --cpus-per-task=1"),
+        "{script}"
+    );
     // without a task id the script says how to run it
-    let o = Command::new("bash").arg(dir.join("tiny.slurm")).env_remove("SLURM_ARRAY_TASK_ID").output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("SLURM_ARRAY_TASK_ID"));
+    let o = Command::new("bash")
+        .arg(dir.join("tiny.slurm"))
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("SLURM_ARRAY_TASK_ID")
+    );
     let mut started = Vec::new();
     for task in 0..4 {
-        let o = Command::new("bash").arg(dir.join("tiny.slurm")).env("SLURM_ARRAY_TASK_ID", task.to_string()).output().unwrap();
+        let o = Command::new("bash")
+            .arg(dir.join("tiny.slurm"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr).to_string();
         assert!(o.status.success(), "task {task}: {err}");
         started.extend(err.lines().filter(|l| l.contains(": starting")).map(String::from));
@@ -297,16 +441,33 @@ fn the_slurm_script_runs_every_run_once() {
     started.dedup();
     assert_eq!(started.len(), 6, "{started:?}");
     let o = bin().current_dir(&dir).args(["experiment", "status", "tiny.toml"]).output().unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout).contains("6 of 6 runs done"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("6 of 6 runs done"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     // a portable script runs in the folder it is submitted from, with that folder's release build
     let o = bin()
         .current_dir(&dir)
-        .args(["experiment", "slurm", "tiny.toml", "--shards", "2", "--portable", "--out", "portable.slurm"])
+        .args([
+            "experiment",
+            "slurm",
+            "tiny.toml",
+            "--shards",
+            "2",
+            "--portable",
+            "--out",
+            "portable.slurm",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let script = std::fs::read_to_string(dir.join("portable.slurm")).unwrap();
-    assert!(script.contains("cd \"${SLURM_SUBMIT_DIR:-.}\"") && script.contains("target/release/swarm-bench"), "{script}");
+    assert!(
+        script.contains("cd \"${SLURM_SUBMIT_DIR:-.}\"")
+            && script.contains("target/release/swarm-bench"),
+        "{script}"
+    );
     assert!(!script.contains(&dir.display().to_string()), "no path of this machine: {script}");
     let o = Command::new("bash")
         .arg(dir.join("portable.slurm"))
@@ -315,7 +476,11 @@ fn the_slurm_script_runs_every_run_once() {
         .env_remove("SWARM_BENCH")
         .output()
         .unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("build it first"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !o.status.success() && String::from_utf8_lossy(&o.stderr).contains("build it first"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let o = Command::new("bash")
         .arg(dir.join("portable.slurm"))
         .env("SLURM_ARRAY_TASK_ID", "1")
@@ -324,7 +489,11 @@ fn the_slurm_script_runs_every_run_once() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = bin().current_dir(&dir).args(["experiment", "run", "tiny.toml", "--shard", "4/4"]).output().unwrap();
+    let o = bin()
+        .current_dir(&dir)
+        .args(["experiment", "run", "tiny.toml", "--shard", "4/4"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("shard 4/4: shards are 0-based"));
     std::fs::remove_dir_all(dir).unwrap();

@@ -12,10 +12,17 @@ fn px(frame: &[u8], size: usize, x: f32, y: f32) -> u8 {
 #[test]
 fn bodies_are_drawn_where_they_are() {
     let objects = [
-        (ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 }, Pose { x: -0.2, y: 0.2, theta: 0.0 }),
-        (ObjectSpec { shape: ObjectShape::Circle { r: 0.05 }, kind: 1 }, Pose { x: 0.25, y: -0.25, theta: 0.0 }),
+        (
+            ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 },
+            Pose { x: -0.2, y: 0.2, theta: 0.0 },
+        ),
+        (
+            ObjectSpec { shape: ObjectShape::Circle { r: 0.05 }, kind: 1 },
+            Pose { x: 0.25, y: -0.25, theta: 0.0 },
+        ),
     ];
-    let w = World::new(WorldConfig::default(), &[Pose { x: 0.1, y: 0.1, theta: 0.0 }], &objects).unwrap();
+    let w = World::new(WorldConfig::default(), &[Pose { x: 0.1, y: 0.1, theta: 0.0 }], &objects)
+        .unwrap();
     let size = 400;
     let f = draw(&w, size);
     assert_eq!(px(&f, size, -0.2, 0.2), object_colour(0));

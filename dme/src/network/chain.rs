@@ -24,7 +24,11 @@ pub(super) fn chain_forward<F: Scalar>(
 
 /// Backward through an MLP chain. On entry `s.a` holds dL/d(chain output); on exit, when
 /// `want_dx`, `s.a` holds dL/dx. `acc` is scratch for the bias sums.
-#[allow(clippy::too_many_arguments, reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate borrows")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate \
+        borrows"
+)]
 #[inline(always)]
 pub(super) fn chain_backward<F: Scalar>(
     layers: &[DenseSlot],
@@ -50,7 +54,11 @@ pub(super) fn chain_backward<F: Scalar>(
 
 /// Tangent through an MLP chain: on entry `a` holds the input tangent (or is ignored when
 /// `has_dx` is false); on exit `a` holds the output tangent.
-#[allow(clippy::too_many_arguments, reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate borrows")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate \
+        borrows"
+)]
 #[inline(always)]
 pub(super) fn chain_jvp<F: Scalar>(
     layers: &[DenseSlot],
@@ -78,7 +86,11 @@ pub(super) fn chain_jvp<F: Scalar>(
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments, reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate borrows")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one chain's parameters, inputs, activations and its two ping-pong buffers, separate \
+        borrows"
+)]
 pub(super) fn copy_block<F: Scalar>(
     src: &[F],
     src_stride: usize,

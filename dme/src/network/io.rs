@@ -5,8 +5,8 @@ use super::plan::build_plan;
 use super::SetNetwork;
 use crate::error::{Error, Result};
 use crate::params::read_metadata;
-use crate::spec::SetNetworkSpec;
 use crate::scalar::Scalar;
+use crate::spec::SetNetworkSpec;
 use std::collections::HashMap;
 
 impl<F: Scalar> SetNetwork<F> {
@@ -24,7 +24,10 @@ impl<F: Scalar> SetNetwork<F> {
             return Err(Error::Checkpoint(format!("metadata key {k:?} is reserved for dme")));
         }
         let mut meta = extra;
-        meta.insert("dme.spec".to_string(), serde_json::to_string(&self.spec).expect("specs serialise"));
+        meta.insert(
+            "dme.spec".to_string(),
+            serde_json::to_string(&self.spec).expect("specs serialise"),
+        );
         meta.insert("dme.dtype".to_string(), F::NAME.to_string());
         meta.insert("dme.format".to_string(), "1".to_string());
         self.layout.to_safetensors(&self.params, meta)
@@ -33,7 +36,9 @@ impl<F: Scalar> SetNetwork<F> {
     /// Rebuilds a network from [`SetNetwork::to_safetensors`] bytes.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
         let meta = read_metadata(bytes)?;
-        let spec_json = meta.get("dme.spec").ok_or_else(|| Error::Checkpoint("the file has no dme.spec metadata".into()))?;
+        let spec_json = meta
+            .get("dme.spec")
+            .ok_or_else(|| Error::Checkpoint("the file has no dme.spec metadata".into()))?;
         let spec: SetNetworkSpec = SetNetworkSpec::from_json(spec_json)?;
         spec.validate_for::<F>()?;
         let (_, layout) = build_plan(&spec);
@@ -54,13 +59,15 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn save(&self, path: impl AsRef<std::path::Path>) -> Result<()> {
         let path = path.as_ref();
         let bytes = self.to_safetensors()?;
-        crate::atomic::write(path, &bytes).map_err(|source| Error::Io { path: path.display().to_string(), source })
+        crate::atomic::write(path, &bytes)
+            .map_err(|source| Error::Io { path: path.display().to_string(), source })
     }
 
     /// Reads a file written by [`SetNetwork::save`].
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path)
+            .map_err(|source| Error::Io { path: path.display().to_string(), source })?;
         Self::from_safetensors(&bytes)
     }
 }

@@ -39,7 +39,8 @@ pub const TILE_ROWS: usize = 4096;
 /// use dme::{NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
 /// use ndarray::array;
 /// use rand::SeedableRng;
-/// let spec: SetNetworkSpec = toml::from_str(r#"
+/// let spec: SetNetworkSpec = toml::from_str(
+///     r#"
 ///     [[sets]]
 ///     name = "agents"
 ///     input_dim = 2
@@ -51,11 +52,16 @@ pub const TILE_ROWS: usize = 4096;
 ///     [head]
 ///     widths = [16]
 ///     output_dim = 1
-/// "#).unwrap();
+/// "#,
+/// )
+/// .unwrap();
 /// let net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7))?;
 /// // two samples: the first sees 2 agents, the second none
 /// let agents = SetBatch::new(array![[0.1, 0.2], [0.3, -0.4]], vec![0, 2, 2])?;
-/// let input = NetworkInput::new(vec![("agents", agents)], Some(array![[1.0, 0.0, 2.0], [0.5, 0.5, 0.5]]))?;
+/// let input = NetworkInput::new(
+///     vec![("agents", agents)],
+///     Some(array![[1.0, 0.0, 2.0], [0.5, 0.5, 0.5]]),
+/// )?;
 /// let tape = net.forward_tape(&input)?;
 /// let grads = net.vjp(&tape, ndarray::Array2::ones((2, 1)).view(), false)?;
 /// assert_eq!(tape.output().dim(), (2, 1));
@@ -66,7 +72,8 @@ pub const TILE_ROWS: usize = 4096;
 /// The computation runs over *tiles* of consecutive samples carried through the whole network,
 /// so every intermediate array stays in cache: [`TILE_SETS`] samples, or fewer when the sets are
 /// large, so that a tile holds about [`TILE_ROWS`] set elements (a batch of 32 point clouds of
-/// 1,024 points makes 8 tiles of 4 clouds). The tiling depends on the input alone. Tiles run in parallel (rayon);
+/// 1,024 points makes 8 tiles of 4 clouds). The tiling depends on the input alone. Tiles run in
+/// parallel (rayon);
 /// parameter gradients are summed per fixed group of tiles and the groups are added in order,
 /// so every result is bitwise the same whatever the thread count.
 #[derive(Clone, Debug)]
@@ -95,13 +102,22 @@ impl<F: Scalar> SetNetwork<F> {
         if let Some(i) = params.iter().position(|v| !v.is_finite()) {
             let entry = param_name(&layout, i);
             return Err(Error::Spec(format!(
-                "the initial value of {entry} is {} in {}: its initialiser draws values beyond the type's range",
+                "the initial value of {entry} is {} in {}: its initialiser draws values beyond the \
+                    type's range",
                 params[i].as_f64(),
                 F::NAME
             )));
         }
         let mean_scales = vec![1.0; plan.branches.len()];
-        Ok(SetNetwork { spec, plan, layout, params, mean_scales, stamp: fresh_stamp(), recycle: Recycler::default() })
+        Ok(SetNetwork {
+            spec,
+            plan,
+            layout,
+            params,
+            mean_scales,
+            stamp: fresh_stamp(),
+            recycle: Recycler::default(),
+        })
     }
 
     /// Builds a network with the given flat parameters (length and finiteness checked).
@@ -111,7 +127,15 @@ impl<F: Scalar> SetNetwork<F> {
         layout.check_len(params.len())?;
         check_finite("parameters", &params)?;
         let mean_scales = vec![1.0; plan.branches.len()];
-        Ok(SetNetwork { spec, plan, layout, params, mean_scales, stamp: fresh_stamp(), recycle: Recycler::default() })
+        Ok(SetNetwork {
+            spec,
+            plan,
+            layout,
+            params,
+            mean_scales,
+            stamp: fresh_stamp(),
+            recycle: Recycler::default(),
+        })
     }
 
     /// The name of the parameter tensor holding flat parameter `i`.
@@ -165,10 +189,12 @@ impl<F: Scalar> SetNetwork<F> {
     /// ```
     /// use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
     /// use ndarray::array;
-    /// let spec = SetNetworkSpec { sets: vec![EmbeddingSpec::new("objects", 2, vec![], vec![Pooling::Mean])], flat: None, head: None };
+    /// let spec = SetNetworkSpec { sets: vec![EmbeddingSpec::new("objects", 2, vec![],
+    ///     vec![Pooling::Mean])], flat: None, head: None };
     /// # use rand::SeedableRng;
     /// let mut net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
-    /// let x = NetworkInput::new(vec![("objects", SetBatch::new(array![[1.0, 2.0], [3.0, 6.0]], vec![0, 2])?)], None)?;
+    /// let x = NetworkInput::new(vec![("objects", SetBatch::new(array![[1.0, 2.0], [3.0, 6.0]],
+    ///     vec![0, 2])?)], None)?;
     /// assert_eq!(net.forward(&x)?, array![[2.0, 4.0]]);
     /// net.set_mean_scale("objects", 0.25)?; // the sum over a batch of 4 such sets' rows
     /// assert_eq!(net.forward(&x)?, array![[0.5, 1.0]]);
@@ -178,10 +204,15 @@ impl<F: Scalar> SetNetwork<F> {
     pub fn set_mean_scale(&mut self, set: &str, scale: f64) -> Result<()> {
         let Some(i) = self.spec.sets.iter().position(|s| s.name == set) else {
             let names: Vec<&str> = self.spec.sets.iter().map(|s| s.name.as_str()).collect();
-            return Err(Error::Input(format!("set_mean_scale: the network has no set input {set:?} (its sets: {})", names.join(", "))));
+            return Err(Error::Input(format!(
+                "set_mean_scale: the network has no set input {set:?} (its sets: {})",
+                names.join(", ")
+            )));
         };
         if !(scale.is_finite() && scale > 0.0) {
-            return Err(Error::Input(format!("set_mean_scale({set:?}, {scale}): the scale must be finite and > 0")));
+            return Err(Error::Input(format!(
+                "set_mean_scale({set:?}, {scale}): the scale must be finite and > 0"
+            )));
         }
         self.mean_scales[i] = scale;
         self.stamp = fresh_stamp();
@@ -202,7 +233,10 @@ impl<F: Scalar> SetNetwork<F> {
     /// ```
     /// use dme::{HeadSpec, SetNetwork, SetNetworkSpec};
     /// use rand::SeedableRng;
-    /// let net = SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![8], dme::Activation::Tanh, 4), &mut rand::rngs::StdRng::seed_from_u64(0))?;
+    /// let net = SetNetwork::<f64>::new(
+    ///     SetNetworkSpec::mlp(3, vec![8], dme::Activation::Tanh, 4),
+    ///     &mut rand::rngs::StdRng::seed_from_u64(0),
+    /// )?;
     /// let mean = net.with_outputs(0..2)?;
     /// let x = ndarray::array![[0.1, 0.2, 0.3]];
     /// let input = dme::NetworkInput::new(vec![], Some(x))?;
@@ -212,17 +246,24 @@ impl<F: Scalar> SetNetwork<F> {
     /// ```
     pub fn with_outputs(&self, cols: std::ops::Range<usize>) -> Result<Self> {
         let Some(head) = &self.spec.head else {
-            return Err(Error::Input("with_outputs: the network has no head whose outputs could be cut".into()));
+            return Err(Error::Input(
+                "with_outputs: the network has no head whose outputs could be cut".into(),
+            ));
         };
         if cols.is_empty() || cols.end > head.output_dim {
-            return Err(Error::Input(format!("with_outputs({cols:?}): the network has outputs 0..{}", head.output_dim)));
+            return Err(Error::Input(format!(
+                "with_outputs({cols:?}): the network has outputs 0..{}",
+                head.output_dim
+            )));
         }
         let last = self.plan.head.last().expect("a head has an output layer");
         let mut spec = self.spec.clone();
         spec.head.as_mut().expect("checked").output_dim = cols.len();
         let mut params = Vec::with_capacity(self.params.len());
         params.extend_from_slice(&self.params[..last.weight]);
-        params.extend_from_slice(&self.params[last.weight + cols.start * last.din..last.weight + cols.end * last.din]);
+        params.extend_from_slice(
+            &self.params[last.weight + cols.start * last.din..last.weight + cols.end * last.din],
+        );
         params.extend_from_slice(&self.params[last.bias + cols.start..last.bias + cols.end]);
         params.extend_from_slice(&self.params[last.bias + last.dout..]);
         let mut net = SetNetwork::from_params(spec, params)?;
@@ -239,25 +280,39 @@ impl<F: Scalar> SetNetwork<F> {
                 input.sets.len()
             )));
         }
-        for (i, ((b, s), spec)) in self.plan.branches.iter().zip(&input.sets).zip(&self.spec.sets).enumerate() {
+        for (i, ((b, s), spec)) in
+            self.plan.branches.iter().zip(&input.sets).zip(&self.spec.sets).enumerate()
+        {
             if input.names[i] != spec.name {
                 return Err(Error::Input(format!(
-                    "set input {i} is named {:?}, the network's set input {i} is {:?} (inputs come in the spec's order: {})",
+                    "set input {i} is named {:?}, the network's set input {i} is {:?} (inputs come \
+                        in the spec's order: {})",
                     input.names[i],
                     spec.name,
                     self.spec.sets.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
                 )));
             }
             if s.dim() != b.din {
-                return Err(Error::Input(format!("set input {:?} has rows of width {}, the spec says {}", spec.name, s.dim(), b.din)));
+                return Err(Error::Input(format!(
+                    "set input {:?} has rows of width {}, the spec says {}",
+                    spec.name,
+                    s.dim(),
+                    b.din
+                )));
             }
         }
         match (&self.plan.flat, &input.flat) {
-            (Some(f), Some(x)) if x.ncols() != f.din => {
-                Err(Error::Input(format!("the flat input has {} columns, the spec says {}", x.ncols(), f.din)))
+            (Some(f), Some(x)) if x.ncols() != f.din => Err(Error::Input(format!(
+                "the flat input has {} columns, the spec says {}",
+                x.ncols(),
+                f.din
+            ))),
+            (Some(_), None) => {
+                Err(Error::Input("the network has a flat input but none was given".into()))
             }
-            (Some(_), None) => Err(Error::Input("the network has a flat input but none was given".into())),
-            (None, Some(_)) => Err(Error::Input("a flat input was given but the network has none".into())),
+            (None, Some(_)) => {
+                Err(Error::Input("a flat input was given but the network has none".into()))
+            }
             _ => Ok(()),
         }
     }

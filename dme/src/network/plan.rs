@@ -3,9 +3,9 @@
 
 use crate::layer::DenseSlot;
 use crate::params::ParamLayout;
+use crate::scalar::Scalar;
 use crate::spec::SetNetworkSpec;
 use crate::spec::{Activation, Init, Pooling};
-use crate::scalar::Scalar;
 use rand::Rng;
 
 #[derive(Clone, Debug)]
@@ -59,13 +59,27 @@ pub(super) fn build_plan(spec: &SetNetworkSpec) -> (Plan, ParamLayout) {
     let mut col = 0;
     let mut branches = Vec::new();
     for s in &spec.sets {
-        let (layers, d_phi) = push_mlp(&mut layout, &format!("{}.phi", s.name), s.input_dim, &s.phi, |_| s.activation);
-        let beta = s.pooling.contains(&Pooling::Softmax).then(|| layout.push(format!("{}.beta", s.name), vec![d_phi]));
-        branches.push(Branch { layers, poolings: s.pooling.to_vec(), beta, din: s.input_dim, d_phi, col });
+        let (layers, d_phi) =
+            push_mlp(&mut layout, &format!("{}.phi", s.name), s.input_dim, &s.phi, |_| {
+                s.activation
+            });
+        let beta = s
+            .pooling
+            .contains(&Pooling::Softmax)
+            .then(|| layout.push(format!("{}.beta", s.name), vec![d_phi]));
+        branches.push(Branch {
+            layers,
+            poolings: s.pooling.to_vec(),
+            beta,
+            din: s.input_dim,
+            d_phi,
+            col,
+        });
         col += s.pooling.len() * d_phi;
     }
     let flat = spec.flat.as_ref().map(|f| {
-        let (layers, dout) = push_mlp(&mut layout, "flat", f.input_dim, &f.widths, |_| f.activation);
+        let (layers, dout) =
+            push_mlp(&mut layout, "flat", f.input_dim, &f.widths, |_| f.activation);
         let fb = FlatBranch { layers, din: f.input_dim, dout, col };
         col += dout;
         fb
@@ -76,18 +90,32 @@ pub(super) fn build_plan(spec: &SetNetworkSpec) -> (Plan, ParamLayout) {
             let mut widths = h.widths.clone();
             widths.push(h.output_dim);
             let n = widths.len();
-            push_mlp(&mut layout, "head", concat, &widths, |i| if i + 1 == n { h.output_activation } else { h.activation })
+            push_mlp(&mut layout, "head", concat, &widths, |i| {
+                if i + 1 == n {
+                    h.output_activation
+                } else {
+                    h.activation
+                }
+            })
         }
         None => (Vec::new(), concat),
     };
     (Plan { branches, flat, concat, head, out }, layout)
 }
 
-pub(super) fn init_params<F: Scalar, R: Rng + ?Sized>(spec: &SetNetworkSpec, plan: &Plan, layout: &ParamLayout, rng: &mut R) -> Vec<F> {
+pub(super) fn init_params<F: Scalar, R: Rng + ?Sized>(
+    spec: &SetNetworkSpec,
+    plan: &Plan,
+    layout: &ParamLayout,
+    rng: &mut R,
+) -> Vec<F> {
     let mut p = vec![F::zero(); layout.len()];
     let mut fill = |slot: &DenseSlot, init: Init, p: &mut Vec<F>| {
-        let w = ndarray::ArrayViewMut2::from_shape((slot.dout, slot.din), &mut p[slot.weight..slot.weight + slot.dout * slot.din])
-            .expect("layout");
+        let w = ndarray::ArrayViewMut2::from_shape(
+            (slot.dout, slot.din),
+            &mut p[slot.weight..slot.weight + slot.dout * slot.din],
+        )
+        .expect("layout");
         init.fill(w, rng);
     };
     for (s, b) in spec.sets.iter().zip(&plan.branches) {

@@ -24,7 +24,11 @@ impl<F: Scalar> SetNetwork<F> {
 
     /// [`SetNetwork::forward`] into a reusable workspace: no allocation once the workspace has
     /// seen a batch of this shape. Matches the tape path to rounding (the same kernels).
-    pub fn forward_with<'w>(&self, input: &NetworkInput<F>, ws: &'w mut Workspace<F>) -> Result<ArrayView2<'w, F>> {
+    pub fn forward_with<'w>(
+        &self,
+        input: &NetworkInput<F>,
+        ws: &'w mut Workspace<F>,
+    ) -> Result<ArrayView2<'w, F>> {
         self.check_input(input)?;
         let batch = input.batch;
         let out_dim = self.plan.out;
@@ -36,7 +40,12 @@ impl<F: Scalar> SetNetwork<F> {
             ws.wt.clear();
             ws.wt.extend_from_slice(&self.params);
             let plan = &self.plan;
-            let slots = plan.branches.iter().flat_map(|b| &b.layers).chain(plan.flat.iter().flat_map(|f| &f.layers)).chain(&plan.head);
+            let slots = plan
+                .branches
+                .iter()
+                .flat_map(|b| &b.layers)
+                .chain(plan.flat.iter().flat_map(|f| &f.layers))
+                .chain(&plan.head);
             for slot in slots {
                 slot.write_transposed(&self.params, &mut ws.wt);
             }
@@ -53,7 +62,8 @@ impl<F: Scalar> SetNetwork<F> {
             for tile in t0..t1 {
                 let (s0, s1) = (tile * ts, ((tile + 1) * ts).min(batch));
                 self.forward_tile(input, s0, s1, tt, Some(FastWeights { wt: &ws_wt, max_rows }));
-                out[(s0 - base) * out_dim..(s1 - base) * out_dim].copy_from_slice(self.tile_output(tt));
+                out[(s0 - base) * out_dim..(s1 - base) * out_dim]
+                    .copy_from_slice(self.tile_output(tt));
             }
         };
         let chunk = per * ts * out_dim;
@@ -65,7 +75,11 @@ impl<F: Scalar> SetNetwork<F> {
                 .for_each(|(g, (tt, out))| run_group(g, tt, out));
         } else {
             // the same groups in order: the result does not depend on this choice
-            ws.tapes[..groups].iter_mut().zip(ws.out.chunks_mut(chunk)).enumerate().for_each(|(g, (tt, out))| run_group(g, tt, out));
+            ws.tapes[..groups]
+                .iter_mut()
+                .zip(ws.out.chunks_mut(chunk))
+                .enumerate()
+                .for_each(|(g, (tt, out))| run_group(g, tt, out));
         }
         ws.wt = ws_wt;
         if ws.out[..batch * out_dim].iter().any(|v| !v.is_finite()) {
@@ -87,7 +101,9 @@ impl<F: Scalar> SetNetwork<F> {
             t.resize_with(n_tiles, TileTape::default);
             t
         };
-        let work = |(i, tt): (usize, &mut TileTape<F>)| self.forward_tile(input, i * ts, ((i + 1) * ts).min(batch), tt, None);
+        let work = |(i, tt): (usize, &mut TileTape<F>)| {
+            self.forward_tile(input, i * ts, ((i + 1) * ts).min(batch), tt, None)
+        };
         if self.parallel(n_tiles, input) {
             tiles.par_iter_mut().enumerate().for_each(work);
         } else {
@@ -121,7 +137,8 @@ impl<F: Scalar> SetNetwork<F> {
                 for (k, pooling) in b.poolings.iter().enumerate() {
                     for j in 0..b.d_phi {
                         let col = b.col + k * b.d_phi + j;
-                        if let Some(s) = (0..s1 - s0).find(|&s| !tt.concat[s * c + col].is_finite()) {
+                        if let Some(s) = (0..s1 - s0).find(|&s| !tt.concat[s * c + col].is_finite())
+                        {
                             return crate::error::Error::Overflow(format!(
                                 "{pooling:?} pooling of set {:?}, feature {j}, sample {}: {}",
                                 spec.name,
@@ -133,7 +150,11 @@ impl<F: Scalar> SetNetwork<F> {
                 }
             }
         }
-        crate::error::Error::Overflow("a layer of the flat branch or the head overflows (the weights are too large for this float type)".into())
+        crate::error::Error::Overflow(
+            "a layer of the flat branch or the head overflows (the \
+            weights are too large for this float type)"
+                .into(),
+        )
     }
 
     /// Whether a pass over `input` in `units` parallel pieces (groups or tiles) should use other
@@ -145,9 +166,17 @@ impl<F: Scalar> SetNetwork<F> {
         if units <= 1 {
             return false;
         }
-        let layer_params = |slots: &[DenseSlot]| slots.iter().map(|l| l.din * l.dout).sum::<usize>();
-        let rows: usize = self.plan.branches.iter().zip(&input.sets).map(|(b, s)| s.n_rows() * layer_params(&b.layers)).sum();
-        let per_sample = self.plan.flat.iter().map(|f| layer_params(&f.layers)).sum::<usize>() + layer_params(&self.plan.head);
+        let layer_params =
+            |slots: &[DenseSlot]| slots.iter().map(|l| l.din * l.dout).sum::<usize>();
+        let rows: usize = self
+            .plan
+            .branches
+            .iter()
+            .zip(&input.sets)
+            .map(|(b, s)| s.n_rows() * layer_params(&b.layers))
+            .sum();
+        let per_sample = self.plan.flat.iter().map(|f| layer_params(&f.layers)).sum::<usize>()
+            + layer_params(&self.plan.head);
         rows + input.batch * per_sample >= MIN_PARALLEL_MACS
     }
 
@@ -160,7 +189,12 @@ impl<F: Scalar> SetNetwork<F> {
 
     /// Reverse mode: gradients with respect to the parameters (and, with `input_grads`, the
     /// inputs) of `<cotangent, output>`. `cotangent` is `[batch, output_dim]`.
-    pub fn vjp(&self, tape: &Tape<F>, cotangent: ArrayView2<F>, input_grads: bool) -> Result<Gradients<F>> {
+    pub fn vjp(
+        &self,
+        tape: &Tape<F>,
+        cotangent: ArrayView2<F>,
+        input_grads: bool,
+    ) -> Result<Gradients<F>> {
         let mut params = vec![F::zero(); self.num_params()];
         let inputs = self.vjp_accumulate(tape, cotangent, &mut params, input_grads)?;
         Ok(Gradients { params, inputs })
@@ -179,13 +213,19 @@ impl<F: Scalar> SetNetwork<F> {
         self.layout.check_len(grad.len())?;
         let want = [tape.input.batch, self.plan.out];
         if cotangent.shape() != want {
-            return Err(Error::Shape { what: "output cotangent".into(), expected: want.to_vec(), found: cotangent.shape().to_vec() });
+            return Err(Error::Shape {
+                what: "output cotangent".into(),
+                expected: want.to_vec(),
+                found: cotangent.shape().to_vec(),
+            });
         }
         let cot = cotangent.as_standard_layout();
         let cot = cot.as_slice().expect("standard");
         check_finite("output cotangent", cot)?;
         let out_dim = self.plan.out;
-        let tiles_dx = self.backward_groups(tape, grad, input_grads, |tt, _| Ok(cot[tt.s0 * out_dim..tt.s1 * out_dim].to_vec()))?;
+        let tiles_dx = self.backward_groups(tape, grad, input_grads, |tt, _| {
+            Ok(cot[tt.s0 * out_dim..tt.s1 * out_dim].to_vec())
+        })?;
         Ok(input_grads.then(|| self.assemble_inputs(tape.input, tiles_dx)))
     }
 
@@ -200,7 +240,8 @@ impl<F: Scalar> SetNetwork<F> {
     /// applies `M` to each sample's `J v`.
     ///
     /// ```
-    /// # use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec, HeadSpec};
+    /// # use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec,
+    ///     HeadSpec};
     /// # use rand::SeedableRng;
     /// let spec = SetNetworkSpec {
     ///     sets: vec![EmbeddingSpec::new("x", 2, vec![8], vec![Pooling::Softmax])],
@@ -235,7 +276,8 @@ impl<F: Scalar> SetNetwork<F> {
             let jv = self.jvp_tile(input, tt, tangent, None, s);
             if jv.iter().any(|v| !v.is_finite()) {
                 return Err(Error::Overflow(format!(
-                    "the output tangent of samples {}..{} leaves the range of {} (the tangent or the parameters are too large for this float type)",
+                    "the output tangent of samples {}..{} leaves the range of {} (the tangent or \
+                        the parameters are too large for this float type)",
                     tt.s0,
                     tt.s1,
                     F::NAME
@@ -301,8 +343,11 @@ impl<F: Scalar> SetNetwork<F> {
             s.grad = tile_grad;
             (s, Ok(dxs))
         };
-        let results: Vec<GroupResult<F>> =
-            if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
+        let results: Vec<GroupResult<F>> = if self.parallel(groups, input) {
+            (0..groups).into_par_iter().map(run).collect()
+        } else {
+            (0..groups).map(run).collect()
+        };
         let mut tiles_dx = Vec::new();
         let mut done = Vec::with_capacity(results.len());
         let mut failed = None;
@@ -318,17 +363,20 @@ impl<F: Scalar> SetNetwork<F> {
             // refused as the forward pass refuses its overflow, before `grad` is touched
             let overflow = |i: usize| {
                 Error::Overflow(format!(
-                    "the gradient of {} leaves the range of {} (the cotangent or the parameters are too large for this float type)",
+                    "the gradient of {} leaves the range of {} (the cotangent or the parameters \
+                        are too large for this float type)",
                     self.param_name(i),
                     F::NAME
                 ))
             };
             match done.as_slice() {
                 // one addition, rounded once, as the f64 path would give
-                [s] if s.sum.is_empty() => match grad.iter().zip(&s.grad).position(|(&g, &v)| !(g + v).is_finite()) {
-                    Some(i) => failed = Some(overflow(i)),
-                    None => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
-                },
+                [s] if s.sum.is_empty() => {
+                    match grad.iter().zip(&s.grad).position(|(&g, &v)| !(g + v).is_finite()) {
+                        Some(i) => failed = Some(overflow(i)),
+                        None => grad.iter_mut().zip(&s.grad).for_each(|(g, &v)| *g += v),
+                    }
+                }
                 _ => {
                     let mut total = vec![0.0f64; grad.len()];
                     for s in &done {
@@ -338,7 +386,11 @@ impl<F: Scalar> SetNetwork<F> {
                             total.iter_mut().zip(&s.sum).for_each(|(t, &v)| *t += v);
                         }
                     }
-                    match grad.iter().zip(&total).position(|(&g, &t)| !F::cast_from(g.as_f64() + t).is_finite()) {
+                    match grad
+                        .iter()
+                        .zip(&total)
+                        .position(|(&g, &t)| !F::cast_from(g.as_f64() + t).is_finite())
+                    {
                         Some(i) => failed = Some(overflow(i)),
                         None => crate::sum::add_rounded(grad, &total),
                     }
@@ -352,7 +404,11 @@ impl<F: Scalar> SetNetwork<F> {
         failed.map_or(Ok(tiles_dx), Err)
     }
 
-    pub(super) fn assemble_inputs(&self, input: &NetworkInput<F>, tiles: Vec<InputArrays<F>>) -> InputArrays<F> {
+    pub(super) fn assemble_inputs(
+        &self,
+        input: &NetworkInput<F>,
+        tiles: Vec<InputArrays<F>>,
+    ) -> InputArrays<F> {
         let sets = self
             .plan
             .branches
@@ -378,7 +434,12 @@ impl<F: Scalar> SetNetwork<F> {
 
     /// Forward mode: the output tangent `[batch, output_dim]` for the parameter tangent `tangent`
     /// (the layout's order) and an optional input tangent.
-    pub fn jvp(&self, tape: &Tape<F>, tangent: &[F], input_tangent: Option<&InputArrays<F>>) -> Result<Array2<F>> {
+    pub fn jvp(
+        &self,
+        tape: &Tape<F>,
+        tangent: &[F],
+        input_tangent: Option<&InputArrays<F>>,
+    ) -> Result<Array2<F>> {
         self.check_tape(tape)?;
         self.layout.check_len(tangent.len())?;
         check_finite("parameter tangent", tangent)?;
@@ -398,8 +459,11 @@ impl<F: Scalar> SetNetwork<F> {
             }
             (out, s)
         };
-        let parts: Vec<(Vec<F>, Scratch<F>)> =
-            if self.parallel(groups, input) { (0..groups).into_par_iter().map(run).collect() } else { (0..groups).map(run).collect() };
+        let parts: Vec<(Vec<F>, Scratch<F>)> = if self.parallel(groups, input) {
+            (0..groups).into_par_iter().map(run).collect()
+        } else {
+            (0..groups).map(run).collect()
+        };
         let mut data = Vec::with_capacity(input.batch * out_dim);
         let mut done = Vec::with_capacity(parts.len());
         for (out, s) in parts {
@@ -409,7 +473,8 @@ impl<F: Scalar> SetNetwork<F> {
         self.recycle.give_back(done);
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
             return Err(Error::Overflow(format!(
-                "the output tangent of sample {}, output {} leaves the range of {} (the tangent or the parameters are too large for this float type)",
+                "the output tangent of sample {}, output {} leaves the range of {} (the tangent or \
+                    the parameters are too large for this float type)",
                 i / out_dim.max(1),
                 i % out_dim.max(1),
                 F::NAME
@@ -418,9 +483,17 @@ impl<F: Scalar> SetNetwork<F> {
         Ok(Array2::from_shape_vec((input.batch, out_dim), data).expect("shape"))
     }
 
-    pub(super) fn check_input_arrays(&self, input: &NetworkInput<F>, d: &InputArrays<F>) -> Result<()> {
+    pub(super) fn check_input_arrays(
+        &self,
+        input: &NetworkInput<F>,
+        d: &InputArrays<F>,
+    ) -> Result<()> {
         if d.sets.len() != input.sets.len() {
-            return Err(Error::Input(format!("the input tangent has {} set arrays, the input {}", d.sets.len(), input.sets.len())));
+            return Err(Error::Input(format!(
+                "the input tangent has {} set arrays, the input {}",
+                d.sets.len(),
+                input.sets.len()
+            )));
         }
         for (i, (a, s)) in d.sets.iter().zip(&input.sets).enumerate() {
             if a.dim() != (s.n_rows(), s.dim()) {
@@ -433,12 +506,19 @@ impl<F: Scalar> SetNetwork<F> {
             check_finite("input tangent", a.as_standard_layout().as_slice().expect("standard"))?;
         }
         match (&d.flat, &input.flat) {
-            (Some(a), Some(f)) if a.dim() != f.dim() => {
-                Err(Error::Shape { what: "flat input tangent".into(), expected: f.shape().to_vec(), found: a.shape().to_vec() })
-            }
+            (Some(a), Some(f)) if a.dim() != f.dim() => Err(Error::Shape {
+                what: "flat input tangent".into(),
+                expected: f.shape().to_vec(),
+                found: a.shape().to_vec(),
+            }),
             (None, Some(_)) => Err(Error::Input("the input tangent needs a flat part".into())),
-            (Some(_), None) => Err(Error::Input("the input tangent has a flat part but the network has no flat input".into())),
-            (Some(a), _) => check_finite("flat input tangent", a.as_standard_layout().as_slice().expect("standard")),
+            (Some(_), None) => Err(Error::Input(
+                "the input tangent has a flat part but the network has no flat input".into(),
+            )),
+            (Some(a), _) => check_finite(
+                "flat input tangent",
+                a.as_standard_layout().as_slice().expect("standard"),
+            ),
             _ => Ok(()),
         }
     }
@@ -451,7 +531,8 @@ fn check_input_grads<F: Scalar>(tiles: &[InputArrays<F>]) -> Result<()> {
         for (what, a) in sets.chain(t.flat.iter().map(|a| ("the flat input".to_string(), a))) {
             if a.iter().any(|v| !v.is_finite()) {
                 return Err(Error::Overflow(format!(
-                    "the gradient of {what} leaves the range of {} (the cotangent or the parameters are too large for this float type)",
+                    "the gradient of {what} leaves the range of {} (the cotangent or the \
+                        parameters are too large for this float type)",
                     F::NAME
                 )));
             }

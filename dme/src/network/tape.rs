@@ -39,7 +39,8 @@ pub(super) struct Scratch<F> {
     pub(super) dbeta: Vec<f64>,
 }
 
-/// The record of a forward pass, needed by [`SetNetwork::vjp`](crate::SetNetwork::vjp) and [`SetNetwork::jvp`](crate::SetNetwork::jvp). It
+/// The record of a forward pass, needed by [`SetNetwork::vjp`](crate::SetNetwork::vjp) and
+/// [`SetNetwork::jvp`](crate::SetNetwork::jvp). It
 /// borrows the input, and it is rejected once the network's parameters change.
 #[derive(Debug)]
 pub struct Tape<'a, F> {
@@ -114,7 +115,8 @@ impl<F: Scalar> Tape<'_, F> {
     }
 }
 
-/// A reusable buffer for [`SetNetwork::forward_with`](crate::SetNetwork::forward_with): after the first call with a given
+/// A reusable buffer for [`SetNetwork::forward_with`](crate::SetNetwork::forward_with): after the
+/// first call with a given
 /// batch shape, later calls allocate nothing in dme.
 ///
 /// [`Workspace::new`] runs products of up to 256 rows in dme's own kernel and larger ones in
@@ -136,7 +138,13 @@ pub struct Workspace<F> {
 impl<F> Workspace<F> {
     /// An empty workspace: dme's kernel up to 256 rows per product, `gemm` above.
     pub fn new() -> Self {
-        Workspace { tapes: Vec::new(), out: Vec::new(), wt: Vec::new(), wt_stamp: 0, max_kernel_rows: crate::kernel::ROWS_KERNEL_MAX_ROWS }
+        Workspace {
+            tapes: Vec::new(),
+            out: Vec::new(),
+            wt: Vec::new(),
+            wt_stamp: 0,
+            max_kernel_rows: crate::kernel::ROWS_KERNEL_MAX_ROWS,
+        }
     }
     /// An empty workspace that never calls `gemm`, so warm calls allocate nothing at any batch
     /// size.

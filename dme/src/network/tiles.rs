@@ -21,7 +21,8 @@ macro_rules! isa_dispatch {
         pub(super) fn $name(&self, $($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+                #[target_feature(enable =
+                    "avx512f,avx512vl,avx512dq,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
                 unsafe fn v4<F: Scalar>(me: &SetNetwork<F>, $($arg: $ty),*) $(-> $ret)? {
                     me.$imp($($arg),*)
                 }
@@ -44,13 +45,29 @@ macro_rules! isa_dispatch {
 impl<F: Scalar> SetNetwork<F> {
     /// Where pooling `k` of set input `bi` reads and writes in a tile (forward, VJP and JVP alike).
     #[inline(always)]
-    fn pool_io<'a>(&self, bi: usize, k: usize, h: &'a [F], offsets: &'a [usize], beta: &'a [F]) -> PoolIo<'a, F> {
+    fn pool_io<'a>(
+        &self,
+        bi: usize,
+        k: usize,
+        h: &'a [F],
+        offsets: &'a [usize],
+        beta: &'a [F],
+    ) -> PoolIo<'a, F> {
         let (b, plan) = (&self.plan.branches[bi], &self.plan);
-        PoolIo { h, d: b.d_phi, offsets, beta, stride: plan.concat, col: b.col + k * b.d_phi, mean_scale: self.mean_scales[bi] }
+        PoolIo {
+            h,
+            d: b.d_phi,
+            offsets,
+            beta,
+            stride: plan.concat,
+            col: b.col + k * b.d_phi,
+            mean_scale: self.mean_scales[bi],
+        }
     }
 
     // The forward pass of one tile (samples `s0..s1`) into `tt`.
-    isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize, tt: &mut TileTape<F>, fast: Option<FastWeights<'_, F>>));
+    isa_dispatch!(forward_tile, forward_tile_impl, (input: &NetworkInput<F>, s0: usize, s1: usize,
+        tt: &mut TileTape<F>, fast: Option<FastWeights<'_, F>>));
 
     #[inline(always)]
     pub(super) fn forward_tile_impl(
@@ -101,7 +118,8 @@ impl<F: Scalar> SetNetwork<F> {
 
     // Backward through one tile; `dout` is the tile's output cotangent. Accumulates parameter
     // gradients into `grad`; with `dx`, writes the tile's input gradients there.
-    isa_dispatch!(backward_tile, backward_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>, dout: &[F], grad: &mut [F], s: &mut Scratch<F>, dx: Option<&mut InputArrays<F>>));
+    isa_dispatch!(backward_tile, backward_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>,
+        dout: &[F], grad: &mut [F], s: &mut Scratch<F>, dx: Option<&mut InputArrays<F>>));
 
     #[inline(always)]
     pub(super) fn backward_tile_impl(
@@ -119,7 +137,9 @@ impl<F: Scalar> SetNetwork<F> {
         let t = s1 - s0;
         s.a.clear();
         s.a.extend_from_slice(dout);
-        chain_backward(&plan.head, p, &tt.concat, &tt.head, t, grad, &mut s.a, &mut s.b, true, &mut s.acc);
+        chain_backward(
+            &plan.head, p, &tt.concat, &tt.head, t, grad, &mut s.a, &mut s.b, true, &mut s.acc,
+        );
         std::mem::swap(&mut s.a, &mut s.dcat); // dcat = dL/dconcat
         let mut dx = dx;
         s.sets.resize_with(plan.branches.len(), Default::default);
@@ -128,7 +148,9 @@ impl<F: Scalar> SetNetwork<F> {
             copy_block(&s.dcat, plan.concat, f.col, &mut s.a, f.dout, 0, f.dout, t);
             let xs = &input.flat_slice()[s0 * f.din..s1 * f.din];
             let want = dx.is_some();
-            chain_backward(&f.layers, p, xs, &tt.flat, t, grad, &mut s.a, &mut s.b, want, &mut s.acc);
+            chain_backward(
+                &f.layers, p, xs, &tt.flat, t, grad, &mut s.a, &mut s.b, want, &mut s.acc,
+            );
             if let Some(d) = dx.as_deref_mut() {
                 d.flat = Some(Array2::from_shape_vec((t, f.din), s.a.clone()).expect("shape"));
             }
@@ -149,7 +171,16 @@ impl<F: Scalar> SetNetwork<F> {
             let dbeta = crate::sum::zeros(&mut s.dbeta, if b.beta.is_some() { b.d_phi } else { 0 });
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = self.pool_io(bi, k, h, offs, beta);
-                pool.backward_tile(&io, &tt.concat, &tt.weights[bi], &s.dcat, da, dbeta, &mut s.small, k == 0);
+                pool.backward_tile(
+                    &io,
+                    &tt.concat,
+                    &tt.weights[bi],
+                    &s.dcat,
+                    da,
+                    dbeta,
+                    &mut s.small,
+                    k == 0,
+                );
             }
             if let Some(o) = b.beta {
                 crate::sum::add_rounded(&mut grad[o..o + b.d_phi], dbeta);
@@ -162,7 +193,8 @@ impl<F: Scalar> SetNetwork<F> {
         }
     }
 
-    isa_dispatch!(jvp_tile, jvp_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>, tp: &[F], dx: Option<&InputArrays<F>>, s: &mut Scratch<F>) -> Vec<F>);
+    isa_dispatch!(jvp_tile, jvp_tile_impl, (input: &NetworkInput<F>, tt: &TileTape<F>, tp: &[F], dx:
+        Option<&InputArrays<F>>, s: &mut Scratch<F>) -> Vec<F>);
 
     #[inline(always)]
     pub(super) fn jvp_tile_impl(
@@ -187,7 +219,9 @@ impl<F: Scalar> SetNetwork<F> {
             let has_dx = dx.is_some();
             s.a.clear();
             match dx {
-                Some(d) => s.a.extend_from_slice(&d.sets[bi].as_slice().expect("standard")[r0 * b.din..r1 * b.din]),
+                Some(d) => s.a.extend_from_slice(
+                    &d.sets[bi].as_slice().expect("standard")[r0 * b.din..r1 * b.din],
+                ),
                 None => s.a.resize(n * b.din, F::zero()),
             }
             chain_jvp(&b.layers, p, tp, xs, &tt.branch[bi], n, &mut s.a, &mut s.b, has_dx);
@@ -196,7 +230,16 @@ impl<F: Scalar> SetNetwork<F> {
             let dbeta = b.beta.map_or(&[][..], |o| &tp[o..o + b.d_phi]);
             for (k, pool) in b.poolings.iter().enumerate() {
                 let io = self.pool_io(bi, k, h, offs, beta);
-                pool.jvp_tile(&io, &tt.concat, &tt.weights[bi], &s.a, dbeta, &mut s.dcat, &mut s.small, &mut s.acc);
+                pool.jvp_tile(
+                    &io,
+                    &tt.concat,
+                    &tt.weights[bi],
+                    &s.a,
+                    dbeta,
+                    &mut s.dcat,
+                    &mut s.small,
+                    &mut s.acc,
+                );
             }
         }
         if let Some(f) = &plan.flat {
@@ -204,7 +247,10 @@ impl<F: Scalar> SetNetwork<F> {
             let has_dx = dx.is_some();
             s.a.clear();
             match dx {
-                Some(d) => s.a.extend_from_slice(&d.flat.as_ref().expect("checked").as_slice().expect("standard")[s0 * f.din..s1 * f.din]),
+                Some(d) => s.a.extend_from_slice(
+                    &d.flat.as_ref().expect("checked").as_slice().expect("standard")
+                        [s0 * f.din..s1 * f.din],
+                ),
                 None => s.a.resize(t * f.din, F::zero()),
             }
             chain_jvp(&f.layers, p, tp, xs, &tt.flat, t, &mut s.a, &mut s.b, has_dx);

@@ -25,10 +25,16 @@ pub struct TargetLimits {
 /// A Kilobot's ATmega328P: 28 KB of flash below kilolib's bootloader, of which the tables may
 /// take 26 KB (the rest is for code), and 2 KB of SRAM, of which the buffers may take 1 KB
 /// (the rest is for the stack and the robot's own program).
-pub const ATMEGA328P: TargetLimits = TargetLimits { name: "atmega328p", max_width: 255, flash_bytes: 26 * 1024, ram_bytes: 1024 };
+pub const ATMEGA328P: TargetLimits =
+    TargetLimits { name: "atmega328p", max_width: 255, flash_bytes: 26 * 1024, ram_bytes: 1024 };
 
 /// A PC or any 32-bit microcontroller: no limit but the integer path's own.
-pub const HOST: TargetLimits = TargetLimits { name: "host", max_width: 65_535, flash_bytes: usize::MAX, ram_bytes: usize::MAX };
+pub const HOST: TargetLimits = TargetLimits {
+    name: "host",
+    max_width: 65_535,
+    flash_bytes: usize::MAX,
+    ram_bytes: usize::MAX,
+};
 
 /// The exported files.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -46,7 +52,10 @@ pub struct CSource {
 }
 
 fn c_name(s: &str) -> String {
-    let mut n: String = s.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '_' }).collect();
+    let mut n: String = s
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '_' })
+        .collect();
     if n.chars().next().is_none_or(|c| c.is_ascii_digit()) {
         n.insert_str(0, "s_");
     }
@@ -81,37 +90,53 @@ impl QuantizedNetwork {
     /// `prefix` (a C identifier). Errors name the layer and the figure: a layer wider than the
     /// target's loops count, tables beyond its flash, buffers beyond its RAM.
     pub fn to_c(&self, prefix: &str, target: &TargetLimits) -> Result<CSource> {
-        let ok =
-            prefix.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && prefix.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let ok = prefix.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+            && prefix.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !ok {
-            return Err(Error::Input(format!("C prefix {prefix:?}: not a C identifier (a letter, then letters, digits and '_')")));
+            return Err(Error::Input(format!(
+                "C prefix {prefix:?}: not a C identifier (a letter, then letters, digits and '_')"
+            )));
         }
         for l in self.layers() {
             let w = l.din.max(l.dout);
             if w > target.max_width {
                 return Err(Error::Quantize {
                     layer: l.name.clone(),
-                    reason: format!("it is {} x {} wide, beyond the {} of {}", l.dout, l.din, target.max_width, target.name),
+                    reason: format!(
+                        "it is {} x {} wide, beyond the {} of {}",
+                        l.dout, l.din, target.max_width, target.name
+                    ),
                 });
             }
         }
         if self.concat_dim > target.max_width {
             return Err(Error::Quantize {
                 layer: "the concatenation".into(),
-                reason: format!("it is {} wide, beyond the {} of {}", self.concat_dim, target.max_width, target.name),
+                reason: format!(
+                    "it is {} wide, beyond the {} of {}",
+                    self.concat_dim, target.max_width, target.name
+                ),
             });
         }
         // 24-bit accumulators on AVR when every layer's bound fits them (cheaper adds)
         let acc24 = self.layers().all(|l| l.max_acc.iter().all(|&a| a < 1 << 23));
-        let req24 = acc24 && self.layers().all(|l| l.requant.iter().chain(&l.requant_neg).all(|r| REQ24_SHIFTS.contains(&r.shift)));
-        let layer_table_bytes: Vec<(String, usize)> = self.layers().map(|l| (l.name.clone(), table_bytes(l, req24))).collect();
+        let req24 = acc24
+            && self.layers().all(|l| {
+                l.requant.iter().chain(&l.requant_neg).all(|r| REQ24_SHIFTS.contains(&r.shift))
+            });
+        let layer_table_bytes: Vec<(String, usize)> =
+            self.layers().map(|l| (l.name.clone(), table_bytes(l, req24))).collect();
         let tables: usize = layer_table_bytes.iter().map(|(_, b)| b).sum();
         if tables > target.flash_bytes {
-            let (biggest, biggest_bytes) = layer_table_bytes.iter().max_by_key(|(_, b)| *b).expect("a network with tables has layers");
+            let (biggest, biggest_bytes) = layer_table_bytes
+                .iter()
+                .max_by_key(|(_, b)| *b)
+                .expect("a network with tables has layers");
             return Err(Error::Quantize {
                 layer: biggest.clone(),
                 reason: format!(
-                    "the tables take {tables} bytes, beyond the {} of flash of {} ({} takes {} of them)",
+                    "the tables take {tables} bytes, beyond the {} of flash of {} ({} takes {} of \
+                        them)",
                     target.flash_bytes, target.name, biggest, biggest_bytes
                 ),
             });
@@ -138,7 +163,10 @@ impl QuantizedNetwork {
         if buffers > target.ram_bytes {
             return Err(Error::Quantize {
                 layer: "the buffers".into(),
-                reason: format!("they take {buffers} bytes, beyond the {} of RAM of {}", target.ram_bytes, target.name),
+                reason: format!(
+                    "they take {buffers} bytes, beyond the {} of RAM of {}",
+                    target.ram_bytes, target.name
+                ),
             });
         }
         // the prefix as given: the files are named by it too (PREFIX.h, PREFIX.c)
@@ -147,44 +175,87 @@ impl QuantizedNetwork {
         let idx = if widest <= 255 { "uint8_t" } else { "uint16_t" };
 
         let mut hdr = String::new();
-        writeln!(hdr, "/* {p}.h: an int8 M-embedding network exported by dme {}. */", env!("CARGO_PKG_VERSION")).unwrap();
+        writeln!(
+            hdr,
+            "/* {p}.h: an int8 M-embedding network exported by dme {}. */",
+            env!("CARGO_PKG_VERSION")
+        )
+        .unwrap();
         writeln!(hdr, "#ifndef {up}_H\n#define {up}_H\n\n#include <stdint.h>\n").unwrap();
-        writeln!(hdr, "/* Inputs are int8: a real value x is passed as round(x / SCALE), saturated to -127..127. */").unwrap();
+        writeln!(
+            hdr,
+            "/* Inputs are int8: a real value x is passed as round(x / SCALE), saturated \
+            to -127..127. */"
+        )
+        .unwrap();
         let mut args = Vec::new();
         for s in &self.sets {
             let n = c_name(&s.name);
             let u = n.to_ascii_uppercase();
-            writeln!(hdr, "#define {up}_{u}_DIM {} /* values per row of set input {:?} */", s.din, s.name).unwrap();
+            writeln!(
+                hdr,
+                "#define {up}_{u}_DIM {} /* values per row of set input {:?} */",
+                s.din, s.name
+            )
+            .unwrap();
             writeln!(hdr, "#define {up}_{u}_SCALE {:e}", s.in_scale).unwrap();
             args.push(format!("const int8_t *x_{n}, uint8_t n_{n}"));
         }
         if let Some(f) = &self.flat {
-            writeln!(hdr, "#define {up}_FLAT_DIM {} /* values of the flat input */", f.din).unwrap();
+            writeln!(hdr, "#define {up}_FLAT_DIM {} /* values of the flat input */", f.din)
+                .unwrap();
             writeln!(hdr, "#define {up}_FLAT_SCALE {:e}", f.in_scale).unwrap();
             args.push("const int8_t *flat".into());
         }
         args.push("int8_t *out".into());
         writeln!(hdr, "#define {up}_OUTPUT_DIM {}", self.output_dim).unwrap();
-        writeln!(hdr, "#define {up}_OUTPUT_SCALE {:e} /* the real output is OUTPUT_SCALE * out[i] */", self.output_scale).unwrap();
+        writeln!(
+            hdr,
+            "#define {up}_OUTPUT_SCALE {:e} /* the real output is OUTPUT_SCALE * out[i] */",
+            self.output_scale
+        )
+        .unwrap();
         writeln!(hdr, "#define {up}_MAX_ROWS {MAX_ROWS} /* rows per set */\n").unwrap();
-        writeln!(hdr,
-            "/* The network's output for one sample: each set's rows one after the other (n rows of\n   DIM values), then the flat input; writes OUTPUT_DIM values to out. */"
+        writeln!(
+            hdr,
+            "/* The network's output for one sample: each set's rows one after the other (n rows \
+                of\n   DIM values), then the flat input; writes OUTPUT_DIM values to out. */"
         )
         .unwrap();
         writeln!(hdr, "void {p}_act({});\n\n#endif", args.join(", ")).unwrap();
 
         let mut c = String::new();
-        writeln!(c, "/* {p}.c: exported by dme {}; integer only, static buffers, no recursion. */", env!("CARGO_PKG_VERSION")).unwrap();
+        writeln!(
+            c,
+            "/* {p}.c: exported by dme {}; integer only, static buffers, no recursion. */",
+            env!("CARGO_PKG_VERSION")
+        )
+        .unwrap();
         writeln!(c, "#include \"{p}.h\"\n").unwrap();
         c.push_str(GLUE);
         let acc = if acc24 { "__int24" } else { "int32_t" };
-        writeln!(c, "typedef {idx} dme_idx;\n#define DME_IDX8 {}\n#define DME_ACC24 {}\n#ifdef __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif", (widest <= 255) as u8, acc24 as u8).unwrap();
+        writeln!(
+            c,
+            "typedef {idx} dme_idx;\n#define DME_IDX8 {}\n#define DME_ACC24 {}\n#ifdef \
+            __AVR__\ntypedef {acc} dme_acc;\n#else\ntypedef int32_t dme_acc;\n#endif",
+            (widest <= 255) as u8,
+            acc24 as u8
+        )
+        .unwrap();
         let (mult, read) = if req24 { ("uint32_t", "DME_I32") } else { ("uint16_t", "DME_U16") };
-        writeln!(c, "#define DME_REQ24 {}\ntypedef {mult} dme_mult;\n#define DME_MULT(p) ((dme_mult){read}(p))\n", req24 as u8).unwrap();
+        writeln!(
+            c,
+            "#define DME_REQ24 {}\ntypedef {mult} dme_mult;\n#define DME_MULT(p) \
+            ((dme_mult){read}(p))\n",
+            req24 as u8
+        )
+        .unwrap();
         // only what the network uses: -Wall -Werror refuses unused static functions
         let layers = self.layers().next().is_some();
         // the general requantisation: dense layers without req24, and requantised poolings
-        if (layers && !req24) || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some)) {
+        if (layers && !req24)
+            || self.sets.iter().any(|s| s.pool_requant.iter().any(Option::is_some))
+        {
             c.push_str(REQUANT);
         }
         if layers && req24 {
@@ -199,29 +270,74 @@ impl QuantizedNetwork {
         for l in self.layers() {
             let n = c_name(&l.name);
             writeln!(c, "/* {}: {} x {}, {:?} */", l.name, l.dout, l.din, l.act).unwrap();
-            writeln!(c, "static const int8_t {n}_w[{}] DME_ROM = {{\n    {}}};", l.weights.len(), list(&l.weights)).unwrap();
-            writeln!(c, "static const int32_t {n}_b[{}] DME_ROM = {{\n    {}}};", l.dout, list(&l.bias)).unwrap();
+            writeln!(
+                c,
+                "static const int8_t {n}_w[{}] DME_ROM = {{\n    {}}};",
+                l.weights.len(),
+                list(&l.weights)
+            )
+            .unwrap();
+            writeln!(
+                c,
+                "static const int32_t {n}_b[{}] DME_ROM = {{\n    {}}};",
+                l.dout,
+                list(&l.bias)
+            )
+            .unwrap();
             // with req24 the table holds M * 2^(24-k) and there is no shift table
-            let folded = |r: &super::Requant| if req24 { (r.multiplier as i64) << (24 - r.shift) } else { r.multiplier as i64 };
-            writeln!(c, "static const dme_mult {n}_m[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(folded))).unwrap();
+            let folded = |r: &super::Requant| {
+                if req24 {
+                    (r.multiplier as i64) << (24 - r.shift)
+                } else {
+                    r.multiplier as i64
+                }
+            };
+            writeln!(
+                c,
+                "static const dme_mult {n}_m[{}] DME_ROM = {{\n    {}}};",
+                l.dout,
+                list(l.requant.iter().map(folded))
+            )
+            .unwrap();
             if !req24 {
-                writeln!(c, "static const uint8_t {n}_k[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant.iter().map(|r| r.shift)))
-                    .unwrap();
+                writeln!(
+                    c,
+                    "static const uint8_t {n}_k[{}] DME_ROM = {{\n    {}}};",
+                    l.dout,
+                    list(l.requant.iter().map(|r| r.shift))
+                )
+                .unwrap();
             }
             if l.act == IntActivation::LeakyRelu {
-                writeln!(c, "static const dme_mult {n}_mn[{}] DME_ROM = {{\n    {}}};", l.dout, list(l.requant_neg.iter().map(folded)))
-                    .unwrap();
+                writeln!(
+                    c,
+                    "static const dme_mult {n}_mn[{}] DME_ROM = {{\n    {}}};",
+                    l.dout,
+                    list(l.requant_neg.iter().map(folded))
+                )
+                .unwrap();
             }
             let act = match l.act {
                 IntActivation::Identity => "DME_IDENTITY",
                 IntActivation::Relu => "DME_RELU",
                 IntActivation::LeakyRelu => "DME_LEAKY",
             };
-            let neg = if l.act == IntActivation::LeakyRelu { format!("{n}_mn") } else { "0".into() };
+            let neg =
+                if l.act == IntActivation::LeakyRelu { format!("{n}_mn") } else { "0".into() };
             let k = if req24 { "0".to_string() } else { format!("{n}_k") };
-            writeln!(c, "#define {n}(x, y) dense({n}_w, {n}_b, {n}_m, {neg}, {k}, {}, {}, {act}, x, y)\n", l.din, l.dout).unwrap();
+            writeln!(
+                c,
+                "#define {n}(x, y) dense({n}_w, {n}_b, {n}_m, {neg}, {k}, {}, {}, {act}, x, y)\n",
+                l.din, l.dout
+            )
+            .unwrap();
         }
-        writeln!(c, "static int8_t buf_a[{widest}], buf_b[{widest}], concat[{}];", self.concat_dim.max(1)).unwrap();
+        writeln!(
+            c,
+            "static int8_t buf_a[{widest}], buf_b[{widest}], concat[{}];",
+            self.concat_dim.max(1)
+        )
+        .unwrap();
         // a chain of layers from buf_a: returns the buffer that holds the result
         let chain = |c: &mut String, layers: &[QuantDense], indent: &str| -> &'static str {
             let (mut from, mut to) = ("buf_a", "buf_b");
@@ -247,7 +363,8 @@ impl QuantizedNetwork {
             if mins {
                 writeln!(c, "static int8_t {n}_min[{d}];").unwrap();
             }
-            writeln!(body, "    /* set {:?}: phi on every row, pooled as it comes */", s.name).unwrap();
+            writeln!(body, "    /* set {:?}: phi on every row, pooled as it comes */", s.name)
+                .unwrap();
             writeln!(body, "    for (j = 0; j < {d}; j++) {{").unwrap();
             if sums {
                 writeln!(body, "        {n}_sum[j] = 0;").unwrap();
@@ -259,9 +376,15 @@ impl QuantizedNetwork {
                 writeln!(body, "        {n}_min[j] = 127;").unwrap();
             }
             writeln!(body, "    }}\n    for (r = 0; r < n_{n}; r++) {{").unwrap();
-            writeln!(body, "        for (j = 0; j < {}; j++) buf_a[j] = x_{n}[(uint16_t)r * {} + j];", s.din, s.din).unwrap();
+            writeln!(
+                body,
+                "        for (j = 0; j < {}; j++) buf_a[j] = x_{n}[(uint16_t)r * {} + j];",
+                s.din, s.din
+            )
+            .unwrap();
             let h = chain(&mut body, &s.layers, "        ");
-            writeln!(body, "        for (j = 0; j < {d}; j++) {{\n            int8_t v = {h}[j];").unwrap();
+            writeln!(body, "        for (j = 0; j < {d}; j++) {{\n            int8_t v = {h}[j];")
+                .unwrap();
             if sums {
                 writeln!(body, "            {n}_sum[j] += v;").unwrap();
             }
@@ -276,7 +399,12 @@ impl QuantizedNetwork {
                 let value = match pool {
                     Pooling::Mean => {
                         writeln!(body, "    uint8_t {n}_mean_l = 0;").unwrap();
-                        writeln!(body, "    uint16_t {n}_mean_r = n_{n} ? mean_reciprocal(n_{n}, &{n}_mean_l) : 0;").unwrap();
+                        writeln!(
+                            body,
+                            "    uint16_t {n}_mean_r = n_{n} ? mean_reciprocal(n_{n}, \
+                            &{n}_mean_l) : 0;"
+                        )
+                        .unwrap();
                         format!("mean_of({n}_sum[j], n_{n}, {n}_mean_r, {n}_mean_l)")
                     }
                     Pooling::Max => format!("{n}_max[j]"),
@@ -288,282 +416,65 @@ impl QuantizedNetwork {
                     Some(r) => format!("requant((dme_acc){value}, {}u, {})", r.multiplier, r.shift),
                     None => format!("(int8_t)({value})"),
                 };
-                writeln!(body, "    for (j = 0; j < {d}; j++) concat[{} + j] = n_{n} ? {value} : 0;", s.col + k * d).unwrap();
+                writeln!(
+                    body,
+                    "    for (j = 0; j < {d}; j++) concat[{} + j] = n_{n} ? {value} : 0;",
+                    s.col + k * d
+                )
+                .unwrap();
             }
         }
         if let Some(f) = &self.flat {
-            writeln!(body, "    /* the flat input */\n    for (j = 0; j < {}; j++) buf_a[j] = flat[j];", f.din).unwrap();
+            writeln!(
+                body,
+                "    /* the flat input */\n    for (j = 0; j < {}; j++) buf_a[j] = flat[j];",
+                f.din
+            )
+            .unwrap();
             let h = chain(&mut body, &f.layers, "    ");
             let w = f.layers.last().map_or(f.din, |l| l.dout);
-            writeln!(body, "    for (j = 0; j < {w}; j++) concat[{} + j] = {h}[j];", f.col).unwrap();
+            writeln!(body, "    for (j = 0; j < {w}; j++) concat[{} + j] = {h}[j];", f.col)
+                .unwrap();
         }
-        writeln!(body, "    /* the head */\n    for (j = 0; j < {}; j++) buf_a[j] = concat[j];", self.concat_dim).unwrap();
+        writeln!(
+            body,
+            "    /* the head */\n    for (j = 0; j < {}; j++) buf_a[j] = concat[j];",
+            self.concat_dim
+        )
+        .unwrap();
         let h = chain(&mut body, &self.head, "    ");
         writeln!(body, "    for (j = 0; j < {}; j++) out[j] = {h}[j];", self.output_dim).unwrap();
-        writeln!(c, "\nvoid {p}_act({}) {{\n    dme_idx j;\n    uint8_t r;\n{body}}}", args.join(", ")).unwrap();
-        let c = c.replace("    uint8_t r;\n", if self.sets.is_empty() { "" } else { "    uint8_t r;\n" });
-        Ok(CSource { header: hdr, source: c, table_bytes: tables, layer_table_bytes, buffer_bytes: buffers })
+        writeln!(
+            c,
+            "\nvoid {p}_act({}) {{\n    dme_idx j;\n    uint8_t r;\n{body}}}",
+            args.join(", ")
+        )
+        .unwrap();
+        let c = c.replace(
+            "    uint8_t r;\n",
+            if self.sets.is_empty() { "" } else { "    uint8_t r;\n" },
+        );
+        Ok(CSource {
+            header: hdr,
+            source: c,
+            table_bytes: tables,
+            layer_table_bytes,
+            buffer_bytes: buffers,
+        })
     }
 }
 
 /// Target glue: weights in flash on AVR.
-const GLUE: &str = r#"#ifdef __AVR__
-#include <avr/pgmspace.h>
-#define DME_ROM PROGMEM
-#define DME_I8(p) ((int8_t)pgm_read_byte(p))
-#define DME_U8(p) ((uint8_t)pgm_read_byte(p))
-#define DME_I32(p) ((int32_t)pgm_read_dword(p))
-#define DME_U16(p) ((uint16_t)pgm_read_word(p))
-/* the next weight, the pointer moved on: one `lpm r, Z+` */
-static inline int8_t dme_next_weight(const int8_t **p) {
-    uint8_t v;
-    const int8_t *z = *p;
-    __asm__ ("lpm %0, Z+" : "=r" (v), "+z" (z));
-    *p = z;
-    return (int8_t)v;
-}
-#else
-static inline int8_t dme_next_weight(const int8_t **p) {
-    return *(*p)++;
-}
-#define DME_ROM
-#define DME_I8(p) (*(p))
-#define DME_U8(p) (*(p))
-#define DME_I32(p) (*(p))
-#define DME_U16(p) (*(p))
-#endif
-
-/* requantisation runs once per output: a call costs more than the code it saves */
-#ifdef __GNUC__
-#define DME_INLINE inline __attribute__((always_inline))
-#else
-#define DME_INLINE inline
-#endif
-
-#define DME_IDENTITY 0
-#define DME_RELU 1
-#define DME_LEAKY 2
-
-"#;
+const GLUE: &str = include_str!("c/glue.c");
 
 /// The integer primitives, each the same as its Rust reference: [`super::Requant::apply`].
-const REQUANT: &str = r#"/* floor(v / 2^s) for either sign, the same on every compiler (C99 leaves the right shift of a
-   negative value to the implementation) */
-static inline int32_t floor_shift(int32_t v, uint8_t s) {
-    return v >= 0 ? (v >> s) : ~(~v >> s);
-}
-
-static inline int16_t floor_shift16(int16_t v, uint8_t s) {
-    return v >= 0 ? (v >> s) : ~(~v >> s);
-}
-
-/* acc * m, which fits int32 by construction (m has 16 bits and is chosen for the layer's largest
-   accumulator). On AVR a 24-bit accumulator takes six byte products, only those that land in
-   the low 32 bits, instead of libgcc's 32 x 32-bit multiplication: the top byte a2 is signed,
-   its products are taken unsigned, so m0 * 2^24 comes off when it is negative. */
-static DME_INLINE int32_t mul_acc(dme_acc acc, uint16_t m) {
-#if defined(__AVR__) && DME_ACC24
-    int32_t p;
-    uint8_t zero;
-    __asm__ (
-        "mul %A[a], %A[m]\n\t"
-        "mov %A[p], r0\n\t"
-        "mov %B[p], r1\n\t"
-        "clr %C[p]\n\t"
-        "clr %D[p]\n\t"
-        "clr %[z]\n\t"
-        "mul %A[a], %B[m]\n\t"
-        "add %B[p], r0\n\t"
-        "adc %C[p], r1\n\t"
-        "adc %D[p], %[z]\n\t"
-        "mul %B[a], %A[m]\n\t"
-        "add %B[p], r0\n\t"
-        "adc %C[p], r1\n\t"
-        "adc %D[p], %[z]\n\t"
-        "mul %B[a], %B[m]\n\t"
-        "add %C[p], r0\n\t"
-        "adc %D[p], r1\n\t"
-        "mul %C[a], %A[m]\n\t"
-        "add %C[p], r0\n\t"
-        "adc %D[p], r1\n\t"
-        "mul %C[a], %B[m]\n\t"
-        "add %D[p], r0\n\t"
-        "sbrc %C[a], 7\n\t"
-        "sub %D[p], %A[m]\n\t"
-        "clr r1\n\t"
-        : [p] "=&r" (p), [z] "=&r" (zero)
-        : [a] "r" (acc), [m] "r" (m)
-        : "r0");
-    return p;
-#else
-    return (int32_t)acc * (int32_t)m;
-#endif
-}
-
-/* sat8(floor((acc * m + 2^(k-1)) / 2^k)), computed as floor((floor(acc * m / 2^(k-1)) + 1) / 2)
-   (the same number, without a variable 2^(k-1)). For k > 17 (the usual case) the last shifts
-   run in 16 bits: after the first 16 the value fits. */
-static DME_INLINE int8_t requant(dme_acc acc, uint16_t m, uint8_t k) {
-    int32_t v = mul_acc(acc, m);
-    if (k > 17) {
-        int16_t h = floor_shift16((int16_t)floor_shift(v, 16), k - 17);
-        h = floor_shift16(h + 1, 1);
-        return h > 127 ? 127 : (h < -127 ? -127 : (int8_t)h);
-    }
-    if (k > 0) v = floor_shift(floor_shift(v, k - 1) + 1, 1);
-    return v > 127 ? 127 : (v < -127 ? -127 : (int8_t)v);
-}
-
-"#;
+const REQUANT: &str = include_str!("c/requant.c");
 
 /// [`super::Requant::apply`] for shifts in [`REQ24_SHIFTS`], the multiplier `M * 2^(24-k)`.
-const REQUANT24: &str = r#"/* requant with the shift folded into the multiplier, m = M * 2^(24-k) < 2^24 for k in 16..24:
-   sat8(floor((acc * m + 2^23) / 2^24)) is requant's number (numerator and denominator times
-   2^(24-k)), and the shift by 24 is a choice of bytes. On AVR the 48-bit product of the 24-bit
-   accumulator and m takes nine byte products: the lowest byte never carries, the signed top byte
-   of acc is multiplied unsigned and m comes off bytes 3-5 when it is negative, and the rounding
-   2^23 is bit 7 of byte 2 carried into byte 3. */
-static DME_INLINE int8_t requant24(dme_acc acc, uint32_t m) {
-#if defined(__AVR__)
-    __int24 h;
-    uint8_t p1, p2, z;
-    __asm__ (
-        "clr %[z]\n\t"
-        "mul %A[a], %A[m]\n\t"
-        "mov %[p1], r1\n\t"
-        "clr %[p2]\n\t"
-        "clr %A[h]\n\t"
-        "clr %B[h]\n\t"
-        "clr %C[h]\n\t"
-        "mul %A[a], %B[m]\n\t"
-        "add %[p1], r0\n\t"
-        "adc %[p2], r1\n\t"
-        "mul %B[a], %A[m]\n\t"
-        "add %[p1], r0\n\t"
-        "adc %[p2], r1\n\t"
-        "adc %A[h], %[z]\n\t"
-        "mul %A[a], %C[m]\n\t"
-        "add %[p2], r0\n\t"
-        "adc %A[h], r1\n\t"
-        "adc %B[h], %[z]\n\t"
-        "mul %B[a], %B[m]\n\t"
-        "add %[p2], r0\n\t"
-        "adc %A[h], r1\n\t"
-        "adc %B[h], %[z]\n\t"
-        "mul %C[a], %A[m]\n\t"
-        "add %[p2], r0\n\t"
-        "adc %A[h], r1\n\t"
-        "adc %B[h], %[z]\n\t"
-        "mul %B[a], %C[m]\n\t"
-        "add %A[h], r0\n\t"
-        "adc %B[h], r1\n\t"
-        "adc %C[h], %[z]\n\t"
-        "mul %C[a], %B[m]\n\t"
-        "add %A[h], r0\n\t"
-        "adc %B[h], r1\n\t"
-        "adc %C[h], %[z]\n\t"
-        "mul %C[a], %C[m]\n\t"
-        "add %B[h], r0\n\t"
-        "adc %C[h], r1\n\t"
-        "sbrs %C[a], 7\n\t"
-        "rjmp 1f\n\t"
-        "sub %A[h], %A[m]\n\t"
-        "sbc %B[h], %B[m]\n\t"
-        "sbc %C[h], %C[m]\n\t"
-        "1:\n\t"
-        "lsl %[p2]\n\t"
-        "adc %A[h], %[z]\n\t"
-        "adc %B[h], %[z]\n\t"
-        "adc %C[h], %[z]\n\t"
-        "clr r1\n\t"
-        : [h] "=&r" (h), [p1] "=&r" (p1), [p2] "=&r" (p2), [z] "=&r" (z)
-        : [a] "r" (acc), [m] "r" (m)
-        : "r0");
-#else
-    int64_t v = (int64_t)acc * (int64_t)m + ((int64_t)1 << 23);
-    int64_t h = v >= 0 ? v >> 24 : ~(~v >> 24);
-#endif
-    return h > 127 ? 127 : (h < -127 ? -127 : (int8_t)h);
-}
-
-"#;
+const REQUANT24: &str = include_str!("c/requant24.c");
 
 /// [`super::mean_of`].
-const MEAN: &str = r#"/* the mean of n int8 values from their sum, rounded half away from zero: (|sum| + n/2) / n,
-   the division as a multiplication by 2^16 + r, r = floor(2^(16+l) / n) + 1 - 2^16 with
-   l = ceil(log2 n), and a shift by 16 + l. That is exact for every dividend below 2^15
-   (|sum| + n/2 is at most 127 * 255 + 127; dme's tests check every n). r, found once per set,
-   fits 16 bits, and the shift by 16 is a choice of bytes. */
-static uint16_t mean_reciprocal(uint8_t n, uint8_t *l) {
-    uint8_t b = 0;
-    while ((1u << b) < n) b++;
-    *l = b;
-    return (uint16_t)((1UL << (16 + b)) / n + 1 - 65536UL);
-}
-
-static int8_t mean_of(int16_t sum, uint8_t n, uint16_t r, uint8_t l) {
-    uint16_t x = (uint16_t)(sum >= 0 ? sum : -sum) + n / 2;
-    uint16_t q = (uint16_t)((uint16_t)(((uint32_t)x * r) >> 16) + x) >> l;
-    return sum >= 0 ? (int8_t)q : (int8_t)(-(int16_t)q);
-}
-"#;
+const MEAN: &str = include_str!("c/mean.c");
 
 /// [`QuantDense::forward`].
-const DENSE: &str = r#"/* y = act(W x + b), W [dout, din] row-major; two products of int8 values fit int16
-   (2 x 127 x 127 = 32258), so they are added in pairs before the wide accumulator */
-#if defined(__AVR__) && DME_ACC24 && DME_IDX8
-#define DME_PAIR \
-    "lpm r24, Z+\n\t" "ld r25, X+\n\t" "muls r24, r25\n\t" "movw r22, r0\n\t" \
-    "lpm r24, Z+\n\t" "ld r25, X+\n\t" "muls r24, r25\n\t" "add r22, r0\n\t" "adc r23, r1\n\t" \
-    "clr r1\n\t" "add %A[acc], r22\n\t" "adc %B[acc], r23\n\t" "adc %C[acc], r1\n\t" \
-    "sbrc r23, 7\n\t" "dec %C[acc]\n\t"
-#endif
-static void dense(const int8_t *w, const int32_t *b, const dme_mult *m, const dme_mult *mn, const uint8_t *k,
-                  dme_idx din, dme_idx dout, uint8_t act, const int8_t *x, int8_t *y) {
-    dme_idx o, i;
-    for (o = 0; o < dout; o++) {
-        const int8_t *xp = x;
-        dme_acc acc = (dme_acc)DME_I32(b + o);
-#if defined(__AVR__) && DME_ACC24 && DME_IDX8
-        /* the same sums in about 12 cycles a product: two products into r23:r22, then the pair
-           into the 24-bit accumulator (its top byte decremented for a negative pair: sign
-           extension); four products a turn of the loop, then the last pair */
-        i = din >> 2;
-        if (i) {
-            __asm__ volatile (
-                "1:\n\t"
-                DME_PAIR
-                DME_PAIR
-                "dec %[n]\n\t"
-                "brne 1b\n\t"
-                : [acc] "+r" (acc), [n] "+r" (i), "+z" (w), "+x" (xp)
-                :
-                : "r0", "r22", "r23", "r24", "r25", "memory");
-        }
-        if (din & 2) {
-            __asm__ volatile (
-                DME_PAIR
-                : [acc] "+r" (acc), "+z" (w), "+x" (xp)
-                :
-                : "r0", "r22", "r23", "r24", "r25", "memory");
-        }
-#else
-        for (i = din >> 1; i; i--) {
-            int16_t pair = (int16_t)(dme_next_weight(&w) * *xp++);
-            pair += (int16_t)(dme_next_weight(&w) * *xp++);
-            acc += pair;
-        }
-#endif
-        if (din & 1) acc += (int16_t)(dme_next_weight(&w) * *xp);
-        if (acc < 0 && act == DME_RELU) y[o] = 0;
-#if DME_REQ24
-        else if (acc < 0 && act == DME_LEAKY) y[o] = requant24(acc, DME_MULT(mn + o));
-        else y[o] = requant24(acc, DME_MULT(m + o));
-#else
-        else if (acc < 0 && act == DME_LEAKY) y[o] = requant(acc, DME_MULT(mn + o), DME_U8(k + o));
-        else y[o] = requant(acc, DME_MULT(m + o), DME_U8(k + o));
-#endif
-    }
-}
-
-"#;
+const DENSE: &str = include_str!("c/dense.c");

@@ -3,10 +3,10 @@
 
 use super::refuse;
 use crate::error::{Error, Result};
-use crate::spec::{Activation, Pooling};
 use crate::network::{NetworkInput, SetNetwork};
 use crate::pool;
 use crate::set::SetBatch;
+use crate::spec::{Activation, Pooling};
 use ndarray::{concatenate, Array2, ArrayView2, Axis};
 
 /// One f32 dense layer, `[dout, din]` weights.
@@ -53,7 +53,13 @@ pub(super) struct Ranges {
     pub head_layers: Vec<f64>,
 }
 
-fn dense(net: &SetNetwork<f32>, prefix: &str, din: usize, widths: &[usize], act: impl Fn(usize) -> Activation) -> Result<Vec<FloatDense>> {
+fn dense(
+    net: &SetNetwork<f32>,
+    prefix: &str,
+    din: usize,
+    widths: &[usize],
+    act: impl Fn(usize) -> Activation,
+) -> Result<Vec<FloatDense>> {
     let mut d = din;
     let mut layers = Vec::new();
     for (i, &w) in widths.iter().enumerate() {
@@ -79,7 +85,9 @@ impl FloatDense {
     fn forward(&self, x: ArrayView2<'_, f32>) -> Array2<f32> {
         let w = ArrayView2::from_shape((self.dout, self.din), &self.w).expect("layer shape");
         let mut y = x.dot(&w.t());
-        y.rows_mut().into_iter().for_each(|mut r| r.iter_mut().zip(&self.b).for_each(|(v, &b)| *v += b));
+        y.rows_mut()
+            .into_iter()
+            .for_each(|mut r| r.iter_mut().zip(&self.b).for_each(|(v, &b)| *v += b));
         y.map_inplace(|v| self.act.apply(std::slice::from_mut(v)));
         y
     }
@@ -95,18 +103,30 @@ impl FloatNet {
             if s.pooling.contains(&Pooling::Softmax) {
                 return Err(refuse(
                     &s.name,
-                    "its softmax pooling has no integer form (mean, max, min and sum have): export a network without softmax".into(),
+                    "its softmax pooling has no integer form (mean, max, min and sum have): export \
+                        a network without softmax".into(),
                 ));
             }
             if net.mean_scale(k) != Some(1.0) {
                 return Err(refuse(
                     &s.name,
-                    format!("its mean pooling is scaled by {:?}; the integer path pools with scale 1", net.mean_scale(k)),
+                    format!(
+                        "its mean pooling is scaled by {:?}; the integer path pools with scale 1",
+                        net.mean_scale(k)
+                    ),
                 ));
             }
-            let layers = dense(net, &format!("{}.phi", s.name), s.input_dim, &s.phi, |_| s.activation)?;
+            let layers =
+                dense(net, &format!("{}.phi", s.name), s.input_dim, &s.phi, |_| s.activation)?;
             let d_phi = s.phi.last().copied().unwrap_or(s.input_dim);
-            sets.push(FloatSet { name: s.name.clone(), din: s.input_dim, layers, poolings: s.pooling.to_vec(), d_phi, col });
+            sets.push(FloatSet {
+                name: s.name.clone(),
+                din: s.input_dim,
+                layers,
+                poolings: s.pooling.to_vec(),
+                d_phi,
+                col,
+            });
             col += s.pooling.len() * d_phi;
         }
         let flat = match &spec.flat {
@@ -124,7 +144,13 @@ impl FloatNet {
                 let mut widths = h.widths.clone();
                 widths.push(h.output_dim);
                 let n = widths.len();
-                dense(net, "head", col, &widths, |i| if i + 1 == n { h.output_activation } else { h.activation })?
+                dense(net, "head", col, &widths, |i| {
+                    if i + 1 == n {
+                        h.output_activation
+                    } else {
+                        h.activation
+                    }
+                })?
             }
             None => Vec::new(),
         };
@@ -178,7 +204,8 @@ impl FloatNet {
             parts.push(h);
         }
         let views: Vec<ArrayView2<'_, f32>> = parts.iter().map(|p| p.view()).collect();
-        let mut h = concatenate(Axis(1), &views).map_err(|e| Error::Input(format!("calibration: {e}")))?;
+        let mut h =
+            concatenate(Axis(1), &views).map_err(|e| Error::Input(format!("calibration: {e}")))?;
         ranges.concat = ranges.concat.max(max_abs(h.view()));
         for (l, d) in self.head.iter().enumerate() {
             h = d.forward(h.view());
@@ -235,15 +262,25 @@ mod tests {
         )
         .unwrap();
         let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(3)).unwrap();
-        let agents = SetBatch::new(array![[0.1, 0.2], [0.3, -0.4], [0.5, 0.0]], vec![0, 2, 3, 3]).unwrap();
-        let objects = SetBatch::new(array![[0.1, 0.2, 0.3], [0.3, -0.4, 1.0]], vec![0, 0, 1, 2]).unwrap();
-        let x =
-            NetworkInput::new(vec![("agents", agents), ("objects", objects)], Some(array![[1.0, 0.0], [0.5, 0.5], [-1.0, 2.0]])).unwrap();
+        let agents =
+            SetBatch::new(array![[0.1, 0.2], [0.3, -0.4], [0.5, 0.0]], vec![0, 2, 3, 3]).unwrap();
+        let objects =
+            SetBatch::new(array![[0.1, 0.2, 0.3], [0.3, -0.4, 1.0]], vec![0, 0, 1, 2]).unwrap();
+        let x = NetworkInput::new(
+            vec![("agents", agents), ("objects", objects)],
+            Some(array![[1.0, 0.0], [0.5, 0.5], [-1.0, 2.0]]),
+        )
+        .unwrap();
         let float = FloatNet::of(&net).unwrap();
         let mut ranges = Ranges::new(&float);
         let got = float.record(&x, &mut ranges).unwrap();
         let want = net.forward(&x).unwrap();
         assert!((&got - &want).iter().all(|e| e.abs() < 1e-5), "{got} vs {want}");
-        assert!(ranges.concat > 0.0 && ranges.head_layers.iter().all(|&m| m > 0.0), "{:?} {:?}", ranges.concat, ranges.head_layers);
+        assert!(
+            ranges.concat > 0.0 && ranges.head_layers.iter().all(|&m| m > 0.0),
+            "{:?} {:?}",
+            ranges.concat,
+            ranges.head_layers
+        );
     }
 }

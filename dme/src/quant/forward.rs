@@ -3,8 +3,8 @@
 
 use super::{mean_of, quantize, QuantDense, QuantizedNetwork, MAX_ROWS, Q_MAX};
 use crate::error::{Error, Result};
-use crate::spec::Pooling;
 use crate::network::NetworkInput;
+use crate::spec::Pooling;
 use ndarray::{Array2, ArrayView2};
 
 /// The int8 rows of one set input for a batch: set `s` holds rows `offsets[s]..offsets[s + 1]`.
@@ -42,9 +42,17 @@ impl QuantizedNetwork {
             .zip(input.sets())
             .map(|(s, x)| {
                 if x.dim() != s.din {
-                    return Err(Error::Input(format!("set input {:?} has rows of width {}, the network takes {}", s.name, x.dim(), s.din)));
+                    return Err(Error::Input(format!(
+                        "set input {:?} has rows of width {}, the network takes {}",
+                        s.name,
+                        x.dim(),
+                        s.din
+                    )));
                 }
-                Ok(IntSets { rows: x.data().mapv(|v| quantize(v, s.in_scale)), offsets: x.offsets().to_vec() })
+                Ok(IntSets {
+                    rows: x.data().mapv(|v| quantize(v, s.in_scale)),
+                    offsets: x.offsets().to_vec(),
+                })
             })
             .collect::<Result<_>>()?;
         let flat = match (&self.flat, input.flat()) {
@@ -77,7 +85,8 @@ impl QuantizedNetwork {
     fn check_parts(&self, sets: usize, flat: bool) -> Result<()> {
         if sets != self.sets.len() || flat != self.flat.is_some() {
             return Err(Error::Input(format!(
-                "the integer network takes {} set inputs and {} flat input; the input has {sets} and {}",
+                "the integer network takes {} set inputs and {} flat input; the input has {sets} \
+                    and {}",
                 self.sets.len(),
                 if self.flat.is_some() { "a" } else { "no" },
                 if flat { "one" } else { "none" }
@@ -90,11 +99,16 @@ impl QuantizedNetwork {
         self.check_parts(input.sets.len(), input.flat.is_some())?;
         let mut batch = input.flat.as_ref().map(|f| f.nrows());
         for (s, x) in self.sets.iter().zip(&input.sets) {
-            let n = x.offsets.len().checked_sub(1).ok_or_else(|| Error::Input(format!("set input {:?}: offsets are empty", s.name)))?;
-            let ordered = x.offsets.first() == Some(&0) && x.offsets.windows(2).all(|w| w[0] <= w[1]) && x.offsets[n] == x.rows.nrows();
+            let n = x.offsets.len().checked_sub(1).ok_or_else(|| {
+                Error::Input(format!("set input {:?}: offsets are empty", s.name))
+            })?;
+            let ordered = x.offsets.first() == Some(&0)
+                && x.offsets.windows(2).all(|w| w[0] <= w[1])
+                && x.offsets[n] == x.rows.nrows();
             if !ordered || x.rows.ncols() != s.din {
                 return Err(Error::Input(format!(
-                    "set input {:?}: {} rows of width {} with offsets that must start at 0, never decrease and end at the row count (width {} expected)",
+                    "set input {:?}: {} rows of width {} with offsets that must start at 0, never \
+                        decrease and end at the row count (width {} expected)",
                     s.name,
                     x.rows.nrows(),
                     x.rows.ncols(),
@@ -109,13 +123,22 @@ impl QuantizedNetwork {
                 )));
             }
             match batch {
-                Some(b) if b != n => return Err(Error::Input(format!("set input {:?} holds {n} sets, the batch has {b} samples", s.name))),
+                Some(b) if b != n => {
+                    return Err(Error::Input(format!(
+                        "set input {:?} holds {n} sets, the batch has {b} samples",
+                        s.name
+                    )))
+                }
                 _ => batch = Some(n),
             }
         }
         if let (Some(f), Some(x)) = (&self.flat, &input.flat) {
             if x.ncols() != f.din {
-                return Err(Error::Input(format!("the flat input has {} columns, the network takes {}", x.ncols(), f.din)));
+                return Err(Error::Input(format!(
+                    "the flat input has {} columns, the network takes {}",
+                    x.ncols(),
+                    f.din
+                )));
             }
         }
         Ok(batch.unwrap_or(0))
@@ -128,7 +151,11 @@ impl QuantizedNetwork {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for (s, rows) in self.sets.iter().zip(sets) {
             let d = s.d_phi;
-            let mut pools = Pools { sums: vec![0; d], maxs: vec![-(Q_MAX as i8); d], mins: vec![Q_MAX as i8; d] };
+            let mut pools = Pools {
+                sums: vec![0; d],
+                maxs: vec![-(Q_MAX as i8); d],
+                mins: vec![Q_MAX as i8; d],
+            };
             for row in rows.rows() {
                 a.clear();
                 a.extend(row.iter().copied());

@@ -24,7 +24,8 @@
 //! use dme::{quant::QuantizedNetwork, NetworkInput, SetBatch, SetNetwork, SetNetworkSpec};
 //! use ndarray::array;
 //! use rand::SeedableRng;
-//! let spec: SetNetworkSpec = toml::from_str(r#"
+//! let spec: SetNetworkSpec = toml::from_str(
+//!     r#"
 //!     [[sets]]
 //!     name = "agents"
 //!     input_dim = 2
@@ -33,12 +34,22 @@
 //!     [head]
 //!     widths = [16]
 //!     output_dim = 2
-//! "#).unwrap();
+//! "#,
+//! )
+//! .unwrap();
 //! let net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(7))?;
-//! let x = NetworkInput::new(vec![("agents", SetBatch::new(array![[0.1, 0.2], [0.3, -0.4], [0.5, 0.0]], vec![0, 2, 3])?)], None)?;
+//! let x = NetworkInput::new(
+//!     vec![(
+//!         "agents",
+//!         SetBatch::new(array![[0.1, 0.2], [0.3, -0.4], [0.5, 0.0]], vec![0, 2, 3])?,
+//!     )],
+//!     None,
+//! )?;
 //! let q = QuantizedNetwork::quantize(&net, std::slice::from_ref(&x))?;
 //! let (real, int) = (net.forward(&x)?, q.forward_f32(&x)?);
-//! assert!((&real - &int).iter().all(|e| e.abs() < 0.05 * real.iter().fold(0.0f32, |m, v| m.max(v.abs()))));
+//! assert!((&real - &int)
+//!     .iter()
+//!     .all(|e| e.abs() < 0.05 * real.iter().fold(0.0f32, |m, v| m.max(v.abs()))));
 //! # Ok::<(), dme::Error>(())
 //! ```
 
@@ -52,8 +63,8 @@ pub use forward::{IntInput, IntSets};
 pub use requant::{mean_of, quantize, Requant, MAX_MULTIPLIER, MIN_MULTIPLIER_BITS, Q_MAX};
 
 use crate::error::{Error, Result};
-use crate::spec::{Activation, Pooling};
 use crate::network::{NetworkInput, SetNetwork};
+use crate::spec::{Activation, Pooling};
 use calibrate::{FloatNet, Ranges};
 use requant::{scale_of, RequantError};
 
@@ -78,7 +89,12 @@ impl IntActivation {
             Activation::Identity => Ok(IntActivation::Identity),
             Activation::Relu | Activation::LeakyRelu(0.0) => Ok(IntActivation::Relu),
             Activation::LeakyRelu(_) => Ok(IntActivation::LeakyRelu),
-            a => Err(refuse(layer, format!("its activation {a} has no integer form (identity, relu and leaky_relu have)"))),
+            a => Err(refuse(
+                layer,
+                format!(
+                    "its activation {a} has no integer form (identity, relu and leaky_relu have)"
+                ),
+            )),
         }
     }
 }
@@ -198,12 +214,17 @@ impl QuantizedNetwork {
         for (k, s) in float.sets.iter().enumerate() {
             let has_sum = s.poolings.contains(&Pooling::Sum);
             // the rows' scale: the concatenation's when they are pooled as they are
-            let in_scale = if s.layers.is_empty() && !has_sum { concat_scale } else { scale_of(ranges.set_inputs[k]) };
+            let in_scale = if s.layers.is_empty() && !has_sum {
+                concat_scale
+            } else {
+                scale_of(ranges.set_inputs[k])
+            };
             let mut scale = in_scale;
             let mut layers = Vec::new();
             for (l, d) in s.layers.iter().enumerate() {
                 let last = l + 1 == s.layers.len();
-                let out = if last && !has_sum { concat_scale } else { scale_of(ranges.set_layers[k][l]) };
+                let out =
+                    if last && !has_sum { concat_scale } else { scale_of(ranges.set_layers[k][l]) };
                 layers.push(d.quantize(scale, out)?);
                 scale = out;
             }
@@ -214,7 +235,11 @@ impl QuantizedNetwork {
                     if !has_sum {
                         return Ok(None);
                     }
-                    let max_acc = if p == Pooling::Sum { Q_MAX as u64 * MAX_ROWS as u64 } else { Q_MAX as u64 };
+                    let max_acc = if p == Pooling::Sum {
+                        Q_MAX as u64 * MAX_ROWS as u64
+                    } else {
+                        Q_MAX as u64
+                    };
                     Requant::choose(scale / concat_scale, max_acc)
                         .map(Some)
                         .map_err(|e| requant_error(&format!("{} {p} pooling", s.name), e))
@@ -233,11 +258,16 @@ impl QuantizedNetwork {
         }
         let flat = match &float.flat {
             Some(f) => {
-                let in_scale = if f.layers.is_empty() { concat_scale } else { scale_of(ranges.flat_input) };
+                let in_scale =
+                    if f.layers.is_empty() { concat_scale } else { scale_of(ranges.flat_input) };
                 let mut scale = in_scale;
                 let mut layers = Vec::new();
                 for (l, d) in f.layers.iter().enumerate() {
-                    let out = if l + 1 == f.layers.len() { concat_scale } else { scale_of(ranges.flat_layers[l]) };
+                    let out = if l + 1 == f.layers.len() {
+                        concat_scale
+                    } else {
+                        scale_of(ranges.flat_layers[l])
+                    };
                     layers.push(d.quantize(scale, out)?);
                     scale = out;
                 }
@@ -293,7 +323,11 @@ impl QuantizedNetwork {
     }
     /// Every dense layer, in the order they run.
     pub fn layers(&self) -> impl Iterator<Item = &QuantDense> {
-        self.sets.iter().flat_map(|s| &s.layers).chain(self.flat.iter().flat_map(|f| &f.layers)).chain(&self.head)
+        self.sets
+            .iter()
+            .flat_map(|s| &s.layers)
+            .chain(self.flat.iter().flat_map(|f| &f.layers))
+            .chain(&self.head)
     }
 
     /// The network's output for real inputs: quantised, run in integers, scaled back.
@@ -305,11 +339,18 @@ impl QuantizedNetwork {
 
 fn requant_error(what: &str, e: RequantError) -> Error {
     match e {
-        RequantError::TooLarge => refuse(what, format!("its factor has no requantisation multiplier of at most {MAX_MULTIPLIER} whose products with the accumulators it can get fit int32")),
+        RequantError::TooLarge => refuse(
+            what,
+            format!(
+                "its factor has no requantisation multiplier of at most {MAX_MULTIPLIER} whose \
+                products with the accumulators it can get fit int32"
+            ),
+        ),
         RequantError::TooFewBits(b) => refuse(
             what,
             format!(
-                "its requantisation multiplier has {b} bits, fewer than the {MIN_MULTIPLIER_BITS} that keep it within 2^-8 of its factor"
+                "its requantisation multiplier has {b} bits, fewer than the {MIN_MULTIPLIER_BITS} \
+                    that keep it within 2^-8 of its factor"
             ),
         ),
     }
@@ -321,7 +362,8 @@ impl calibrate::FloatDense {
         let act = IntActivation::of(&self.name, self.act)?;
         let (din, dout) = (self.din, self.dout);
         let mut weights = Vec::with_capacity(din * dout);
-        let (mut bias, mut requant, mut requant_neg, mut weight_scales, mut max_acc) = (vec![], vec![], vec![], vec![], vec![]);
+        let (mut bias, mut requant, mut requant_neg, mut weight_scales, mut max_acc) =
+            (vec![], vec![], vec![], vec![], vec![]);
         for o in 0..dout {
             let row = &self.w[o * din..(o + 1) * din];
             let sw = scale_of(row.iter().fold(0.0f64, |m, &v| m.max((v as f64).abs())));
@@ -331,22 +373,32 @@ impl calibrate::FloatDense {
                 return Err(refuse(
                     &self.name,
                     format!(
-                        "the bias of output {o} is {b:.3e} in int32 units (bias {} / scale {:.3e}): beyond int32",
+                        "the bias of output {o} is {b:.3e} in int32 units (bias {} / scale \
+                            {:.3e}): beyond int32",
                         self.b[o],
                         in_scale * sw
                     ),
                 ));
             }
-            let bound = q.iter().map(|&w| (w as i32).unsigned_abs() as u64).sum::<u64>() * Q_MAX as u64 + (b as i64).unsigned_abs();
+            let bound = q.iter().map(|&w| (w as i32).unsigned_abs() as u64).sum::<u64>()
+                * Q_MAX as u64
+                + (b as i64).unsigned_abs();
             if bound > i32::MAX as u64 {
-                return Err(refuse(&self.name, format!("the accumulator of output {o} can reach {bound}, beyond int32")));
+                return Err(refuse(
+                    &self.name,
+                    format!("the accumulator of output {o} can reach {bound}, beyond int32"),
+                ));
             }
             let m = in_scale * sw / out_scale;
-            let r = Requant::choose(m, bound).map_err(|e| requant_error(&format!("{} (output {o})", self.name), e))?;
+            let r = Requant::choose(m, bound)
+                .map_err(|e| requant_error(&format!("{} (output {o})", self.name), e))?;
             requant_neg.push(match act {
                 IntActivation::LeakyRelu => {
                     let slope = self.act.parameter().unwrap_or(0.0);
-                    Requant { multiplier: (m * slope * (1u64 << r.shift) as f64).round() as i32, shift: r.shift }
+                    Requant {
+                        multiplier: (m * slope * (1u64 << r.shift) as f64).round() as i32,
+                        shift: r.shift,
+                    }
                 }
                 _ => r,
             });

@@ -2,7 +2,8 @@
 //! scale `s_out` by multiplying with the real factor `m = s_acc / s_out`, written as an integer
 //! multiplier and a right shift:
 //!
-//! `y = sat8(floor((acc * M + 2^(k-1)) / 2^k))`, with `M / 2^k ≈ m`, `sat8(v) = clamp(v, -127, 127)`
+//! `y = sat8(floor((acc * M + 2^(k-1)) / 2^k))`, with `M / 2^k ≈ m`, `sat8(v) = clamp(v, -127,
+//! 127)`
 //!
 //! (round half up). `M` and `k` are chosen per output channel so that `acc * M + 2^(k-1)` never
 //! leaves int32 for any accumulator the layer can produce: the whole computation runs in 32-bit
@@ -111,7 +112,14 @@ mod tests {
 
     #[test]
     fn requantisation_matches_the_real_factor_to_half_a_step() {
-        for &(m, max_acc) in &[(0.001234, 3_000_000u64), (0.9, 20_000), (3.7, 1_000), (1e-5, 1_000_000), (0.02, 100), (60_000.0, 1)] {
+        for &(m, max_acc) in &[
+            (0.001234, 3_000_000u64),
+            (0.9, 20_000),
+            (3.7, 1_000),
+            (1e-5, 1_000_000),
+            (0.02, 100),
+            (60_000.0, 1),
+        ] {
             let r = Requant::choose(m, max_acc).unwrap();
             assert!(((r.factor() - m) / m).abs() < 1.0 / 256.0, "{m}: {r:?}");
             for acc in [-(max_acc as i64), -12345, -1, 0, 1, 777, max_acc as i64] {
@@ -120,7 +128,8 @@ mod tests {
                 let got = r.apply(acc) as f64;
                 assert!((got - exact).abs() <= 0.5 + 1e-9, "{m} {acc}: {got} vs {exact}");
                 // no intermediate leaves int32
-                let wide = acc as i64 * r.multiplier as i64 + if r.shift > 0 { 1i64 << (r.shift - 1) } else { 0 };
+                let wide = acc as i64 * r.multiplier as i64
+                    + if r.shift > 0 { 1i64 << (r.shift - 1) } else { 0 };
                 assert!(wide.abs() <= i32::MAX as i64);
                 assert!((1..=MAX_MULTIPLIER).contains(&r.multiplier), "{m}: {r:?}");
             }
@@ -131,7 +140,10 @@ mod tests {
     fn factors_without_an_int32_form_are_refused() {
         assert_eq!(Requant::choose(5000.0, 1 << 20), Err(RequantError::TooLarge));
         assert_eq!(Requant::choose(70_000.0, 1), Err(RequantError::TooLarge));
-        assert!(matches!(Requant::choose(1e-9, 1 << 30), Err(RequantError::TooFewBits(_)) | Err(RequantError::TooLarge)));
+        assert!(matches!(
+            Requant::choose(1e-9, 1 << 30),
+            Err(RequantError::TooFewBits(_)) | Err(RequantError::TooLarge)
+        ));
     }
 
     /// The exported C divides for the mean by a multiplication (`MEAN` in c.rs): it must give
@@ -154,7 +166,10 @@ mod tests {
 
     #[test]
     fn means_round_half_away_from_zero() {
-        assert_eq!([mean_of(5, 2), mean_of(-5, 2), mean_of(4, 3), mean_of(-4, 3), mean_of(0, 0)], [3, -3, 1, -1, 0]);
+        assert_eq!(
+            [mean_of(5, 2), mean_of(-5, 2), mean_of(4, 3), mean_of(-4, 3), mean_of(0, 0)],
+            [3, -3, 1, -1, 0]
+        );
         assert_eq!(quantize(0.5, 1.0), 1);
         assert_eq!(quantize(-1e9, 1.0), -127);
     }

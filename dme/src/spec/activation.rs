@@ -40,8 +40,12 @@ impl Activation {
 
     pub(crate) fn validate(self) -> std::result::Result<Self, String> {
         match self {
-            Activation::LeakyRelu(s) if !(0.0..=1.0).contains(&s) => Err(format!("leaky_relu slope must be in [0, 1], got {s}")),
-            Activation::Elu(a) if !(a > 0.0 && a.is_finite()) => Err(format!("elu alpha must be > 0, got {a}")),
+            Activation::LeakyRelu(s) if !(0.0..=1.0).contains(&s) => {
+                Err(format!("leaky_relu slope must be in [0, 1], got {s}"))
+            }
+            Activation::Elu(a) if !(a > 0.0 && a.is_finite()) => {
+                Err(format!("elu alpha must be > 0, got {a}"))
+            }
             a => Ok(a),
         }
     }
@@ -75,7 +79,9 @@ impl FromStr for Activation {
                 return Err(Error::Parse {
                     what: "activation",
                     text: s.into(),
-                    reason: "expected identity, relu, tanh, leaky_relu, leaky_relu(SLOPE), elu or elu(ALPHA)".into(),
+                    reason: "expected identity, relu, tanh, leaky_relu, leaky_relu(SLOPE), elu or \
+                        elu(ALPHA)"
+                        .into(),
                 })
             }
         };

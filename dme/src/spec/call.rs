@@ -21,7 +21,9 @@ pub(crate) fn parse_call(what: &'static str, text: &str) -> Result<Call> {
     let inner = t[open + 1..].strip_suffix(')').ok_or_else(|| err("missing ')'".into()))?;
     let args = inner
         .split(',')
-        .map(|a| a.trim().parse::<f64>().map_err(|_| err(format!("{:?} is not a number", a.trim()))))
+        .map(|a| {
+            a.trim().parse::<f64>().map_err(|_| err(format!("{:?} is not a number", a.trim())))
+        })
         .collect::<Result<Vec<_>>>()?;
     Ok(Call { name: t[..open].trim().to_ascii_lowercase(), args })
 }
@@ -51,7 +53,10 @@ mod tests {
     #[test]
     fn names_and_arguments() {
         assert_eq!(parse_call("x", " ReLU ").unwrap(), Call { name: "relu".into(), args: vec![] });
-        assert_eq!(parse_call("x", "uniform(0, 10)").unwrap(), Call { name: "uniform".into(), args: vec![0.0, 10.0] });
+        assert_eq!(
+            parse_call("x", "uniform(0, 10)").unwrap(),
+            Call { name: "uniform".into(), args: vec![0.0, 10.0] }
+        );
         assert_eq!(parse_call("x", "elu( 0.5 )").unwrap().args, vec![0.5]);
     }
 

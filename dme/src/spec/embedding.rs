@@ -47,7 +47,12 @@ pub struct EmbeddingSpec {
 
 impl EmbeddingSpec {
     /// A spec with the defaults (relu, normc(1.0), beta uniform in [0, 10)).
-    pub fn new(name: &str, input_dim: usize, phi: Vec<usize>, pooling: impl Into<Poolings>) -> Self {
+    pub fn new(
+        name: &str,
+        input_dim: usize,
+        phi: Vec<usize>,
+        pooling: impl Into<Poolings>,
+    ) -> Self {
         EmbeddingSpec {
             name: name.to_string(),
             input_dim,

@@ -40,7 +40,9 @@ impl Init {
 
     pub(crate) fn validate(self) -> std::result::Result<(), String> {
         match self.parameter() {
-            Some(v) if !(v.is_finite() && v >= 0.0) => Err(format!("the scale must be finite and >= 0, got {v}")),
+            Some(v) if !(v.is_finite() && v >= 0.0) => {
+                Err(format!("the scale must be finite and >= 0, got {v}"))
+            }
             _ => Ok(()),
         }
     }
@@ -71,7 +73,8 @@ impl Init {
                     let (done, mut rest) = q.view_mut().split_at(ndarray::Axis(0), j);
                     let mut qj = rest.row_mut(0);
                     for qp in done.rows() {
-                        // summed in order, not with ndarray's unrolled `dot`: the draws stay bit-exact
+                        // summed in order, not with ndarray's unrolled `dot`: the draws stay
+                        // bit-exact
                         let d: f64 = qj.iter().zip(qp).map(|(a, b)| a * b).sum();
                         qj.zip_mut_with(&qp, |a, &b| *a -= d * b);
                     }
@@ -104,7 +107,11 @@ impl FromStr for Init {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         let call = parse_call("initialiser", s)?;
-        let bad = |reason: &str| Error::Parse { what: "initialiser", text: s.into(), reason: reason.into() };
+        let bad = |reason: &str| Error::Parse {
+            what: "initialiser",
+            text: s.into(),
+            reason: reason.into(),
+        };
         let init = match (call.name.as_str(), call.args.as_slice()) {
             ("normc", []) => Init::NormalizedColumns(1.0),
             ("normc", &[scale]) => Init::NormalizedColumns(scale),
@@ -164,7 +171,9 @@ impl BetaInit {
             return Err("values must be finite".into());
         }
         match self {
-            BetaInit::Uniform(lo, hi) if lo >= hi => Err("uniform(LOW, HIGH) needs LOW < HIGH".into()),
+            BetaInit::Uniform(lo, hi) if lo >= hi => {
+                Err("uniform(LOW, HIGH) needs LOW < HIGH".into())
+            }
             BetaInit::Uniform(lo, hi) if !(hi - lo).is_finite() => {
                 Err(format!("uniform(LOW, HIGH) needs a finite width HIGH - LOW, got {}", hi - lo))
             }
@@ -176,7 +185,9 @@ impl BetaInit {
     pub fn sample<R: Rng + ?Sized>(self, d: usize, rng: &mut R) -> Vec<f64> {
         match self {
             BetaInit::Constant(c) => vec![c; d],
-            BetaInit::Uniform(lo, hi) if hi > lo => (0..d).map(|_| rng.random_range(lo..hi)).collect(),
+            BetaInit::Uniform(lo, hi) if hi > lo => {
+                (0..d).map(|_| rng.random_range(lo..hi)).collect()
+            }
             BetaInit::Uniform(lo, _) => vec![lo; d],
         }
     }
@@ -186,7 +197,9 @@ impl fmt::Display for BetaInit {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             BetaInit::Constant(c) => write!(f, "constant({})", super::shortest(*c)),
-            BetaInit::Uniform(a, b) => write!(f, "uniform({}, {})", super::shortest(*a), super::shortest(*b)),
+            BetaInit::Uniform(a, b) => {
+                write!(f, "uniform({}, {})", super::shortest(*a), super::shortest(*b))
+            }
         }
     }
 }
@@ -194,7 +207,11 @@ impl fmt::Display for BetaInit {
 impl FromStr for BetaInit {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        let bad = |reason: &str| Error::Parse { what: "beta_init", text: s.into(), reason: reason.into() };
+        let bad = |reason: &str| Error::Parse {
+            what: "beta_init",
+            text: s.into(),
+            reason: reason.into(),
+        };
         let call = parse_call("beta_init", s)?;
         let beta = match (call.name.as_str(), call.args.as_slice()) {
             ("constant", [c]) => BetaInit::Constant(*c),

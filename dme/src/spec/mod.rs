@@ -1,4 +1,5 @@
-//! Everything a network is built from, as plain data: the specs of [`SetNetwork`](crate::SetNetwork)
+//! Everything a network is built from, as plain data: the specs of
+//! [`SetNetwork`](crate::SetNetwork)
 //! and [`MEmbedding`](crate::MEmbedding) and their parts (activations, initialisers, poolings,
 //! softmax temperatures), with serde (TOML or JSON, unknown keys rejected), parsing of the
 //! `name(arg)` strings, and validation.

@@ -58,7 +58,12 @@ pub struct HeadSpec {
 impl FlatSpec {
     /// A flat input of width `input_dim` through `widths` (relu, normc(1.0)).
     pub fn new(input_dim: usize, widths: Vec<usize>) -> Self {
-        FlatSpec { input_dim, widths, activation: default_hidden_activation(), init: default_init() }
+        FlatSpec {
+            input_dim,
+            widths,
+            activation: default_hidden_activation(),
+            init: default_init(),
+        }
     }
 }
 
@@ -83,7 +88,8 @@ impl HeadSpec {
 ///
 /// ```
 /// use dme::{Activation, Init, Pooling, SetNetworkSpec};
-/// let spec: SetNetworkSpec = toml::from_str(r#"
+/// let spec: SetNetworkSpec = toml::from_str(
+///     r#"
 ///     [[sets]]
 ///     name = "objects"
 ///     input_dim = 4
@@ -94,7 +100,9 @@ impl HeadSpec {
 ///     widths = [16]
 ///     output_dim = 2
 ///     output_init = "normc(0.01)"
-/// "#).unwrap();
+/// "#,
+/// )
+/// .unwrap();
 /// spec.validate()?;
 /// assert_eq!(spec.sets[0].activation, Activation::LEAKY_RELU);
 /// assert_eq!(spec.sets[0].pooling, vec![Pooling::Mean, Pooling::Softmax]);
@@ -118,7 +126,12 @@ pub struct SetNetworkSpec {
 
 impl SetNetworkSpec {
     /// A plain MLP on a flat input (no set inputs): what the MLP baseline and Pendulum use.
-    pub fn mlp(input_dim: usize, hidden: Vec<usize>, activation: Activation, output_dim: usize) -> Self {
+    pub fn mlp(
+        input_dim: usize,
+        hidden: Vec<usize>,
+        activation: Activation,
+        output_dim: usize,
+    ) -> Self {
         SetNetworkSpec {
             sets: vec![],
             flat: Some(FlatSpec { input_dim, widths: vec![], activation, init: default_init() }),
@@ -143,12 +156,20 @@ impl SetNetworkSpec {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::Spec(m));
         if self.sets.is_empty() && self.flat.is_none() {
-            return bad("the network has no input: give at least one [[sets]] entry or a [flat] input".into());
+            return bad(
+                "the network has no input: give at least one [[sets]] entry or a [flat] input"
+                    .into(),
+            );
         }
         for (i, s) in self.sets.iter().enumerate() {
-            let ok_name = !s.name.is_empty() && s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            let ok_name = !s.name.is_empty()
+                && s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
             if !ok_name {
-                return bad(format!("sets[{i}].name {:?} must be non-empty and use only letters, digits, '_' and '-'", s.name));
+                return bad(format!(
+                    "sets[{i}].name {:?} must be non-empty and use only letters, \
+                    digits, '_' and '-'",
+                    s.name
+                ));
             }
             if s.name == "flat" || s.name == "head" {
                 return bad(format!("sets[{i}].name {:?} is reserved", s.name));
@@ -160,9 +181,13 @@ impl SetNetworkSpec {
                 return bad(format!("sets[{i}] ({}): input_dim must be >= 1", s.name));
             }
             if s.phi.contains(&0) {
-                return bad(format!("sets[{i}] ({}): phi widths must be >= 1, got {:?}", s.name, s.phi));
+                return bad(format!(
+                    "sets[{i}] ({}): phi widths must be >= 1, got {:?}",
+                    s.name, s.phi
+                ));
             }
-            super::validate_poolings(&s.pooling).map_err(|m| Error::Spec(format!("sets[{i}] ({}): {m}", s.name)))?;
+            super::validate_poolings(&s.pooling)
+                .map_err(|m| Error::Spec(format!("sets[{i}] ({}): {m}", s.name)))?;
         }
         if let Some(f) = &self.flat {
             if f.input_dim == 0 {
@@ -174,7 +199,10 @@ impl SetNetworkSpec {
         }
         if let Some(h) = &self.head {
             if h.output_dim == 0 || h.widths.contains(&0) {
-                return bad(format!("head widths and output_dim must be >= 1, got widths {:?}, output_dim {}", h.widths, h.output_dim));
+                return bad(format!(
+                    "head widths and output_dim must be >= 1, got widths {:?}, output_dim {}",
+                    h.widths, h.output_dim
+                ));
             }
         }
         for (key, what) in self.numbers() {
@@ -192,7 +220,10 @@ impl SetNetworkSpec {
         self.validate()?;
         for (key, what) in self.numbers() {
             if let Some(v) = what.parameters().into_iter().find(|&v| !F::cast_from(v).is_finite()) {
-                return Err(Error::Spec(format!("{key} = \"{what}\": {v:e} is beyond the range of {}", F::NAME)));
+                return Err(Error::Spec(format!(
+                    "{key} = \"{what}\": {v:e} is beyond the range of {}",
+                    F::NAME
+                )));
             }
         }
         Ok(())
@@ -242,7 +273,12 @@ impl SetNetworkSpec {
             }
             limits::width(|| "head.output_dim".into(), h.output_dim)?;
         }
-        limits::check(|| "the number of parameters".into(), self.num_params_u128(), limits::MAX_PARAMS, "MAX_PARAMS")
+        limits::check(
+            || "the number of parameters".into(),
+            self.num_params_u128(),
+            limits::MAX_PARAMS,
+            "MAX_PARAMS",
+        )
     }
 
     /// The parameter count, as the network lays them out (weights, biases, temperatures), in
@@ -261,7 +297,11 @@ impl SetNetworkSpec {
         let mut concat = 0u128;
         for s in &self.sets {
             let (n, d_phi) = mlp(s.input_dim, &s.phi);
-            total += n + if s.pooling.contains(&crate::spec::Pooling::Softmax) { d_phi as u128 } else { 0 };
+            total += n + if s.pooling.contains(&crate::spec::Pooling::Softmax) {
+                d_phi as u128
+            } else {
+                0
+            };
             concat += (s.pooling.len() * d_phi) as u128;
         }
         if let Some(f) = &self.flat {

@@ -139,9 +139,11 @@ impl<'de> Deserialize<'de> for Poolings {
             One(Pooling),
             Many(Vec<Pooling>),
         }
-        match OneOrMany::deserialize(d)
-            .map_err(|_| serde::de::Error::custom("pooling must be one of mean, max, softmax, sum, min, or a list of them"))?
-        {
+        match OneOrMany::deserialize(d).map_err(|_| {
+            serde::de::Error::custom(
+                "pooling must be one of mean, max, softmax, sum, min, or a list of them",
+            )
+        })? {
             OneOrMany::One(p) => Ok(Poolings(vec![p])),
             OneOrMany::Many(v) => Ok(Poolings(v)),
         }

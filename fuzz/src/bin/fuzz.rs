@@ -19,19 +19,29 @@ fn main() {
     let mut write_input: Option<(usize, String)> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        let mut value = |name: &str| args.next().unwrap_or_else(|| fail(&format!("{name} needs a value")));
+        let mut value =
+            |name: &str| args.next().unwrap_or_else(|| fail(&format!("{name} needs a value")));
         match a.as_str() {
             "--target" => target = value("--target"),
-            "--inputs" => inputs = Some(value("--inputs").parse().unwrap_or_else(|_| fail("--inputs takes a count"))),
-            "--seed" => seed = value("--seed").parse().unwrap_or_else(|_| fail("--seed takes an integer")),
+            "--inputs" => {
+                inputs = Some(
+                    value("--inputs").parse().unwrap_or_else(|_| fail("--inputs takes a count")),
+                )
+            }
+            "--seed" => {
+                seed = value("--seed").parse().unwrap_or_else(|_| fail("--seed takes an integer"))
+            }
             "--write-input" => {
-                let n = value("--write-input").parse().unwrap_or_else(|_| fail("--write-input takes an input number"));
+                let n = value("--write-input")
+                    .parse()
+                    .unwrap_or_else(|_| fail("--write-input takes an input number"));
                 write_input = Some((n, value("--write-input")));
             }
             _ => fail(&format!("unknown argument {a:?}")),
         }
     }
-    let chosen: Vec<(&dyn Target, usize)> = targets::all().into_iter().filter(|(t, _)| target == "all" || t.name() == target).collect();
+    let chosen: Vec<(&dyn Target, usize)> =
+        targets::all().into_iter().filter(|(t, _)| target == "all" || t.name() == target).collect();
     if chosen.is_empty() {
         let names: Vec<&str> = all.iter().map(|t| t.name()).collect();
         fail(&format!("no target {target:?}; the targets are {}", names.join(", ")));
@@ -46,8 +56,10 @@ fn main() {
     let mut found = false;
     for (t, budget) in chosen {
         let campaign = Campaign { target: t.name().into(), inputs: inputs.unwrap_or(budget), seed };
-        let relaunch = || std::process::Command::new(std::env::current_exe().expect("this program"));
-        let report = run_campaign(&campaign, &relaunch).unwrap_or_else(|e| fail(&format!("cannot start a child: {e}")));
+        let relaunch =
+            || std::process::Command::new(std::env::current_exe().expect("this program"));
+        let report = run_campaign(&campaign, &relaunch)
+            .unwrap_or_else(|e| fail(&format!("cannot start a child: {e}")));
         println!("{}", report.summary());
         found |= !report.findings.is_empty();
     }

@@ -2,8 +2,8 @@
 
 use super::bytes::{Reader, Writer};
 use crate::{Target, Verdict};
-use dme_suite::fixtures::edit_header;
 use dme::{NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
+use dme_suite::fixtures::edit_header;
 use ndarray::{Array1, Array2};
 use rand::SeedableRng;
 
@@ -40,12 +40,22 @@ pub fn probe_input(spec: &SetNetworkSpec) -> Result<NetworkInput<f32>, Verdict> 
     let mut sets = Vec::new();
     for s in &spec.sets {
         if s.input_dim > 1 << 16 {
-            return Err(Verdict::Wrong(format!("set {} of width {} accepted", s.name, s.input_dim)));
+            return Err(Verdict::Wrong(format!(
+                "set {} of width {} accepted",
+                s.name, s.input_dim
+            )));
         }
-        let data = Array2::from_shape_fn((4, s.input_dim), |(i, j)| ((i * 7 + j * 3) % 5) as f32 * 0.25 - 0.5);
+        let data = Array2::from_shape_fn((4, s.input_dim), |(i, j)| {
+            ((i * 7 + j * 3) % 5) as f32 * 0.25 - 0.5
+        });
         match SetBatch::new(data, vec![0, 2, 4]) {
             Ok(b) => sets.push((s.name.as_str(), b)),
-            Err(e) => return Err(Verdict::Wrong(format!("a valid batch for set {} refused: {e}", s.name))),
+            Err(e) => {
+                return Err(Verdict::Wrong(format!(
+                    "a valid batch for set {} refused: {e}",
+                    s.name
+                )))
+            }
         }
     }
     if let Some(f) = &spec.flat {
@@ -84,7 +94,11 @@ fn check_network(net: &SetNetwork<f32>) -> Verdict {
 
 /// `vjp` (with input gradients) and `jvp` (with an input tangent) at cotangents and tangents of
 /// `scale`: an error, or finite results. `Err` holds the verdict of a broken promise.
-fn check_derivatives(net: &SetNetwork<f32>, input: &NetworkInput<f32>, scale: f32) -> Result<(), Verdict> {
+fn check_derivatives(
+    net: &SetNetwork<f32>,
+    input: &NetworkInput<f32>,
+    scale: f32,
+) -> Result<(), Verdict> {
     fn finite<'a>(mut xs: impl Iterator<Item = &'a f32>) -> bool {
         xs.all(|v| v.is_finite())
     }
@@ -92,13 +106,19 @@ fn check_derivatives(net: &SetNetwork<f32>, input: &NetworkInput<f32>, scale: f3
     let cot = Array2::from_elem((input.batch_size(), net.output_dim()), scale);
     if let Ok(g) = net.vjp(&tape, cot.view(), true) {
         let inputs = g.inputs.as_ref().expect("asked for");
-        if !finite(g.params.iter().chain(inputs.sets.iter().flatten()).chain(inputs.flat.iter().flatten())) {
+        if !finite(
+            g.params.iter().chain(inputs.sets.iter().flatten()).chain(inputs.flat.iter().flatten()),
+        ) {
             return Err(Verdict::Wrong("vjp returned a non-finite gradient as Ok".into()));
         }
     }
     let tangent = vec![scale; net.num_params()];
     let dx = dme::InputArrays {
-        sets: input.sets().iter().map(|s| Array2::from_elem((s.n_rows(), s.dim()), scale)).collect(),
+        sets: input
+            .sets()
+            .iter()
+            .map(|s| Array2::from_elem((s.n_rows(), s.dim()), scale))
+            .collect(),
         flat: input.flat().map(|f| Array2::from_elem(f.dim(), scale)),
     };
     if let Ok(t) = net.jvp(&tape, &tangent, Some(&dx)) {
@@ -118,23 +138,34 @@ impl Target for Spec {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        let json = serde_json::to_string(&toml::from_str::<SetNetworkSpec>(SPEC_TOML).expect("valid")).expect("serialises");
+        let json =
+            serde_json::to_string(&toml::from_str::<SetNetworkSpec>(SPEC_TOML).expect("valid"))
+                .expect("serialises");
         [
             SPEC_TOML.to_string(),
             json,
             // repros: sizes that wrap or overflow, and initial values beyond f32
             "[flat]\ninput_dim = 9223372036854775807\n[head]\noutput_dim = 2\n".into(),
             "[flat]\ninput_dim = 2\n[head]\noutput_dim = 9223372036854775807\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [1, 9223372036854775807]\npooling = \"max\"\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4611686018427387904, 4611686018427387904, 4611686018427387904, 4611686018427387904]\npooling = \"max\"\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"constant(1e39)\"\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\ninit = \"normc(1e39)\"\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [1, 9223372036854775807]\npooling = \
+                \"max\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4611686018427387904, \
+                4611686018427387904, 4611686018427387904, 4611686018427387904]\npooling = \
+                \"max\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \
+                \"constant(1e39)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\ninit = \
+                \"normc(1e39)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \
+                \"uniform(1e38, 3e38)\"\n".into(),
             // repros of the second round: a uniform range of infinite width, elu's alpha beyond
             // f32 in phi and in the head
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \"uniform(-1e308, 1e308)\"\n".into(),
-            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nactivation = \"elu(1e308)\"\n".into(),
-            "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 2\nactivation = \"elu(1e308)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nbeta_init = \
+                \"uniform(-1e308, 1e308)\"\n".into(),
+            "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"softmax\"\nactivation = \
+                \"elu(1e308)\"\n".into(),
+            "[flat]\ninput_dim = 2\n[head]\nwidths = [4]\noutput_dim = 2\nactivation = \
+                \"elu(1e308)\"\n".into(),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -168,7 +199,8 @@ pub struct Safetensors;
 /// is small, the spec it claims is not.
 pub fn network_file_claiming(spec: &str, edit: impl Fn(&str) -> String) -> Vec<u8> {
     let spec: SetNetworkSpec = toml::from_str(spec).expect("valid");
-    let net = SetNetwork::<f32>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(2)).expect("valid");
+    let net = SetNetwork::<f32>::new(spec.clone(), &mut rand::rngs::StdRng::seed_from_u64(2))
+        .expect("valid");
     let json = serde_json::to_string(&spec).expect("serialises");
     edit_header(&net.to_safetensors().expect("serialises"), &json, &edit(&json))
 }
@@ -179,13 +211,18 @@ impl Target for Safetensors {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        let small = "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \"max\"\n[head]\noutput_dim = 2\n";
+        let small = "[[sets]]\nname = \"a\"\ninput_dim = 2\nphi = [4]\npooling = \
+            \"max\"\n[head]\noutput_dim = 2\n";
         vec![
             network_file_claiming(SPEC_TOML, str::to_string),
             // repro: a 3 kB file whose spec claims a billion features
             network_file_claiming(small, |j| j.replace("\"phi\":[4]", "\"phi\":[1000000000]")),
-            network_file_claiming(small, |j| j.replace("\"input_dim\":2", "\"input_dim\":9223372036854775807")),
-            network_file_claiming(small, |j| j.replace("\"output_dim\":2", "\"output_dim\":9223372036854775807")),
+            network_file_claiming(small, |j| {
+                j.replace("\"input_dim\":2", "\"input_dim\":9223372036854775807")
+            }),
+            network_file_claiming(small, |j| {
+                j.replace("\"output_dim\":2", "\"output_dim\":9223372036854775807")
+            }),
         ]
     }
 
@@ -227,7 +264,19 @@ impl Target for SetBatches {
             // from_lengths, from_padded, select, with_data, concat
             Writer::default().u8(2).u8(1).size(4).size(2).size(2).size(1).size(3).0,
             Writer::default().u8(3).u8(4).size(2).size(3).size(2).u8(0b0101_1011).0,
-            Writer::default().u8(4).u8(0).size(4).size(3).size(2).size(0).size(4).size(3).size(1).size(0).size(2).0,
+            Writer::default()
+                .u8(4)
+                .u8(0)
+                .size(4)
+                .size(3)
+                .size(2)
+                .size(0)
+                .size(4)
+                .size(3)
+                .size(1)
+                .size(0)
+                .size(2)
+                .0,
             Writer::default().u8(5).u8(2).size(4).size(2).size(2).size(0).size(4).size(5).0,
             Writer::default().u8(6).u8(3).size(4).size(2).size(2).size(0).size(4).0,
             // network inputs; repro: a flat input of 0 columns, concatenated and selected
@@ -265,7 +314,8 @@ impl Target for SetBatches {
                 let (n, len, dim) = (small(r.size()), small(r.size()), small(r.size()));
                 let bits = r.u8();
                 let padded = ndarray::Array3::<f32>::from_elem((n, len, dim), 1.0);
-                let mask = Array2::from_shape_fn((n, len), |(i, j)| bits >> ((i * len + j) % 8) & 1 == 1);
+                let mask =
+                    Array2::from_shape_fn((n, len), |(i, j)| bits >> ((i * len + j) % 8) & 1 == 1);
                 SetBatch::from_padded(padded.view(), mask.view())
             }
             4 => {
@@ -273,7 +323,8 @@ impl Target for SetBatches {
                 let n = small(r.size());
                 let offsets = (0..n).map(|_| r.size()).collect();
                 let indices: Vec<usize> = (0..small(r.size())).map(|_| r.size()).collect();
-                SetBatch::new(Array2::<f32>::from_elem((rows, dim), 0.5), offsets).and_then(|b| b.select(&indices))
+                SetBatch::new(Array2::<f32>::from_elem((rows, dim), 0.5), offsets)
+                    .and_then(|b| b.select(&indices))
             }
             5 => {
                 let (rows, dim) = (small(r.size()), small(r.size()));
@@ -288,7 +339,8 @@ impl Target for SetBatches {
                 let n = small(r.size());
                 let offsets: Vec<usize> = (0..n).map(|_| r.size()).collect();
                 let a = SetBatch::new(Array2::<f32>::from_elem((rows, dim), 0.5), offsets.clone());
-                let b = SetBatch::new(Array2::<f32>::from_elem((rows, small(r.size())), 0.5), offsets);
+                let b =
+                    SetBatch::new(Array2::<f32>::from_elem((rows, small(r.size())), 0.5), offsets);
                 a.and_then(|a| b.and_then(|b| SetBatch::concat(&[&a, &b])))
             }
         };
@@ -296,12 +348,19 @@ impl Target for SetBatches {
             Ok(b) => b,
             Err(e) => return rejected(e),
         };
-        if batch.offsets().windows(2).any(|w| w[0] > w[1]) || batch.offsets().last() != Some(&batch.n_rows()) {
+        if batch.offsets().windows(2).any(|w| w[0] > w[1])
+            || batch.offsets().last() != Some(&batch.n_rows())
+        {
             return Verdict::Wrong(format!("inconsistent offsets accepted: {:?}", batch.offsets()));
         }
         let beta = Array1::from_elem(batch.dim(), 1.0f32);
         match dme::pool::forward(&poolings, &batch, Some(beta.view())) {
-            Ok(y) if y.dim() == (batch.n_sets(), poolings.len() * batch.dim()) && y.iter().all(|v| v.is_finite()) => Verdict::Accepted,
+            Ok(y)
+                if y.dim() == (batch.n_sets(), poolings.len() * batch.dim())
+                    && y.iter().all(|v| v.is_finite()) =>
+            {
+                Verdict::Accepted
+            }
             Ok(y) => Verdict::Wrong(format!("pooled output of shape {:?} or non-finite", y.dim())),
             Err(e) => rejected(e),
         }
@@ -329,12 +388,17 @@ fn network_inputs(r: &mut Reader) -> Verdict {
     };
     let picks: Vec<usize> = (0..small(r.size())).map(|_| r.size()).collect();
     match both.select(&picks) {
-        Ok(s) if s.batch_size() != picks.len() || s.flat().is_some_and(|f| f.nrows() != picks.len()) => Verdict::Wrong(format!(
-            "a selection of {} samples has {} (flat rows {:?})",
-            picks.len(),
-            s.batch_size(),
-            s.flat().map(|f| f.nrows())
-        )),
+        Ok(s)
+            if s.batch_size() != picks.len()
+                || s.flat().is_some_and(|f| f.nrows() != picks.len()) =>
+        {
+            Verdict::Wrong(format!(
+                "a selection of {} samples has {} (flat rows {:?})",
+                picks.len(),
+                s.batch_size(),
+                s.flat().map(|f| f.nrows())
+            ))
+        }
         Ok(_) => Verdict::Accepted,
         Err(e) => rejected(e),
     }
@@ -363,31 +427,39 @@ impl Target for Pool {
     fn run(&self, input: &[u8]) -> Verdict {
         let mut r = Reader::new(input);
         let poolings = pooling_list(r.u8());
-        let (n_sets, len, dim) = (1 + r.u8() as usize % 4, r.u8() as usize % 5, 1 + r.u8() as usize % 4);
+        let (n_sets, len, dim) =
+            (1 + r.u8() as usize % 4, r.u8() as usize % 5, 1 + r.u8() as usize % 4);
         let scale = [1.0f32, 1e10, 1e30, 1e-30][r.u8() as usize % 4];
         let rows = n_sets * len;
-        let values = |n: usize, r: &mut Reader| -> Vec<f32> { (0..n).map(|_| if r.is_empty() { 0.5 } else { r.f32() }).collect() };
+        let values = |n: usize, r: &mut Reader| -> Vec<f32> {
+            (0..n).map(|_| if r.is_empty() { 0.5 } else { r.f32() }).collect()
+        };
         let data = values(rows * dim, &mut r);
         let beta: Vec<f32> = values(dim, &mut r).into_iter().map(|b| b * scale).collect();
         let cot = values(n_sets * poolings.len() * dim, &mut r);
         let dx = values(rows * dim, &mut r);
         let dbeta = values(dim, &mut r);
         let offsets = (0..=n_sets).map(|s| s * len).collect();
-        let batch = match SetBatch::new(Array2::from_shape_vec((rows, dim), data).expect("sized"), offsets) {
-            Ok(b) => b,
-            Err(e) => return rejected(e),
-        };
+        let batch =
+            match SetBatch::new(Array2::from_shape_vec((rows, dim), data).expect("sized"), offsets)
+            {
+                Ok(b) => b,
+                Err(e) => return rejected(e),
+            };
         let beta = Array1::from(beta);
         let finite = |a: &[f32]| a.iter().all(|v| v.is_finite());
         match dme::pool::forward(&poolings, &batch, Some(beta.view())) {
-            Ok(y) if !finite(y.as_slice().expect("standard")) => return Verdict::Wrong("forward: non-finite output as Ok".into()),
+            Ok(y) if !finite(y.as_slice().expect("standard")) => {
+                return Verdict::Wrong("forward: non-finite output as Ok".into())
+            }
             Ok(_) => {}
             Err(e) => return rejected(e),
         }
         let cot = Array2::from_shape_vec((n_sets, poolings.len() * dim), cot).expect("sized");
         match dme::pool::vjp(&poolings, &batch, Some(beta.view()), cot.view()) {
             Ok((g, gb))
-                if !finite(g.as_slice().expect("standard")) || gb.as_ref().is_some_and(|b| !finite(b.as_slice().expect("standard"))) =>
+                if !finite(g.as_slice().expect("standard"))
+                    || gb.as_ref().is_some_and(|b| !finite(b.as_slice().expect("standard"))) =>
             {
                 return Verdict::Wrong("vjp: non-finite gradient as Ok".into())
             }
@@ -397,7 +469,9 @@ impl Target for Pool {
         let dx = Array2::from_shape_vec((rows, dim), dx).expect("sized");
         let dbeta = Array1::from(dbeta);
         match dme::pool::jvp(&poolings, &batch, Some(beta.view()), dx.view(), Some(dbeta.view())) {
-            Ok(t) if !finite(t.as_slice().expect("standard")) => Verdict::Wrong("jvp: non-finite tangent as Ok".into()),
+            Ok(t) if !finite(t.as_slice().expect("standard")) => {
+                Verdict::Wrong("jvp: non-finite tangent as Ok".into())
+            }
             Ok(_) => Verdict::Accepted,
             Err(e) => rejected(e),
         }
@@ -427,7 +501,8 @@ impl Target for Derivatives {
         let mut r = Reader::new(input);
         let scale = [1.0f32, 1e10, 3e38, 1e-30][r.u8() as usize % 4];
         let spec: SetNetworkSpec = toml::from_str(SPEC_TOML).expect("valid");
-        let mut net = SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(3)).expect("valid");
+        let mut net =
+            SetNetwork::<f32>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(3)).expect("valid");
         let mut params = net.params().to_vec();
         for p in params.iter_mut() {
             if r.is_empty() {
@@ -443,7 +518,9 @@ impl Target for Derivatives {
             Err(v) => return v,
         };
         match net.forward(&input) {
-            Ok(y) if !y.iter().all(|v| v.is_finite()) => return Verdict::Wrong("forward returned non-finite values as Ok".into()),
+            Ok(y) if !y.iter().all(|v| v.is_finite()) => {
+                return Verdict::Wrong("forward returned non-finite values as Ok".into())
+            }
             Ok(_) => {}
             Err(e) => return rejected(e),
         }

@@ -4,7 +4,9 @@
 use crate::{Target, Verdict};
 use rand::SeedableRng;
 use swarm_bench::pointcloud::{cache_bytes, parse_cache};
-use swarm_bench::pointcloud::{off, ply, CloudParams, CloudSet, Mesh, MeshError, PointCount, ShapeClass, Surface};
+use swarm_bench::pointcloud::{
+    off, ply, CloudParams, CloudSet, Mesh, MeshError, PointCount, ShapeClass, Surface,
+};
 
 fn rejected(e: impl std::fmt::Display) -> Verdict {
     Verdict::Rejected(e.to_string())
@@ -40,7 +42,9 @@ fn judge(parsed: Result<Mesh, MeshError>, name: &str) -> Verdict {
         }
     };
     let n = mesh.vertices().len();
-    if mesh.faces().iter().flatten().any(|&i| i as usize >= n) || mesh.vertices().iter().flatten().any(|c| !c.is_finite()) {
+    if mesh.faces().iter().flatten().any(|&i| i as usize >= n)
+        || mesh.vertices().iter().flatten().any(|c| !c.is_finite())
+    {
         return Verdict::Wrong("a mesh with an index out of range or a non-finite vertex".into());
     }
     let surface = match Surface::new(&mesh, name) {
@@ -50,7 +54,10 @@ fn judge(parsed: Result<Mesh, MeshError>, name: &str) -> Verdict {
     let sampler = CloudParams::default().check().expect("valid");
     match sampler.sample(&surface, 64, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1)) {
         Ok(points) if points.iter().all(|v| v.is_finite()) => Verdict::Accepted,
-        Ok(_) => Verdict::Wrong(format!("non-finite points sampled from a surface of area {}", surface.area())),
+        Ok(_) => Verdict::Wrong(format!(
+            "non-finite points sampled from a surface of area {}",
+            surface.area()
+        )),
         Err(e) => rejected(e),
     }
 }
@@ -86,8 +93,15 @@ impl Target for PlyFile {
     fn corpus(&self) -> Vec<Vec<u8>> {
         let mut c: Vec<Vec<u8>> = PLY_FIXTURES.iter().map(|b| b.to_vec()).collect();
         let m = synthetic_mesh(ShapeClass::Capsule);
-        c.extend([ply::Encoding::Ascii, ply::Encoding::LittleEndian, ply::Encoding::BigEndian].map(|e| ply::to_bytes(&m, e)));
-        c.push(b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n".to_vec());
+        c.extend(
+            [ply::Encoding::Ascii, ply::Encoding::LittleEndian, ply::Encoding::BigEndian]
+                .map(|e| ply::to_bytes(&m, e)),
+        );
+        c.push(
+            b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float \
+            x\nproperty float y\nproperty float z\nend_header\n"
+                .to_vec(),
+        );
         c
     }
 
@@ -118,14 +132,18 @@ impl Target for CloudCache {
             Ok(set) => {
                 let consistent = set.clouds.len() == set.labels.len()
                     && set.labels.iter().all(|&l| l < set.classes.len())
-                    && set.clouds.iter().all(|c| c.ncols() == 3 && c.nrows() > 0 && c.iter().all(|v| v.is_finite()));
+                    && set.clouds.iter().all(|c| {
+                        c.ncols() == 3 && c.nrows() > 0 && c.iter().all(|v| v.is_finite())
+                    });
                 if !consistent {
                     return Verdict::Wrong("a cache that reads back inconsistent".into());
                 }
                 match set.input(&(0..set.len()).collect::<Vec<_>>()) {
                     Ok(_) => Verdict::Accepted,
                     Err(e) if set.is_empty() => rejected(e),
-                    Err(e) => Verdict::Wrong(format!("a valid cache whose clouds make no batch: {e}")),
+                    Err(e) => {
+                        Verdict::Wrong(format!("a valid cache whose clouds make no batch: {e}"))
+                    }
                 }
             }
         }

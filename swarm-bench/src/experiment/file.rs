@@ -3,7 +3,7 @@
 //!
 //! ```toml
 //! name = "assembly-quick"
-//! base = "configs/assembly-quick.toml"   # a training config; paths are relative to the working folder
+//! base = "configs/assembly-quick.toml"   # a training config (relative to the working folder)
 //! out = "runs/assembly-quick"            # default: runs/<name>
 //! seeds = [1, 2, 3, 4, 5]
 //! iterations = 100                       # default: the base config's
@@ -65,7 +65,8 @@ pub struct ExperimentParams {
     /// Figures of some policies each (default: one of all).
     #[serde(default)]
     pub figures: Vec<FigureParams>,
-    /// The finished policies over a grid of agent and object counts ([`run_transfer`](super::run_transfer)).
+    /// The finished policies over a grid of agent and object counts
+    /// ([`run_transfer`](super::run_transfer)).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transfer: Option<super::transfer::params::TransferParams>,
 }
@@ -115,7 +116,8 @@ pub struct PolicyParams {
 /// (`mean`, `max`, `softmax`, `sum` each), optionally `/variant`, a defect of the original
 /// ([`VARIANTS`], see [`crate::train::defect`]), and `mlp` (the flat baseline).
 pub const KNOWN_POLICIES: &str =
-    "mean/max, max/max, softmax/max, softmax/softmax, ... (any two of mean, max, softmax, sum), mean/mean/batch-divisor-mean, mean/softmax/raw-object-rows, mlp";
+    "mean/max, max/max, softmax/max, softmax/softmax, ... (any two of mean, max, softmax, sum), \
+        mean/mean/batch-divisor-mean, mean/softmax/raw-object-rows, mlp";
 
 /// The known poolings of a policy name.
 const POOLINGS: [&str; 4] = ["mean", "max", "softmax", "sum"];
@@ -182,10 +184,15 @@ impl Shard {
 
     /// Parses `I/N`.
     pub fn parse(s: &str) -> Result<Shard, ExperimentError> {
-        let bad = |reason: &str| ExperimentError::Shard { value: s.to_string(), reason: reason.to_string() };
+        let bad = |reason: &str| ExperimentError::Shard {
+            value: s.to_string(),
+            reason: reason.to_string(),
+        };
         let (i, n) = s.split_once('/').ok_or_else(|| bad("expected I/N, like 0/4"))?;
-        let (index, count): (usize, usize) =
-            (i.trim().parse().map_err(|_| bad("I is not a number"))?, n.trim().parse().map_err(|_| bad("N is not a number"))?);
+        let (index, count): (usize, usize) = (
+            i.trim().parse().map_err(|_| bad("I is not a number"))?,
+            n.trim().parse().map_err(|_| bad("N is not a number"))?,
+        );
         if count == 0 {
             return Err(bad("N must be at least 1"));
         }
@@ -228,10 +235,18 @@ impl ExperimentParams {
 
     /// Checks names, seeds and policies, and every run's config (reading the base config).
     pub fn check(self) -> Result<Experiment, ExperimentError> {
-        let bad = |key: &str, reason: String| ExperimentError::Invalid { key: key.to_string(), reason };
-        let name_ok = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c)) && !s.contains("..");
+        let bad =
+            |key: &str, reason: String| ExperimentError::Invalid { key: key.to_string(), reason };
+        let name_ok = |s: &str| {
+            !s.is_empty()
+                && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c))
+                && !s.contains("..")
+        };
         if !name_ok(&self.name) || self.name.contains('/') {
-            return Err(bad("name", format!("{:?}: use letters, digits, '-', '_' and '.'", self.name)));
+            return Err(bad(
+                "name",
+                format!("{:?}: use letters, digits, '-', '_' and '.'", self.name),
+            ));
         }
         let check_seeds = |key: &str, seeds: &[u64]| {
             if seeds.is_empty() {
@@ -255,38 +270,68 @@ impl ExperimentParams {
             return Err(bad("iterations", "must be at least 1".into()));
         }
         for (k, f) in self.figures.iter().enumerate() {
-            if !name_ok(&f.name) || f.name.contains('/') || self.figures[..k].iter().any(|g| g.name == f.name) {
-                return Err(bad(&format!("figures[{k}].name"), format!("{:?}: use letters, digits, '-', '_' and '.', once", f.name)));
+            if !name_ok(&f.name)
+                || f.name.contains('/')
+                || self.figures[..k].iter().any(|g| g.name == f.name)
+            {
+                return Err(bad(
+                    &format!("figures[{k}].name"),
+                    format!("{:?}: use letters, digits, '-', '_' and '.', once", f.name),
+                ));
             }
             if f.policies.is_empty() {
                 return Err(bad(&format!("figures[{k}].policies"), "at least one policy".into()));
             }
-            if let Some(p) = f.policies.iter().find(|p| !self.policies.iter().any(|q| &q.name == *p)) {
-                return Err(bad(&format!("figures[{k}].policies"), format!("{p:?} is not one of the experiment's policies")));
+            if let Some(p) =
+                f.policies.iter().find(|p| !self.policies.iter().any(|q| &q.name == *p))
+            {
+                return Err(bad(
+                    &format!("figures[{k}].policies"),
+                    format!("{p:?} is not one of the experiment's policies"),
+                ));
             }
         }
         if self.eval.episodes == 0 {
             return Err(bad("eval.episodes", "must be at least 1".into()));
         }
-        let base = std::fs::read_to_string(&self.base).map_err(|e| ExperimentError::io(&self.base, e))?;
+        let base =
+            std::fs::read_to_string(&self.base).map_err(|e| ExperimentError::io(&self.base, e))?;
         let out = self.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&self.name));
         let mut runs = Vec::new();
         for (k, p) in self.policies.iter().enumerate() {
             if !name_ok(&p.name) {
-                return Err(bad(&format!("policies[{k}].name"), format!("{:?}: use letters, digits, '-', '_', '.' and '/'", p.name)));
-            }
-            if self.policies[..k].iter().any(|q| q.name.replace('/', "-") == p.name.replace('/', "-")) {
                 return Err(bad(
                     &format!("policies[{k}].name"),
-                    format!("{:?} appears twice (its folder name is {:?})", p.name, p.name.replace('/', "-")),
+                    format!("{:?}: use letters, digits, '-', '_', '.' and '/'", p.name),
+                ));
+            }
+            if self.policies[..k]
+                .iter()
+                .any(|q| q.name.replace('/', "-") == p.name.replace('/', "-"))
+            {
+                return Err(bad(
+                    &format!("policies[{k}].name"),
+                    format!(
+                        "{:?} appears twice (its folder name is {:?})",
+                        p.name,
+                        p.name.replace('/', "-")
+                    ),
                 ));
             }
             let policy_set = match (&p.set, known_policy(&p.name)) {
                 (Some(set), _) => set.clone(),
                 (None, Some(Ok(set))) => set,
-                (None, Some(Err(reason))) => return Err(bad(&format!("policies[{k}].name"), format!("{:?}: {reason}", p.name))),
+                (None, Some(Err(reason))) => {
+                    return Err(bad(
+                        &format!("policies[{k}].name"),
+                        format!("{:?}: {reason}", p.name),
+                    ))
+                }
                 (None, None) => {
-                    return Err(ExperimentError::UnknownPolicy { name: p.name.clone(), known: KNOWN_POLICIES });
+                    return Err(ExperimentError::UnknownPolicy {
+                        name: p.name.clone(),
+                        known: KNOWN_POLICIES,
+                    });
                 }
             };
             for &seed in p.seeds.as_deref().unwrap_or(&self.seeds) {
@@ -296,9 +341,11 @@ impl ExperimentParams {
                 if let Some(n) = self.iterations {
                     overrides.push(format!("iterations={n}"));
                 }
-                let config = TrainConfig::from_toml(&base, &overrides)
-                    .map_err(|e| bad(&format!("policies[{k}] ({}), seed {seed}", p.name), e.to_string()))?;
-                let dir = RunDir::new(out.join(p.name.replace('/', "-")).join(format!("seed-{seed}")));
+                let config = TrainConfig::from_toml(&base, &overrides).map_err(|e| {
+                    bad(&format!("policies[{k}] ({}), seed {seed}", p.name), e.to_string())
+                })?;
+                let dir =
+                    RunDir::new(out.join(p.name.replace('/', "-")).join(format!("seed-{seed}")));
                 runs.push(RunSpec { index: runs.len(), policy: p.name.clone(), seed, dir, config });
             }
         }
@@ -307,7 +354,9 @@ impl ExperimentParams {
             let configs: Vec<(&str, &TrainConfig)> = self
                 .policies
                 .iter()
-                .filter_map(|p| runs.iter().find(|r| r.policy == p.name).map(|r| (p.name.as_str(), &r.config)))
+                .filter_map(|p| {
+                    runs.iter().find(|r| r.policy == p.name).map(|r| (p.name.as_str(), &r.config))
+                })
                 .collect();
             t.validate(&configs)?;
         }

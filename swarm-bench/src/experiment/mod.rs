@@ -12,9 +12,14 @@
 //! - `slurm.rs`: the job-array script ([`slurm_script`]).
 //!
 //! ```no_run
-//! use swarm_bench::experiment::{run_experiment, write_report, Experiment, ExperimentOptions, Shard};
+//! use swarm_bench::experiment::{
+//!     run_experiment, write_report, Experiment, ExperimentOptions, Shard,
+//! };
 //! let experiment = Experiment::load("experiments/assembly.toml".as_ref())?;
-//! run_experiment(&experiment, ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false })?;
+//! run_experiment(
+//!     &experiment,
+//!     ExperimentOptions { shard: Shard::ALL, jobs: 1, stop: None, verbose: false },
+//! )?;
 //! let (_files, summary) = write_report(&experiment)?;
 //! println!("{summary}");
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -28,11 +33,18 @@ mod scale;
 mod slurm;
 mod transfer;
 
-pub use file::{EvalParams, Experiment, ExperimentParams, FigureParams, PolicyParams, RunSpec, Shard, KNOWN_POLICIES, VARIANTS};
-pub use report::{
-    band, curves_beside, gather, mean_return_curve, summary_markdown, write_report, LogRow, ResultRow, RunCurve, RunStatus, MLP_POLICY,
+pub use file::{
+    EvalParams, Experiment, ExperimentParams, FigureParams, PolicyParams, RunSpec, Shard,
+    KNOWN_POLICIES, VARIANTS,
 };
-pub use runner::{inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState, Session};
+pub use report::{
+    band, curves_beside, gather, mean_return_curve, summary_markdown, write_report, LogRow,
+    ResultRow, RunCurve, RunStatus, MLP_POLICY,
+};
+pub use runner::{
+    inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState,
+    Session,
+};
 pub use scale::{Scale, SMOKE_SET};
 pub use slurm::{slurm_script, SlurmOptions, RELEASE_BINARY};
 pub use transfer::params::{cell_config, AgainstParams, TransferParams, MAX_CELLS};
@@ -57,7 +69,10 @@ pub enum ExperimentError {
         reason: String,
     },
     /// A policy name that is neither known nor given overrides.
-    #[error("experiment file: unknown policy {name:?}: give it `set = [...]` overrides, or use one of {known}")]
+    #[error(
+        "experiment file: unknown policy {name:?}: give it `set = [...]` overrides, or use one \
+        of {known}"
+    )]
     UnknownPolicy {
         /// The name.
         name: String,

@@ -1,7 +1,8 @@
 //! Running an experiment's runs: each in its own folder with a lock and its metadata, finished
 //! ones skipped, interrupted ones resumed from their checkpoint, several at once with `jobs`.
 //!
-//! A run folder ([`RunDir`]) holds, besides the training files of [`Trainer::run_in`], `metadata.json`
+//! A run folder ([`RunDir`]) holds, besides the training files of [`Trainer::run_in`],
+//! `metadata.json`
 //! (the experiment, the run, its config and every session that worked on it: crate version,
 //! commit, instruction set, threads) and, once the run is finished, `eval.json` (the trained
 //! policy against the random one on the same episodes). Results do not depend on `jobs`: each
@@ -38,7 +39,9 @@ impl Session {
             commit: env!("SWARM_BENCH_COMMIT").into(),
             instruction_set: dme::instruction_set().into(),
             threads,
-            started: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+            started: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
         }
     }
 }
@@ -82,7 +85,9 @@ pub enum RunState {
 fn read_metadata(dir: &RunDir) -> Result<Option<Metadata>, ExperimentError> {
     let p = dir.file(RunDir::METADATA);
     match std::fs::read(&p) {
-        Ok(bytes) => serde_json::from_slice(&bytes).map(Some).map_err(|e| ExperimentError::content(&p, format!("damaged: {e}"))),
+        Ok(bytes) => serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(|e| ExperimentError::content(&p, format!("damaged: {e}"))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(ExperimentError::io(&p, e)),
     }
@@ -91,14 +96,23 @@ fn read_metadata(dir: &RunDir) -> Result<Option<Metadata>, ExperimentError> {
 /// Checks that `spec.dir` is this experiment's run (or empty) and says where it stands.
 pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, ExperimentError> {
     let dir = &spec.dir;
-    let foreign = |reason: String| ExperimentError::ForeignRun { path: dir.path().display().to_string(), reason };
+    let foreign = |reason: String| ExperimentError::ForeignRun {
+        path: dir.path().display().to_string(),
+        reason,
+    };
     let Some(meta) = read_metadata(dir)? else {
         if let Some(f) = dir.run_file() {
-            return Err(foreign(format!("it holds {f} but no {}: not a run of an experiment", RunDir::METADATA)));
+            return Err(foreign(format!(
+                "it holds {f} but no {}: not a run of an experiment",
+                RunDir::METADATA
+            )));
         }
         return Ok(RunState::NotStarted);
     };
-    if meta.experiment != experiment.params.name || meta.policy != spec.policy || meta.seed != spec.seed {
+    if meta.experiment != experiment.params.name
+        || meta.policy != spec.policy
+        || meta.seed != spec.seed
+    {
         return Err(foreign(format!(
             "it is run {} seed {} of experiment {:?}, not {} seed {} of {:?}",
             meta.policy, meta.seed, meta.experiment, spec.policy, spec.seed, experiment.params.name
@@ -106,13 +120,16 @@ pub fn inspect(experiment: &Experiment, spec: &RunSpec) -> Result<RunState, Expe
     }
     if meta.config != spec.config.to_toml() {
         return Err(foreign(
-            "its config differs from what the experiment file now gives this run (delete the folder to start it anew)".into(),
+            "its config differs from what the experiment file now gives this run (delete the \
+                folder to start it anew)"
+                .into(),
         ));
     }
     let eval = dir.file(RunDir::EVAL);
     if eval.exists() {
         let bytes = std::fs::read(&eval).map_err(|e| ExperimentError::io(&eval, e))?;
-        let c: Comparison = serde_json::from_slice(&bytes).map_err(|e| ExperimentError::content(&eval, format!("damaged: {e}")))?;
+        let c: Comparison = serde_json::from_slice(&bytes)
+            .map_err(|e| ExperimentError::content(&eval, format!("damaged: {e}")))?;
         // a current evaluation is all a finished run needs: its checkpoint may be gone, or of
         // an older format
         return Ok(match staleness(experiment, spec, &c) {
@@ -153,18 +170,25 @@ fn staleness(experiment: &Experiment, spec: &RunSpec, c: &Comparison) -> Option<
     }
     for (who, r) in [("trained", &c.trained), ("random", &c.random)] {
         if r.returns.len() != c.episodes {
-            return Some(format!("its {who} returns are {} for {} episodes", r.returns.len(), c.episodes));
+            return Some(format!(
+                "its {who} returns are {} for {} episodes",
+                r.returns.len(),
+                c.episodes
+            ));
         }
-        if let Some(x) = r.returns.iter().chain([&r.mean_return, &r.std_return]).find(|x| !x.is_finite()) {
+        if let Some(x) =
+            r.returns.iter().chain([&r.mean_return, &r.std_return]).find(|x| !x.is_finite())
+        {
             return Some(format!("its {who} returns hold {x}"));
         }
     }
     let task = spec.config.scenario().map(|s| s.task);
     let (judged, wanted) = (Criterion::of(c.task), Criterion::of(task));
     match c.iteration {
-        Some(it) if it != spec.config.iterations() => {
-            Some(format!("evaluated the policy of iteration {it}, the run trains for {}", spec.config.iterations()))
-        }
+        Some(it) if it != spec.config.iterations() => Some(format!(
+            "evaluated the policy of iteration {it}, the run trains for {}",
+            spec.config.iterations()
+        )),
         // an evaluation that does not say its task was judged by the pair distance
         _ if judged != wanted => Some(format!(
             "a {} run evaluated by the {} criterion",
@@ -201,11 +225,18 @@ pub struct ExperimentSummary {
 }
 
 /// Runs (or resumes) every run of the shard that is not finished, `jobs` at a time.
-pub fn run_experiment(experiment: &Experiment, options: ExperimentOptions<'_>) -> Result<ExperimentSummary, ExperimentError> {
+pub fn run_experiment(
+    experiment: &Experiment,
+    options: ExperimentOptions<'_>,
+) -> Result<ExperimentSummary, ExperimentError> {
     if options.jobs == 0 {
-        return Err(ExperimentError::Invalid { key: "jobs".into(), reason: "must be at least 1".into() });
+        return Err(ExperimentError::Invalid {
+            key: "jobs".into(),
+            reason: "must be at least 1".into(),
+        });
     }
-    let mine: Vec<&RunSpec> = experiment.runs.iter().filter(|r| options.shard.contains(r.index)).collect();
+    let mine: Vec<&RunSpec> =
+        experiment.runs.iter().filter(|r| options.shard.contains(r.index)).collect();
     // every folder is checked before any work starts: a foreign one stops the whole shard
     let mut todo = Vec::new();
     let mut summary = ExperimentSummary { runs: mine.len(), ..Default::default() };
@@ -236,16 +267,25 @@ pub fn run_experiment(experiment: &Experiment, options: ExperimentOptions<'_>) -
                 let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
                     Ok(p) => p,
                     Err(e) => {
-                        outcome.lock().expect("no panics hold it").2.get_or_insert(ExperimentError::Threads(e.to_string()));
+                        outcome
+                            .lock()
+                            .expect("no panics hold it")
+                            .2
+                            .get_or_insert(ExperimentError::Threads(e.to_string()));
                         return;
                     }
                 };
                 loop {
                     let failed = outcome.lock().expect("no panics hold it").2.is_some();
                     let stopped = options.stop.is_some_and(|s| s.load(Ordering::SeqCst));
-                    let next = if failed || stopped { None } else { queue.lock().expect("no panics hold it").next() };
+                    let next = if failed || stopped {
+                        None
+                    } else {
+                        queue.lock().expect("no panics hold it").next()
+                    };
                     let Some(spec) = next else { break };
-                    let result = pool.install(|| run_one(experiment, spec, threads, &options, total));
+                    let result =
+                        pool.install(|| run_one(experiment, spec, threads, &options, total));
                     let mut o = outcome.lock().expect("no panics hold it");
                     match result {
                         Ok(true) => o.0 += 1,
@@ -279,13 +319,21 @@ fn run_one(
     std::fs::create_dir_all(dir.path()).map_err(|e| ExperimentError::io(dir.path(), e))?;
     let _lock = match dir.lock() {
         Ok(l) => l,
-        Err(crate::train::TrainError::Locked { .. }) => return Err(ExperimentError::Locked { path: dir.path().display().to_string() }),
+        Err(crate::train::TrainError::Locked { .. }) => {
+            return Err(ExperimentError::Locked { path: dir.path().display().to_string() })
+        }
         Err(e) => return Err(e.into()),
     };
     // inspected again under the lock: another process may have moved it on
     let state = match inspect(experiment, spec)? {
         RunState::Stale { reason, training } => {
-            eprintln!("[{}/{}] {} seed {}: {reason}: evaluating it again", spec.index + 1, total, spec.policy, spec.seed);
+            eprintln!(
+                "[{}/{}] {} seed {}: {reason}: evaluating it again",
+                spec.index + 1,
+                total,
+                spec.policy,
+                spec.seed
+            );
             *training
         }
         s => s,
@@ -303,8 +351,11 @@ fn run_one(
     });
     meta.sessions.push(Session::now(threads));
     let meta_path = dir.file(RunDir::METADATA);
-    write_atomic(&meta_path, serde_json::to_string_pretty(&meta).expect("metadata serialises").as_bytes())
-        .map_err(|e| ExperimentError::io(&meta_path, e))?;
+    write_atomic(
+        &meta_path,
+        serde_json::to_string_pretty(&meta).expect("metadata serialises").as_bytes(),
+    )
+    .map_err(|e| ExperimentError::io(&meta_path, e))?;
     let t = Instant::now();
     if !matches!(state, RunState::Trained) {
         let trainer = match state {
@@ -317,8 +368,15 @@ fn run_one(
                 Trainer::new(spec.config.clone())?
             }
         };
-        let s = trainer
-            .run_in(dir, RunOptions { progress_bar: false, stop: options.stop, label: Some(&label), checkpoint_lines: options.verbose })?;
+        let s = trainer.run_in(
+            dir,
+            RunOptions {
+                progress_bar: false,
+                stop: options.stop,
+                label: Some(&label),
+                checkpoint_lines: options.verbose,
+            },
+        )?;
         if s.interrupted {
             eprintln!("{label}: stopped at iteration {}, checkpoint written", s.iterations);
             return Ok(false);
@@ -328,7 +386,12 @@ fn run_one(
     if let Some(note) = &loaded.stale_final {
         eprintln!("{label}: {note}");
     }
-    let mut c = compare(&loaded.config, &loaded.policy, experiment.params.eval.episodes, experiment.params.eval.seed)?;
+    let mut c = compare(
+        &loaded.config,
+        &loaded.policy,
+        experiment.params.eval.episodes,
+        experiment.params.eval.seed,
+    )?;
     c.iteration = loaded.iteration;
     c.write(dir.path())?;
     eprintln!("{label}: done in {:.0} s: {}", t.elapsed().as_secs_f64(), c.summary());
@@ -345,7 +408,10 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
         let state = match inspect(experiment, spec) {
             Ok(s) => s,
             Err(e) => {
-                lines.push(format!("{:>4}  {:<w$} seed {:<5} {e}", spec.index, spec.policy, spec.seed));
+                lines.push(format!(
+                    "{:>4}  {:<w$} seed {:<5} {e}",
+                    spec.index, spec.policy, spec.seed
+                ));
                 continue;
             }
         };
@@ -353,7 +419,9 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
             RunState::NotStarted => "not started".to_string(),
             RunState::Partial(k) => format!("iteration {k} of {}", spec.config.iterations()),
             RunState::Trained => "trained, not evaluated".into(),
-            RunState::Stale { reason, .. } => format!("stale evaluation ({reason}): `experiment run` evaluates it again"),
+            RunState::Stale { reason, .. } => {
+                format!("stale evaluation ({reason}): `experiment run` evaluates it again")
+            }
             RunState::Done(c) => {
                 done += 1;
                 format!("done: {}", c.summary())
@@ -370,6 +438,10 @@ pub fn status(experiment: &Experiment) -> Result<String, ExperimentError> {
             if live { " (running)" } else { "" }
         ));
     }
-    lines.push(format!("{done} of {} runs done, {running} running; runs go into {}", experiment.runs.len(), experiment.out.display()));
+    lines.push(format!(
+        "{done} of {} runs done, {running} running; runs go into {}",
+        experiment.runs.len(),
+        experiment.out.display()
+    ));
     Ok(lines.join("\n"))
 }

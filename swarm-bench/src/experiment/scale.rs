@@ -28,8 +28,14 @@ pub enum Scale {
 
 /// The overrides of a smoke run: one iteration of 2 envs x 64 steps, episodes of 48 steps (one
 /// ends), the temperatures kept before and after it.
-pub const SMOKE_SET: [&str; 6] =
-    ["iterations=1", "envs=2", "steps_per_env=64", "checkpoint_every=1", "env.scenario.episode_length=48", "beta_snapshots=[1]"];
+pub const SMOKE_SET: [&str; 6] = [
+    "iterations=1",
+    "envs=2",
+    "steps_per_env=64",
+    "checkpoint_every=1",
+    "env.scenario.episode_length=48",
+    "beta_snapshots=[1]",
+];
 
 impl std::str::FromStr for Scale {
     type Err = String;

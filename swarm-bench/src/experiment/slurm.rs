@@ -27,12 +27,20 @@ pub struct SlurmOptions {
 impl SlurmOptions {
     /// Options whose tasks run this process's binary in the current folder, or with `portable`
     /// the release build of whichever clone `sbatch` is called in.
-    pub fn here(shards: usize, cpus_per_task: usize, time: String, portable: bool) -> std::io::Result<SlurmOptions> {
+    pub fn here(
+        shards: usize,
+        cpus_per_task: usize,
+        time: String,
+        portable: bool,
+    ) -> std::io::Result<SlurmOptions> {
         let abs = |p: &Path| std::path::absolute(p).map(|p| p.display().to_string());
         let (binary, workdir) = if portable {
             (None, None)
         } else {
-            (Some(abs(&std::env::current_exe()?)?), Some(abs(Path::new("."))?.trim_end_matches("/.").to_string()))
+            (
+                Some(abs(&std::env::current_exe()?)?),
+                Some(abs(Path::new("."))?.trim_end_matches("/.").to_string()),
+            )
         };
         Ok(SlurmOptions { shards, cpus_per_task, time, binary, workdir })
     }
@@ -73,11 +81,13 @@ exec "${{SWARM_BENCH:-{binary}}}" experiment run {file} --shard "$SLURM_ARRAY_TA
         last = o.shards - 1,
         cpus = o.cpus_per_task,
         time = o.time,
-        workdir = o.workdir.as_deref().map_or_else(|| "\"${SLURM_SUBMIT_DIR:-.}\"".to_string(), quote),
+        workdir =
+            o.workdir.as_deref().map_or_else(|| "\"${SLURM_SUBMIT_DIR:-.}\"".to_string(), quote),
         check = match &o.binary {
             Some(_) => String::new(),
             None => format!(
-                "[ -x \"${{SWARM_BENCH:-{RELEASE_BINARY}}}\" ] || {{ echo \"build it first: cargo build --release --bin swarm-bench (in $PWD)\" >&2; exit 1; }}\n"
+                "[ -x \"${{SWARM_BENCH:-{RELEASE_BINARY}}}\" ] || {{ echo \"build it first: cargo \
+                    build --release --bin swarm-bench (in $PWD)\" >&2; exit 1; }}\n"
             ),
         },
         binary = o.binary.as_deref().unwrap_or(RELEASE_BINARY).replace('"', "\\\""),

@@ -4,7 +4,11 @@
 //!
 //! ```no_run
 //! use swarm_bench::export::{export_run, ExportParams};
-//! let report = export_run("results/assembly/mean-max/seed-102".as_ref(), "policy-c".as_ref(), &ExportParams::default())?;
+//! let report = export_run(
+//!     "results/assembly/mean-max/seed-102".as_ref(),
+//!     "policy-c".as_ref(),
+//!     &ExportParams::default(),
+//! )?;
 //! println!("{} bytes of tables", report.table_bytes);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -36,7 +40,9 @@ pub enum ExportError {
     Params(String),
     /// A prefix (`--prefix`) that is not a C identifier: the symbols and file names start
     /// with it as given.
-    #[error("export: --prefix {0:?} is not a C identifier (a letter, then letters, digits and '_')")]
+    #[error(
+        "export: --prefix {0:?} is not a C identifier (a letter, then letters, digits and '_')"
+    )]
     Prefix(String),
     /// A file could not be written.
     #[error("{path}: {source}")]
@@ -64,7 +70,12 @@ pub struct ExportParams {
 
 impl Default for ExportParams {
     fn default() -> Self {
-        ExportParams { target: "atmega328p".into(), prefix: "policy".into(), calibration_episodes: 4, calibration_seed: 3000 }
+        ExportParams {
+            target: "atmega328p".into(),
+            prefix: "policy".into(),
+            calibration_episodes: 4,
+            calibration_seed: 3000,
+        }
     }
 }
 
@@ -72,8 +83,8 @@ impl ExportParams {
     /// Checks the target and the prefix; returns the target's limits.
     pub fn check(&self) -> Result<TargetLimits, ExportError> {
         let p = &self.prefix;
-        let identifier =
-            p.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let identifier = p.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+            && p.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !identifier {
             return Err(ExportError::Prefix(p.clone()));
         }
@@ -86,7 +97,9 @@ pub fn target(name: &str) -> Result<TargetLimits, ExportError> {
     match name {
         "atmega328p" => Ok(ATMEGA328P),
         "host" => Ok(HOST),
-        other => Err(ExportError::Params(format!("unknown target {other:?} (known: atmega328p, host)"))),
+        other => {
+            Err(ExportError::Params(format!("unknown target {other:?} (known: atmega328p, host)")))
+        }
     }
 }
 
@@ -118,18 +131,29 @@ pub struct ExportReport {
 }
 
 /// The int8 network of `policy`'s mean action, calibrated on `calibration`.
-pub fn quantize_policy(policy: &GaussianPolicy<f32>, calibration: &[NetworkInput<f32>]) -> Result<QuantizedNetwork, ExportError> {
+pub fn quantize_policy(
+    policy: &GaussianPolicy<f32>,
+    calibration: &[NetworkInput<f32>],
+) -> Result<QuantizedNetwork, ExportError> {
     let mean = policy.net().with_outputs(0..policy.act_dim())?;
     Ok(QuantizedNetwork::quantize(&mean, calibration)?)
 }
 
 /// A run's config and policy quantised for export, with the observations it was calibrated on.
-pub fn quantize_run(run: &Path, params: &ExportParams) -> Result<(TrainConfig, GaussianPolicy<f32>, QuantizedNetwork, usize), ExportError> {
+pub fn quantize_run(
+    run: &Path,
+    params: &ExportParams,
+) -> Result<(TrainConfig, GaussianPolicy<f32>, QuantizedNetwork, usize), ExportError> {
     if params.calibration_episodes == 0 {
         return Err(ExportError::Params("calibration_episodes must be >= 1".into()));
     }
     let loaded = RunDir::new(run).load()?;
-    let calibration = record_observations(&loaded.config, &loaded.policy, params.calibration_episodes, params.calibration_seed)?;
+    let calibration = record_observations(
+        &loaded.config,
+        &loaded.policy,
+        params.calibration_episodes,
+        params.calibration_seed,
+    )?;
     let samples = calibration.iter().map(|c| c.batch_size()).sum();
     let q = quantize_policy(&loaded.policy, &calibration)?;
     Ok((loaded.config, loaded.policy, q, samples))
@@ -137,7 +161,11 @@ pub fn quantize_run(run: &Path, params: &ExportParams) -> Result<(TrainConfig, G
 
 /// Exports a run's policy as C99 into `out` (`PREFIX.h`, `PREFIX.c`, `export.json`), each
 /// file written atomically.
-pub fn export_run(run: &Path, out: &Path, params: &ExportParams) -> Result<ExportReport, ExportError> {
+pub fn export_run(
+    run: &Path,
+    out: &Path,
+    params: &ExportParams,
+) -> Result<ExportReport, ExportError> {
     params.check()?;
     let (config, _, q, calibration_samples) = quantize_run(run, params)?;
     write_c(run, out, params, &config, &q, calibration_samples)
@@ -155,10 +183,12 @@ pub fn write_c(
 ) -> Result<ExportReport, ExportError> {
     let limits = params.check()?;
     let c = q.to_c(&params.prefix, &limits)?;
-    std::fs::create_dir_all(out).map_err(|source| ExportError::Io { path: out.to_path_buf(), source })?;
+    std::fs::create_dir_all(out)
+        .map_err(|source| ExportError::Io { path: out.to_path_buf(), source })?;
     let header = out.join(format!("{}.h", params.prefix));
     let source = out.join(format!("{}.c", params.prefix));
-    let mut input_scales: Vec<(String, f64)> = q.sets().iter().map(|s| (s.name.clone(), s.in_scale)).collect();
+    let mut input_scales: Vec<(String, f64)> =
+        q.sets().iter().map(|s| (s.name.clone(), s.in_scale)).collect();
     if let Some(f) = q.flat() {
         input_scales.push(("flat".into(), f.in_scale));
     }
@@ -174,11 +204,18 @@ pub fn write_c(
         calibration_samples,
         input_scales,
         output_scale: q.output_scale(),
-        layers: q.layers().zip(&c.layer_table_bytes).map(|(l, (_, bytes))| (l.name.clone(), [l.dout, l.din], *bytes)).collect(),
+        layers: q
+            .layers()
+            .zip(&c.layer_table_bytes)
+            .map(|(l, (_, bytes))| (l.name.clone(), [l.dout, l.din], *bytes))
+            .collect(),
     };
     let json = serde_json::to_string_pretty(&report).expect("a report serialises");
-    for (path, text) in [(&header, &c.header), (&source, &c.source), (&out.join("export.json"), &json)] {
-        crate::store::write_atomic(path, text.as_bytes()).map_err(|source| ExportError::Io { path: path.clone(), source })?;
+    for (path, text) in
+        [(&header, &c.header), (&source, &c.source), (&out.join("export.json"), &json)]
+    {
+        crate::store::write_atomic(path, text.as_bytes())
+            .map_err(|source| ExportError::Io { path: path.clone(), source })?;
     }
     Ok(report)
 }

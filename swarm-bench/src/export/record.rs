@@ -18,7 +18,8 @@ pub fn record_observations(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<NetworkInput<f32>>, TrainError> {
-    let length = config.scenario().map_or(crate::rl::pendulum::EPISODE_LENGTH, |s| s.episode_length);
+    let length =
+        config.scenario().map_or(crate::rl::pendulum::EPISODE_LENGTH, |s| s.episode_length);
     let per_episode = (0..episodes)
         .into_par_iter()
         .map(|k| -> Result<Vec<NetworkInput<f32>>, TrainError> {

@@ -82,9 +82,15 @@ pub struct CloudSet {
 
 impl CloudSet {
     /// `per_class` synthetic clouds of each of the eight [`ShapeClass`]es.
-    pub fn synthetic(sampler: &CloudSampler, per_class: usize, points: PointCount, seed: u64) -> Result<Self, PointCloudError> {
+    pub fn synthetic(
+        sampler: &CloudSampler,
+        per_class: usize,
+        points: PointCount,
+        seed: u64,
+    ) -> Result<Self, PointCloudError> {
         points.validate()?;
-        let jobs: Vec<(usize, usize)> = (0..ShapeClass::ALL.len()).flat_map(|c| (0..per_class).map(move |i| (c, i))).collect();
+        let jobs: Vec<(usize, usize)> =
+            (0..ShapeClass::ALL.len()).flat_map(|c| (0..per_class).map(move |i| (c, i))).collect();
         let clouds = jobs
             .par_iter()
             .map(|&(c, i)| {
@@ -119,7 +125,11 @@ impl CloudSet {
     /// The clouds at `indices` as one ragged batch of the set [`SET_NAME`].
     pub fn input(&self, indices: &[usize]) -> Result<NetworkInput<f32>, PointCloudError> {
         if let Some(&i) = indices.iter().find(|&&i| i >= self.len()) {
-            return Err(PointCloudError::Param { name: "index", value: i.to_string(), why: "beyond the clouds of the set" });
+            return Err(PointCloudError::Param {
+                name: "index",
+                value: i.to_string(),
+                why: "beyond the clouds of the set",
+            });
         }
         let lens: Vec<usize> = indices.iter().map(|&i| self.clouds[i].nrows()).collect();
         let mut data = Vec::with_capacity(lens.iter().sum::<usize>() * 3);
@@ -127,7 +137,8 @@ impl CloudSet {
             data.extend(self.clouds[i].iter().copied());
         }
         let rows = data.len() / 3;
-        let x = Array2::from_shape_vec((rows, 3), data).map_err(|e| dme::Error::Input(e.to_string()))?;
+        let x = Array2::from_shape_vec((rows, 3), data)
+            .map_err(|e| dme::Error::Input(e.to_string()))?;
         Ok(NetworkInput::new(vec![(SET_NAME, SetBatch::from_lengths(x, &lens)?)], None)?)
     }
 }

@@ -8,7 +8,10 @@
 //! ```
 //! use swarm_bench::pointcloud::{Mesh, Surface};
 //! // a unit square as one quad, plus a degenerate triangle
-//! let m = Mesh::new(vec![[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]], vec![vec![0, 1, 2, 3], vec![0, 1, 1]])?;
+//! let m = Mesh::new(
+//!     vec![[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]],
+//!     vec![vec![0, 1, 2, 3], vec![0, 1, 1]],
+//! )?;
 //! let s = Surface::new(&m, "square.off")?;
 //! assert_eq!((s.triangles(), s.degenerate()), (2, 1));
 //! assert!((s.area() - 1.0).abs() < 1e-12);
@@ -89,12 +92,20 @@ impl Mesh {
     /// A mesh from its parts; refuses non-finite coordinates and indices out of range.
     pub fn new(vertices: Vec<[f64; 3]>, faces: Vec<Vec<u32>>) -> Result<Self, MeshError> {
         if let Some(i) = vertices.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
-            return Err(MeshError::parse("mesh", Location::File, format!("vertex {i} has a non-finite coordinate")));
+            return Err(MeshError::parse(
+                "mesh",
+                Location::File,
+                format!("vertex {i} has a non-finite coordinate"),
+            ));
         }
         let n = vertices.len();
         for (f, face) in faces.iter().enumerate() {
             if let Some(&i) = face.iter().find(|&&i| i as usize >= n) {
-                return Err(MeshError::parse("mesh", Location::File, format!("face {f} names vertex {i} of {n}")));
+                return Err(MeshError::parse(
+                    "mesh",
+                    Location::File,
+                    format!("face {f} names vertex {i} of {n}"),
+                ));
             }
         }
         Ok(Mesh { vertices, faces })
@@ -192,7 +203,11 @@ impl Surface {
             }
         }
         if corners.is_empty() || !total.is_finite() {
-            return Err(MeshError::parse(file, Location::File, "no face of positive, finite area: there is no surface to sample"));
+            return Err(MeshError::parse(
+                file,
+                Location::File,
+                "no face of positive, finite area: there is no surface to sample",
+            ));
         }
         Ok(Surface { corners, cumulative, degenerate })
     }

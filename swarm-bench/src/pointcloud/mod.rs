@@ -24,7 +24,9 @@ mod sample;
 mod shapes;
 
 pub use dataset::{CloudSet, PointCount, SET_NAME};
-pub use folder::{cache_bytes, parse_cache, read_cache, write_synthetic, FolderDataset, MAX_CACHED_CLOUDS, SPLITS};
+pub use folder::{
+    cache_bytes, parse_cache, read_cache, write_synthetic, FolderDataset, MAX_CACHED_CLOUDS, SPLITS,
+};
 pub use mesh::{Location, Mesh, MeshError, Surface, MAX_FACE_VERTICES, MAX_MESH_ELEMENTS};
 pub use sample::{CloudParams, CloudSampler, MAX_POINTS, MAX_RESOLUTION};
 pub use shapes::ShapeClass;

@@ -25,9 +25,22 @@ fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
     })
 }
 
-fn number<T: std::str::FromStr>(file: &str, line: usize, tok: Option<&str>, what: &str) -> Result<T, MeshError> {
-    let tok = tok.ok_or_else(|| MeshError::parse(file, Location::Line(line), format!("{what} is missing")))?;
-    tok.parse().map_err(|_| MeshError::parse(file, Location::Line(line), format!("{what} is not a number of the right kind: {tok:?}")))
+fn number<T: std::str::FromStr>(
+    file: &str,
+    line: usize,
+    tok: Option<&str>,
+    what: &str,
+) -> Result<T, MeshError> {
+    let tok = tok.ok_or_else(|| {
+        MeshError::parse(file, Location::Line(line), format!("{what} is missing"))
+    })?;
+    tok.parse().map_err(|_| {
+        MeshError::parse(
+            file,
+            Location::Line(line),
+            format!("{what} is not a number of the right kind: {tok:?}"),
+        )
+    })
 }
 
 /// Reads an OFF file's bytes; `file` names it in errors.
@@ -37,17 +50,29 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         MeshError::parse(file, Location::Line(line), "not text (an OFF file is ASCII)")
     })?;
     let mut lines = content_lines(text);
-    let (first_line, first) = lines.next().ok_or_else(|| MeshError::parse(file, Location::Line(1), "empty file: no OFF header"))?;
-    let rest = first
-        .strip_prefix("OFF")
-        .ok_or_else(|| MeshError::parse(file, Location::Line(first_line), format!("expected the keyword OFF, found {:?}", short(first))))?;
+    let (first_line, first) = lines
+        .next()
+        .ok_or_else(|| MeshError::parse(file, Location::Line(1), "empty file: no OFF header"))?;
+    let rest = first.strip_prefix("OFF").ok_or_else(|| {
+        MeshError::parse(
+            file,
+            Location::Line(first_line),
+            format!("expected the keyword OFF, found {:?}", short(first)),
+        )
+    })?;
     // ModelNet's fused header puts the counts on the keyword's line
     let (count_line, counts) = if rest.trim().is_empty() {
-        lines.next().ok_or_else(|| MeshError::parse(file, Location::Line(first_line + 1), "the line of counts is missing"))?
+        lines.next().ok_or_else(|| {
+            MeshError::parse(file, Location::Line(first_line + 1), "the line of counts is missing")
+        })?
     } else if rest.starts_with(|c: char| c.is_ascii_digit() || c.is_whitespace()) {
         (first_line, rest)
     } else {
-        return Err(MeshError::parse(file, Location::Line(first_line), format!("expected the keyword OFF, found {:?}", short(first))));
+        return Err(MeshError::parse(
+            file,
+            Location::Line(first_line),
+            format!("expected the keyword OFF, found {:?}", short(first)),
+        ));
     };
     let mut tok = counts.split_whitespace();
     let nv: usize = number(file, count_line, tok.next(), "the vertex count")?;
@@ -61,37 +86,58 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
             ));
         }
     }
-    // every vertex and face takes a line: a count beyond the lines left is wrong before any allocation
+    // every vertex and face takes a line: a count beyond the lines left is wrong before any
+    // allocation
     let lines_left = text.lines().count().saturating_sub(count_line);
     if nv.saturating_add(nf) > lines_left {
         return Err(MeshError::parse(
             file,
             Location::Line(count_line),
-            format!("the header declares {nv} vertices and {nf} faces, but only {lines_left} lines follow"),
+            format!(
+                "the header declares {nv} vertices and {nf} faces, but only {lines_left} lines \
+                follow"
+            ),
         ));
     }
     let mut vertices = Vec::with_capacity(nv);
     let mut last_line = count_line;
     for i in 0..nv {
-        let (line, l) = lines
-            .next()
-            .ok_or_else(|| MeshError::parse(file, Location::Line(last_line + 1), format!("the file ends after {i} of {nv} vertices")))?;
+        let (line, l) = lines.next().ok_or_else(|| {
+            MeshError::parse(
+                file,
+                Location::Line(last_line + 1),
+                format!("the file ends after {i} of {nv} vertices"),
+            )
+        })?;
         last_line = line;
         let mut t = l.split_whitespace();
         let mut v = [0.0f64; 3];
         for (d, c) in v.iter_mut().enumerate() {
-            *c = number(file, line, t.next(), &format!("coordinate {} of vertex {i}", ["x", "y", "z"][d]))?;
+            *c = number(
+                file,
+                line,
+                t.next(),
+                &format!("coordinate {} of vertex {i}", ["x", "y", "z"][d]),
+            )?;
             if !c.is_finite() {
-                return Err(MeshError::parse(file, Location::Line(line), format!("vertex {i} has a non-finite coordinate")));
+                return Err(MeshError::parse(
+                    file,
+                    Location::Line(line),
+                    format!("vertex {i} has a non-finite coordinate"),
+                ));
             }
         }
         vertices.push(v);
     }
     let mut faces = Vec::with_capacity(nf);
     for f in 0..nf {
-        let (line, l) = lines
-            .next()
-            .ok_or_else(|| MeshError::parse(file, Location::Line(last_line + 1), format!("the file ends after {f} of {nf} faces")))?;
+        let (line, l) = lines.next().ok_or_else(|| {
+            MeshError::parse(
+                file,
+                Location::Line(last_line + 1),
+                format!("the file ends after {f} of {nf} faces"),
+            )
+        })?;
         last_line = line;
         let mut t = l.split_whitespace();
         let k: usize = number(file, line, t.next(), &format!("the vertex count of face {f}"))?;
@@ -117,7 +163,11 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         faces.push(face);
     }
     if let Some((line, _)) = lines.next() {
-        return Err(MeshError::parse(file, Location::Line(line), format!("content after the {nf} faces the header declares")));
+        return Err(MeshError::parse(
+            file,
+            Location::Line(line),
+            format!("content after the {nf} faces the header declares"),
+        ));
     }
     Ok(Mesh::from_checked(vertices, faces))
 }
@@ -128,5 +178,11 @@ fn short(s: &str) -> String {
 
 /// The OFF text of `mesh` (coordinates as the shortest decimals that read back to the same f32).
 pub fn to_bytes(mesh: &Mesh) -> Vec<u8> {
-    format!("OFF\n{} {} 0\n{}", mesh.vertices().len(), mesh.faces().len(), super::mesh::text_body(mesh)).into_bytes()
+    format!(
+        "OFF\n{} {} 0\n{}",
+        mesh.vertices().len(),
+        mesh.faces().len(),
+        super::mesh::text_body(mesh)
+    )
+    .into_bytes()
 }

@@ -22,7 +22,9 @@
 
 use super::mesh::{Location, Mesh, MeshError, MAX_FACE_VERTICES, MAX_MESH_ELEMENTS};
 use ply_rs_bw::parser::Parser;
-use ply_rs_bw::ply::{ElementDef, Encoding as PlyEncoding, Property, PropertyAccess, PropertyType, ScalarType};
+use ply_rs_bw::ply::{
+    ElementDef, Encoding as PlyEncoding, Property, PropertyAccess, PropertyType, ScalarType,
+};
 use std::fmt::Write as _;
 
 /// How a PLY file's elements are stored.
@@ -108,28 +110,44 @@ fn min_binary_size(def: &ElementDef) -> usize {
 pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     let err = |at, what: String| MeshError::parse(file, at, what);
     if !bytes.starts_with(b"ply") {
-        return Err(err(Location::Line(1), "not a PLY file: it does not start with the line `ply`".into()));
+        return Err(err(
+            Location::Line(1),
+            "not a PLY file: it does not start with the line `ply`".into(),
+        ));
     }
     let parser = Parser::<Element>::new();
     let mut rest = bytes;
     let header = parser.read_header(&mut rest).map_err(|e| {
         // the failing line is the last one the header reader consumed
         let used = &bytes[..bytes.len() - rest.len()];
-        let line = used.iter().filter(|&&b| b == b'\n').count() + usize::from(!used.ends_with(b"\n"));
+        let line =
+            used.iter().filter(|&&b| b == b'\n').count() + usize::from(!used.ends_with(b"\n"));
         let msg = e.to_string();
         let first = msg.lines().next().unwrap_or("");
-        let first = first.split_once(": ").filter(|(l, _)| l.starts_with("Line ")).map_or(first, |(_, m)| m);
+        let first = first
+            .split_once(": ")
+            .filter(|(l, _)| l.starts_with("Line "))
+            .map_or(first, |(_, m)| m);
         err(Location::Line(line.max(1)), format!("bad header: {first}"))
     })?;
     let header_len = bytes.len() - rest.len();
     let header_lines = bytes[..header_len].iter().filter(|&&b| b == b'\n').count();
-    let vertex_def =
-        header.elements.get("vertex").ok_or_else(|| err(Location::Line(1), "the header declares no `vertex` element".into()))?;
+    let vertex_def = header
+        .elements
+        .get("vertex")
+        .ok_or_else(|| err(Location::Line(1), "the header declares no `vertex` element".into()))?;
     for (i, axis) in ["x", "y", "z"].iter().enumerate() {
         match vertex_def.properties.get(*axis).map(|p| &p.data_type) {
             Some(PropertyType::Scalar(_)) => {}
-            Some(PropertyType::List(..)) => return Err(err(Location::Line(1), format!("vertex property {axis} is a list"))),
-            None => return Err(err(Location::Line(1), format!("the vertex element has no property {}", ["x", "y", "z"][i]))),
+            Some(PropertyType::List(..)) => {
+                return Err(err(Location::Line(1), format!("vertex property {axis} is a list")))
+            }
+            None => {
+                return Err(err(
+                    Location::Line(1),
+                    format!("the vertex element has no property {}", ["x", "y", "z"][i]),
+                ))
+            }
         }
     }
     let mut total = 0usize;
@@ -137,7 +155,10 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         if def.count > MAX_MESH_ELEMENTS {
             return Err(err(
                 Location::Line(1),
-                format!("element {} declares {} entries: more than the limit of {MAX_MESH_ELEMENTS}", def.name, def.count),
+                format!(
+                    "element {} declares {} entries: more than the limit of {MAX_MESH_ELEMENTS}",
+                    def.name, def.count
+                ),
             ));
         }
         total = total.saturating_add(match header.encoding {
@@ -147,14 +168,20 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     }
     // every element takes a line or its bytes: counts beyond the file are refused before allocating
     let room = match header.encoding {
-        PlyEncoding::Ascii => rest.iter().filter(|&&b| b == b'\n').count() + usize::from(!rest.is_empty() && !rest.ends_with(b"\n")),
+        PlyEncoding::Ascii => {
+            rest.iter().filter(|&&b| b == b'\n').count()
+                + usize::from(!rest.is_empty() && !rest.ends_with(b"\n"))
+        }
         _ => rest.len(),
     };
     if total > room {
         let unit = if header.encoding == PlyEncoding::Ascii { "lines" } else { "bytes" };
         return Err(err(
             Location::Byte(header_len),
-            format!("the header's element counts need at least {total} {unit}, but the file has {room} after the header"),
+            format!(
+                "the header's element counts need at least {total} {unit}, but the file has \
+                {room} after the header"
+            ),
         ));
     }
     let mut vertices = Vec::new();
@@ -162,7 +189,9 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     let mut text_lines = match header.encoding {
         PlyEncoding::Ascii => {
             let text = std::str::from_utf8(rest).map_err(|e| {
-                let line = header_lines + rest[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() + 1;
+                let line = header_lines
+                    + rest[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count()
+                    + 1;
                 err(Location::Line(line), "an ASCII PLY body that is not text".into())
             })?;
             Some(text.lines().enumerate().map(move |(i, l)| (header_lines + i + 1, l)))
@@ -174,23 +203,34 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         for i in 0..def.count {
             let (at, element) = match &mut text_lines {
                 Some(lines) => {
-                    let (line, l) =
-                        lines.next().ok_or_else(|| err(Location::Line(header_lines + 1), format!("the file ends before {kind} {i}")))?;
-                    let e = parser
-                        .read_ascii_element(l, def)
-                        .map_err(|e| err(Location::Line(line), format!("{kind} {i}: {}", first_line(&e))))?;
+                    let (line, l) = lines.next().ok_or_else(|| {
+                        err(
+                            Location::Line(header_lines + 1),
+                            format!("the file ends before {kind} {i}"),
+                        )
+                    })?;
+                    let e = parser.read_ascii_element(l, def).map_err(|e| {
+                        err(Location::Line(line), format!("{kind} {i}: {}", first_line(&e)))
+                    })?;
                     (Location::Line(line), e)
                 }
                 None => {
                     let at = Location::Byte(bytes.len() - rest.len());
                     let e = match header.encoding {
-                        PlyEncoding::BinaryBigEndian => parser.read_big_endian_element(&mut rest, def),
+                        PlyEncoding::BinaryBigEndian => {
+                            parser.read_big_endian_element(&mut rest, def)
+                        }
                         _ => parser.read_little_endian_element(&mut rest, def),
                     };
                     let e = e.map_err(|e| {
                         // a read past the end leaves nothing of the file
-                        let truncated = e.kind() == std::io::ErrorKind::UnexpectedEof || rest.is_empty();
-                        let why = if truncated { "the file ends inside it (truncated)".to_string() } else { first_line(&e) };
+                        let truncated =
+                            e.kind() == std::io::ErrorKind::UnexpectedEof || rest.is_empty();
+                        let why = if truncated {
+                            "the file ends inside it (truncated)".to_string()
+                        } else {
+                            first_line(&e)
+                        };
                         err(at, format!("{kind} {i}: {why}"))
                     })?;
                     (at, e)
@@ -205,10 +245,21 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
                     vertices.push(v);
                 }
                 "face" => {
-                    let idx =
-                        element.indices.ok_or_else(|| err(at, format!("face {i} has no integer list vertex_indices or vertex_index")))?;
+                    let idx = element.indices.ok_or_else(|| {
+                        err(
+                            at,
+                            format!("face {i} has no integer list vertex_indices or vertex_index"),
+                        )
+                    })?;
                     if idx.len() > MAX_FACE_VERTICES {
-                        return Err(err(at, format!("face {i} has {} vertices: more than the limit of {MAX_FACE_VERTICES}", idx.len())));
+                        return Err(err(
+                            at,
+                            format!(
+                                "face {i} has {} vertices: more than the limit \
+                            of {MAX_FACE_VERTICES}",
+                                idx.len()
+                            ),
+                        ));
                     }
                     faces.push((at, i, idx));
                 }
@@ -218,7 +269,10 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
     }
     if let Some(lines) = &mut text_lines {
         if let Some((line, _)) = lines.find(|(_, l)| !l.trim().is_empty()) {
-            return Err(err(Location::Line(line), "content after the elements the header declares".into()));
+            return Err(err(
+                Location::Line(line),
+                "content after the elements the header declares".into(),
+            ));
         }
     }
     let n = vertices.len();
@@ -227,10 +281,9 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Mesh, MeshError> {
         .map(|(at, i, idx)| {
             idx.into_iter()
                 .map(|j| {
-                    u32::try_from(j)
-                        .ok()
-                        .filter(|&j| (j as usize) < n)
-                        .ok_or_else(|| err(at, format!("face {i} names vertex {j}, but there are {n} vertices")))
+                    u32::try_from(j).ok().filter(|&j| (j as usize) < n).ok_or_else(|| {
+                        err(at, format!("face {i} names vertex {j}, but there are {n} vertices"))
+                    })
                 })
                 .collect::<Result<Vec<u32>, _>>()
         })
@@ -264,7 +317,9 @@ pub fn to_bytes(mesh: &Mesh, encoding: Encoding) -> Vec<u8> {
         Encoding::Ascii => out.extend(super::mesh::text_body(mesh).into_bytes()),
         Encoding::LittleEndian | Encoding::BigEndian => {
             let le = encoding == Encoding::LittleEndian;
-            let put = |out: &mut Vec<u8>, b4: [u8; 4]| out.extend(if le { b4 } else { [b4[3], b4[2], b4[1], b4[0]] });
+            let put = |out: &mut Vec<u8>, b4: [u8; 4]| {
+                out.extend(if le { b4 } else { [b4[3], b4[2], b4[1], b4[0]] })
+            };
             for v in mesh.vertices() {
                 for c in v {
                     put(&mut out, (*c as f32).to_le_bytes());

@@ -11,7 +11,9 @@
 //! use rand::SeedableRng;
 //! use swarm_bench::pointcloud::{CloudParams, ShapeClass};
 //! let sampler = CloudParams::default().check()?;
-//! let cloud = |seed| sampler.synthetic(ShapeClass::Torus, 256, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+//! let cloud = |seed| {
+//!     sampler.synthetic(ShapeClass::Torus, 256, &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+//! };
 //! let a = cloud(1)?;
 //! assert_eq!(a.dim(), (256, 3));
 //! assert_eq!(a, cloud(1)?);
@@ -32,7 +34,8 @@ pub const MAX_POINTS: usize = 1 << 24;
 /// The finest tessellation of the synthetic shapes.
 pub const MAX_RESOLUTION: usize = 1024;
 
-/// How clouds are drawn, unchecked: [`CloudParams::check`] makes the [`CloudSampler`] that draws them.
+/// How clouds are drawn, unchecked: [`CloudParams::check`] makes the [`CloudSampler`] that draws
+/// them.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CloudParams {
@@ -56,7 +59,9 @@ impl Default for CloudParams {
 impl CloudParams {
     /// Checks every field.
     pub fn check(self) -> Result<CloudSampler, PointCloudError> {
-        let bad = |name: &'static str, value: String, why: &'static str| Err(PointCloudError::Param { name, value, why });
+        let bad = |name: &'static str, value: String, why: &'static str| {
+            Err(PointCloudError::Param { name, value, why })
+        };
         if !(self.jitter.is_finite() && self.jitter >= 0.0) {
             return bad("jitter", self.jitter.to_string(), "must be finite and at least 0");
         }
@@ -64,7 +69,11 @@ impl CloudParams {
             return bad("min_scale", self.min_scale.to_string(), "must be finite and above 0");
         }
         if !(self.max_scale.is_finite() && self.max_scale >= self.min_scale) {
-            return bad("max_scale", self.max_scale.to_string(), "must be finite and at least min_scale");
+            return bad(
+                "max_scale",
+                self.max_scale.to_string(),
+                "must be finite and at least min_scale",
+            );
         }
         if !(3..=MAX_RESOLUTION).contains(&self.resolution) {
             return bad("resolution", self.resolution.to_string(), "must be in 3..=1024");
@@ -101,7 +110,8 @@ impl CloudSampler {
     pub fn synthetic_mesh<R: Rng + ?Sized>(&self, class: ShapeClass, rng: &mut R) -> Mesh {
         let mesh = class.mesh(self.params.resolution, rng);
         let (lo, hi) = (self.params.min_scale, self.params.max_scale);
-        let s: [f64; 3] = std::array::from_fn(|_| if hi > lo { rng.random_range(lo..=hi) } else { lo });
+        let s: [f64; 3] =
+            std::array::from_fn(|_| if hi > lo { rng.random_range(lo..=hi) } else { lo });
         let r = random_rotation(rng);
         mesh.map(|v| {
             let v = [v[0] * s[0], v[1] * s[1], v[2] * s[2]];
@@ -110,7 +120,12 @@ impl CloudSampler {
     }
 
     /// `points` points of one synthetic shape of `class`.
-    pub fn synthetic<R: Rng + ?Sized>(&self, class: ShapeClass, points: usize, rng: &mut R) -> Result<Array2<f32>, PointCloudError> {
+    pub fn synthetic<R: Rng + ?Sized>(
+        &self,
+        class: ShapeClass,
+        points: usize,
+        rng: &mut R,
+    ) -> Result<Array2<f32>, PointCloudError> {
         let mesh = self.synthetic_mesh(class, rng);
         let surface = Surface::new(&mesh, class.name())?;
         self.sample(&surface, points, rng)
@@ -118,9 +133,18 @@ impl CloudSampler {
 
     /// `points` points drawn uniformly by area from `surface`, normalised to the unit sphere
     /// and jittered (`points x 3`).
-    pub fn sample<R: Rng + ?Sized>(&self, surface: &Surface, points: usize, rng: &mut R) -> Result<Array2<f32>, PointCloudError> {
+    pub fn sample<R: Rng + ?Sized>(
+        &self,
+        surface: &Surface,
+        points: usize,
+        rng: &mut R,
+    ) -> Result<Array2<f32>, PointCloudError> {
         if !(1..=MAX_POINTS).contains(&points) {
-            return Err(PointCloudError::Param { name: "points", value: points.to_string(), why: "a cloud has 1 to 2^24 points" });
+            return Err(PointCloudError::Param {
+                name: "points",
+                value: points.to_string(),
+                why: "a cloud has 1 to 2^24 points",
+            });
         }
         let c = surface.centroid();
         let radius = surface.radius_about(c).max(f64::MIN_POSITIVE);

@@ -84,24 +84,56 @@ impl ShapeClass {
     pub fn mesh<R: Rng + ?Sized>(self, resolution: usize, rng: &mut R) -> Mesh {
         let k = resolution.max(3);
         let arc = |from: f64, to: f64, centre: f64| {
-            (0..=k / 2).map(move |i| from + (to - from) * i as f64 / (k / 2) as f64).map(move |t| (t.sin(), centre - t.cos()))
+            (0..=k / 2)
+                .map(move |i| from + (to - from) * i as f64 / (k / 2) as f64)
+                .map(move |t| (t.sin(), centre - t.cos()))
         };
         match self {
             ShapeClass::Sphere => revolve(&arc(0.0, PI, 0.0).collect::<Vec<_>>(), false, k),
             ShapeClass::Ellipsoid => {
                 let (a, b) = (rng.random_range(1.6..=1.9), rng.random_range(2.5..=3.0));
-                revolve(&arc(0.0, PI, 0.0).collect::<Vec<_>>(), false, k).map(|v| [v[0], v[1] * a, v[2] * b])
+                revolve(&arc(0.0, PI, 0.0).collect::<Vec<_>>(), false, k)
+                    .map(|v| [v[0], v[1] * a, v[2] * b])
             }
             ShapeClass::Cube => {
-                let v: Vec<[f64; 3]> =
-                    (0..8).map(|i| [(i & 1) as f64 * 2.0 - 1.0, (i >> 1 & 1) as f64 * 2.0 - 1.0, (i >> 2) as f64 * 2.0 - 1.0]).collect();
-                let f = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+                let v: Vec<[f64; 3]> = (0..8)
+                    .map(|i| {
+                        [
+                            (i & 1) as f64 * 2.0 - 1.0,
+                            (i >> 1 & 1) as f64 * 2.0 - 1.0,
+                            (i >> 2) as f64 * 2.0 - 1.0,
+                        ]
+                    })
+                    .collect();
+                let f = [
+                    [0, 2, 3, 1],
+                    [4, 5, 7, 6],
+                    [0, 1, 5, 4],
+                    [2, 6, 7, 3],
+                    [0, 4, 6, 2],
+                    [1, 3, 7, 5],
+                ];
                 Mesh::from_checked(v, f.iter().map(|q| q.to_vec()).collect())
             }
             ShapeClass::Pyramid => {
                 let h = rng.random_range(1.5..=2.5);
-                let v = vec![[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, h]];
-                Mesh::from_checked(v, vec![vec![0, 3, 2, 1], vec![0, 1, 4], vec![1, 2, 4], vec![2, 3, 4], vec![3, 0, 4]])
+                let v = vec![
+                    [-1.0, -1.0, 0.0],
+                    [1.0, -1.0, 0.0],
+                    [1.0, 1.0, 0.0],
+                    [-1.0, 1.0, 0.0],
+                    [0.0, 0.0, h],
+                ];
+                Mesh::from_checked(
+                    v,
+                    vec![
+                        vec![0, 3, 2, 1],
+                        vec![0, 1, 4],
+                        vec![1, 2, 4],
+                        vec![2, 3, 4],
+                        vec![3, 0, 4],
+                    ],
+                )
             }
             ShapeClass::Cylinder => {
                 let h = rng.random_range(1.6..=2.4) / 2.0;
@@ -113,14 +145,17 @@ impl ShapeClass {
             }
             ShapeClass::Torus => {
                 let r = rng.random_range(0.25..=0.45);
-                let profile: Vec<(f64, f64)> =
-                    (0..k / 2).map(|i| 2.0 * PI * i as f64 / (k / 2) as f64).map(|t| (1.0 + r * t.cos(), r * t.sin())).collect();
+                let profile: Vec<(f64, f64)> = (0..k / 2)
+                    .map(|i| 2.0 * PI * i as f64 / (k / 2) as f64)
+                    .map(|t| (1.0 + r * t.cos(), r * t.sin()))
+                    .collect();
                 revolve(&profile, true, k)
             }
             ShapeClass::Capsule => {
                 let l = rng.random_range(1.5..=2.5) / 2.0;
                 // the lower hemisphere ends at (1, -l), the upper one starts at (1, l)
-                let profile: Vec<(f64, f64)> = arc(0.0, PI / 2.0, -l).chain(arc(PI / 2.0, PI, l)).collect();
+                let profile: Vec<(f64, f64)> =
+                    arc(0.0, PI / 2.0, -l).chain(arc(PI / 2.0, PI, l)).collect();
                 revolve(&profile, false, k)
             }
         }
@@ -139,7 +174,11 @@ fn revolve(profile: &[(f64, f64)], closed: bool, segments: usize) -> Mesh {
             vertices.push([0.0, 0.0, z]);
             rings.push(vec![start]);
         } else {
-            vertices.extend((0..segments).map(|j| 2.0 * PI * j as f64 / segments as f64).map(|a| [r * a.cos(), r * a.sin(), z]));
+            vertices.extend(
+                (0..segments)
+                    .map(|j| 2.0 * PI * j as f64 / segments as f64)
+                    .map(|a| [r * a.cos(), r * a.sin(), z]),
+            );
             rings.push((start..start + segments as u32).collect());
         }
     }

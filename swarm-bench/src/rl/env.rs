@@ -63,7 +63,8 @@ pub trait TrainEnv: Send {
 pub struct Feedback {
     /// The shared reward.
     pub reward: f64,
-    /// The time limit ended the episode (as [`StepOutcome::truncated`](crate::sim::env::StepOutcome::truncated)).
+    /// The time limit ended the episode (as
+    /// [`StepOutcome::truncated`](crate::sim::env::StepOutcome::truncated)).
     pub truncated: bool,
     /// How the objects lie after the step (swarm tasks with two or more objects).
     pub metrics: Option<crate::sim::task::TaskMetrics>,
@@ -86,10 +87,17 @@ pub enum SwarmObservation {
 impl SwarmObservation {
     /// Lays out the observations of a world's agents (the sets `Observer::observe` gives) for a
     /// policy of this kind; `max` are the agent and object counts the flat layout pads to.
-    pub fn arrange(self, sets: NetworkInput<f32>, observe: ObserveConfig, max: (usize, usize)) -> dme::Result<NetworkInput<f32>> {
+    pub fn arrange(
+        self,
+        sets: NetworkInput<f32>,
+        observe: ObserveConfig,
+        max: (usize, usize),
+    ) -> dme::Result<NetworkInput<f32>> {
         match self {
             SwarmObservation::Sets => Ok(sets),
-            SwarmObservation::FlatPadded => NetworkInput::new(vec![], Some(flat_padded(&sets, observe, max.0, max.1)?)),
+            SwarmObservation::FlatPadded => {
+                NetworkInput::new(vec![], Some(flat_padded(&sets, observe, max.0, max.1)?))
+            }
             SwarmObservation::RawObjectRows => raw_object_rows(sets),
         }
     }
@@ -103,13 +111,20 @@ pub fn raw_object_names(count: usize) -> Vec<String> {
 /// `[agents, objects]` as `[agents, object0, object1, ...]`: row `k` of every sample's object
 /// set becomes sample's only row of input `objectk`. Every sample must see the same objects.
 fn raw_object_rows(sets: NetworkInput<f32>) -> dme::Result<NetworkInput<f32>> {
-    let (Some(agents), Some(objects), 2) = (sets.set("agents"), sets.set("objects"), sets.sets().len()) else {
-        return Err(dme::Error::Input(format!("raw object rows need the sets [agents, objects], got {:?}", sets.set_names())));
+    let (Some(agents), Some(objects), 2) =
+        (sets.set("agents"), sets.set("objects"), sets.sets().len())
+    else {
+        return Err(dme::Error::Input(format!(
+            "raw object rows need the sets [agents, objects], got {:?}",
+            sets.set_names()
+        )));
     };
     let n = objects.n_sets();
     let count = objects.n_rows().checked_div(n).unwrap_or(0);
     if (0..n).any(|i| objects.set_len(i) != count) {
-        return Err(dme::Error::Input("raw object rows need every agent to see the same number of objects".into()));
+        return Err(dme::Error::Input(
+            "raw object rows need every agent to see the same number of objects".into(),
+        ));
     }
     let (d, rows) = (objects.dim(), objects.as_slice());
     let names = raw_object_names(count);
@@ -136,7 +151,11 @@ pub struct SwarmTrainEnv {
 
 impl SwarmTrainEnv {
     /// The env of `scenario` seeded by `seed`.
-    pub fn new(scenario: &Scenario, seed: u64, layout: SwarmObservation) -> Result<Self, SampleError> {
+    pub fn new(
+        scenario: &Scenario,
+        seed: u64,
+        layout: SwarmObservation,
+    ) -> Result<Self, SampleError> {
         let env = Env::new(scenario, seed)?;
         let observe = scenario.observe_config().map_err(EnvError::from)?;
         Ok(SwarmTrainEnv { env, layout, observe, max: scenario.max_counts(), buf: Vec::new() })
@@ -198,7 +217,10 @@ impl TrainEnv for PendulumTrainEnv {
     }
     fn observe(&mut self) -> Result<NetworkInput<f32>, SampleError> {
         let o = self.0.observation().map(|x| x as f32);
-        Ok(NetworkInput::new(vec![], Some(Array2::from_shape_vec((1, 3), o.to_vec()).expect("3 values")))?)
+        Ok(NetworkInput::new(
+            vec![],
+            Some(Array2::from_shape_vec((1, 3), o.to_vec()).expect("3 values")),
+        )?)
     }
     fn advance(&mut self, actions: &[f32]) -> Result<Feedback, SampleError> {
         let (reward, truncated) = self.0.step(actions[0] as f64);
@@ -212,10 +234,13 @@ impl TrainEnv for PendulumTrainEnv {
         postcard::to_stdvec(&self.0).map_err(|e| SampleError::Snapshot(e.to_string()))
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SampleError> {
-        let p: Pendulum = postcard::from_bytes(bytes).map_err(|e| SampleError::Snapshot(e.to_string()))?;
+        let p: Pendulum =
+            postcard::from_bytes(bytes).map_err(|e| SampleError::Snapshot(e.to_string()))?;
         // theta grows without bound over an episode (it is wrapped only for the cost): at most
         // 200 steps of 8 rad/s x 0.05 s from [-pi, pi]
-        let theta_max = std::f64::consts::PI + crate::rl::pendulum::MAX_SPEED * crate::rl::pendulum::DT * p.t as f64 + 1e-6;
+        let theta_max = std::f64::consts::PI
+            + crate::rl::pendulum::MAX_SPEED * crate::rl::pendulum::DT * p.t as f64
+            + 1e-6;
         if p.t > crate::rl::pendulum::EPISODE_LENGTH
             || !(p.theta.is_finite() && p.theta_dot.is_finite())
             || p.theta.abs() > theta_max

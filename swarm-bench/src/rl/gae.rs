@@ -4,7 +4,8 @@
 //! ```
 //! use swarm_bench::rl::gae::{gae, Next};
 //! // two steps of one trajectory, then the time limit: bootstrapped from V = 1.0
-//! let (adv, ret) = gae(&[1.0, 1.0], &[0.5, 0.5], &[Next::Sample(1), Next::Bootstrap(1.0)], 0.9, 0.5)?;
+//! let (adv, ret) =
+//!     gae(&[1.0, 1.0], &[0.5, 0.5], &[Next::Sample(1), Next::Bootstrap(1.0)], 0.9, 0.5)?;
 //! let d1 = 1.0 + 0.9 * 1.0 - 0.5;
 //! let d0 = 1.0 + 0.9 * 0.5 - 0.5;
 //! assert!((adv[1] - d1).abs() < 1e-12 && (adv[0] - (d0 + 0.45 * d1)).abs() < 1e-12);
@@ -67,7 +68,13 @@ pub enum Next<B = f64> {
 /// GAE(λ) per trajectory (Schulman et al. 2016, eq. 16): `δᵢ = rᵢ + γ V(next) - V(sᵢ)`,
 /// `Aᵢ = δᵢ + γλ A(next)` along [`Next::Sample`] links. Returns advantages and the λ-returns
 /// `A + V` (the value targets).
-pub fn gae(rewards: &[f64], values: &[f64], next: &[Next], gamma: f64, lambda: f64) -> Result<(Vec<f64>, Vec<f64>), GaeError> {
+pub fn gae(
+    rewards: &[f64],
+    values: &[f64],
+    next: &[Next],
+    gamma: f64,
+    lambda: f64,
+) -> Result<(Vec<f64>, Vec<f64>), GaeError> {
     let n = rewards.len();
     if values.len() != n || next.len() != n {
         return Err(GaeError::Lengths { rewards: n, values: values.len(), links: next.len() });
@@ -75,7 +82,9 @@ pub fn gae(rewards: &[f64], values: &[f64], next: &[Next], gamma: f64, lambda: f
     let mut adv = vec![0.0; n];
     for i in (0..n).rev() {
         adv[i] = match next[i] {
-            Next::Sample(j) if j > i && j < n => rewards[i] + gamma * values[j] - values[i] + gamma * lambda * adv[j],
+            Next::Sample(j) if j > i && j < n => {
+                rewards[i] + gamma * values[j] - values[i] + gamma * lambda * adv[j]
+            }
             Next::Sample(j) => return Err(GaeError::Link { sample: i, to: j }),
             Next::Bootstrap(v) => rewards[i] + gamma * v - values[i],
             Next::Terminal => rewards[i] - values[i],

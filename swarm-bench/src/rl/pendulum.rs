@@ -52,7 +52,8 @@ pub fn angle_normalize(x: f64) -> f64 {
 impl Pendulum {
     /// A pendulum at the start of an episode drawn from `seed`.
     pub fn new(seed: u64) -> Self {
-        let mut p = Pendulum { theta: 0.0, theta_dot: 0.0, t: 0, rng: ChaCha8Rng::seed_from_u64(seed) };
+        let mut p =
+            Pendulum { theta: 0.0, theta_dot: 0.0, t: 0, rng: ChaCha8Rng::seed_from_u64(seed) };
         p.reset();
         p
     }
@@ -75,7 +76,8 @@ impl Pendulum {
         let u = u.clamp(-MAX_TORQUE, MAX_TORQUE);
         let th = angle_normalize(self.theta);
         let cost = th * th + 0.1 * self.theta_dot * self.theta_dot + 0.001 * u * u;
-        let dot = self.theta_dot + (3.0 * G / (2.0 * L) * self.theta.sin() + 3.0 / (M * L * L) * u) * DT;
+        let dot =
+            self.theta_dot + (3.0 * G / (2.0 * L) * self.theta.sin() + 3.0 / (M * L * L) * u) * DT;
         self.theta_dot = dot.clamp(-MAX_SPEED, MAX_SPEED);
         self.theta += self.theta_dot * DT;
         self.t += 1;

@@ -7,10 +7,11 @@
 //!
 //! ```
 //! use dme::{Activation, SetNetwork, SetNetworkSpec};
-//! use swarm_bench::rl::policy::{GaussianPolicy, LogStd};
 //! use rand::SeedableRng;
+//! use swarm_bench::rl::policy::{GaussianPolicy, LogStd};
 //! let mut rng = rand::rngs::StdRng::seed_from_u64(0);
-//! let net = SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![8], Activation::Tanh, 1), &mut rng)?;
+//! let net =
+//!     SetNetwork::<f64>::new(SetNetworkSpec::mlp(3, vec![8], Activation::Tanh, 1), &mut rng)?;
 //! let policy = GaussianPolicy::new(net, 1, LogStd::Free, -0.5)?;
 //! let obs = dme::NetworkInput::new(vec![], Some(ndarray::array![[0.1, 0.2, 0.3]]))?;
 //! let dist = policy.dist(&obs)?;
@@ -32,7 +33,10 @@ pub enum PolicyError {
     #[error(transparent)]
     Network(#[from] dme::Error),
     /// The network's output does not fit the action dimension and log-std variant.
-    #[error("a {mode:?} log-std policy with {act_dim} actions needs a network output of {expected}, the network has {found}")]
+    #[error(
+        "a {mode:?} log-std policy with {act_dim} actions needs a network output of \
+        {expected}, the network has {found}"
+    )]
     OutputDim {
         /// The variant.
         mode: LogStd,
@@ -58,7 +62,8 @@ pub enum PolicyError {
     File(String),
     /// A free log-std beyond [`MAX_LOG_STD`] in magnitude.
     #[error(
-        "{key} = {value:?}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} already overflows f32 actions once sampled)"
+        "{key} = {value:?}: a log-std must be within ±{MAX_LOG_STD} (its std e^{MAX_LOG_STD} \
+            already overflows f32 actions once sampled)"
     )]
     LogStd {
         /// Where it came from (`network.init_log_std`, `log_std[0]` of a policy file).
@@ -106,7 +111,11 @@ const HALF_LOG_2PI: f64 = 0.918_938_533_204_672_8;
 impl DiagGaussian {
     fn check_shape(&self, other: ArrayView2<f64>, what: &'static str) -> Result<(), PolicyError> {
         if other.dim() != self.mean.dim() {
-            return Err(PolicyError::Shape { what, expected: self.mean.shape().to_vec(), found: other.shape().to_vec() });
+            return Err(PolicyError::Shape {
+                what,
+                expected: self.mean.shape().to_vec(),
+                found: other.shape().to_vec(),
+            });
         }
         Ok(())
     }
@@ -129,7 +138,11 @@ impl DiagGaussian {
 
     /// Entropy of each distribution: `sum_d (log_std_d + ½ log(2πe))`.
     pub fn entropy(&self) -> Vec<f64> {
-        self.log_std.rows().into_iter().map(|r| r.iter().map(|ls| ls + HALF_LOG_2PI + 0.5).sum()).collect()
+        self.log_std
+            .rows()
+            .into_iter()
+            .map(|r| r.iter().map(|ls| ls + HALF_LOG_2PI + 0.5).sum())
+            .collect()
     }
 
     /// `KL(self || other)` per sample:
@@ -174,7 +187,12 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// Wraps a network whose output is `2 * act_dim` wide ([`LogStd::State`]) or `act_dim`
     /// ([`LogStd::Free`], then every log-std starts at `init_log_std`, at most [`MAX_LOG_STD`]
     /// in magnitude).
-    pub fn new(net: SetNetwork<F>, act_dim: usize, mode: LogStd, init_log_std: f64) -> Result<Self, PolicyError> {
+    pub fn new(
+        net: SetNetwork<F>,
+        act_dim: usize,
+        mode: LogStd,
+        init_log_std: f64,
+    ) -> Result<Self, PolicyError> {
         check_log_std(|| "init_log_std".into(), init_log_std)?;
         // saturating: an act_dim near usize::MAX (a damaged file) must not wrap to a small width
         let expected = match mode {
@@ -182,7 +200,12 @@ impl<F: Scalar> GaussianPolicy<F> {
             LogStd::Free => act_dim,
         };
         if net.output_dim() != expected || act_dim == 0 {
-            return Err(PolicyError::OutputDim { mode, act_dim, expected, found: net.output_dim() });
+            return Err(PolicyError::OutputDim {
+                mode,
+                act_dim,
+                expected,
+                found: net.output_dim(),
+            });
         }
         let log_std = match mode {
             LogStd::State => vec![],
@@ -220,7 +243,11 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// Sets all parameters (the layout of [`GaussianPolicy::params`]).
     pub fn set_params(&mut self, params: &[F]) -> Result<(), PolicyError> {
         if params.len() != self.num_params() {
-            return Err(PolicyError::Shape { what: "policy parameters", expected: vec![self.num_params()], found: vec![params.len()] });
+            return Err(PolicyError::Shape {
+                what: "policy parameters",
+                expected: vec![self.num_params()],
+                found: vec![params.len()],
+            });
         }
         let n = self.net.num_params();
         self.net.set_params(&params[..n])?;
@@ -252,12 +279,16 @@ impl<F: Scalar> GaussianPolicy<F> {
     pub fn vjp(&self, tape: &Tape<F>, g: &DistGrad) -> Result<Vec<f64>, PolicyError> {
         let (n, d) = (tape.output().nrows(), self.act_dim);
         if g.mean.dim() != (n, d) || g.log_std.dim() != (n, d) {
-            return Err(PolicyError::Shape { what: "distribution gradient", expected: vec![n, d], found: g.mean.shape().to_vec() });
+            return Err(PolicyError::Shape {
+                what: "distribution gradient",
+                expected: vec![n, d],
+                found: g.mean.shape().to_vec(),
+            });
         }
         let cot = match self.mode {
-            LogStd::State => {
-                Array2::from_shape_fn((n, 2 * d), |(i, j)| F::cast_from(if j < d { g.mean[[i, j]] } else { g.log_std[[i, j - d]] }))
-            }
+            LogStd::State => Array2::from_shape_fn((n, 2 * d), |(i, j)| {
+                F::cast_from(if j < d { g.mean[[i, j]] } else { g.log_std[[i, j - d]] })
+            }),
             LogStd::Free => g.mean.mapv(F::cast_from),
         };
         let mut grad = vec![F::zero(); self.net.num_params()];
@@ -273,7 +304,11 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// [`GaussianPolicy::params`]), at the parameters `tape` was recorded with.
     pub fn jvp(&self, tape: &Tape<F>, v: &[f64]) -> Result<DistGrad, PolicyError> {
         if v.len() != self.num_params() {
-            return Err(PolicyError::Shape { what: "parameter tangent", expected: vec![self.num_params()], found: vec![v.len()] });
+            return Err(PolicyError::Shape {
+                what: "parameter tangent",
+                expected: vec![self.num_params()],
+                found: vec![v.len()],
+            });
         }
         let n_net = self.net.num_params();
         let tv: Vec<F> = v[..n_net].iter().map(|&x| F::cast_from(x)).collect();
@@ -296,13 +331,26 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// ([`SetNetwork::jvp_vjp_accumulate`]), each tile's `M J v` formed between them: the same
     /// result as [`GaussianPolicy::jvp`] then [`GaussianPolicy::vjp`], bit for bit, in one pass
     /// over the tape.
-    pub fn fisher_vector_product(&self, tape: &Tape<F>, dist: &DiagGaussian, v: &[f64]) -> Result<Vec<f64>, PolicyError> {
+    pub fn fisher_vector_product(
+        &self,
+        tape: &Tape<F>,
+        dist: &DiagGaussian,
+        v: &[f64],
+    ) -> Result<Vec<f64>, PolicyError> {
         if v.len() != self.num_params() {
-            return Err(PolicyError::Shape { what: "parameter tangent", expected: vec![self.num_params()], found: vec![v.len()] });
+            return Err(PolicyError::Shape {
+                what: "parameter tangent",
+                expected: vec![self.num_params()],
+                found: vec![v.len()],
+            });
         }
         let (rows, d) = (tape.output().nrows(), self.act_dim);
         if dist.log_std.dim() != (rows, d) {
-            return Err(PolicyError::Shape { what: "distribution", expected: vec![rows, d], found: dist.log_std.shape().to_vec() });
+            return Err(PolicyError::Shape {
+                what: "distribution",
+                expected: vec![rows, d],
+                found: dist.log_std.shape().to_vec(),
+            });
         }
         let n = rows.max(1) as f64;
         let inv_var = dist.log_std.mapv(|ls| (-2.0 * ls).exp());
@@ -341,17 +389,26 @@ impl<F: Scalar> GaussianPolicy<F> {
 
     /// [`GaussianPolicy::to_safetensors`] with extra metadata entries (as
     /// [`SetNetwork::to_safetensors_with_metadata`]; the policy's own key is reserved).
-    pub fn to_safetensors_with_metadata(&self, mut extra: HashMap<String, String>) -> Result<Vec<u8>, PolicyError> {
+    pub fn to_safetensors_with_metadata(
+        &self,
+        mut extra: HashMap<String, String>,
+    ) -> Result<Vec<u8>, PolicyError> {
         // JSON has no infinity: a file written with one would not load again
         for (i, x) in self.log_std.iter().enumerate() {
             check_log_std(|| format!("log_std[{i}]"), x.as_f64())?;
         }
         if extra.contains_key(POLICY_META_KEY) {
-            return Err(PolicyError::File(format!("metadata key {POLICY_META_KEY:?} is reserved for the policy")));
+            return Err(PolicyError::File(format!(
+                "metadata key {POLICY_META_KEY:?} is reserved for the policy"
+            )));
         }
-        let meta =
-            PolicyMeta { act_dim: self.act_dim, log_std_mode: self.mode, log_std: self.log_std.iter().map(|x| x.as_f64()).collect() };
-        extra.insert(POLICY_META_KEY.to_string(), serde_json::to_string(&meta).expect("plain data"));
+        let meta = PolicyMeta {
+            act_dim: self.act_dim,
+            log_std_mode: self.mode,
+            log_std: self.log_std.iter().map(|x| x.as_f64()).collect(),
+        };
+        extra
+            .insert(POLICY_META_KEY.to_string(), serde_json::to_string(&meta).expect("plain data"));
         Ok(self.net.to_safetensors_with_metadata(extra)?)
     }
 
@@ -359,12 +416,18 @@ impl<F: Scalar> GaussianPolicy<F> {
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self, PolicyError> {
         let net = SetNetwork::from_safetensors(bytes)?;
         let meta = dme::params::read_metadata(bytes)?;
-        let text =
-            meta.get(POLICY_META_KEY).ok_or_else(|| PolicyError::File(format!("no {POLICY_META_KEY} metadata: not a policy file")))?;
-        let m: PolicyMeta = serde_json::from_str(text).map_err(|e| PolicyError::File(format!("bad {POLICY_META_KEY} metadata: {e}")))?;
+        let text = meta.get(POLICY_META_KEY).ok_or_else(|| {
+            PolicyError::File(format!("no {POLICY_META_KEY} metadata: not a policy file"))
+        })?;
+        let m: PolicyMeta = serde_json::from_str(text)
+            .map_err(|e| PolicyError::File(format!("bad {POLICY_META_KEY} metadata: {e}")))?;
         let mut p = GaussianPolicy::new(net, m.act_dim, m.log_std_mode, 0.0)?;
         if m.log_std.len() != p.log_std.len() {
-            return Err(PolicyError::File(format!("the free log-std has {} values, {} needed", m.log_std.len(), p.log_std.len())));
+            return Err(PolicyError::File(format!(
+                "the free log-std has {} values, {} needed",
+                m.log_std.len(),
+                p.log_std.len()
+            )));
         }
         for (i, &x) in m.log_std.iter().enumerate() {
             check_log_std(|| format!("policy file: log_std[{i}]"), x)?;

@@ -23,9 +23,17 @@ pub struct Slot {
 impl Slot {
     /// Resets the env and starts the bookkeeping of its next episode, drawing the `record`
     /// agents recorded in it.
-    pub fn restart_episode<R: Rng + ?Sized>(&mut self, record: usize, rng: &mut R) -> Result<(), SampleError> {
+    pub fn restart_episode<R: Rng + ?Sized>(
+        &mut self,
+        record: usize,
+        rng: &mut R,
+    ) -> Result<(), SampleError> {
         self.env.reset()?;
-        self.state = SlotState { recorded: choose_recorded(self.env.n_agents(), record, rng), episode_return: 0.0, episode_length: 0 };
+        self.state = SlotState {
+            recorded: choose_recorded(self.env.n_agents(), record, rng),
+            episode_return: 0.0,
+            episode_length: 0,
+        };
         Ok(())
     }
 }
@@ -121,25 +129,28 @@ pub fn collect(
         noise_at.clear();
         for slot in slots.iter() {
             noise_at.push(noise.len());
-            noise.extend((0..slot.env.n_agents() * act_dim).map(|_| rng.sample::<f64, _>(StandardNormal)));
+            noise.extend(
+                (0..slot.env.n_agents() * act_dim).map(|_| rng.sample::<f64, _>(StandardNormal)),
+            );
         }
         noise_at.push(noise.len());
         // each env observes, acts with the policy and steps in one task: one hand-off per step
-        let stepped: Vec<Stepped> = step_all(slots, parallel, |e, s| -> Result<Stepped, SampleError> {
-            let obs = s.env.observe()?;
-            let state = if central { Some(s.env.global_state()?) } else { None };
-            let mut ws = workspaces[e].lock().expect("one task per env");
-            let dist = policy.dist_from_output(policy.net().forward_with(&obs, &mut ws)?);
-            let eps = &noise[noise_at[e]..noise_at[e + 1]];
-            let actions: Vec<f32> = (0..obs.batch_size() * act_dim)
-                .map(|k| {
-                    let (i, d) = (k / act_dim, k % act_dim);
-                    (dist.mean[[i, d]] + dist.log_std[[i, d]].exp() * eps[k]) as f32
-                })
-                .collect();
-            let feedback = s.env.advance(&actions)?;
-            Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
-        })?;
+        let stepped: Vec<Stepped> =
+            step_all(slots, parallel, |e, s| -> Result<Stepped, SampleError> {
+                let obs = s.env.observe()?;
+                let state = if central { Some(s.env.global_state()?) } else { None };
+                let mut ws = workspaces[e].lock().expect("one task per env");
+                let dist = policy.dist_from_output(policy.net().forward_with(&obs, &mut ws)?);
+                let eps = &noise[noise_at[e]..noise_at[e + 1]];
+                let actions: Vec<f32> = (0..obs.batch_size() * act_dim)
+                    .map(|k| {
+                        let (i, d) = (k / act_dim, k % act_dim);
+                        (dist.mean[[i, d]] + dist.log_std[[i, d]].exp() * eps[k]) as f32
+                    })
+                    .collect();
+                let feedback = s.env.advance(&actions)?;
+                Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
+            })?;
         for (e, st) in stepped.into_iter().enumerate() {
             let feedback = st.feedback;
             let slot = &mut slots[e];
@@ -149,7 +160,9 @@ pub fn collect(
             if feedback.truncated {
                 buffer.end_episode(&slot.state, feedback);
                 let boot = match time_limit {
-                    TimeLimit::Bootstrap => Some(bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?),
+                    TimeLimit::Bootstrap => {
+                        Some(bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?)
+                    }
                     TimeLimit::Terminal => None,
                 };
                 buffer.cut(e, boot);
@@ -221,7 +234,9 @@ impl RolloutBuffer {
             if let Some(prev) = last[k].replace(idx) {
                 self.links[prev] = Next::Sample(idx);
             }
-            self.actions.extend(step.actions[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64));
+            self.actions.extend(
+                step.actions[agent * act_dim..(agent + 1) * act_dim].iter().map(|&x| x as f64),
+            );
             self.rewards.push(step.feedback.reward);
             self.links.push(Next::Terminal);
         }
@@ -266,15 +281,21 @@ impl RolloutBuffer {
 
     /// The batch of everything pushed, `env_steps` env steps.
     fn finish(self, env_steps: usize) -> Result<Batch, SampleError> {
-        let concat = |parts: &[NetworkInput<f32>]| NetworkInput::concat(&parts.iter().collect::<Vec<_>>());
+        let concat =
+            |parts: &[NetworkInput<f32>]| NetworkInput::concat(&parts.iter().collect::<Vec<_>>());
         let n = self.rewards.len();
         Ok(Batch {
             obs: concat(&self.obs)?,
             states: if self.central { Some((concat(&self.states)?, self.state_of)) } else { None },
-            actions: Array2::from_shape_vec((n, self.act_dim), self.actions).expect("act_dim per sample"),
+            actions: Array2::from_shape_vec((n, self.act_dim), self.actions)
+                .expect("act_dim per sample"),
             rewards: self.rewards,
             links: self.links,
-            bootstrap_obs: if self.bootstrap.is_empty() { None } else { Some(concat(&self.bootstrap)?) },
+            bootstrap_obs: if self.bootstrap.is_empty() {
+                None
+            } else {
+                Some(concat(&self.bootstrap)?)
+            },
             episode_returns: self.episode_returns,
             episode_lengths: self.episode_lengths,
             final_pair_distances: self.final_pair_distances,
@@ -294,7 +315,11 @@ struct Stepped {
 
 /// What a cut trajectory bootstraps from: the recorded agents' observations, or the env's
 /// global state for a centralised critic.
-fn bootstrap_input(env: &mut dyn TrainEnv, recorded: &[usize], central: bool) -> Result<NetworkInput<f32>, SampleError> {
+fn bootstrap_input(
+    env: &mut dyn TrainEnv,
+    recorded: &[usize],
+    central: bool,
+) -> Result<NetworkInput<f32>, SampleError> {
     if central {
         env.global_state()
     } else {

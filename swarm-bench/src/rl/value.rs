@@ -52,7 +52,8 @@ impl ValueFitConfig {
     /// ```
     /// use swarm_bench::rl::trpo::TrpoParams;
     /// assert_eq!(TrpoParams::default().check()?.value_fit().minibatch_for(16_384 * 8), 64);
-    /// let original = TrpoParams { value_steps_per_epoch: Some(512), ..TrpoParams::default() }.check()?;
+    /// let original =
+    ///     TrpoParams { value_steps_per_epoch: Some(512), ..TrpoParams::default() }.check()?;
     /// assert_eq!(original.value_fit().minibatch_for(16_384 * 8), 256);
     /// assert_eq!(original.value_fit().minibatch_for(4_096 * 8), 64);
     /// let cfg = TrpoParams { value_minibatch: Some(100), ..original.params().clone() }.check()?;
@@ -86,7 +87,11 @@ pub fn fit_value<F: Scalar, R: Rng + ?Sized>(
 
 /// The minibatches of every epoch of a value fit on `n` samples, drawn from the trainer's
 /// stream before the fit, so that the fit can run beside other work that draws from it.
-pub fn shuffled_epochs<R: Rng + ?Sized>(n: usize, cfg: &ValueFitConfig, rng: &mut R) -> Result<Vec<Minibatches>, ValueFitError> {
+pub fn shuffled_epochs<R: Rng + ?Sized>(
+    n: usize,
+    cfg: &ValueFitConfig,
+    rng: &mut R,
+) -> Result<Vec<Minibatches>, ValueFitError> {
     let size = cfg.minibatch_for(n);
     Ok((0..cfg.epochs).map(|_| Minibatches::shuffled(n, size, rng)).collect::<Result<_, _>>()?)
 }
@@ -101,7 +106,11 @@ pub fn fit_value_in_order<F: Scalar>(
 ) -> Result<f64, ValueFitError> {
     let n = obs.batch_size();
     if targets.len() != n || value.output_dim() != 1 {
-        return Err(ValueFitError::Batch(format!("{n} observations, {} targets, value output {}", targets.len(), value.output_dim())));
+        return Err(ValueFitError::Batch(format!(
+            "{n} observations, {} targets, value output {}",
+            targets.len(),
+            value.output_dim()
+        )));
     }
     let targets = Array2::from_shape_fn((n, 1), |(i, _)| F::cast_from(targets[i]));
     let (mut loss_sum, mut batches) = (0.0, 0usize);

@@ -61,11 +61,19 @@ impl Bench {
 
 /// Times `steps` steps of one env on one core, then `steps / 4` steps of each of `n_envs` envs
 /// on the current rayon pool.
-pub fn bench_env(scenario: &Scenario, steps: usize, n_envs: usize) -> Result<EnvBenchReport, BenchError> {
+pub fn bench_env(
+    scenario: &Scenario,
+    steps: usize,
+    n_envs: usize,
+) -> Result<EnvBenchReport, BenchError> {
     let (agents, objects) = scenario.max_counts();
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let single = one.install(|| -> Result<f64, BenchError> {
-        let mut b = Bench { env: Env::new(scenario, 1)?, rng: StdRng::seed_from_u64(2), actions: Vec::new() };
+        let mut b = Bench {
+            env: Env::new(scenario, 1)?,
+            rng: StdRng::seed_from_u64(2),
+            actions: Vec::new(),
+        };
         let t = Instant::now();
         for _ in 0..steps {
             b.step()?;

@@ -62,7 +62,8 @@ pub struct StepOutcome {
 
 /// Derives independent seeds (SplitMix64).
 pub fn derive_seed(base: u64, index: u64) -> u64 {
-    let mut z = base ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x632B_E59B_D9B4_E019);
+    let mut z =
+        base ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x632B_E59B_D9B4_E019);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -169,7 +170,8 @@ impl Env {
     }
 
     /// The env's whole state as bytes: the random stream before this episode's layout was
-    /// drawn, the actions of the episode so far, the episode count and the sensing stream. An env of the same
+    /// drawn, the actions of the episode so far, the episode count and the sensing stream. An env
+    /// of the same
     /// scenario restored from them rebuilds the world by drawing the layout again and replaying
     /// the actions, so it continues bit for bit on the same build, and nothing of the physics
     /// engine's internal state is ever read from a file (docs/reliability.md, "Checkpoints are
@@ -195,13 +197,19 @@ impl Env {
     /// checked (the step count against the episode length, the number of actions against the
     /// agents the layout has, every action finite); on an error the env is unchanged.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), EnvError> {
-        let (sum, body) = bytes.split_at_checked(4).ok_or_else(|| EnvError::Snapshot("too short: damaged".into()))?;
+        let (sum, body) = bytes
+            .split_at_checked(4)
+            .ok_or_else(|| EnvError::Snapshot("too short: damaged".into()))?;
         if crc32fast::hash(body).to_le_bytes() != sum {
             return Err(EnvError::Snapshot("its checksum does not match: damaged".into()));
         }
-        let state: EnvState = postcard::from_bytes(body).map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
+        let state: EnvState = postcard::from_bytes(body)
+            .map_err(|e| EnvError::Snapshot(format!("cannot read: {e}")))?;
         if state.t > self.scenario.episode_length {
-            return Err(EnvError::Snapshot(format!("{} steps into an episode of {}: damaged", state.t, self.scenario.episode_length)));
+            return Err(EnvError::Snapshot(format!(
+                "{} steps into an episode of {}: damaged",
+                state.t, self.scenario.episode_length
+            )));
         }
         let mut rng = state.episode_rng.clone();
         let mut world = build_world(&self.scenario, &mut rng)?;
@@ -259,7 +267,9 @@ pub struct VecEnv {
 impl VecEnv {
     /// `n` envs; env `i` is seeded by `derive_seed(seed, i)`.
     pub fn new(scenario: &Scenario, n: usize, seed: u64) -> Result<Self, EnvError> {
-        let envs = (0..n).map(|i| Env::new(scenario, derive_seed(seed, i as u64))).collect::<Result<_, _>>()?;
+        let envs = (0..n)
+            .map(|i| Env::new(scenario, derive_seed(seed, i as u64)))
+            .collect::<Result<_, _>>()?;
         Ok(VecEnv { envs })
     }
     /// The envs.

@@ -142,9 +142,14 @@ impl Observer {
         if cfg.drop > 0.0 && self.stream.random::<f32>() < cfg.drop {
             return None;
         }
-        let r = if cfg.distance_noise > 0.0 { (r + cfg.distance_noise * self.stream.sample::<f32, _>(StandardNormal)).max(0.0) } else { r };
+        let r = if cfg.distance_noise > 0.0 {
+            (r + cfg.distance_noise * self.stream.sample::<f32, _>(StandardNormal)).max(0.0)
+        } else {
+            r
+        };
         if bearing && cfg.bearing_noise > 0.0 {
-            let (se, ce) = (cfg.bearing_noise * self.stream.sample::<f32, _>(StandardNormal)).sin_cos();
+            let (se, ce) =
+                (cfg.bearing_noise * self.stream.sample::<f32, _>(StandardNormal)).sin_cos();
             return Some((r, c * ce - s * se, s * ce + c * se));
         }
         Some((r, c, s))
@@ -157,13 +162,19 @@ impl Observer {
 
     /// Observations of every agent: the network input with sets `[agents, objects]` and the
     /// proprioception as the flat input; sample i is agent i.
-    pub fn observe(&mut self, agents: &[AgentState], objects: &[ObjectState]) -> dme::Result<NetworkInput<f32>> {
+    pub fn observe(
+        &mut self,
+        agents: &[AgentState],
+        objects: &[ObjectState],
+    ) -> dme::Result<NetworkInput<f32>> {
         self.agents.clear();
         self.objects.clear();
         self.proprio.clear();
         let cfg = self.config;
-        let trig: Vec<(f32, f32)> = agents.iter().map(|a| (a.pose.theta.cos(), a.pose.theta.sin())).collect();
-        let otrig: Vec<(f32, f32)> = objects.iter().map(|o| (o.pose.theta.cos(), o.pose.theta.sin())).collect();
+        let trig: Vec<(f32, f32)> =
+            agents.iter().map(|a| (a.pose.theta.cos(), a.pose.theta.sin())).collect();
+        let otrig: Vec<(f32, f32)> =
+            objects.iter().map(|o| (o.pose.theta.cos(), o.pose.theta.sin())).collect();
         let kilobot = cfg.kilobot();
         for (i, a) in agents.iter().enumerate() {
             let (c, s) = trig[i];
@@ -171,7 +182,9 @@ impl Observer {
                 if j == i {
                     continue;
                 }
-                let Some((r, ca, sa)) = self.sense(polar(b.pose.x - a.pose.x, b.pose.y - a.pose.y, c, s), !kilobot) else {
+                let Some((r, ca, sa)) =
+                    self.sense(polar(b.pose.x - a.pose.x, b.pose.y - a.pose.y, c, s), !kilobot)
+                else {
                     continue;
                 };
                 let (cj, sj) = trig[j];
@@ -188,7 +201,9 @@ impl Observer {
             }
             self.agents.finish_set();
             for (k, o) in objects.iter().enumerate() {
-                let Some((r, ca, sa)) = self.sense(polar(o.pose.x - a.pose.x, o.pose.y - a.pose.y, c, s), true) else {
+                let Some((r, ca, sa)) =
+                    self.sense(polar(o.pose.x - a.pose.x, o.pose.y - a.pose.y, c, s), true)
+                else {
                     continue;
                 };
                 let (ck, sk) = otrig[k];
@@ -210,8 +225,12 @@ impl Observer {
                 }
             }
         }
-        let flat = Array2::from_shape_vec((agents.len(), cfg.proprio_dim()), self.proprio.clone()).expect("whole rows");
-        NetworkInput::new(vec![("agents", self.agents.build()?), ("objects", self.objects.build()?)], Some(flat))
+        let flat = Array2::from_shape_vec((agents.len(), cfg.proprio_dim()), self.proprio.clone())
+            .expect("whole rows");
+        NetworkInput::new(
+            vec![("agents", self.agents.build()?), ("objects", self.objects.build()?)],
+            Some(flat),
+        )
     }
 }
 
@@ -228,7 +247,11 @@ impl Observer {
 /// assert_eq!(s.sets()[0].set(0).row(0).to_vec(), vec![0.1, -0.2, 0.0, 1.0]);
 /// # Ok::<(), dme::Error>(())
 /// ```
-pub fn global_state(agents: &[AgentState], objects: &[ObjectState], config: ObserveConfig) -> dme::Result<NetworkInput<f32>> {
+pub fn global_state(
+    agents: &[AgentState],
+    objects: &[ObjectState],
+    config: ObserveConfig,
+) -> dme::Result<NetworkInput<f32>> {
     let mut a = Vec::with_capacity(agents.len() * config.global_agent_dim());
     for st in agents {
         a.extend_from_slice(&[st.pose.x, st.pose.y, st.pose.theta.sin(), st.pose.theta.cos()]);
@@ -243,9 +266,12 @@ pub fn global_state(agents: &[AgentState], objects: &[ObjectState], config: Obse
             o.extend_from_slice(if ob.spec.kind % 2 == 0 { &[1.0, 0.0] } else { &[0.0, 1.0] });
         }
     }
-    let rows = |data: Vec<f32>, dim: usize| Array2::from_shape_vec((data.len() / dim, dim), data).expect("whole rows");
+    let rows = |data: Vec<f32>, dim: usize| {
+        Array2::from_shape_vec((data.len() / dim, dim), data).expect("whole rows")
+    };
     let agents_set = dme::SetBatch::new(rows(a, config.global_agent_dim()), vec![0, agents.len()])?;
-    let objects_set = dme::SetBatch::new(rows(o, config.global_object_dim()), vec![0, objects.len()])?;
+    let objects_set =
+        dme::SetBatch::new(rows(o, config.global_object_dim()), vec![0, objects.len()])?;
     NetworkInput::new(vec![("agents", agents_set), ("objects", objects_set)], None)
 }
 
@@ -262,7 +288,10 @@ pub fn object_set(input: &NetworkInput<f32>, i: usize) -> ndarray::ArrayView2<'_
 /// Width of [`flat_padded`]'s rows for a layout padded to `max_agents` agents and
 /// `max_objects` objects (the original's: 74 for 10 agents, 4 objects, velocity agents).
 pub fn flat_padded_dim(config: ObserveConfig, max_agents: usize, max_objects: usize) -> usize {
-    agent_slot(config) * max_agents.saturating_sub(1) + (config.object_dim() + 1) * max_objects + config.proprio_dim() + 1
+    agent_slot(config) * max_agents.saturating_sub(1)
+        + (config.object_dim() + 1) * max_objects
+        + config.proprio_dim()
+        + 1
 }
 
 /// Width of an agent slot of [`flat_padded`]: the row, and a valid flag when sensing is partial.
@@ -273,22 +302,31 @@ fn agent_slot(config: ObserveConfig) -> usize {
 /// The original's flat per-agent layout for the MLP baseline, from the sets of `input` (as
 /// made by [`Observer::observe`]): the other agents' rows padded with zeros to `max_agents - 1`
 /// slots (each row followed by a valid flag (1) when the sensing is partial: a range or drops,
-/// [`Sensing::is_partial`]), the objects' rows each followed by a valid flag (1) and padded with zero slots to
+/// [`Sensing::is_partial`]), the objects' rows each followed by a valid flag (1) and padded with
+/// zero slots to
 /// `max_objects`, the proprioception, and the number of objects. Fails when a set is larger
 /// than its padding.
-pub fn flat_padded(input: &NetworkInput<f32>, config: ObserveConfig, max_agents: usize, max_objects: usize) -> dme::Result<Array2<f32>> {
+pub fn flat_padded(
+    input: &NetworkInput<f32>,
+    config: ObserveConfig,
+    max_agents: usize,
+    max_objects: usize,
+) -> dme::Result<Array2<f32>> {
     let n = input.batch_size();
     let width = flat_padded_dim(config, max_agents, max_objects);
     let (ad, od) = (config.agent_dim(), config.object_dim());
     let (slot, flagged) = (agent_slot(config), config.sensing.is_partial());
     let mut out = Array2::zeros((n, width));
-    let flat = input.flat().ok_or_else(|| dme::Error::Input("observations need the proprioception".into()))?;
+    let flat = input
+        .flat()
+        .ok_or_else(|| dme::Error::Input("observations need the proprioception".into()))?;
     for i in 0..n {
         let others = agent_set(input, i);
         let objs = object_set(input, i);
         if others.nrows() + 1 > max_agents.max(1) || objs.nrows() > max_objects {
             return Err(dme::Error::Input(format!(
-                "sample {i} sees {} other agents and {} objects, more than the padding ({} agents, {max_objects} objects)",
+                "sample {i} sees {} other agents and {} objects, more than the padding ({} agents, \
+                    {max_objects} objects)",
                 others.nrows(),
                 objs.nrows(),
                 max_agents

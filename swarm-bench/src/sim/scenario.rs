@@ -2,7 +2,8 @@
 //! Counts may be ranges, drawn anew for every episode (training on variable swarm sizes).
 //!
 //! ```
-//! let s = swarm_bench::sim::scenario::Scenario::from_toml(r#"
+//! let s = swarm_bench::sim::scenario::Scenario::from_toml(
+//!     r#"
 //!     task = "assemble"
 //!     episode_length = 512
 //!     [agents]
@@ -11,7 +12,8 @@
 //!     shape = "square"
 //!     size = 0.1
 //!     count = 4
-//! "#)?;
+//! "#,
+//! )?;
 //! use rand::SeedableRng;
 //! let mut rng = rand::rngs::StdRng::seed_from_u64(s.seed);
 //! let layout = s.sample(&mut rng)?;
@@ -235,16 +237,30 @@ impl Scenario {
             check_count(&format!("objects[{i}].count"), o.count, 0)?;
             objects = objects.saturating_add(o.count.max());
             if objects > MAX_OBJECTS {
-                return Err(invalid(format!("objects[{i}].count"), o.count.max(), "at most 256 objects in all groups together"));
+                return Err(invalid(
+                    format!("objects[{i}].count"),
+                    o.count.max(),
+                    "at most 256 objects in all groups together",
+                ));
             }
             area += o.count.max() as f64 * self.object_shape(i)?.area() as f64;
             check_poses(&format!("objects[{i}].poses"), &o.poses, o.count)?;
             if o.kind >= OBJECT_TYPES {
-                return Err(invalid(format!("objects[{i}].kind"), o.kind, "must be 0 or 1 (agents observe the type as one-hot of 2)"));
+                return Err(invalid(
+                    format!("objects[{i}].kind"),
+                    o.kind,
+                    "must be 0 or 1 (agents observe the type as one-hot of 2)",
+                ));
             }
         }
-        if self.pair_reward != PairReward::Sum && !matches!(self.task, Task::Assemble | Task::Segregate) {
-            return Err(invalid("pair_reward", "\"mean-over-pairs\"", "only the assemble and segregate tasks weigh object pairs"));
+        if self.pair_reward != PairReward::Sum
+            && !matches!(self.task, Task::Assemble | Task::Segregate)
+        {
+            return Err(invalid(
+                "pair_reward",
+                "\"mean-over-pairs\"",
+                "only the assemble and segregate tasks weigh object pairs",
+            ));
         }
         self.sensing.validate()?;
         let square = (2.0 * PLACEMENT_HALF as f64).powi(2);
@@ -252,7 +268,8 @@ impl Scenario {
             return Err(invalid(
                 "objects",
                 format!("{area:.3} m² of objects"),
-                "the objects may cover at most half the 0.7 m x 0.7 m square they are placed in (0.245 m²)",
+                "the objects may cover at most half the 0.7 m x 0.7 m square they are placed in \
+                    (0.245 m²)",
             ));
         }
         Ok(())
@@ -260,14 +277,22 @@ impl Scenario {
 
     /// The reward of one env step from the objects `before` and `after` it: the task's, with
     /// the pair weighting of [`Scenario::pair_reward`].
-    pub fn reward(&self, before: &[crate::sim::world::ObjectState], after: &[crate::sim::world::ObjectState]) -> f32 {
+    pub fn reward(
+        &self,
+        before: &[crate::sim::world::ObjectState],
+        after: &[crate::sim::world::ObjectState],
+    ) -> f32 {
         use crate::sim::task::{segregation_reward, GroupWeight};
         let m = before.len();
         match (self.pair_reward, self.task) {
             (PairReward::Sum, task) => task.reward(before, after),
-            (PairReward::MeanOverPairs, Task::Segregate) => segregation_reward(before, after, GroupWeight::Pairs),
+            (PairReward::MeanOverPairs, Task::Segregate) => {
+                segregation_reward(before, after, GroupWeight::Pairs)
+            }
             (PairReward::MeanOverPairs, _) if m < 2 => 0.0,
-            (PairReward::MeanOverPairs, task) => task.reward(before, after) / (m * (m - 1) / 2) as f32,
+            (PairReward::MeanOverPairs, task) => {
+                task.reward(before, after) / (m * (m - 1) / 2) as f32
+            }
         }
     }
 
@@ -280,8 +305,12 @@ impl Scenario {
         let o = &self.objects[i];
         let pos = |name: &str, v: Option<f32>| match v {
             Some(x) if (MIN_OBJECT_SIZE..2.0 * ARENA_HALF).contains(&x) => Ok(x),
-            Some(x) => Err(invalid(format!("objects[{i}].{name}"), x, "must be in [0.005, 1) metres")),
-            None => Err(invalid(format!("objects[{i}].{name}"), "missing", "required for this shape")),
+            Some(x) => {
+                Err(invalid(format!("objects[{i}].{name}"), x, "must be in [0.005, 1) metres"))
+            }
+            None => {
+                Err(invalid(format!("objects[{i}].{name}"), "missing", "required for this shape"))
+            }
         };
         match o.shape {
             ShapeName::Square => {
@@ -290,7 +319,9 @@ impl Scenario {
             }
             ShapeName::Rect => Ok(ObjectShape::Rect { w: pos("w", o.w)?, h: pos("h", o.h)? }),
             ShapeName::Circle => Ok(ObjectShape::Circle { r: pos("size", o.size)? / 2.0 }),
-            ShapeName::Triangle => Ok(ObjectShape::Triangle { w: pos("w", o.w)?, h: pos("h", o.h)? }),
+            ShapeName::Triangle => {
+                Ok(ObjectShape::Triangle { w: pos("w", o.w)?, h: pos("h", o.h)? })
+            }
             ShapeName::L => Ok(ObjectShape::L { w: pos("w", o.w)?, h: pos("h", o.h)? }),
             ShapeName::T => Ok(ObjectShape::T { w: pos("w", o.w)?, h: pos("h", o.h)? }),
             ShapeName::C => Ok(ObjectShape::C { w: pos("w", o.w)?, h: pos("h", o.h)? }),
@@ -328,12 +359,17 @@ impl Scenario {
         for (i, o) in self.objects.iter().enumerate() {
             let spec = ObjectSpec { shape: self.object_shape(i)?, kind: o.kind };
             if !o.poses.is_empty() {
-                objects.extend(o.poses.iter().map(|p| (spec, Pose { x: p[0], y: p[1], theta: p[2] })));
+                objects
+                    .extend(o.poses.iter().map(|p| (spec, Pose { x: p[0], y: p[1], theta: p[2] })));
                 continue;
             }
             for _ in 0..o.count.sample(rng) {
                 let h = PLACEMENT_HALF;
-                let pose = Pose { x: rng.random_range(-h..h), y: rng.random_range(-h..h), theta: rng.random_range(-PI..PI) };
+                let pose = Pose {
+                    x: rng.random_range(-h..h),
+                    y: rng.random_range(-h..h),
+                    theta: rng.random_range(-PI..PI),
+                };
                 objects.push((spec, pose));
             }
         }
@@ -342,7 +378,11 @@ impl Scenario {
         } else {
             let m = ARENA_HALF - 0.02;
             (0..self.agents.count.sample(rng))
-                .map(|_| Pose { x: rng.random_range(-m..m), y: rng.random_range(-m..m), theta: rng.random_range(-PI..PI) })
+                .map(|_| Pose {
+                    x: rng.random_range(-m..m),
+                    y: rng.random_range(-m..m),
+                    theta: rng.random_range(-PI..PI),
+                })
                 .collect()
         };
         Ok(Layout { agents, objects })
@@ -351,10 +391,14 @@ impl Scenario {
 
 fn check_count(field: &str, c: Count, min: usize) -> Result<(), ScenarioError> {
     match c {
-        Count::Fixed(n) if n < min => Err(invalid(field, n, if min == 1 { "must be >= 1" } else { "must be >= 0" })),
-        Count::Range([a, b]) if a > b || a < min => {
-            Err(invalid(field, format!("[{a}, {b}]"), "a range [low, high] needs low <= high (and low >= 1 for agents)"))
+        Count::Fixed(n) if n < min => {
+            Err(invalid(field, n, if min == 1 { "must be >= 1" } else { "must be >= 0" }))
         }
+        Count::Range([a, b]) if a > b || a < min => Err(invalid(
+            field,
+            format!("[{a}, {b}]"),
+            "a range [low, high] needs low <= high (and low >= 1 for agents)",
+        )),
         _ => Ok(()),
     }
 }
@@ -364,12 +408,21 @@ fn check_poses(field: &str, poses: &[[f32; 3]], count: Count) -> Result<(), Scen
         return Ok(());
     }
     if count != Count::Fixed(poses.len()) {
-        return Err(invalid(field, format!("{} poses", poses.len()), "explicit poses need a fixed count equal to their number"));
+        return Err(invalid(
+            field,
+            format!("{} poses", poses.len()),
+            "explicit poses need a fixed count equal to their number",
+        ));
     }
     for p in poses {
-        let inside = p.iter().all(|v| v.is_finite()) && p[0].abs() < ARENA_HALF && p[1].abs() < ARENA_HALF;
+        let inside =
+            p.iter().all(|v| v.is_finite()) && p[0].abs() < ARENA_HALF && p[1].abs() < ARENA_HALF;
         if !inside {
-            return Err(invalid(field, format!("{p:?}"), "poses [x, y, theta] must be finite and inside the arena (-0.5, 0.5)"));
+            return Err(invalid(
+                field,
+                format!("{p:?}"),
+                "poses [x, y, theta] must be finite and inside the arena (-0.5, 0.5)",
+            ));
         }
     }
     Ok(())

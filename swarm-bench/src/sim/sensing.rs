@@ -14,7 +14,8 @@
 //! ```
 //! use swarm_bench::sim::scenario::Scenario;
 //! use swarm_bench::sim::sensing::SensingMode;
-//! let s = Scenario::from_toml(r#"
+//! let s = Scenario::from_toml(
+//!     r#"
 //!     task = "assemble"
 //!     [agents]
 //!     count = 10
@@ -22,10 +23,12 @@
 //!     range = 0.2
 //!     drop = 0.1
 //!     mode = "kilobot"
-//! "#)?;
+//! "#,
+//! )?;
 //! assert_eq!(s.sensing.range, Some(0.2));
 //! assert_eq!(s.sensing.mode, SensingMode::Kilobot);
-//! assert!(Scenario::from_toml("task = \"assemble\"\n[agents]\ncount = 2\n[sensing]\nrange = -1.0\n").is_err());
+//! let negative = "task = \"assemble\"\n[agents]\ncount = 2\n[sensing]\nrange = -1.0\n";
+//! assert!(Scenario::from_toml(negative).is_err());
 //! # Ok::<(), swarm_bench::sim::error::ScenarioError>(())
 //! ```
 
@@ -95,11 +98,19 @@ impl Sensing {
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if let Some(r) = self.range {
             if !(r > 0.0 && r <= MAX_RANGE) {
-                return Err(invalid("range", r, "must be in (0, 1.5] metres (the arena's diagonal is 1.41 m)"));
+                return Err(invalid(
+                    "range",
+                    r,
+                    "must be in (0, 1.5] metres (the arena's diagonal is 1.41 m)",
+                ));
             }
         }
         if !(0.0..=MAX_DISTANCE_NOISE).contains(&self.distance_noise) {
-            return Err(invalid("distance_noise", self.distance_noise, "must be in [0, 0.1] metres"));
+            return Err(invalid(
+                "distance_noise",
+                self.distance_noise,
+                "must be in [0, 0.1] metres",
+            ));
         }
         if !(0.0..=std::f32::consts::PI).contains(&self.bearing_noise) {
             return Err(invalid("bearing_noise", self.bearing_noise, "must be in [0, pi] radians"));

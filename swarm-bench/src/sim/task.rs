@@ -84,7 +84,11 @@ pub enum GroupWeight {
 /// The segregation reward (paper, Section 5.2): `r = 1.5 (1/n) sum_g r_g + r_mu` with
 /// `r_g = (1/w_g) sum_{i<j in g} (d_ij,t - d_ij,t+1)` (`w_g` from `weight`) and
 /// `r_mu = (1/n) sum_{g<h} (d(mu_g, mu_h)_t+1 - d(mu_g, mu_h)_t)` over the `n` types present.
-pub fn segregation_reward(before: &[ObjectState], after: &[ObjectState], weight: GroupWeight) -> f32 {
+pub fn segregation_reward(
+    before: &[ObjectState],
+    after: &[ObjectState],
+    weight: GroupWeight,
+) -> f32 {
     let gs = groups(before);
     if gs.is_empty() {
         return 0.0;
@@ -99,7 +103,8 @@ pub fn segregation_reward(before: &[ObjectState], after: &[ObjectState], weight:
         };
         // a group of one has no pairs and adds nothing
         if w > 0.0 {
-            r_groups += pair_decrease(before, after, |a, b| a.spec.kind == g && b.spec.kind == g) / w;
+            r_groups +=
+                pair_decrease(before, after, |a, b| a.spec.kind == g && b.spec.kind == g) / w;
         }
     }
     let mut r_mu = 0.0;
@@ -116,7 +121,11 @@ pub fn segregation_reward(before: &[ObjectState], after: &[ObjectState], weight:
 }
 
 /// `sum over pairs i < j that pass `keep` of d_ij(before) - d_ij(after)`.
-fn pair_decrease(before: &[ObjectState], after: &[ObjectState], keep: impl Fn(&ObjectState, &ObjectState) -> bool) -> f32 {
+fn pair_decrease(
+    before: &[ObjectState],
+    after: &[ObjectState],
+    keep: impl Fn(&ObjectState, &ObjectState) -> bool,
+) -> f32 {
     let mut s = 0.0;
     for i in 0..before.len() {
         for j in i + 1..before.len() {
@@ -170,11 +179,13 @@ impl TaskMetrics {
         let (mut between, mut gp) = (0.0, 0.0);
         for i in 0..means.len() {
             for j in i + 1..means.len() {
-                between += ((means[i].0 - means[j].0).powi(2) + (means[i].1 - means[j].1).powi(2)).sqrt();
+                between +=
+                    ((means[i].0 - means[j].0).powi(2) + (means[i].1 - means[j].1).powi(2)).sqrt();
                 gp += 1.0;
             }
         }
-        let type_spread = [0, 1].map(|t| if of_type[t] > 0 { by_type[t] / of_type[t] as f32 } else { 0.0 });
+        let type_spread =
+            [0, 1].map(|t| if of_type[t] > 0 { by_type[t] / of_type[t] as f32 } else { 0.0 });
         TaskMetrics {
             type_spread,
             mean_pairwise_distance: if pairs > 0.0 { sum / pairs } else { 0.0 },

@@ -6,7 +6,12 @@
 //! let s = Scenario::from_toml("task = \"push\"\nepisode_length = 4\n[agents]\ncount = 2\n")?;
 //! let mut env = Env::new(&s, 7)?;
 //! let mut csv = Vec::new();
-//! write_rollout(&mut env, 3, |env, actions| actions.resize(env.world().agents().len(), [1.0, 0.0]), &mut csv)?;
+//! write_rollout(
+//!     &mut env,
+//!     3,
+//!     |env, actions| actions.resize(env.world().agents().len(), [1.0, 0.0]),
+//!     &mut csv,
+//! )?;
 //! assert_eq!(String::from_utf8(csv)?.lines().count(), 1 + 3 * 2);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -49,10 +54,18 @@ pub fn write_rollout(
         total += outcome.reward as f64;
         let r = outcome.reward;
         for (i, a) in agents.iter().enumerate() {
-            writeln!(out, "{step},{episode},agent,{i},{},{},{},{r}", a.pose.x, a.pose.y, a.pose.theta)?;
+            writeln!(
+                out,
+                "{step},{episode},agent,{i},{},{},{},{r}",
+                a.pose.x, a.pose.y, a.pose.theta
+            )?;
         }
         for (i, o) in objects.iter().enumerate() {
-            writeln!(out, "{step},{episode},object,{i},{},{},{},{r}", o.pose.x, o.pose.y, o.pose.theta)?;
+            writeln!(
+                out,
+                "{step},{episode},object,{i},{},{},{},{r}",
+                o.pose.x, o.pose.y, o.pose.theta
+            )?;
         }
     }
     out.flush()?;

@@ -9,8 +9,20 @@
 //! ```
 //! use swarm_bench::train::BetaRow;
 //! let rows = vec![
-//!     BetaRow { iteration: 0, network: "value".into(), set: "objects".into(), feature: 0, beta: 4.0 },
-//!     BetaRow { iteration: 50, network: "value".into(), set: "objects".into(), feature: 0, beta: 3.5 },
+//!     BetaRow {
+//!         iteration: 0,
+//!         network: "value".into(),
+//!         set: "objects".into(),
+//!         feature: 0,
+//!         beta: 4.0,
+//!     },
+//!     BetaRow {
+//!         iteration: 50,
+//!         network: "value".into(),
+//!         set: "objects".into(),
+//!         feature: 0,
+//!         beta: 3.5,
+//!     },
 //! ];
 //! let d = swarm_bench::train::beta_changes(&rows, 50);
 //! assert_eq!(d, vec![(("value".to_string(), "objects".to_string()), vec![-0.5])]);
@@ -53,9 +65,15 @@ fn rows_of(network: &str, net: &SetNetwork<f32>, iteration: usize) -> Vec<BetaRo
 }
 
 /// Adds the snapshot of `policy` and `value` at `iteration` to `DIR/betas.csv` (rewritten
-/// atomically; not written for networks without a softmax embedding). Rows of this or a later iteration are dropped first: a run resumed from an
+/// atomically; not written for networks without a softmax embedding). Rows of this or a later
+/// iteration are dropped first: a run resumed from an
 /// earlier checkpoint takes those snapshots again, and they come out the same.
-pub(super) fn record(dir: &RunDir, iteration: usize, policy: &SetNetwork<f32>, value: &SetNetwork<f32>) -> Result<(), TrainError> {
+pub(super) fn record(
+    dir: &RunDir,
+    iteration: usize,
+    policy: &SetNetwork<f32>,
+    value: &SetNetwork<f32>,
+) -> Result<(), TrainError> {
     let path = dir.file(RunDir::BETAS);
     let mut rows = if iteration > 0 && path.exists() { read_betas(&path)? } else { vec![] };
     rows.retain(|r| r.iteration < iteration);
@@ -76,11 +94,15 @@ pub(super) fn record(dir: &RunDir, iteration: usize, policy: &SetNetwork<f32>, v
 /// Reads a `betas.csv`.
 pub fn read_betas(path: &Path) -> Result<Vec<BetaRow>, TrainError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| file_err(path, e))?;
-    let rows = r.deserialize().collect::<Result<Vec<BetaRow>, _>>().map_err(|e| file_err(path, e))?;
+    let rows =
+        r.deserialize().collect::<Result<Vec<BetaRow>, _>>().map_err(|e| file_err(path, e))?;
     if let Some(bad) = rows.iter().find(|r| !r.beta.is_finite()) {
         return Err(file_err(
             path,
-            format!("iteration {} {} {} feature {}: beta is not finite", bad.iteration, bad.network, bad.set, bad.feature),
+            format!(
+                "iteration {} {} {} feature {}: beta is not finite",
+                bad.iteration, bad.network, bad.set, bad.feature
+            ),
         ));
     }
     Ok(rows)
@@ -89,11 +111,16 @@ pub fn read_betas(path: &Path) -> Result<Vec<BetaRow>, TrainError> {
 /// Per (network, set), in file order: every feature's beta at `iteration` minus its initial
 /// value (iteration 0). Features missing at either snapshot are left out.
 pub fn beta_changes(rows: &[BetaRow], iteration: usize) -> Vec<((String, String), Vec<f64>)> {
-    let initial: std::collections::HashMap<(&str, &str, usize), f64> =
-        rows.iter().filter(|r| r.iteration == 0).map(|r| ((r.network.as_str(), r.set.as_str(), r.feature), r.beta)).collect();
+    let initial: std::collections::HashMap<(&str, &str, usize), f64> = rows
+        .iter()
+        .filter(|r| r.iteration == 0)
+        .map(|r| ((r.network.as_str(), r.set.as_str(), r.feature), r.beta))
+        .collect();
     let mut out: Vec<((String, String), Vec<f64>)> = Vec::new();
     for r in rows.iter().filter(|r| r.iteration == iteration) {
-        let Some(start) = initial.get(&(r.network.as_str(), r.set.as_str(), r.feature)) else { continue };
+        let Some(start) = initial.get(&(r.network.as_str(), r.set.as_str(), r.feature)) else {
+            continue;
+        };
         let key = (r.network.clone(), r.set.clone());
         let d = r.beta - start;
         match out.iter_mut().find(|(k, _)| *k == key) {

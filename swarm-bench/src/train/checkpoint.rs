@@ -49,7 +49,11 @@ impl Trainer {
             std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
         }
         std::fs::create_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
-        let slots = self.slots.iter().map(|s| Ok((s.env.snapshot()?, s.state.clone()))).collect::<Result<Vec<_>, SampleError>>()?;
+        let slots = self
+            .slots
+            .iter()
+            .map(|s| Ok((s.env.snapshot()?, s.state.clone())))
+            .collect::<Result<Vec<_>, SampleError>>()?;
         let state = TrainerState {
             format: STATE_FORMAT,
             config_toml: self.config.to_toml(),
@@ -101,16 +105,25 @@ impl Trainer {
 
     /// [`Trainer::resume`] for a run on envs of your own ([`Trainer::with_envs`]); their states
     /// are restored from the checkpoint.
-    pub fn resume_with_envs(run: &RunDir, overrides: &[String], envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
+    pub fn resume_with_envs(
+        run: &RunDir,
+        overrides: &[String],
+        envs: Vec<Box<dyn TrainEnv>>,
+    ) -> Result<Self, TrainError> {
         Self::resume_impl(run, overrides, Some(envs))
     }
 
-    fn resume_impl(run: &RunDir, overrides: &[String], envs: Option<Vec<Box<dyn TrainEnv>>>) -> Result<Self, TrainError> {
+    fn resume_impl(
+        run: &RunDir,
+        overrides: &[String],
+        envs: Option<Vec<Box<dyn TrainEnv>>>,
+    ) -> Result<Self, TrainError> {
         for o in overrides {
             let key = o.split('=').next().unwrap_or("").trim();
             if !["iterations", "checkpoint_every", "max_failures"].contains(&key) {
                 return Err(TrainError::Config(format!(
-                    "override {key}: only iterations, checkpoint_every and max_failures can change when resuming"
+                    "override {key}: only iterations, checkpoint_every and max_failures can change \
+                        when resuming"
                 )));
             }
         }
@@ -143,30 +156,54 @@ impl Trainer {
         t.value.load_params_safetensors(&read(RunDir::VALUE)?)?;
         let state_path = dir.join(RunDir::STATE);
         if state.slots.len() != t.slots.len() {
-            return Err(file_err(&state_path, format!("{} env states for {} envs", state.slots.len(), t.slots.len())));
+            return Err(file_err(
+                &state_path,
+                format!("{} env states for {} envs", state.slots.len(), t.slots.len()),
+            ));
         }
         let damaged = |m: String| file_err(&state_path, format!("{m}: the checkpoint is damaged"));
-        let (record, max_len) = (t.config.record_agents(), crate::sim::scenario::MAX_EPISODE_LENGTH);
+        let (record, max_len) =
+            (t.config.record_agents(), crate::sim::scenario::MAX_EPISODE_LENGTH);
         for (i, (slot, (bytes, st))) in t.slots.iter_mut().zip(state.slots).enumerate() {
             slot.env.restore(&bytes)?;
             // what the sampler indexes with must fit the env it was restored into
             let n = slot.env.n_agents();
-            if st.recorded.len() > record.min(n) || st.recorded.windows(2).any(|w| w[0] >= w[1]) || st.recorded.iter().any(|&a| a >= n) {
+            if st.recorded.len() > record.min(n)
+                || st.recorded.windows(2).any(|w| w[0] >= w[1])
+                || st.recorded.iter().any(|&a| a >= n)
+            {
                 let shown: Vec<usize> = st.recorded.iter().copied().take(8).collect();
-                let more = if st.recorded.len() > 8 { format!(" and {} more", st.recorded.len() - 8) } else { String::new() };
-                return Err(damaged(format!("env {i} records agents {shown:?}{more} of {n} (at most {record}, increasing)")));
+                let more = if st.recorded.len() > 8 {
+                    format!(" and {} more", st.recorded.len() - 8)
+                } else {
+                    String::new()
+                };
+                return Err(damaged(format!(
+                    "env {i} records agents {shown:?}{more} of {n} (at most {record}, increasing)"
+                )));
             }
             if !st.episode_return.is_finite() || st.episode_length > max_len {
-                return Err(damaged(format!("env {i} is {} steps into an episode with return {}", st.episode_length, st.episode_return)));
+                return Err(damaged(format!(
+                    "env {i} is {} steps into an episode with return {}",
+                    st.episode_length, st.episode_return
+                )));
             }
             slot.state = st;
         }
-        state.adam.validate_for(t.value.num_params()).map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
+        state
+            .adam
+            .validate_for(t.value.num_params())
+            .map_err(|e| damaged(format!("the value fit's Adam state: {e}")))?;
         if state.wall.is_nan()
             || state.wall < 0.0
-            || state.env_steps != (state.iteration as u64).saturating_mul((t.config.envs() * t.config.steps_per_env()) as u64)
+            || state.env_steps
+                != (state.iteration as u64)
+                    .saturating_mul((t.config.envs() * t.config.steps_per_env()) as u64)
         {
-            return Err(damaged(format!("iteration {}, {} env steps, {} s", state.iteration, state.env_steps, state.wall)));
+            return Err(damaged(format!(
+                "iteration {}, {} env steps, {} s",
+                state.iteration, state.env_steps, state.wall
+            )));
         }
         if let Some(r) = &state.fit_report {
             if r.loss.is_some_and(|l| !l.is_finite()) || !r.seconds.is_finite() {
@@ -193,13 +230,17 @@ pub(super) fn iteration_of(dir: &Path) -> Result<usize, TrainError> {
 fn read_state(dir: &Path) -> Result<TrainerState, TrainError> {
     let p = dir.join(RunDir::STATE);
     let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-    let unreadable = |e: postcard::Error| file_err(&p, format!("cannot read the trainer state: {e}"));
+    let unreadable =
+        |e: postcard::Error| file_err(&p, format!("cannot read the trainer state: {e}"));
     let format: u32 = postcard::take_from_bytes(&bytes).map(|(f, _)| f).map_err(unreadable)?;
     if format != STATE_FORMAT {
         let what = if format < STATE_FORMAT { "an older" } else { "a newer" };
         return Err(file_err(
             &p,
-            format!("the checkpoint was written by {what} swarm-bench (state format {format}; this one reads {STATE_FORMAT}): resume it with that version"),
+            format!(
+                "the checkpoint was written by {what} swarm-bench (state format {format}; this \
+                one reads {STATE_FORMAT}): resume it with that version"
+            ),
         ));
     }
     postcard::from_bytes(&bytes).map_err(unreadable)

@@ -87,7 +87,8 @@ pub struct NetworkConfig {
     /// `"central"` (the global state). Default `"local"`.
     pub critic: Critic,
     /// A defect of the original code to reproduce: `"batch-divisor-mean"` or
-    /// `"raw-object-rows"` (see [`super::defect`]); the correct networks by default. Default `"none"`.
+    /// `"raw-object-rows"` (see [`super::defect`]); the correct networks by default. Default
+    /// `"none"`.
     #[serde(skip_serializing_if = "Defect::is_none")]
     pub defect: Defect,
 }
@@ -177,8 +178,9 @@ pub struct TrainParams {
 
 /// Sets `key=value` (dotted key, TOML value; a bare word is a string) in a TOML table.
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), TrainError> {
-    let (key, raw) =
-        assignment.split_once('=').ok_or_else(|| TrainError::Config(format!("override {assignment:?}: expected key=value")))?;
+    let (key, raw) = assignment.split_once('=').ok_or_else(|| {
+        TrainError::Config(format!("override {assignment:?}: expected key=value"))
+    })?;
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
         Ok(mut t) => t.remove("v").expect("parsed"),
         Err(_) => toml::Value::String(raw.trim().to_string()),
@@ -220,7 +222,8 @@ pub enum TrainConfigError {
     MaxFailures,
     /// `network.init_log_std` must be finite and at most [`crate::rl::policy::MAX_LOG_STD`] in
     /// magnitude.
-    #[error("network.init_log_std = {:?}: must be within ±80 (a std of e^80 already overflows f32 actions once sampled)", *.0)]
+    #[error("network.init_log_std = {:?}: must be within ±80 (a std of e^80 already overflows f32 \
+        actions once sampled)", *.0)]
     InitLogStd(f64),
     /// A number of the network config that is finite in the file but not in f32, the networks'
     /// float type (`network.mlp_activation = "elu(1e308)"`).
@@ -249,7 +252,9 @@ pub enum TrainConfigError {
     #[error("{0}")]
     Defect(String),
     /// A `beta_snapshots` iteration outside `1..=iterations`.
-    #[error("beta_snapshots: iteration {iteration} is outside 1..={iterations} (the run's iterations)")]
+    #[error(
+        "beta_snapshots: iteration {iteration} is outside 1..={iterations} (the run's iterations)"
+    )]
     BetaSnapshot {
         /// The iteration given.
         iteration: usize,
@@ -257,7 +262,9 @@ pub enum TrainConfigError {
         iterations: usize,
     },
     /// A batch (`envs x steps_per_env x record_agents` samples) beyond [`MAX_SAMPLES`].
-    #[error("envs x steps_per_env x record_agents = {0} samples per iteration: at most 16,777,216")]
+    #[error(
+        "envs x steps_per_env x record_agents = {0} samples per iteration: at most 16,777,216"
+    )]
     BatchTooLarge(u128),
 }
 
@@ -276,7 +283,10 @@ pub const MAX_SAMPLES: usize = 1 << 24;
 ///
 /// ```compile_fail
 /// let mut config = swarm_bench::train::TrainConfig::from_toml(
-///     &std::fs::read_to_string("configs/assembly-quick.toml").unwrap(), &[]).unwrap();
+///     &std::fs::read_to_string("configs/assembly-quick.toml").unwrap(),
+///     &[],
+/// )
+/// .unwrap();
 /// config.trpo().max_kl = 0.5; // the trust region is fixed once checked
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -387,7 +397,9 @@ impl TrainConfig {
 /// How a swarm agent's observation is laid out for the networks `params` describe.
 pub(super) fn observation(params: &TrainParams) -> SwarmObservation {
     match params.network.architecture {
-        Architecture::Dme if params.network.defect == Defect::RawObjectRows => SwarmObservation::RawObjectRows,
+        Architecture::Dme if params.network.defect == Defect::RawObjectRows => {
+            SwarmObservation::RawObjectRows
+        }
         Architecture::Dme => SwarmObservation::Sets,
         Architecture::Mlp => SwarmObservation::FlatPadded,
     }
@@ -396,7 +408,8 @@ pub(super) fn observation(params: &TrainParams) -> SwarmObservation {
 impl TrainParams {
     /// Parses a config with `key=value` overrides applied (as `--set` does), unchecked.
     pub fn from_toml(text: &str, overrides: &[String]) -> Result<Self, TrainError> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -422,7 +435,9 @@ impl TrainParams {
         if let Some((_, e)) = counts.into_iter().find(|(v, _)| *v == 0) {
             return Err(e.into());
         }
-        if let Some(&iteration) = self.beta_snapshots.iter().find(|&&k| k == 0 || k > self.iterations) {
+        if let Some(&iteration) =
+            self.beta_snapshots.iter().find(|&&k| k == 0 || k > self.iterations)
+        {
             return Err(E::BetaSnapshot { iteration, iterations: self.iterations }.into());
         }
         if self.envs > MAX_ENVS {
@@ -438,7 +453,11 @@ impl TrainParams {
             return Err(E::InitLogStd(n.init_log_std).into());
         }
         let numbers = [
-            ("network.mlp_activation", n.mlp_activation.to_string(), n.mlp_activation.parameter().into_iter().collect::<Vec<_>>()),
+            (
+                "network.mlp_activation",
+                n.mlp_activation.to_string(),
+                n.mlp_activation.parameter().into_iter().collect::<Vec<_>>(),
+            ),
             ("network.beta_init", n.beta_init.to_string(), n.beta_init.parameters()),
         ];
         for (key, text, values) in numbers {
@@ -450,7 +469,9 @@ impl TrainParams {
             (EnvKind::Swarm, None) => return Err(E::SwarmWithoutScenario.into()),
             (EnvKind::Swarm, Some(s)) => s.validate()?,
             (EnvKind::Pendulum, Some(_)) => return Err(E::PendulumWithScenario.into()),
-            (EnvKind::Pendulum, None) if n.architecture != Architecture::Mlp => return Err(E::PendulumWithSets.into()),
+            (EnvKind::Pendulum, None) if n.architecture != Architecture::Mlp => {
+                return Err(E::PendulumWithSets.into())
+            }
             (EnvKind::Pendulum, None) => {}
         }
         super::defect::check(&self).map_err(E::Defect)?;

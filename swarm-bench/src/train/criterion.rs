@@ -96,20 +96,27 @@ impl Criterion {
 
     /// The trained policy's evaluation against the random policy's on the same episodes.
     pub fn judge(self, trained: &EvalReport, random: &EvalReport) -> Verdict {
-        let distance_ratio = match (trained.mean_final_pair_distance, random.mean_final_pair_distance) {
-            (Some(t), Some(r)) if r > 0.0 => Some(t / r),
-            _ => None,
-        };
-        let by_return = trained.mean_return - random.mean_return > LEARNED_STANDARD_ERRORS * return_standard_error(trained, random);
+        let distance_ratio =
+            match (trained.mean_final_pair_distance, random.mean_final_pair_distance) {
+                (Some(t), Some(r)) if r > 0.0 => Some(t / r),
+                _ => None,
+            };
+        let by_return = trained.mean_return - random.mean_return
+            > LEARNED_STANDARD_ERRORS * return_standard_error(trained, random);
         match self {
             Criterion::PairDistance => Verdict {
                 distance_ratio,
                 learned: distance_ratio.map(|q| q <= LEARNED_RATIO),
                 assembled: trained.mean_final_pair_distance.map(|d| d <= ASSEMBLED_DISTANCE),
             },
-            Criterion::Return => Verdict { distance_ratio, learned: Some(by_return), assembled: None },
+            Criterion::Return => {
+                Verdict { distance_ratio, learned: Some(by_return), assembled: None }
+            }
             Criterion::ReturnAndSpread => {
-                let tighter = match (trained.mean_final_within_group_spread, random.mean_final_within_group_spread) {
+                let tighter = match (
+                    trained.mean_final_within_group_spread,
+                    random.mean_final_within_group_spread,
+                ) {
                     (Some(t), Some(r)) => t < r,
                     _ => false,
                 };
@@ -122,8 +129,10 @@ impl Criterion {
     pub fn words(self) -> String {
         match self {
             Criterion::ReturnAndSpread => format!(
-                "A segregation run *learns* when its mean return exceeds the random policy's by more than \
-                 {LEARNED_STANDARD_ERRORS} standard errors of the difference and its final within-group spread is \
+                "A segregation run *learns* when its mean return exceeds the random policy's by \
+                 more than \
+                 {LEARNED_STANDARD_ERRORS} standard errors of the difference and its final \
+                 within-group spread is \
                  below the random policy's"
             ),
             Criterion::Return => format!(
@@ -131,7 +140,8 @@ impl Criterion {
                  {LEARNED_STANDARD_ERRORS} standard errors of the difference"
             ),
             Criterion::PairDistance => format!(
-                "A run *learns* when its final mean pair distance is at most {LEARNED_RATIO} x the random \
+                "A run *learns* when its final mean pair distance is at most {LEARNED_RATIO} x the \
+                 random \
                  policy's; it *assembles* at most {ASSEMBLED_DISTANCE} m"
             ),
         }
@@ -141,9 +151,14 @@ impl Criterion {
 /// The env steps at which a run's training episodes first ended at most [`LEARNED_RATIO`] times
 /// the random policy's final pair distance (`rows`: the env steps and that distance of each
 /// iteration): its take-off, whatever its task's criterion. `None` when it never did.
-pub fn take_off(random_distance: Option<f64>, rows: impl IntoIterator<Item = (u64, Option<f64>)>) -> Option<u64> {
+pub fn take_off(
+    random_distance: Option<f64>,
+    rows: impl IntoIterator<Item = (u64, Option<f64>)>,
+) -> Option<u64> {
     let r = random_distance?;
-    rows.into_iter().find(|(_, d)| d.is_some_and(|d| d <= LEARNED_RATIO * r)).map(|(steps, _)| steps)
+    rows.into_iter()
+        .find(|(_, d)| d.is_some_and(|d| d <= LEARNED_RATIO * r))
+        .map(|(steps, _)| steps)
 }
 
 /// The standard error of the difference of the two mean returns.

@@ -89,7 +89,12 @@ impl DefectScales {
         // workers averaging their minibatch gradients, each worker's call still had 64 samples
         let value_fit = params.trpo.value_minibatch.unwrap_or(ORIGINAL_MINIBATCH);
         let fisher = ORIGINAL_WORKER_BATCH.div_ceil(fvp_every);
-        DefectScales(Some(BatchDivisor { acting, policy_step: ORIGINAL_WORKER_BATCH, fisher, value_fit }))
+        DefectScales(Some(BatchDivisor {
+            acting,
+            policy_step: ORIGINAL_WORKER_BATCH,
+            fisher,
+            value_fit,
+        }))
     }
 
     /// The batch sizes of a batch-divisor run, `None` for other runs.
@@ -98,7 +103,11 @@ impl DefectScales {
     }
 
     /// Both networks as they act (sampling, evaluation, the values GAE uses).
-    pub fn act(&self, policy: &mut GaussianPolicy<f32>, value: &mut SetNetwork<f32>) -> Result<(), PolicyError> {
+    pub fn act(
+        &self,
+        policy: &mut GaussianPolicy<f32>,
+        value: &mut SetNetwork<f32>,
+    ) -> Result<(), PolicyError> {
         self.act_policy(policy)?;
         if let Some(b) = self.0 {
             value.set_mean_scale(OBJECTS, 1.0 / b.acting as f64)?;
@@ -142,7 +151,8 @@ impl DefectScales {
 
 /// The object count of a raw-object-rows run (`None` for other runs).
 pub(super) fn raw_object_count(params: &TrainParams) -> Option<usize> {
-    (params.network.defect == Defect::RawObjectRows).then(|| params.env.scenario.as_ref().map_or(0, |s| s.max_counts().1))
+    (params.network.defect == Defect::RawObjectRows)
+        .then(|| params.env.scenario.as_ref().map_or(0, |s| s.max_counts().1))
 }
 
 /// Why this config's defect cannot be reproduced, if it cannot (see the module docs).
@@ -153,27 +163,40 @@ pub(super) fn check(params: &TrainParams) -> Result<(), String> {
         Defect::BatchDivisorMean => "network.defect = \"batch-divisor-mean\"",
         Defect::RawObjectRows => "network.defect = \"raw-object-rows\"",
     };
-    let Some(s) = params.env.scenario.as_ref() else { return Err(format!("{key} needs a swarm env")) };
+    let Some(s) = params.env.scenario.as_ref() else {
+        return Err(format!("{key} needs a swarm env"));
+    };
     if n.architecture != Architecture::Dme {
         return Err(format!("{key} needs network.architecture = \"dme\""));
     }
     if n.critic != Critic::Local {
-        return Err(format!("{key} needs network.critic = \"local\", the original's value network"));
+        return Err(format!(
+            "{key} needs network.critic = \"local\", the original's value network"
+        ));
     }
     match n.defect {
         Defect::BatchDivisorMean => {
             if !n.objects_pooling.contains(&Pooling::Mean) {
-                return Err(format!("{key} divides the objects' mean: network.objects_pooling must include \"mean\""));
+                return Err(format!(
+                    "{key} divides the objects' mean: network.objects_pooling must \
+                    include \"mean\""
+                ));
             }
             if !matches!(s.agents.count, Count::Fixed(_)) {
-                return Err(format!("{key} needs a fixed agent count (acting divides by one env's agents)"));
+                return Err(format!(
+                    "{key} needs a fixed agent count (acting divides by one env's agents)"
+                ));
             }
         }
         Defect::RawObjectRows => {
-            if n.objects_pooling != [Pooling::Softmax] || n.agents_pooling.contains(&Pooling::Softmax) {
+            if n.objects_pooling != [Pooling::Softmax]
+                || n.agents_pooling.contains(&Pooling::Softmax)
+            {
                 return Err(format!(
-                    "{key} is the original's fall-through for objects pooled by softmax under agents pooled otherwise: \
-                     it needs network.objects_pooling = \"softmax\" and no softmax in network.agents_pooling"
+                    "{key} is the original's fall-through for objects pooled by softmax under \
+                     agents pooled otherwise: \
+                     it needs network.objects_pooling = \"softmax\" and no softmax in \
+                     network.agents_pooling"
                 ));
             }
             if s.objects.iter().any(|o| !matches!(o.count, Count::Fixed(_))) {

@@ -64,12 +64,18 @@ pub const EVAL_SEED: u64 = 1000;
 
 /// A config with other agent / object counts (swarm). With several `[[objects]]` groups (the
 /// two types of segregation), `objects` is split evenly between them and must divide.
-pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<usize>) -> Result<TrainConfig, TrainError> {
+pub fn with_counts(
+    config: &TrainConfig,
+    agents: Option<usize>,
+    objects: Option<usize>,
+) -> Result<TrainConfig, TrainError> {
     if agents.is_none() && objects.is_none() {
         return Ok(config.clone());
     }
     let mut c = config.params().clone();
-    let s = c.env.scenario.as_mut().ok_or_else(|| TrainError::Config("other agent or object counts need a swarm env".into()))?;
+    let s = c.env.scenario.as_mut().ok_or_else(|| {
+        TrainError::Config("other agent or object counts need a swarm env".into())
+    })?;
     if let Some(a) = agents {
         s.agents.count = Count::Fixed(a);
         s.agents.poses.clear();
@@ -78,7 +84,8 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
         let groups = s.objects.len();
         if groups == 0 || !m.is_multiple_of(groups) {
             return Err(TrainError::Config(format!(
-                "{m} objects: the scenario has {groups} [[objects]] groups, which must share the objects evenly"
+                "{m} objects: the scenario has {groups} [[objects]] groups, which must share the \
+                    objects evenly"
             )));
         }
         for o in &mut s.objects {
@@ -91,7 +98,8 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
         let (a1, o1) = s.max_counts();
         if a1 > a0 || o1 > o0 {
             return Err(TrainError::Config(format!(
-                "an MLP policy takes at most {a0} agents and {o0} objects (its padded input); DME policies take any count"
+                "an MLP policy takes at most {a0} agents and {o0} objects (its padded input); DME \
+                    policies take any count"
             )));
         }
     }
@@ -100,7 +108,12 @@ pub fn with_counts(config: &TrainConfig, agents: Option<usize>, objects: Option<
 
 /// Plays `episodes` whole episodes (in parallel, episode `k` seeded by `derive_seed(seed, k)`)
 /// and reports their returns.
-pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, seed: u64) -> Result<EvalReport, TrainError> {
+pub fn evaluate(
+    config: &TrainConfig,
+    policy: EvalPolicy<'_>,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport, TrainError> {
     if episodes == 0 {
         return Err(TrainError::Config("episodes must be >= 1".into()));
     }
@@ -126,7 +139,9 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
                         let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
                         actions.extend(d.mean.iter().map(|&m| m as f32));
                     }
-                    EvalPolicy::Random => actions.extend((0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0))),
+                    EvalPolicy::Random => actions.extend(
+                        (0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0)),
+                    ),
                     EvalPolicy::Integer(q) => {
                         let obs: NetworkInput<f32> = env.observe()?;
                         actions.extend(q.forward_f32(&obs)?.iter().copied());
@@ -145,8 +160,10 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
     let returns: Vec<f64> = results.iter().map(|r| r.0).collect();
     let (m, sd, ..) = mean_std_min_max(&returns);
     let finals: Vec<TaskMetrics> = results.iter().filter_map(|r| r.1).collect();
-    let mean_of =
-        |f: fn(&TaskMetrics) -> f32| (!finals.is_empty()).then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64);
+    let mean_of = |f: fn(&TaskMetrics) -> f32| {
+        (!finals.is_empty())
+            .then(|| finals.iter().map(|m| f(m) as f64).sum::<f64>() / finals.len() as f64)
+    };
     let s = config.scenario();
     let segregate = s.is_some_and(|s| s.task == Task::Segregate);
     Ok(EvalReport {
@@ -155,7 +172,8 @@ pub fn evaluate(config: &TrainConfig, policy: EvalPolicy<'_>, episodes: usize, s
         returns,
         mean_final_pair_distance: mean_of(|m| m.mean_pairwise_distance),
         mean_final_within_group_spread: mean_of(|m| m.within_group_spread).filter(|_| segregate),
-        mean_final_between_group_distance: mean_of(|m| m.between_group_distance).filter(|_| segregate),
+        mean_final_between_group_distance: mean_of(|m| m.between_group_distance)
+            .filter(|_| segregate),
         final_type_spreads: match segregate {
             true => finals.iter().map(|m| m.type_spread.map(|x| x as f64)).collect(),
             false => vec![],
@@ -214,18 +232,29 @@ impl Comparison {
         // push and segregation runs are judged by their return (segregation by its spread too)
         if Criterion::of(self.task).by_return() {
             let verdict = if self.learned == Some(true) { "learned" } else { "not learned" };
-            s += &format!(" = {:.1} standard errors", self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE));
-            if let (Some(t), Some(r)) = (self.trained.mean_final_within_group_spread, self.random.mean_final_within_group_spread) {
+            s += &format!(
+                " = {:.1} standard errors",
+                self.return_difference / self.return_standard_error().max(f64::MIN_POSITIVE)
+            );
+            if let (Some(t), Some(r)) = (
+                self.trained.mean_final_within_group_spread,
+                self.random.mean_final_within_group_spread,
+            ) {
                 s += &format!("; final within-group spread {t:.3} (random {r:.3})");
             }
-            if let (Some(t), Some(r)) = (self.trained.mean_final_between_group_distance, self.random.mean_final_between_group_distance) {
+            if let (Some(t), Some(r)) = (
+                self.trained.mean_final_between_group_distance,
+                self.random.mean_final_between_group_distance,
+            ) {
                 s += &format!(", between the groups {t:.3} (random {r:.3})");
             }
             return s + &format!(": {verdict}");
         }
-        if let (Some(t), Some(r), Some(q)) =
-            (self.trained.mean_final_pair_distance, self.random.mean_final_pair_distance, self.distance_ratio)
-        {
+        if let (Some(t), Some(r), Some(q)) = (
+            self.trained.mean_final_pair_distance,
+            self.random.mean_final_pair_distance,
+            self.distance_ratio,
+        ) {
             s += &format!(
                 "; final pair distance {t:.3} (random {r:.3}, ratio {q:.2}: {})",
                 if self.assembled == Some(true) {
@@ -250,11 +279,17 @@ impl Comparison {
 }
 
 /// Evaluates `policy` and the random policy on the same `episodes` episodes.
-pub fn compare(config: &TrainConfig, policy: &GaussianPolicy<f32>, episodes: usize, seed: u64) -> Result<Comparison, TrainError> {
+pub fn compare(
+    config: &TrainConfig,
+    policy: &GaussianPolicy<f32>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Comparison, TrainError> {
     let trained = evaluate(config, EvalPolicy::Deterministic(policy), episodes, seed)?;
     let random = evaluate(config, EvalPolicy::Random, episodes, seed)?;
     let task = config.scenario().map(|s| s.task);
-    let Verdict { distance_ratio, learned, assembled } = Criterion::of(task).judge(&trained, &random);
+    let Verdict { distance_ratio, learned, assembled } =
+        Criterion::of(task).judge(&trained, &random);
     let c = Comparison {
         return_difference: trained.mean_return - random.mean_return,
         learned,

@@ -188,7 +188,12 @@ pub(super) fn mean_std_min_max(x: &[f64]) -> (Option<f64>, Option<f64>, Option<f
         return (None, None, None, None);
     }
     let (m, var) = crate::rl::stats::mean_var(x);
-    (Some(m), Some(var.sqrt()), x.iter().copied().reduce(f64::min), x.iter().copied().reduce(f64::max))
+    (
+        Some(m),
+        Some(var.sqrt()),
+        x.iter().copied().reduce(f64::min),
+        x.iter().copied().reduce(f64::max),
+    )
 }
 
 /// Appends `row` (and flushes it to disk); with `rewrite`, first replaces the file, atomically,
@@ -211,20 +216,28 @@ pub(super) fn write_log(
             // rows carried over are only this run's if their columns are: a renamed column would
             // move its values under the new name unchecked
             if !log.rows.is_empty() && &log.header != header {
-                let (old, new) = (log.header.iter().collect::<Vec<_>>(), header.iter().collect::<Vec<_>>());
+                let (old, new) =
+                    (log.header.iter().collect::<Vec<_>>(), header.iter().collect::<Vec<_>>());
                 let why = match old.iter().zip(&new).position(|(a, b)| a != b) {
-                    Some(c) => format!("column {} is {:?} where this run writes {:?}", c + 1, old[c], new[c]),
+                    Some(c) => format!(
+                        "column {} is {:?} where this run writes {:?}",
+                        c + 1,
+                        old[c],
+                        new[c]
+                    ),
                     None => format!("{} columns where this run writes {}", old.len(), new.len()),
                 };
                 return Err(file_err(path, format!("line 1: {why}: the log is damaged")));
             }
-            let all: Vec<&csv::StringRecord> = std::iter::once(header).chain(&log.rows).chain(std::iter::once(row)).collect();
+            let all: Vec<&csv::StringRecord> =
+                std::iter::once(header).chain(&log.rows).chain(std::iter::once(row)).collect();
             let bytes = records(&all)?;
             crate::store::write_atomic(path, &bytes).map_err(|e| io_err(path, e))
         }
         None => {
             let bytes = records(&[row])?;
-            let mut f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_err(path, e))?;
+            let mut f =
+                std::fs::OpenOptions::new().append(true).open(path).map_err(|e| io_err(path, e))?;
             let half = bytes.len() / 2;
             f.write_all(&bytes[..half]).map_err(|e| io_err(path, e))?;
             crate::crash::crash_point("mid-append:log.csv");
@@ -270,7 +283,11 @@ impl RunLog {
         if log.rows.len() < iteration {
             return Err(file_err(
                 path,
-                format!("the log ends at iteration {} but the checkpoint is at {iteration}: the log is damaged", log.rows.len()),
+                format!(
+                    "the log ends at iteration {} but the checkpoint is at {iteration}: the \
+                    log is damaged",
+                    log.rows.len()
+                ),
             ));
         }
         Ok(log)
@@ -282,7 +299,10 @@ impl RunLog {
         let mut r = csv::ReaderBuilder::new().flexible(true).from_reader(&bytes[..complete]);
         let header = r.headers().map_err(|e| file_err(path, e))?.clone();
         if header.get(0) != Some("iteration") {
-            return Err(file_err(path, "line 1: not a training log (the first column is not \"iteration\")"));
+            return Err(file_err(
+                path,
+                "line 1: not a training log (the first column is not \"iteration\")",
+            ));
         }
         let mut rows = Vec::new();
         for rec in r.records() {
@@ -292,19 +312,35 @@ impl RunLog {
             if expected > until {
                 break;
             }
-            let damaged = |m: String| file_err(path, format!("line {line}: {m}: the log is damaged"));
+            let damaged =
+                |m: String| file_err(path, format!("line {line}: {m}: the log is damaged"));
             if rec.len() != header.len() {
-                return Err(damaged(format!("{} columns where the header has {}", rec.len(), header.len())));
+                return Err(damaged(format!(
+                    "{} columns where the header has {}",
+                    rec.len(),
+                    header.len()
+                )));
             }
             // every column but the rejection reason holds a number or nothing
-            if let Some(c) = (1..rec.len()).find(|&c| &header[c] != "rejected" && !rec[c].is_empty() && rec[c].parse::<f64>().is_err()) {
-                return Err(damaged(format!("column {} is {:?}, not a number", &header[c], &rec[c])));
+            if let Some(c) = (1..rec.len()).find(|&c| {
+                &header[c] != "rejected" && !rec[c].is_empty() && rec[c].parse::<f64>().is_err()
+            }) {
+                return Err(damaged(format!(
+                    "column {} is {:?}, not a number",
+                    &header[c], &rec[c]
+                )));
             }
             // statistics of finished episodes and counts are finite whenever they are written
             // (a step's kl or a value loss may not be: rejected steps and the first row log NaN)
-            let finite = |c: usize| rec[c].is_empty() || rec[c].parse::<f64>().is_ok_and(f64::is_finite);
-            if let Some(c) = (1..rec.len()).find(|&c| FINITE_COLUMNS.contains(&&header[c]) && !finite(c)) {
-                return Err(damaged(format!("column {} is {:?}, not a finite number", &header[c], &rec[c])));
+            let finite =
+                |c: usize| rec[c].is_empty() || rec[c].parse::<f64>().is_ok_and(f64::is_finite);
+            if let Some(c) =
+                (1..rec.len()).find(|&c| FINITE_COLUMNS.contains(&&header[c]) && !finite(c))
+            {
+                return Err(damaged(format!(
+                    "column {} is {:?}, not a finite number",
+                    &header[c], &rec[c]
+                )));
             }
             match rec[0].parse::<usize>() {
                 Ok(i) if i == expected => rows.push(rec),
@@ -332,9 +368,18 @@ impl RunLog {
     }
 
     /// [`RunLog::column`] parsed as any type (counts as `u64`, say).
-    pub fn parsed<T: std::str::FromStr>(&self, name: &str) -> Result<Vec<(usize, Option<T>)>, TrainError> {
+    pub fn parsed<T: std::str::FromStr>(
+        &self,
+        name: &str,
+    ) -> Result<Vec<(usize, Option<T>)>, TrainError> {
         let c = self.header.iter().position(|h| h == name).ok_or_else(|| {
-            file_err(&self.path, format!("no column {name:?}; the columns are {}", self.header.iter().collect::<Vec<_>>().join(", ")))
+            file_err(
+                &self.path,
+                format!(
+                    "no column {name:?}; the columns are {}",
+                    self.header.iter().collect::<Vec<_>>().join(", ")
+                ),
+            )
         })?;
         self.rows
             .iter()
@@ -345,7 +390,10 @@ impl RunLog {
                     let line = rec.position().map_or(0, |p| p.line());
                     file_err(
                         &self.path,
-                        format!("line {line}: column {name} is {v:?}, not a {}: the log is damaged", std::any::type_name::<T>()),
+                        format!(
+                            "line {line}: column {name} is {v:?}, not a {}: the log is damaged",
+                            std::any::type_name::<T>()
+                        ),
                     )
                 }),
             })

@@ -27,10 +27,16 @@ mod trainer;
 
 pub use betas::{beta_changes, read_betas, BetaRow};
 pub use config::{
-    Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError, TrainParams, MAX_ENVS, MAX_SAMPLES,
+    Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError,
+    TrainParams, MAX_ENVS, MAX_SAMPLES,
 };
-pub use criterion::{return_standard_error, take_off, Criterion, Verdict, ASSEMBLED_DISTANCE, LEARNED_RATIO, LEARNED_STANDARD_ERRORS};
-pub use eval::{compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, EVAL_SEED};
+pub use criterion::{
+    return_standard_error, take_off, Criterion, Verdict, ASSEMBLED_DISTANCE, LEARNED_RATIO,
+    LEARNED_STANDARD_ERRORS,
+};
+pub use eval::{
+    compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, EVAL_SEED,
+};
 pub use log::{IterationLog, RunLog};
 pub use run::{RunOptions, RunSummary};
 pub use run_dir::{final_iteration, LoadedRun, RunDir, RunLock, RunPolicies, FINAL_ITERATION_KEY};
@@ -103,7 +109,10 @@ pub enum TrainError {
         path: String,
     },
     /// Too many updates in a row produced non-finite values.
-    #[error("{count} iterations in a row had non-finite values ({last}); stopped. The last good checkpoint is intact")]
+    #[error(
+        "{count} iterations in a row had non-finite values ({last}); stopped. The last good \
+        checkpoint is intact"
+    )]
     Diverged {
         /// Consecutive faulty iterations.
         count: usize,

@@ -16,12 +16,23 @@ pub(super) fn act_dim(params: &TrainParams) -> usize {
 }
 
 /// The spec of either network of `params`: `output_dim` outputs initialised by `output_init`.
-fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bool) -> Result<SetNetworkSpec, TrainError> {
+fn spec(
+    params: &TrainParams,
+    output_dim: usize,
+    output_init: Init,
+    is_value: bool,
+) -> Result<SetNetworkSpec, TrainError> {
     let n = &params.network;
     // mean and softmax features use leaky ReLU (slope 0.2), max uses ReLU
     let embedding = |name: &str, dim: usize, pooling: Poolings| {
-        let act = if pooling.iter().all(|p| *p == Pooling::Max) { Activation::Relu } else { Activation::LEAKY_RELU };
-        EmbeddingSpec::new(name, dim, n.phi.clone(), pooling).with_activation(act).with_beta_init(n.beta_init)
+        let act = if pooling.iter().all(|p| *p == Pooling::Max) {
+            Activation::Relu
+        } else {
+            Activation::LEAKY_RELU
+        };
+        EmbeddingSpec::new(name, dim, n.phi.clone(), pooling)
+            .with_activation(act)
+            .with_beta_init(n.beta_init)
     };
     let mut spec = match (n.architecture, &params.env.scenario) {
         (_, Some(s)) if is_value && n.critic == Critic::Central => {
@@ -33,7 +44,10 @@ fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bo
                     embedding("objects", observe.global_object_dim(), n.objects_pooling.clone()),
                 ],
                 flat: None,
-                head: Some(HeadSpec { activation: Activation::LEAKY_RELU, ..HeadSpec::new(n.head.clone(), 1) }),
+                head: Some(HeadSpec {
+                    activation: Activation::LEAKY_RELU,
+                    ..HeadSpec::new(n.head.clone(), 1)
+                }),
             }
         }
         (Architecture::Mlp, scenario) => {
@@ -41,7 +55,8 @@ fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bo
                 Some(s) => SwarmTrainEnv::flat_dim(s)?,
                 None => 3,
             };
-            let mut spec = SetNetworkSpec::mlp(input, n.mlp_hidden.clone(), n.mlp_activation, output_dim);
+            let mut spec =
+                SetNetworkSpec::mlp(input, n.mlp_hidden.clone(), n.mlp_activation, output_dim);
             // Xavier for tanh layers, as the original
             if let Some(h) = spec.head.as_mut() {
                 h.init = Init::Xavier;
@@ -53,18 +68,30 @@ fn spec(params: &TrainParams, output_dim: usize, output_init: Init, is_value: bo
             let mut sets = vec![embedding("agents", observe.agent_dim(), n.agents_pooling.clone())];
             match super::defect::raw_object_count(params) {
                 // the original's fall-through: each object's row, unembedded (train::defect)
-                Some(count) => sets.extend(
-                    raw_object_names(count).iter().map(|name| EmbeddingSpec::new(name, observe.object_dim(), vec![], vec![Pooling::Mean])),
-                ),
-                None => sets.push(embedding("objects", observe.object_dim(), n.objects_pooling.clone())),
+                Some(count) => sets.extend(raw_object_names(count).iter().map(|name| {
+                    EmbeddingSpec::new(name, observe.object_dim(), vec![], vec![Pooling::Mean])
+                })),
+                None => {
+                    sets.push(embedding("objects", observe.object_dim(), n.objects_pooling.clone()))
+                }
             }
             SetNetworkSpec {
                 sets,
-                flat: Some(FlatSpec { activation: Activation::LEAKY_RELU, ..FlatSpec::new(observe.proprio_dim(), n.proprio.clone()) }),
-                head: Some(HeadSpec { activation: Activation::LEAKY_RELU, ..HeadSpec::new(n.head.clone(), output_dim) }),
+                flat: Some(FlatSpec {
+                    activation: Activation::LEAKY_RELU,
+                    ..FlatSpec::new(observe.proprio_dim(), n.proprio.clone())
+                }),
+                head: Some(HeadSpec {
+                    activation: Activation::LEAKY_RELU,
+                    ..HeadSpec::new(n.head.clone(), output_dim)
+                }),
             }
         }
-        (Architecture::Dme, None) => return Err(TrainError::Config("network.architecture = \"dme\" needs a swarm env".into())),
+        (Architecture::Dme, None) => {
+            return Err(TrainError::Config(
+                "network.architecture = \"dme\" needs a swarm env".into(),
+            ))
+        }
     };
     if let Some(h) = spec.head.as_mut() {
         h.output_init = output_init;

@@ -1,4 +1,5 @@
-//! A whole run in its folder ([`RunDir`]): the loop over iterations with a progress bar, the log, periodic
+//! A whole run in its folder ([`RunDir`]): the loop over iterations with a progress bar, the log,
+//! periodic
 //! checkpoints, a clean stop on request, and the final networks.
 
 use super::log::{write_log, RunLog};
@@ -40,15 +41,23 @@ impl Trainer {
     }
 }
 
-fn run_in(mut trainer: Trainer, dir: &RunDir, options: RunOptions<'_>) -> Result<RunSummary, TrainError> {
+fn run_in(
+    mut trainer: Trainer,
+    dir: &RunDir,
+    options: RunOptions<'_>,
+) -> Result<RunSummary, TrainError> {
     let out = dir.path();
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let cfg_path = dir.file(RunDir::CONFIG);
-    crate::store::write_atomic(&cfg_path, trainer.config.to_toml().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
+    crate::store::write_atomic(&cfg_path, trainer.config.to_toml().as_bytes())
+        .map_err(|e| io_err(&cfg_path, e))?;
     let log_path = dir.file(RunDir::LOG);
     // rows a crashed run wrote after its last checkpoint are dropped
-    let mut rewrite =
-        Some(if trainer.iteration == 0 { RunLog::empty(&log_path) } else { RunLog::read_until(&log_path, trainer.iteration)? });
+    let mut rewrite = Some(if trainer.iteration == 0 {
+        RunLog::empty(&log_path)
+    } else {
+        RunLog::read_until(&log_path, trainer.iteration)?
+    });
     let total = trainer.config.iterations();
     let bar = progress_bar(options.progress_bar, total, trainer.iteration);
     let mut last = None;
@@ -107,7 +116,12 @@ fn run_in(mut trainer: Trainer, dir: &RunDir, options: RunOptions<'_>) -> Result
     trainer.finish_value_fit()?;
     // each final file says which iteration it is of, so that one left behind by a crash after
     // a later checkpoint is never read as the newer one (RunDir::load)
-    let meta = || std::collections::HashMap::from([(FINAL_ITERATION_KEY.to_string(), trainer.iteration.to_string())]);
+    let meta = || {
+        std::collections::HashMap::from([(
+            FINAL_ITERATION_KEY.to_string(),
+            trainer.iteration.to_string(),
+        )])
+    };
     let files = [
         (RunDir::POLICY, trainer.policy.to_safetensors_with_metadata(meta())?),
         (RunDir::VALUE, trainer.value.to_safetensors_with_metadata(meta())?),
@@ -131,9 +145,11 @@ fn progress_bar(show: bool, total: usize, done: usize) -> Bar {
     }
     let b = indicatif::ProgressBar::new(total as u64);
     b.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] it {pos}/{len} {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     b.set_position(done as u64);
     b

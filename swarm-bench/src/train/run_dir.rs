@@ -65,13 +65,29 @@ impl RunDir {
     pub const CHECKPOINT_TMP: &'static str = "checkpoint.tmp";
 
     /// The files that mean a folder holds a run, in any state a crash can leave it.
-    pub const RUN_FILES: [&'static str; 7] =
-        [Self::CONFIG, Self::LOG, Self::CHECKPOINT, Self::CHECKPOINT_OLD, Self::CHECKPOINT_TMP, Self::POLICY, Self::VALUE];
+    pub const RUN_FILES: [&'static str; 7] = [
+        Self::CONFIG,
+        Self::LOG,
+        Self::CHECKPOINT,
+        Self::CHECKPOINT_OLD,
+        Self::CHECKPOINT_TMP,
+        Self::POLICY,
+        Self::VALUE,
+    ];
 
     /// The files only the holder of the lock writes (atomically, through a temporary
     /// `.NAME.XXXXXX` beside them).
-    const LOCKED_FILES: [&'static str; 9] =
-        [Self::CONFIG, Self::LOG, Self::POLICY, Self::VALUE, Self::EVAL, Self::METADATA, Self::CURVE, Self::EPISODE, Self::BETAS];
+    const LOCKED_FILES: [&'static str; 9] = [
+        Self::CONFIG,
+        Self::LOG,
+        Self::POLICY,
+        Self::VALUE,
+        Self::EVAL,
+        Self::METADATA,
+        Self::CURVE,
+        Self::EPISODE,
+        Self::BETAS,
+    ];
 
     /// The run folder at `path`.
     pub fn new(path: impl Into<PathBuf>) -> RunDir {
@@ -100,13 +116,20 @@ impl RunDir {
         let dir = &self.path;
         std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
         let path = self.file(Self::LOCK);
-        let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| io_err(&path, e))?;
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| io_err(&path, e))?;
         match f.try_lock() {
             Ok(()) => {
                 self.remove_stale_temporaries().map_err(|e| io_err(dir, e))?;
                 Ok(RunLock(f))
             }
-            Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Locked { path: dir.display().to_string() }),
+            Err(std::fs::TryLockError::WouldBlock) => {
+                Err(TrainError::Locked { path: dir.display().to_string() })
+            }
             Err(std::fs::TryLockError::Error(e)) => Err(io_err(&path, e)),
         }
     }
@@ -129,7 +152,9 @@ impl RunDir {
                 name.strip_prefix('.')
                     .and_then(|n| n.strip_prefix(f))
                     .and_then(|n| n.strip_prefix('.'))
-                    .is_some_and(|suffix| suffix.len() == 6 && suffix.bytes().all(|b| b.is_ascii_alphanumeric()))
+                    .is_some_and(|suffix| {
+                        suffix.len() == 6 && suffix.bytes().all(|b| b.is_ascii_alphanumeric())
+                    })
             });
             if temporary && entry.file_type()?.is_file() {
                 std::fs::remove_file(entry.path())?;
@@ -152,10 +177,9 @@ impl RunDir {
     /// The checkpoint folder: `checkpoint/`, or `checkpoint.old/` after a crash while replacing
     /// it.
     pub fn checkpoint(&self) -> Result<PathBuf, TrainError> {
-        self.checkpoint_slots()
-            .into_iter()
-            .find(|p| p.join(Self::STATE).exists())
-            .ok_or_else(|| file_err(&self.path, "no checkpoint here (expected checkpoint/state.bin)"))
+        self.checkpoint_slots().into_iter().find(|p| p.join(Self::STATE).exists()).ok_or_else(
+            || file_err(&self.path, "no checkpoint here (expected checkpoint/state.bin)"),
+        )
     }
 
     /// The iteration the checkpoint was written after (read without building the run).
@@ -208,13 +232,22 @@ impl RunDir {
             (Some((_, Some(fi))), Some((ci, _))) if fi > ci => {
                 return Err(file_err(
                     &final_path,
-                    format!("it is of iteration {fi}, the checkpoint of {ci}: the final files are newer than the last checkpoint, which training never writes"),
+                    format!(
+                        "it is of iteration {fi}, the checkpoint of {ci}: the final files are \
+                        newer than the last checkpoint, which training never writes"
+                    ),
                 ))
             }
             (Some((_, fi)), Some((ci, dir))) => {
-                let was = fi.map_or("of an unknown iteration".to_string(), |f| format!("of iteration {f}"));
+                let was = fi.map_or("of an unknown iteration".to_string(), |f| {
+                    format!(
+                        "of \
+                    iteration {f}"
+                    )
+                });
                 let note = format!(
-                    "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files were written): using the checkpoint's policy",
+                    "{} is {was}, the checkpoint of iteration {ci} (a crash before the final files \
+                        were written): using the checkpoint's policy",
                     final_path.display()
                 );
                 let (p, b, it) = checkpoint_policy(ci, &dir)?;
@@ -224,7 +257,13 @@ impl RunDir {
                 let (p, b, it) = checkpoint_policy(ci, &dir)?;
                 (p, b, it, None)
             }
-            (None, None) => return Err(file_err(&self.path, "no policy here (expected policy.safetensors or checkpoint/)")),
+            (None, None) => {
+                return Err(file_err(
+                    &self.path,
+                    "no policy here (expected \
+                policy.safetensors or checkpoint/)",
+                ))
+            }
         };
         let mut policy = GaussianPolicy::from_safetensors(&bytes)?;
         if policy.net().spec() != config.policy_spec() {
@@ -280,6 +319,10 @@ pub const FINAL_ITERATION_KEY: &str = "swarm_bench.iteration";
 pub fn final_iteration(path: &Path, bytes: &[u8]) -> Result<Option<usize>, TrainError> {
     let meta = dme::params::read_metadata(bytes).map_err(|e| file_err(path, e))?;
     meta.get(FINAL_ITERATION_KEY)
-        .map(|v| v.parse::<usize>().map_err(|_| file_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))))
+        .map(|v| {
+            v.parse::<usize>().map_err(|_| {
+                file_err(path, format!("{FINAL_ITERATION_KEY} = {v:?} is not an iteration"))
+            })
+        })
         .transpose()
 }

@@ -57,21 +57,30 @@ impl Trainer {
     /// A fresh run of a validated config: networks drawn from the seed, env `i` seeded by
     /// `derive_seed(seed, i)`.
     pub fn new(config: TrainConfig) -> Result<Self, TrainError> {
-        let envs = (0..config.envs()).map(|i| config.make_env(derive_seed(config.seed(), i as u64))).collect::<Result<Vec<_>, _>>()?;
+        let envs = (0..config.envs())
+            .map(|i| config.make_env(derive_seed(config.seed(), i as u64)))
+            .collect::<Result<Vec<_>, _>>()?;
         Self::with_envs(config, envs)
     }
 
     /// A fresh run on envs of your own (any [`TrainEnv`]); the config's `[env]` then only
     /// decides the network input sizes.
-    pub fn with_envs(config: TrainConfig, envs: Vec<Box<dyn TrainEnv>>) -> Result<Self, TrainError> {
+    pub fn with_envs(
+        config: TrainConfig,
+        envs: Vec<Box<dyn TrainEnv>>,
+    ) -> Result<Self, TrainError> {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed());
         let net = SetNetwork::new(config.policy_spec().clone(), &mut rng)?;
         let network = config.network();
-        let mut policy = GaussianPolicy::new(net, config.act_dim(), network.log_std, network.init_log_std)?;
+        let mut policy =
+            GaussianPolicy::new(net, config.act_dim(), network.log_std, network.init_log_std)?;
         let mut value = SetNetwork::new(config.value_spec().clone(), &mut rng)?;
         // both networks act from here on; the policy step and the value fit set their own
         config.defect_scales().act(&mut policy, &mut value)?;
-        let adam = Adam::new(AdamConfig { lr: config.trpo().value_lr, ..AdamConfig::default() }, value.num_params())?;
+        let adam = Adam::new(
+            AdamConfig { lr: config.trpo().value_lr, ..AdamConfig::default() },
+            value.num_params(),
+        )?;
         let slots = envs
             .into_iter()
             .map(|env| {
@@ -115,7 +124,8 @@ impl Trainer {
     /// going into the next log row.
     pub fn finish_value_fit(&mut self) -> Result<(), TrainError> {
         let Some(handle) = self.pending_fit.take() else { return Ok(()) };
-        let (net, adam, loss, seconds) = handle.join().map_err(|_| TrainError::Panicked("the value fit thread"))?;
+        let (net, adam, loss, seconds) =
+            handle.join().map_err(|_| TrainError::Panicked("the value fit thread"))?;
         self.fit_report = Some(match loss {
             Ok(l) if l.is_finite() && net.params().iter().all(|p| p.is_finite()) => {
                 self.value = net;
@@ -153,7 +163,8 @@ impl Trainer {
         self.finish_value_fit()?;
         let previous_fit = self.fit_report.take();
         let t = Instant::now();
-        let Advantages { adv, ret, explained_variance, fit_input, fit_targets } = self.advantages(&batch)?;
+        let Advantages { adv, ret, explained_variance, fit_input, fit_targets } =
+            self.advantages(&batch)?;
         times.values_gae = t.elapsed().as_secs_f64();
 
         // 3. The value fit, on its own thread, and 4. the policy step.
@@ -166,7 +177,14 @@ impl Trainer {
         } else {
             self.start_value_fit(fit_input.into_owned(), fit_targets)?;
             let scales = self.config.defect_scales().policy_step();
-            let (r, st) = policy_step(&mut self.policy, &batch.obs, batch.actions.view(), &adv, self.config.trpo(), scales.as_ref())?;
+            let (r, st) = policy_step(
+                &mut self.policy,
+                &batch.obs,
+                batch.actions.view(),
+                &adv,
+                self.config.trpo(),
+                scales.as_ref(),
+            )?;
             times.step = st;
             if matches!(r.rejected, Some(Rejection::NonFiniteGradient | Rejection::BadCurvature)) {
                 fault = Some(format!("policy step: {:?}", r.rejected.expect("matched")));
@@ -188,7 +206,8 @@ impl Trainer {
         self.iteration += 1;
         let elapsed = start.elapsed().as_secs_f64();
         self.wall += elapsed;
-        let log = self.log_row(&batch, report, &fault, explained_variance, value_loss, times, elapsed);
+        let log =
+            self.log_row(&batch, report, &fault, explained_variance, value_loss, times, elapsed);
         self.count_failure(fault)?;
         Ok(log)
     }
@@ -198,7 +217,15 @@ impl Trainer {
         let central = self.config.network().critic == Critic::Central;
         let (steps, record) = (self.config.steps_per_env(), self.config.record_agents());
         let time_limit = self.config.trpo().time_limit;
-        let batch = collect(&mut self.slots, &self.policy, steps, record, time_limit, central, &mut self.rng)?;
+        let batch = collect(
+            &mut self.slots,
+            &self.policy,
+            steps,
+            record,
+            time_limit,
+            central,
+            &mut self.rng,
+        )?;
         self.env_steps += batch.env_steps as u64;
         Ok(batch)
     }
@@ -213,7 +240,8 @@ impl Trainer {
             Some((states, of)) => (states, Some(of)),
             None => (&batch.obs, None),
         };
-        let input_values: Vec<f64> = self.value.forward_with(value_input, &mut ws)?.iter().map(|v| *v as f64).collect();
+        let input_values: Vec<f64> =
+            self.value.forward_with(value_input, &mut ws)?.iter().map(|v| *v as f64).collect();
         let values: Vec<f64> = match state_of {
             Some(of) => of.iter().map(|&k| input_values[k]).collect(),
             None => input_values,
@@ -222,7 +250,8 @@ impl Trainer {
             Some(b) => self.value.forward_with(b, &mut ws)?.iter().map(|v| *v as f64).collect(),
             None => vec![],
         };
-        let (adv, ret) = gae(&batch.rewards, &values, &batch.resolve(&boot), cfg.gamma, cfg.lambda)?;
+        let (adv, ret) =
+            gae(&batch.rewards, &values, &batch.resolve(&boot), cfg.gamma, cfg.lambda)?;
         let explained_variance = explained_variance(&values, &ret);
         let (fit_input, fit_targets) = match state_of {
             // the agents of one step share rewards, values and cuts, so their λ-returns agree
@@ -231,11 +260,15 @@ impl Trainer {
                 for (&k, &r) in of.iter().zip(&ret) {
                     targets[k] = r;
                 }
-                let kept: Vec<usize> = (0..targets.len()).filter(|&k| !targets[k].is_nan()).collect();
+                let kept: Vec<usize> =
+                    (0..targets.len()).filter(|&k| !targets[k].is_nan()).collect();
                 if kept.len() == targets.len() {
                     (Cow::Borrowed(value_input), targets)
                 } else {
-                    (Cow::Owned(value_input.select(&kept)?), kept.iter().map(|&k| targets[k]).collect())
+                    (
+                        Cow::Owned(value_input.select(&kept)?),
+                        kept.iter().map(|&k| targets[k]).collect(),
+                    )
                 }
             }
             None => (Cow::Borrowed(&batch.obs), ret.clone()),
@@ -248,8 +281,13 @@ impl Trainer {
     /// own thread beside the policy step and the next sampling, and the next iteration collects
     /// it before its GAE. Its minibatch orders are drawn here, where a fit in line would have
     /// drawn them.
-    fn start_value_fit(&mut self, input: NetworkInput<f32>, targets: Vec<f64>) -> Result<(), TrainError> {
-        let epochs = shuffled_epochs(input.batch_size(), &self.config.trpo().value_fit(), &mut self.rng)?;
+    fn start_value_fit(
+        &mut self,
+        input: NetworkInput<f32>,
+        targets: Vec<f64>,
+    ) -> Result<(), TrainError> {
+        let epochs =
+            shuffled_epochs(input.batch_size(), &self.config.trpo().value_fit(), &mut self.rng)?;
         let (mut net, mut adam) = (self.value.clone(), self.adam.clone());
         let defect = self.config.defect_scales();
         self.pending_fit = Some(std::thread::spawn(move || {
@@ -258,7 +296,11 @@ impl Trainer {
             // and the sampling, which keep the other threads busy, a minibatch split over
             // them would wait for them at every step. The tiles and their order of summation
             // are the same on any number of threads, so this changes no result.
-            let fit = || defect.fit_value(&mut net, |net| fit_value_in_order(net, &mut adam, &input, &targets, epochs));
+            let fit = || {
+                defect.fit_value(&mut net, |net| {
+                    fit_value_in_order(net, &mut adam, &input, &targets, epochs)
+                })
+            };
             let loss = match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
                 Ok(one) => one.install(fit),
                 Err(_) => fit(),
@@ -280,10 +322,17 @@ impl Trainer {
         times: IterationTimes,
         elapsed: f64,
     ) -> IterationLog {
-        let (return_mean, return_std, return_min, return_max) = mean_std_min_max(&batch.episode_returns);
+        let (return_mean, return_std, return_min, return_max) =
+            mean_std_min_max(&batch.episode_returns);
         let mean = |x: &[f64]| (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64);
         let lengths: Vec<f64> = batch.episode_lengths.iter().map(|&l| l as f64).collect();
-        let r = report.unwrap_or(StepReport { surrogate_gain: 0.0, kl: 0.0, entropy: f64::NAN, line_search_steps: 0, rejected: None });
+        let r = report.unwrap_or(StepReport {
+            surrogate_gain: 0.0,
+            kl: 0.0,
+            entropy: f64::NAN,
+            line_search_steps: 0,
+            rejected: None,
+        });
         let rejected = match (fault, r.rejected) {
             (Some(f), _) => f.clone(),
             (None, Some(x)) => format!("{x:?}"),

@@ -31,10 +31,18 @@ pub enum YAxis {
 }
 
 /// Draws `lines` against a logarithmic x axis into an SVG at `out`.
-pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, y_axis: YAxis, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_lines_log_x(
+    lines: &[Line],
+    x_desc: &str,
+    y_desc: &str,
+    y_axis: YAxis,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
     let pts = || lines.iter().flat_map(|l| l.points.iter());
     let (x0, x1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y0, y1) = pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1 - p.2), b.max(p.1 + p.2)));
+    let (y0, y1) =
+        pts().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1 - p.2), b.max(p.1 + p.2)));
     if !(x0 > 0.0 && x0 <= x1 && y0 <= y1) {
         return Err(PlotError::Draw("no points with x > 0".into()));
     }
@@ -45,14 +53,28 @@ pub fn plot_lines_log_x(lines: &[Line], x_desc: &str, y_desc: &str, y_axis: YAxi
     match y_axis {
         YAxis::Linear => {
             let pad = ((y1 - y0) * 0.05).max(1e-9);
-            draw_lines(&root, lines, x, (y0 - pad)..(y1 + pad), f64::NEG_INFINITY, (x_desc, y_desc, title))?
+            draw_lines(
+                &root,
+                lines,
+                x,
+                (y0 - pad)..(y1 + pad),
+                f64::NEG_INFINITY,
+                (x_desc, y_desc, title),
+            )?
         }
         YAxis::Log => {
             let floor = pts().map(|p| p.1).filter(|&v| v > 0.0).fold(f64::MAX, f64::min);
             if floor == f64::MAX {
                 return Err(PlotError::Draw("no positive values for a log axis".into()));
             }
-            draw_lines(&root, lines, x, (floor / 2.0..y1 * 2.0).log_scale(), floor / 2.0, (x_desc, y_desc, title))?
+            draw_lines(
+                &root,
+                lines,
+                x,
+                (floor / 2.0..y1 * 2.0).log_scale(),
+                floor / 2.0,
+                (x_desc, y_desc, title),
+            )?
         }
     }
     root.present().map_err(|e| draw_err(&e))?;
@@ -84,20 +106,40 @@ where
         .build_cartesian_2d(x, y)
         .map_err(|e| draw_err(&e))?;
     let tick = |v: &f64| if *v >= 1.0 { format!("{v:.0}") } else { format!("{v}") };
-    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).x_labels(12).x_label_formatter(&tick).draw().map_err(|e| draw_err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(12)
+        .x_label_formatter(&tick)
+        .draw()
+        .map_err(|e| draw_err(&e))?;
     for (k, l) in lines.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         chart
-            .draw_series(LineSeries::new(l.points.iter().map(|p| (p.0, p.1.max(floor))), color.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                l.points.iter().map(|p| (p.0, p.1.max(floor))),
+                color.stroke_width(2),
+            ))
             .map_err(|e| draw_err(&e))?
             .label(l.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
         let bar = |p: &(f64, f64, f64)| {
-            ErrorBar::new_vertical(p.0, (p.1 - p.2).max(floor), p.1.max(floor), (p.1 + p.2).max(floor), color.stroke_width(1), 6)
+            ErrorBar::new_vertical(
+                p.0,
+                (p.1 - p.2).max(floor),
+                p.1.max(floor),
+                (p.1 + p.2).max(floor),
+                color.stroke_width(1),
+                6,
+            )
         };
         chart.draw_series(l.points.iter().map(bar)).map_err(|e| draw_err(&e))?;
     }
-    let corner = legend_corner(lines, chart.plotting_area().get_pixel_range(), |p| chart.backend_coord(&p));
+    let corner =
+        legend_corner(lines, chart.plotting_area().get_pixel_range(), |p| chart.backend_coord(&p));
     chart
         .configure_series_labels()
         .position(corner)
@@ -116,7 +158,8 @@ fn legend_corner(
     (xs, ys): (std::ops::Range<i32>, std::ops::Range<i32>),
     to_px: impl Fn((f64, f64)) -> (i32, i32),
 ) -> SeriesLabelPosition {
-    let frac = |r: &std::ops::Range<i32>, v: i32| (v - r.start) as f64 / (r.end - r.start).max(1) as f64;
+    let frac =
+        |r: &std::ops::Range<i32>, v: i32| (v - r.start) as f64 / (r.end - r.start).max(1) as f64;
     let h = (0.07 * lines.len() as f64 + 0.06).min(1.0);
     let (upper, middle, lower) = (0.0..=h, 0.5 - h / 2.0..=0.5 + h / 2.0, 1.0 - h..=1.0);
     let boxes = [
@@ -153,7 +196,13 @@ fn bin_counts(values: &[f64], lo: f64, width: f64, bins: usize) -> Vec<usize> {
 }
 
 /// Draws a histogram of `values` in `bins` equal bins into an SVG at `out`.
-pub fn plot_histogram(values: &[f64], bins: usize, x_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_histogram(
+    values: &[f64],
+    bins: usize,
+    x_desc: &str,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
     let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
     if finite.is_empty() || bins == 0 {
         return Err(PlotError::Draw("no finite values to draw".into()));
@@ -192,21 +241,30 @@ pub type HistogramPanel = (String, Vec<(String, Vec<f64>)>);
 /// Draws panels side by side (two per row) into one SVG at `out`; in each, every series is a
 /// histogram outline over `bins` equal bins of the panel's range (0 included), so that series
 /// taken at different times compare.
-pub fn plot_histogram_panels(panels: &[HistogramPanel], bins: usize, x_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_histogram_panels(
+    panels: &[HistogramPanel],
+    bins: usize,
+    x_desc: &str,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
     if panels.is_empty() || bins == 0 {
         return Err(PlotError::Draw("no panels to draw".into()));
     }
     let rows = panels.len().div_ceil(2);
     let mut svg = String::new();
-    let frame = SVGBackend::with_string(&mut svg, (1000, 60 + 330 * rows as u32)).into_drawing_area();
+    let frame =
+        SVGBackend::with_string(&mut svg, (1000, 60 + 330 * rows as u32)).into_drawing_area();
     frame.fill(&WHITE).map_err(|e| draw_err(&e))?;
     let root = frame.titled(title, ("sans-serif", 18)).map_err(|e| draw_err(&e))?;
     let areas = root.split_evenly((rows, 2));
     for ((name, series), area) in panels.iter().zip(&areas) {
-        let finite = || series.iter().flat_map(|(_, v)| v.iter().copied().filter(|x| x.is_finite()));
+        let finite =
+            || series.iter().flat_map(|(_, v)| v.iter().copied().filter(|x| x.is_finite()));
         let (lo, hi) = finite().fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
         let width = ((hi - lo) / bins as f64).max(1e-9);
-        let counts: Vec<Vec<usize>> = series.iter().map(|(_, v)| bin_counts(v, lo, width, bins)).collect();
+        let counts: Vec<Vec<usize>> =
+            series.iter().map(|(_, v)| bin_counts(v, lo, width, bins)).collect();
         let top = counts.iter().flatten().copied().max().unwrap_or(1).max(1) as f64;
         let mut chart = ChartBuilder::on(area)
             .caption(name, ("sans-serif", 15))
@@ -235,7 +293,9 @@ pub fn plot_histogram_panels(panels: &[HistogramPanel], bins: usize, x_desc: &st
                 .draw_series(LineSeries::new(outline, colour.stroke_width(2)))
                 .map_err(|e| draw_err(&e))?
                 .label(label.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

@@ -26,7 +26,13 @@ fn draw_err(e: &dyn std::fmt::Display) -> PlotError {
 }
 
 /// Draws `map` into an SVG at `out`.
-pub fn plot_heatmap(map: &HeatMap, x_desc: &str, y_desc: &str, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_heatmap(
+    map: &HeatMap,
+    x_desc: &str,
+    y_desc: &str,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
     let (nr, nc) = (map.rows.len(), map.columns.len());
     if nr == 0 || nc == 0 || map.values.len() != nr || map.values.iter().any(|r| r.len() != nc) {
         return Err(PlotError::Draw(format!("a heat map needs {nr} rows of {nc} values")));
@@ -48,7 +54,11 @@ pub fn plot_heatmap(map: &HeatMap, x_desc: &str, y_desc: &str, title: &str, out:
         let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
         if map.diverging {
             // white at 0, blue at the low end, red at the high end
-            let (a, b) = if t < 0.5 { ((59.0, 76.0, 192.0), 1.0 - 2.0 * t) } else { ((180.0, 4.0, 38.0), 2.0 * t - 1.0) };
+            let (a, b) = if t < 0.5 {
+                ((59.0, 76.0, 192.0), 1.0 - 2.0 * t)
+            } else {
+                ((180.0, 4.0, 38.0), 2.0 * t - 1.0)
+            };
             let mix = |c: f64| (255.0 + (c - 255.0) * b).round() as u8;
             RGBColor(mix(a.0), mix(a.1), mix(a.2))
         } else {
@@ -56,7 +66,8 @@ pub fn plot_heatmap(map: &HeatMap, x_desc: &str, y_desc: &str, title: &str, out:
         }
     };
     let mut svg = String::new();
-    let root = SVGBackend::with_string(&mut svg, (120 + 84 * nc as u32, 110 + 56 * nr as u32)).into_drawing_area();
+    let root = SVGBackend::with_string(&mut svg, (120 + 84 * nc as u32, 110 + 56 * nr as u32))
+        .into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw_err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 15))
@@ -91,22 +102,35 @@ pub fn plot_heatmap(map: &HeatMap, x_desc: &str, y_desc: &str, title: &str, out:
                 Some(v) if v.is_finite() => (colour(*v), format!("{v:.3}")),
                 _ => (RGBColor(220, 220, 220), "-".to_string()),
             };
-            chart.draw_series(std::iter::once(Rectangle::new(cell, fill.filled()))).map_err(|e| draw_err(&e))?;
-            let dark = 0.299 * f64::from(fill.0) + 0.587 * f64::from(fill.1) + 0.114 * f64::from(fill.2) < 128.0;
-            let style = TextStyle::from(("sans-serif", 13).into_font()).color(if dark { &WHITE } else { &BLACK }).pos(
-                plotters::style::text_anchor::Pos::new(
+            chart
+                .draw_series(std::iter::once(Rectangle::new(cell, fill.filled())))
+                .map_err(|e| draw_err(&e))?;
+            let dark =
+                0.299 * f64::from(fill.0) + 0.587 * f64::from(fill.1) + 0.114 * f64::from(fill.2)
+                    < 128.0;
+            let style = TextStyle::from(("sans-serif", 13).into_font())
+                .color(if dark { &WHITE } else { &BLACK })
+                .pos(plotters::style::text_anchor::Pos::new(
                     plotters::style::text_anchor::HPos::Center,
                     plotters::style::text_anchor::VPos::Center,
-                ),
-            );
-            chart.draw_series(std::iter::once(Text::new(text, (x, y), style))).map_err(|e| draw_err(&e))?;
+                ));
+            chart
+                .draw_series(std::iter::once(Text::new(text, (x, y), style)))
+                .map_err(|e| draw_err(&e))?;
         }
     }
     if let Some((r, c)) = map.marked {
-        if let (Some(i), Some(j)) = (map.rows.iter().position(|&v| v == r), map.columns.iter().position(|&v| v == c)) {
+        if let (Some(i), Some(j)) =
+            (map.rows.iter().position(|&v| v == r), map.columns.iter().position(|&v| v == c))
+        {
             let (x, y) = (j as f64, i as f64);
             let edge = [(x - 0.46, y - 0.46), (x + 0.46, y + 0.46)];
-            chart.draw_series(std::iter::once(Rectangle::new(edge, RGBColor(255, 127, 14).stroke_width(4)))).map_err(|e| draw_err(&e))?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    edge,
+                    RGBColor(255, 127, 14).stroke_width(4),
+                )))
+                .map_err(|e| draw_err(&e))?;
         }
     }
     root.present().map_err(|e| draw_err(&e))?;

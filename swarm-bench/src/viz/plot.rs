@@ -26,15 +26,28 @@ pub enum PlotError {
 pub fn read_column(run: &Path, column: &str) -> Result<Vec<(f64, f64)>, PlotError> {
     let path = run.join(crate::train::RunDir::LOG);
     let values = crate::train::RunLog::read(&path).and_then(|log| log.column(column));
-    let values = values.map_err(|e| PlotError::Log { path: path.display().to_string(), message: e.to_string() })?;
+    let values = values
+        .map_err(|e| PlotError::Log { path: path.display().to_string(), message: e.to_string() })?;
     Ok(values.into_iter().filter_map(|(i, v)| Some((i as f64, v?))).collect())
 }
 
 /// Draws `column` of every run (labelled by its folder name) into an SVG at `out`.
-pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, title: &str, out: &Path) -> Result<(), PlotError> {
+pub fn plot_runs(
+    runs: &[PathBuf],
+    column: &str,
+    baseline: Option<(f64, &str)>,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
     let series: Vec<(String, Vec<(f64, f64)>)> = runs
         .iter()
-        .map(|r| Ok((r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned()), read_column(r, column)?)))
+        .map(|r| {
+            Ok((
+                r.file_name()
+                    .map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned()),
+                read_column(r, column)?,
+            ))
+        })
         .collect::<Result<_, PlotError>>()?;
     let points = series.iter().flat_map(|(_, s)| s.iter());
     let (mut x1, mut y0, mut y1) = (1.0f64, f64::MAX, f64::MIN);
@@ -69,7 +82,9 @@ pub fn plot_runs(runs: &[PathBuf], column: &str, baseline: Option<(f64, &str)>, 
             .draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))
             .map_err(|e| draw(&e))?
             .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
     }
     finish(chart, baseline, x1)?;
     root.present().map_err(|e| draw(&e))?;
@@ -106,12 +121,20 @@ impl BandPoint {
         }
         let mean = values.iter().sum::<f64>() / n as f64;
         let (low, high) = if n >= MIN_SEEDS_FOR_STD {
-            let sd = (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt();
+            let sd = (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64)
+                .sqrt();
             (mean - 2.0 * sd, mean + 2.0 * sd)
         } else {
             values.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)))
         };
-        Some(BandPoint { iteration, env_steps, mean, low: low.max(floor), high: high.max(floor), seeds: n })
+        Some(BandPoint {
+            iteration,
+            env_steps,
+            mean,
+            low: low.max(floor),
+            high: high.max(floor),
+            seeds: n,
+        })
     }
 }
 
@@ -178,17 +201,33 @@ pub fn plot_bands(
         .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
         .map_err(|e| draw(&e))?;
     let tick = |v: &f64| count_tick(*v);
-    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).x_label_formatter(&tick).draw().map_err(|e| draw(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&tick)
+        .draw()
+        .map_err(|e| draw(&e))?;
     for (k, b) in bands.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         let upper = b.points.iter().map(|p| (x_of(p), p.high));
         let lower = b.points.iter().rev().map(|p| (x_of(p), p.low));
-        chart.draw_series(std::iter::once(Polygon::new(upper.chain(lower).collect::<Vec<_>>(), color.mix(0.15)))).map_err(|e| draw(&e))?;
         chart
-            .draw_series(LineSeries::new(b.points.iter().map(|p| (x_of(p), p.mean)), color.stroke_width(2)))
+            .draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                color.mix(0.15),
+            )))
+            .map_err(|e| draw(&e))?;
+        chart
+            .draw_series(LineSeries::new(
+                b.points.iter().map(|p| (x_of(p), p.mean)),
+                color.stroke_width(2),
+            ))
             .map_err(|e| draw(&e))?
             .label(b.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
     }
     finish(chart, baseline, x1)?;
     root.present().map_err(|e| draw(&e))?;
@@ -197,14 +236,22 @@ pub fn plot_bands(
 }
 
 pub(super) fn write_svg(out: &Path, svg: &str) -> Result<(), PlotError> {
-    crate::store::write_atomic(out, svg.as_bytes()).map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
+    crate::store::write_atomic(out, svg.as_bytes())
+        .map_err(|e| PlotError::Draw(format!("{}: {e}", out.display())))
 }
 
-type Chart<'a, 'b> =
-    ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
 
 /// The horizontal baseline over `[0, x1]` and the legend.
-fn finish<'a>(mut chart: Chart<'a, 'a>, baseline: Option<(f64, &'a str)>, x1: f64) -> Result<(), PlotError> {
+fn finish<'a>(
+    mut chart: Chart<'a, 'a>,
+    baseline: Option<(f64, &'a str)>,
+    x1: f64,
+) -> Result<(), PlotError> {
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
     if let Some((b, label)) = baseline {
         chart
@@ -213,6 +260,11 @@ fn finish<'a>(mut chart: Chart<'a, 'a>, baseline: Option<(f64, &'a str)>, x1: f6
             .label(label)
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| draw(&e))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| draw(&e))?;
     Ok(())
 }

@@ -77,7 +77,14 @@ impl Canvas {
     }
     /// Paints every pixel whose centre `(x, y)` in world coordinates passes `inside`, within
     /// a world-space radius `reach` of `(cx, cy)`.
-    fn fill(&mut self, cx: f32, cy: f32, reach: f32, colour: u8, inside: impl Fn(f32, f32) -> bool) {
+    fn fill(
+        &mut self,
+        cx: f32,
+        cy: f32,
+        reach: f32,
+        colour: u8,
+        inside: impl Fn(f32, f32) -> bool,
+    ) {
         let s = self.size as f32;
         let m = 2.0 * ARENA_HALF / s; // metres per pixel
         let (px, py) = self.to_px(cx, cy);
@@ -182,7 +189,8 @@ pub fn render_episode(
     }
     let file = crate::store::AtomicFile::create(gif_path).map_err(|e| io_err(gif_path, e))?;
     let palette = PALETTE.concat();
-    let mut enc = gif::Encoder::new(file, size as u16, size as u16, &palette).map_err(|e| io_err(gif_path, e))?;
+    let mut enc = gif::Encoder::new(file, size as u16, size as u16, &palette)
+        .map_err(|e| io_err(gif_path, e))?;
     enc.set_repeat(gif::Repeat::Infinite).map_err(|e| io_err(gif_path, e))?;
     if let Some(d) = frames_dir {
         std::fs::create_dir_all(d).map_err(|e| io_err(d, e))?;
@@ -272,7 +280,8 @@ pub fn render_scenario(
         }
         a
     };
-    let summary = render_episode(&mut env, &mut hook, steps, o.every, o.size, 8, gif_path, frames_dir)?;
+    let summary =
+        render_episode(&mut env, &mut hook, steps, o.every, o.size, 8, gif_path, frames_dir)?;
     match failure {
         Some(f) => Err(RenderError::Policy(f)),
         None => Ok(summary),

@@ -5,8 +5,8 @@ mod run_folder;
 
 pub use run_folder::{Checkpoint, Cli, EvalJson, ExperimentFolder, Log, PolicyFile};
 
-use dme_suite::fixtures::TinyRun;
 use crate::{Target, Verdict};
+use dme_suite::fixtures::TinyRun;
 use std::sync::LazyLock;
 use swarm_bench::experiment::ExperimentParams;
 use swarm_bench::sim::env::Env;
@@ -26,7 +26,9 @@ fn as_text(input: &[u8], f: impl FnOnce(&str) -> Verdict) -> Verdict {
 }
 
 /// The reference scenario (10 kilobots, 4 squares).
-pub const SCENARIO: &str = "task = \"push\"\nepisode_length = 512\nsubsteps = 10\nseed = 1\n\n[agents]\ncount = 10\nkind = \"velocity\"\n\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 4\n";
+pub const SCENARIO: &str =
+    "task = \"push\"\nepisode_length = 512\nsubsteps = 10\nseed = 1\n\n[agents]\ncount = 10\nkind \
+        = \"velocity\"\n\n[[objects]]\nshape = \"square\"\nsize = 0.1\ncount = 4\n";
 
 /// Scenario files: parsed, an env built and stepped.
 pub struct ScenarioFile;
@@ -39,7 +41,9 @@ impl Target for ScenarioFile {
     fn corpus(&self) -> Vec<Vec<u8>> {
         [
             SCENARIO.to_string(),
-            SCENARIO.replace("task = \"push\"", "task = \"assemble\"").replace("count = 10", "count = [5, 20]"),
+            SCENARIO
+                .replace("task = \"push\"", "task = \"assemble\"")
+                .replace("count = 10", "count = [5, 20]"),
             // repros
             SCENARIO.replace("count = 10", "count = 9223372036854775807"),
             SCENARIO.replace("count = 4", "count = 100000"),
@@ -47,7 +51,10 @@ impl Target for ScenarioFile {
             SCENARIO.replace("count = 4", "count = 150"),
             SCENARIO.replace("substeps = 10", "substeps = 4294967296"),
             // repro of the second round: a triangle too thin to have a hull
-            SCENARIO.replace("shape = \"square\"\nsize = 0.1", "shape = \"triangle\"\nw = 0.1\nh = 1e-5"),
+            SCENARIO.replace(
+                "shape = \"square\"\nsize = 0.1",
+                "shape = \"triangle\"\nw = 0.1\nh = 1e-5",
+            ),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -71,9 +78,16 @@ impl Target for ScenarioFile {
                 }
             }
             let half = swarm_bench::sim::world::ARENA_HALF;
-            let outside = env.world().agents().iter().filter(|a| a.pose.x.abs() > half || a.pose.y.abs() > half).count();
+            let outside = env
+                .world()
+                .agents()
+                .iter()
+                .filter(|a| a.pose.x.abs() > half || a.pose.y.abs() > half)
+                .count();
             if outside > 0 {
-                return Verdict::Wrong(format!("{outside} of {n} agents outside the arena after 3 steps"));
+                return Verdict::Wrong(format!(
+                    "{outside} of {n} agents outside the arena after 3 steps"
+                ));
             }
             Verdict::Accepted
         })
@@ -94,13 +108,21 @@ impl Target for TrainConfigFile {
             TINY_RUN.replace("critic", "x").replace("[trpo]", "[trpo]\nmax_kl = 0.02"),
             TINY_RUN.replace("[network]", "[network]\ncritic = \"central\"\nlog_std = \"free\""),
             // repros
-            TINY_RUN.replace("objects_pooling = \"softmax\"", "objects_pooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\""),
-            TINY_RUN.replace("substeps", "x").replace("episode_length = 6", "episode_length = 6\nsubsteps = 4294967296"),
+            TINY_RUN.replace(
+                "objects_pooling = \"softmax\"",
+                "objects_pooling = \"softmax\"\nbeta_init = \"uniform(1e38, 3e38)\"",
+            ),
+            TINY_RUN
+                .replace("substeps", "x")
+                .replace("episode_length = 6", "episode_length = 6\nsubsteps = 4294967296"),
             TINY_RUN.replace("count = 2\n[[", "count = 9223372036854775807\n[["),
             // repros of the second round: a free log-std and an activation finite in the file,
             // not in f32
             TINY_RUN.replace("[network]", "[network]\nlog_std = \"free\"\ninit_log_std = 1e39"),
-            TINY_RUN.replace("[network]", "[network]\narchitecture = \"mlp\"\nmlp_activation = \"elu(1e308)\""),
+            TINY_RUN.replace(
+                "[network]",
+                "[network]\narchitecture = \"mlp\"\nmlp_activation = \"elu(1e308)\"",
+            ),
         ]
         .into_iter()
         .map(String::into_bytes)
@@ -121,7 +143,10 @@ impl Target for TrainConfigFile {
             if small {
                 match trainer.iterate() {
                     Ok(log) if !log.rejected.is_empty() && !log.kl.is_finite() => {
-                        return Verdict::Wrong(format!("an iteration ended Ok with kl {} ({})", log.kl, log.rejected))
+                        return Verdict::Wrong(format!(
+                            "an iteration ended Ok with kl {} ({})",
+                            log.kl, log.rejected
+                        ))
                     }
                     Ok(_) => {}
                     Err(e) => return rejected(e),
@@ -133,7 +158,10 @@ impl Target for TrainConfigFile {
 }
 
 /// A small experiment file.
-pub const EXPERIMENT: &str = "name = \"fuzz\"\nbase = \"configs/assembly-quick.toml\"\nout = \"runs/fuzz\"\nseeds = [1, 2]\nset = [\"envs=2\"]\n\n[eval]\nepisodes = 3\nseed = 9\n\n[[policies]]\nname = \"mean/max\"\n\n[[policies]]\nname = \"custom\"\nset = [\"iterations=3\"]\n";
+pub const EXPERIMENT: &str =
+    "name = \"fuzz\"\nbase = \"configs/assembly-quick.toml\"\nout = \"runs/fuzz\"\nseeds = [1, \
+        2]\nset = [\"envs=2\"]\n\n[eval]\nepisodes = 3\nseed = 9\n\n[[policies]]\nname = \
+        \"mean/max\"\n\n[[policies]]\nname = \"custom\"\nset = [\"iterations=3\"]\n";
 
 /// Experiment files: parsed and checked into runs.
 pub struct ExperimentFile;
@@ -144,14 +172,19 @@ impl Target for ExperimentFile {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        vec![EXPERIMENT.as_bytes().to_vec(), EXPERIMENT.replace("seeds = [1, 2]", "seeds = [18446744073709551615]").into_bytes()]
+        vec![
+            EXPERIMENT.as_bytes().to_vec(),
+            EXPERIMENT.replace("seeds = [1, 2]", "seeds = [18446744073709551615]").into_bytes(),
+        ]
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
         as_text(input, |text| {
             // the base config is read relative to the working directory: run from the repository
             match ExperimentParams::from_toml(text).and_then(|p| p.check()) {
-                Ok(e) if e.runs.is_empty() => Verdict::Wrong("an experiment without runs accepted".into()),
+                Ok(e) if e.runs.is_empty() => {
+                    Verdict::Wrong("an experiment without runs accepted".into())
+                }
                 Ok(_) => Verdict::Accepted,
                 Err(e) => rejected(e),
             }
@@ -188,7 +221,11 @@ impl Target for EnvSnapshot {
             return rejected(e);
         }
         if env.time() > s.episode_length {
-            return Verdict::Wrong(format!("restored {} steps into an episode of {}", env.time(), s.episode_length));
+            return Verdict::Wrong(format!(
+                "restored {} steps into an episode of {}",
+                env.time(),
+                s.episode_length
+            ));
         }
         let n = env.world().agents().len();
         for _ in 0..3 {
@@ -197,7 +234,8 @@ impl Target for EnvSnapshot {
             }
         }
         let half = swarm_bench::sim::world::ARENA_HALF;
-        if env.world().agents().iter().any(|a| !(a.pose.x.abs() <= half && a.pose.y.abs() <= half)) {
+        if env.world().agents().iter().any(|a| !(a.pose.x.abs() <= half && a.pose.y.abs() <= half))
+        {
             return Verdict::Wrong("a restored env has agents outside the arena".into());
         }
         Verdict::Accepted

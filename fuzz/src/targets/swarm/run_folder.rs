@@ -19,8 +19,14 @@ fn tiny_run() -> &'static RunFiles {
         let dir = std::env::temp_dir().join(format!("dme-fuzz-run-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let config = TrainConfig::from_toml(&TINY_RUN, &[]).expect("valid");
-        Trainer::new(config).expect("valid").run_in(&RunDir::new(&dir), RunOptions::default()).expect("the tiny run trains");
-        let files = RUN_FILES.iter().map(|&f| (f[1].to_string(), std::fs::read(run_file(&dir, f)).expect("written"))).collect();
+        Trainer::new(config)
+            .expect("valid")
+            .run_in(&RunDir::new(&dir), RunOptions::default())
+            .expect("the tiny run trains");
+        let files = RUN_FILES
+            .iter()
+            .map(|&f| (f[1].to_string(), std::fs::read(run_file(&dir, f)).expect("written")))
+            .collect();
         (dir, files)
     })
 }
@@ -48,12 +54,16 @@ fn run_corpus() -> Vec<Vec<u8>> {
     let files = &tiny_run().1;
     let entry = |i: usize| [&[i as u8][..], &files[i].1].concat();
     let state = |s: Vec<u8>| [&[0u8][..], &s].concat();
-    let mut corpus: Vec<Vec<u8>> =
-        (0..files.len()).map(entry).chain((0..3).map(|_| entry(0))).chain(state_repros(&files[0].1).into_iter().map(state)).collect();
+    let mut corpus: Vec<Vec<u8>> = (0..files.len())
+        .map(entry)
+        .chain((0..3).map(|_| entry(0)))
+        .chain(state_repros(&files[0].1).into_iter().map(state))
+        .collect();
     // repros: a policy whose spec claims a billion features (checkpoint and final), an emptied
     // log, a config with a wrapping agent count
     let huge = |i: usize| {
-        let edited = dme_suite::fixtures::edit_header(&files[i].1, "\"phi\":[4]", "\"phi\":[1000000000]");
+        let edited =
+            dme_suite::fixtures::edit_header(&files[i].1, "\"phi\":[4]", "\"phi\":[1000000000]");
         [&[i as u8][..], &edited].concat()
     };
     corpus.extend([huge(1), huge(5), vec![3]]);
@@ -67,7 +77,11 @@ fn run_corpus() -> Vec<Vec<u8>> {
     // and the same under a renamed column
     lines[0] = lines[0].replacen("return_mean", "rEturn_mean", 1);
     corpus.push([&[3u8][..], (lines.join("\n") + "\n").as_bytes()].concat());
-    let config = String::from_utf8_lossy(&files[4].1).replacen("count = 2", "count = 9223372036854775807", 1);
+    let config = String::from_utf8_lossy(&files[4].1).replacen(
+        "count = 2",
+        "count = 9223372036854775807",
+        1,
+    );
     corpus.push([&[4u8][..], config.as_bytes()].concat());
     corpus
 }
@@ -91,18 +105,25 @@ fn state_repros(state: &[u8]) -> Vec<Vec<u8>> {
         s.splice(range, with.iter().copied());
         s
     };
-    let long: Vec<u8> = [0xa0, 0x8d, 0x06].into_iter().chain(std::iter::repeat_n(0, 100_000)).collect();
-    vec![edit(i + 2..i + 3, &[0x7f]), edit(i..i + 3, &long), edit(i + 3..i + 11, &f64::NAN.to_le_bytes())]
+    let long: Vec<u8> =
+        [0xa0, 0x8d, 0x06].into_iter().chain(std::iter::repeat_n(0, 100_000)).collect();
+    vec![
+        edit(i + 2..i + 3, &[0x7f]),
+        edit(i..i + 3, &long),
+        edit(i + 3..i + 11, &f64::NAN.to_le_bytes()),
+    ]
 }
 
 /// A copy of the tiny run with one file replaced by the input; `None` for an empty input.
 fn damaged_run(input: &[u8], name: &str) -> Option<PathBuf> {
     let (&which, content) = input.split_first()?;
     let (src, _) = tiny_run();
-    let dir = src.with_file_name(format!("{}-{name}", src.file_name().expect("named").to_string_lossy()));
+    let dir =
+        src.with_file_name(format!("{}-{name}", src.file_name().expect("named").to_string_lossy()));
     let _ = std::fs::remove_dir_all(&dir);
     copy_dir(src, &dir).expect("copies");
-    std::fs::write(run_file(&dir, RUN_FILES[which as usize % RUN_FILES.len()]), content).expect("writes");
+    std::fs::write(run_file(&dir, RUN_FILES[which as usize % RUN_FILES.len()]), content)
+        .expect("writes");
     Some(dir)
 }
 
@@ -147,7 +168,10 @@ impl Target for Checkpoint {
             Err(e) => return Verdict::Wrong(format!("a resumed run left a damaged log: {e}")),
         };
         if log.rows().len() != 4 || summary.iterations != 4 {
-            return Verdict::Wrong(format!("resumed to 4 iterations, the log has {}", log.rows().len()));
+            return Verdict::Wrong(format!(
+                "resumed to 4 iterations, the log has {}",
+                log.rows().len()
+            ));
         }
         match log.column("return_mean") {
             Ok(r) if r.iter().all(|(_, v)| v.is_none_or(f64::is_finite)) => Verdict::Accepted,
@@ -167,13 +191,24 @@ impl Target for PolicyFile {
     }
 
     fn corpus(&self) -> Vec<Vec<u8>> {
-        let policy = tiny_run().1.iter().find(|(f, _)| f == RunDir::POLICY).expect("a policy").1.clone();
+        let policy =
+            tiny_run().1.iter().find(|(f, _)| f == RunDir::POLICY).expect("a policy").1.clone();
         // repro: an action dimension whose double wraps to 4
-        let wrapped = dme_suite::fixtures::edit_header(&policy, "\"act_dim\":2", "\"act_dim\":9223372036854775810");
+        let wrapped = dme_suite::fixtures::edit_header(
+            &policy,
+            "\"act_dim\":2",
+            "\"act_dim\":9223372036854775810",
+        );
         // repro of the second round: a free log-std of 1e39, +inf in f32
-        let free = TrainConfig::from_toml(&TINY_RUN, &["network.log_std=free".into()]).expect("valid");
-        let free = Trainer::new(free).expect("valid").policy().to_safetensors().expect("serialises");
-        let beyond = dme_suite::fixtures::edit_header(&free, "\"log_std\":[0.0,0.0]", "\"log_std\":[0.0,1e39]");
+        let free =
+            TrainConfig::from_toml(&TINY_RUN, &["network.log_std=free".into()]).expect("valid");
+        let free =
+            Trainer::new(free).expect("valid").policy().to_safetensors().expect("serialises");
+        let beyond = dme_suite::fixtures::edit_header(
+            &free,
+            "\"log_std\":[0.0,0.0]",
+            "\"log_std\":[0.0,1e39]",
+        );
         vec![policy, wrapped, free, beyond]
     }
 
@@ -191,13 +226,21 @@ impl Target for PolicyFile {
             Err(e) => return rejected(e),
         };
         let d = p.dist_from_output(out.view());
-        if d.mean.ncols() != p.act_dim() || d.mean.iter().chain(d.log_std.iter()).any(|v| !v.is_finite()) {
-            return Verdict::Wrong(format!("a policy of {} actions gives {} means or non-finite values", p.act_dim(), d.mean.ncols()));
+        if d.mean.ncols() != p.act_dim()
+            || d.mean.iter().chain(d.log_std.iter()).any(|v| !v.is_finite())
+        {
+            return Verdict::Wrong(format!(
+                "a policy of {} actions gives {} means or non-finite values",
+                p.act_dim(),
+                d.mean.ncols()
+            ));
         }
         // what was read is written again, and reads back
         match p.to_safetensors().map(|b| GaussianPolicy::<f32>::from_safetensors(&b)) {
             Ok(Ok(_)) => Verdict::Accepted,
-            Ok(Err(e)) => Verdict::Wrong(format!("the policy saved a file that does not load: {e}")),
+            Ok(Err(e)) => {
+                Verdict::Wrong(format!("the policy saved a file that does not load: {e}"))
+            }
             Err(e) => Verdict::Wrong(format!("a loaded policy cannot be saved: {e}")),
         }
     }
@@ -215,7 +258,10 @@ impl Target for Log {
         let log = &tiny_run().1.iter().find(|(f, _)| f == RunDir::LOG).expect("a log").1;
         let text = String::from_utf8_lossy(log).into_owned();
         let lines: Vec<&str> = text.lines().collect();
-        vec![log.clone(), format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]).into_bytes()]
+        vec![
+            log.clone(),
+            format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], lines[1], lines[2]).into_bytes(),
+        ]
     }
 
     fn run(&self, input: &[u8]) -> Verdict {
@@ -248,7 +294,8 @@ impl Target for EvalJson {
 
     fn corpus(&self) -> Vec<Vec<u8>> {
         let (dir, _) = tiny_run();
-        let swarm_bench::train::LoadedRun { config, policy, .. } = RunDir::new(dir).load().expect("loads");
+        let swarm_bench::train::LoadedRun { config, policy, .. } =
+            RunDir::new(dir).load().expect("loads");
         let c = swarm_bench::train::compare(&config, &policy, 2, 5).expect("evaluates");
         vec![serde_json::to_vec_pretty(&c).expect("serialises")]
     }
@@ -275,10 +322,17 @@ fn tiny_experiment() -> &'static (PathBuf, Vec<Vec<u8>>) {
         let dir = std::env::temp_dir().join(format!("dme-fuzz-experiment-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let e = write_experiment(&dir, 3, 9);
-        let options =
-            swarm_bench::experiment::ExperimentOptions { shard: swarm_bench::experiment::Shard::ALL, jobs: 1, stop: None, verbose: false };
+        let options = swarm_bench::experiment::ExperimentOptions {
+            shard: swarm_bench::experiment::Shard::ALL,
+            jobs: 1,
+            stop: None,
+            verbose: false,
+        };
         swarm_bench::experiment::run_experiment(&e, options).expect("the tiny experiment runs");
-        let files = EXPERIMENT_FILES.iter().map(|f| std::fs::read(e.runs[0].dir.file(f)).expect("written")).collect();
+        let files = EXPERIMENT_FILES
+            .iter()
+            .map(|f| std::fs::read(e.runs[0].dir.file(f)).expect("written"))
+            .collect();
         (dir, files)
     })
 }
@@ -292,7 +346,8 @@ fn write_experiment(dir: &Path, episodes: usize, seed: u64) -> swarm_bench::expe
     std::fs::create_dir_all(dir).expect("creates");
     std::fs::write(dir.join("base.toml"), &*TINY_RUN).expect("writes");
     let text = format!(
-        "name = \"fuzz\"\nbase = \"{}\"\nout = \"{}\"\nseeds = [1]\n\n[eval]\nepisodes = {episodes}\nseed = {seed}\n\n[[policies]]\nname = \"mean/max\"\n",
+        "name = \"fuzz\"\nbase = \"{}\"\nout = \"{}\"\nseeds = [1]\n\n[eval]\nepisodes = \
+            {episodes}\nseed = {seed}\n\n[[policies]]\nname = \"mean/max\"\n",
         dir.join("base.toml").display(),
         dir.join("runs").display()
     );
@@ -314,10 +369,12 @@ impl Target for ExperimentFolder {
 
     fn corpus(&self) -> Vec<Vec<u8>> {
         let files = &tiny_experiment().1;
-        let mut corpus: Vec<Vec<u8>> = (0..files.len()).map(|i| [&[i as u8, 0][..], &files[i]].concat()).collect();
+        let mut corpus: Vec<Vec<u8>> =
+            (0..files.len()).map(|i| [&[i as u8, 0][..], &files[i]].concat()).collect();
         // repros: an evaluation of other settings, and of another iteration, counted as done
         corpus.push([&[0u8, 1][..], &files[0]].concat());
-        let other = String::from_utf8_lossy(&files[0]).replace("\"iteration\": 2", "\"iteration\": 1");
+        let other =
+            String::from_utf8_lossy(&files[0]).replace("\"iteration\": 2", "\"iteration\": 1");
         corpus.push([&[0u8, 0][..], other.as_bytes()].concat());
         corpus
     }
@@ -325,14 +382,23 @@ impl Target for ExperimentFolder {
     fn run(&self, input: &[u8]) -> Verdict {
         let [which, settings, content @ ..] = input else { return rejected("too short") };
         let (src, _) = tiny_experiment();
-        let dir = src.with_file_name(format!("{}-copy", src.file_name().expect("named").to_string_lossy()));
+        let dir = src
+            .with_file_name(format!("{}-copy", src.file_name().expect("named").to_string_lossy()));
         let _ = std::fs::remove_dir_all(&dir);
         copy_dir(src, &dir).expect("copies");
         let (episodes, seed) = [(3, 9), (4, 9), (3, 10)][*settings as usize % 3];
         let e = write_experiment(&dir, episodes, seed);
         let run = &e.runs[0];
-        std::fs::write(run.dir.file(EXPERIMENT_FILES[*which as usize % EXPERIMENT_FILES.len()]), content).expect("writes");
-        let current = |c: &Comparison| c.episodes == episodes && c.seed == seed && c.iteration.is_none_or(|i| i == run.config.iterations());
+        std::fs::write(
+            run.dir.file(EXPERIMENT_FILES[*which as usize % EXPERIMENT_FILES.len()]),
+            content,
+        )
+        .expect("writes");
+        let current = |c: &Comparison| {
+            c.episodes == episodes
+                && c.seed == seed
+                && c.iteration.is_none_or(|i| i == run.config.iterations())
+        };
         let state = match swarm_bench::experiment::inspect(&e, run) {
             Ok(s) => s,
             Err(err) => return rejected(err),
@@ -345,14 +411,22 @@ impl Target for ExperimentFolder {
                 ));
             }
         }
-        if let Err(err) = swarm_bench::experiment::status(&e).and_then(|_| swarm_bench::experiment::write_report(&e)) {
-            return Verdict::Wrong(format!("status or report failed on a folder inspect read: {err}"));
+        if let Err(err) = swarm_bench::experiment::status(&e)
+            .and_then(|_| swarm_bench::experiment::write_report(&e))
+        {
+            return Verdict::Wrong(format!(
+                "status or report failed on a folder inspect read: {err}"
+            ));
         }
         if matches!(state, swarm_bench::experiment::RunState::Done(_)) {
             return Verdict::Accepted;
         }
-        let options =
-            swarm_bench::experiment::ExperimentOptions { shard: swarm_bench::experiment::Shard::ALL, jobs: 1, stop: None, verbose: false };
+        let options = swarm_bench::experiment::ExperimentOptions {
+            shard: swarm_bench::experiment::Shard::ALL,
+            jobs: 1,
+            stop: None,
+            verbose: false,
+        };
         if let Err(err) = swarm_bench::experiment::run_experiment(&e, options) {
             return rejected(err);
         }
@@ -386,7 +460,11 @@ impl Target for Cli {
 
     fn run(&self, input: &[u8]) -> Verdict {
         let Some(bin) = swarm_bench_bin() else {
-            return Verdict::Wrong("no swarm-bench binary beside this program: cargo build --release --bin swarm-bench".into());
+            return Verdict::Wrong(
+                "no swarm-bench binary beside this program: cargo build \
+                --release --bin swarm-bench"
+                    .into(),
+            );
         };
         let Some(dir) = damaged_run(input, "cli") else { return rejected("empty") };
         let commands: [&[&str]; 3] = [
@@ -398,7 +476,9 @@ impl Target for Cli {
         // stderr into a file: a pipe that nobody reads while the process runs could fill and
         // stall it
         let err_path = dir.with_extension("stderr");
-        let Ok(err_file) = std::fs::File::create(&err_path) else { return Verdict::Wrong("cannot create a stderr file".into()) };
+        let Ok(err_file) = std::fs::File::create(&err_path) else {
+            return Verdict::Wrong("cannot create a stderr file".into());
+        };
         let mut cmd = std::process::Command::new(bin);
         cmd.args(commands[which]).arg(&dir).current_dir(dir.parent().expect("in the temp folder"));
         cmd.stdout(std::process::Stdio::null()).stderr(err_file);
@@ -414,19 +494,28 @@ impl Target for Cli {
                 Ok(None) if t.elapsed() > crate::driver::TIMEOUT * 3 / 4 => {
                     let _ = child.kill();
                     let _ = child.wait();
-                    return Verdict::Wrong(format!("swarm-bench {} ran for more than the timeout", commands[which][0]));
+                    return Verdict::Wrong(format!(
+                        "swarm-bench {} ran for more than the timeout",
+                        commands[which][0]
+                    ));
                 }
                 Ok(None) => std::thread::sleep(std::time::Duration::from_millis(5)),
                 Err(e) => return Verdict::Wrong(e.to_string()),
             }
         };
-        let err = String::from_utf8_lossy(&std::fs::read(&err_path).unwrap_or_default()).into_owned();
+        let err =
+            String::from_utf8_lossy(&std::fs::read(&err_path).unwrap_or_default()).into_owned();
         let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
         match status.code() {
             Some(0) => Verdict::Accepted,
             Some(1) | Some(2) => Verdict::Rejected(last),
-            Some(c) => Verdict::Panic(format!("swarm-bench {} exit {c}: {last}", commands[which][0])),
-            None => Verdict::Panic(format!("swarm-bench {} killed by a signal ({status}): {last}", commands[which][0])),
+            Some(c) => {
+                Verdict::Panic(format!("swarm-bench {} exit {c}: {last}", commands[which][0]))
+            }
+            None => Verdict::Panic(format!(
+                "swarm-bench {} killed by a signal ({status}): {last}",
+                commands[which][0]
+            )),
         }
     }
 }

@@ -35,8 +35,11 @@ impl BenchEnvArgs {
         let r = bench_env(&s, self.steps, self.envs)?;
         let json = serde_json::json!({
             "scenario": { "agents": r.agents, "objects": r.objects, "substeps": r.substeps },
-            "single_env_one_core": { "env_steps_per_s": r.single_env_steps_per_s, "agent_steps_per_s": r.single_env_steps_per_s * r.agents as f64 },
-            "vectorised": { "envs": r.envs, "threads": r.threads, "env_steps_per_s": r.vectorised_env_steps_per_s, "agent_steps_per_s": r.vectorised_env_steps_per_s * r.agents as f64 },
+            "single_env_one_core": { "env_steps_per_s": r.single_env_steps_per_s,
+                "agent_steps_per_s": r.single_env_steps_per_s * r.agents as f64 },
+            "vectorised": { "envs": r.envs, "threads": r.threads, "env_steps_per_s":
+                r.vectorised_env_steps_per_s, "agent_steps_per_s": r.vectorised_env_steps_per_s *
+                    r.agents as f64 },
         });
         print_out(&serde_json::to_string_pretty(&json)?)
     }

@@ -79,7 +79,10 @@ impl ExperimentCommand {
                 let e = Experiment::load(&file)?;
                 let shard = shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::ALL);
                 set_stop_handler()?;
-                let s = exp::run_experiment(&e, ExperimentOptions { shard, jobs, stop: Some(&STOP), verbose })?;
+                let s = exp::run_experiment(
+                    &e,
+                    ExperimentOptions { shard, jobs, stop: Some(&STOP), verbose },
+                )?;
                 eprintln!(
                     "shard {}/{}: {} runs, {} finished now, {} before{}",
                     shard.index,
@@ -100,20 +103,27 @@ impl ExperimentCommand {
                 show(files, &summary)
             }
             ExperimentCommand::Transfer { file } => {
-                let (files, summary) = exp::run_transfer(&Experiment::load(&file)?, &mut |line| eprintln!("{line}"))?;
+                let (files, summary) =
+                    exp::run_transfer(&Experiment::load(&file)?, &mut |line| eprintln!("{line}"))?;
                 show(files, &summary)
             }
             ExperimentCommand::Slurm { file, shards, cpus_per_task, time, out, portable } => {
                 let e = Experiment::load(&file)?;
                 let shards = shards.unwrap_or(e.runs.len());
                 if shards == 0 || cpus_per_task == 0 {
-                    return Err(Usage("--shards and --cpus-per-task must be at least 1".into()).into());
+                    return Err(
+                        Usage("--shards and --cpus-per-task must be at least 1".into()).into()
+                    );
                 }
                 let o = SlurmOptions::here(shards, cpus_per_task, time, portable)?;
                 let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.slurm", e.params.name)));
                 swarm_bench::store::write_atomic(&out, exp::slurm_script(&e, &file, &o).as_bytes())
                     .map_err(|err| format!("cannot write {}: {err}", out.display()))?;
-                let from = if portable { " from the repository (after cargo build --release --bin swarm-bench)" } else { "" };
+                let from = if portable {
+                    " from the repository (after cargo build --release --bin swarm-bench)"
+                } else {
+                    ""
+                };
                 eprintln!(
                     "wrote {} ({} runs in {shards} array tasks); submit it{from} with: sbatch {}",
                     out.display(),

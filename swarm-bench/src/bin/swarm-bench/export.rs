@@ -3,7 +3,9 @@
 use crate::Usage;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use swarm_bench::export::{action_errors, quantize_run, record_observations, write_c, ExportParams};
+use swarm_bench::export::{
+    action_errors, quantize_run, record_observations, write_c, ExportParams,
+};
 use swarm_bench::train::{evaluate, EvalPolicy, EVAL_SEED};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -60,7 +62,8 @@ impl ExportArgs {
         let (config, policy, q, samples) = quantize_run(&self.run, &params)?;
         let report = write_c(&self.run, &self.out, &params, &config, &q, samples)?;
         println!(
-            "wrote {} ({} mode, {} parameters): {} bytes of tables, {} bytes of buffers, calibrated on {} observations",
+            "wrote {} ({} mode, {} parameters): {} bytes of tables, {} bytes of buffers, \
+                calibrated on {} observations",
             report.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and "),
             report.sensing_mode,
             report.parameters,
@@ -71,17 +74,24 @@ impl ExportArgs {
         let check = record_observations(&config, &policy, 2, params.calibration_seed + 1)?;
         let e = action_errors(&policy, &q, &check, 10_000)?;
         println!(
-            "integer against f32 on {} other observations: mean |error| of the action {:.4} (median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4})",
+            "integer against f32 on {} other observations: mean |error| of the action {:.4} \
+                (median {:.4}, 90 % {:.4}, 99 % {:.4}, max {:.4})",
             e.samples, e.mean, e.p50, e.p90, e.p99, e.max
         );
         if self.eval {
             let episodes = 20;
-            for (name, how) in
-                [("integer", EvalPolicy::Integer(&q)), ("f32", EvalPolicy::Deterministic(&policy)), ("random", EvalPolicy::Random)]
-            {
+            for (name, how) in [
+                ("integer", EvalPolicy::Integer(&q)),
+                ("f32", EvalPolicy::Deterministic(&policy)),
+                ("random", EvalPolicy::Random),
+            ] {
                 let r = evaluate(&config, how, episodes, EVAL_SEED)?;
                 let d = r.mean_final_pair_distance.map_or("-".into(), |d| format!("{d:.4}"));
-                println!("{name:>8}: mean return {:.4}, final pair distance {d} ({episodes} episodes, seed {EVAL_SEED})", r.mean_return);
+                println!(
+                    "{name:>8}: mean return {:.4}, final pair distance {d} ({episodes} \
+                    episodes, seed {EVAL_SEED})",
+                    r.mean_return
+                );
             }
         }
         Ok(())

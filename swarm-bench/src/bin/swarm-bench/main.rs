@@ -1,5 +1,6 @@
 //! The `swarm-bench` command line: TRPO training, evaluation, rendering and integer export of
-//! trained policies, scripted roll-outs, env benchmarks, and point-cloud shape data. Each subcommand is
+//! trained policies, scripted roll-outs, env benchmarks, and point-cloud shape data. Each
+//! subcommand is
 //! one `clap` struct with its own `run`, in the file of its name; the work is the library's.
 
 mod bench_env;
@@ -81,7 +82,10 @@ fn print_out(text: &str) -> Result<(), Box<dyn std::error::Error>> {
 fn is_broken_pipe(e: &(dyn std::error::Error + 'static)) -> bool {
     let mut cur = Some(e);
     while let Some(err) = cur {
-        if err.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) {
+        if err
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        {
             return true;
         }
         cur = err.source();

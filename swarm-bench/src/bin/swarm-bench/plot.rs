@@ -29,7 +29,13 @@ pub struct PlotArgs {
 
 impl PlotArgs {
     pub fn run(self) -> Result<(), Box<dyn std::error::Error>> {
-        plot_runs(&self.runs, &self.column, self.baseline.map(|b| (b, self.baseline_label.as_str())), &self.title, &self.out)?;
+        plot_runs(
+            &self.runs,
+            &self.column,
+            self.baseline.map(|b| (b, self.baseline_label.as_str())),
+            &self.title,
+            &self.out,
+        )?;
         eprintln!("wrote {}", self.out.display());
         Ok(())
     }

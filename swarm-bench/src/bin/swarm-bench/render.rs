@@ -53,11 +53,24 @@ impl RenderArgs {
                 let s = config.scenario().cloned().ok_or("render needs a swarm run")?;
                 (s, Actor::Trained(Box::new(SwarmActor::new(&config, policy)?)))
             }
-            None => (load_scenario(&self.scenario)?, Actor::Scripted(self.policy.with(self.action))),
+            None => {
+                (load_scenario(&self.scenario)?, Actor::Scripted(self.policy.with(self.action)))
+            }
         };
-        let o = EpisodeOptions { steps: self.steps, every: self.every, size: self.size, seed: self.seed };
+        let o = EpisodeOptions {
+            steps: self.steps,
+            every: self.every,
+            size: self.size,
+            seed: self.seed,
+        };
         let s = render_scenario(&scenario, actor, &o, &self.out, self.frames.as_deref())?;
-        eprintln!("wrote {} frames of {} env steps to {} (return {:.4})", s.frames, s.steps, self.out.display(), s.total_reward);
+        eprintln!(
+            "wrote {} frames of {} env steps to {} (return {:.4})",
+            s.frames,
+            s.steps,
+            self.out.display(),
+            s.total_reward
+        );
         Ok(())
     }
 }

@@ -40,9 +40,14 @@ impl RolloutArgs {
         let mut rng = policy_rng(seed);
         let policy = self.policy.with(self.action);
         let out = &self.out;
-        let mut f = AtomicFile::create(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-        let total =
-            write_rollout(&mut env, self.steps, |env, actions| policy.actions(env.world().agents().len(), &mut rng, actions), &mut f)?;
+        let mut f =
+            AtomicFile::create(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+        let total = write_rollout(
+            &mut env,
+            self.steps,
+            |env, actions| policy.actions(env.world().agents().len(), &mut rng, actions),
+            &mut f,
+        )?;
         f.commit().map_err(|e| format!("cannot write {}: {e}", out.display()))?;
         eprintln!("wrote {} env steps to {} (return {total:.4})", self.steps, out.display());
         Ok(())

@@ -29,8 +29,10 @@ impl PolicyName {
 
 /// `--action a0,a1`, each in [-1, 1].
 pub fn parse_action(s: &str) -> Result<[f32; 2], String> {
-    let v: Vec<f32> =
-        s.split(',').map(|x| x.trim().parse::<f32>().map_err(|_| format!("{x:?} is not a number"))).collect::<Result<_, _>>()?;
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>().map_err(|_| format!("{x:?} is not a number")))
+        .collect::<Result<_, _>>()?;
     match v.as_slice() {
         [a, b] if a.abs() <= 1.0 && b.abs() <= 1.0 => Ok([*a, *b]),
         _ => Err("expected two numbers in [-1, 1], like 1,0".into()),
@@ -40,7 +42,9 @@ pub fn parse_action(s: &str) -> Result<[f32; 2], String> {
 /// The scenario in `path`, or the reference scenario (`configs/reference.toml`).
 pub fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario, Box<dyn std::error::Error>> {
     let text = match path {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?,
+        Some(p) => {
+            std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?
+        }
         None => REFERENCE.to_string(),
     };
     Ok(Scenario::from_toml(&text)?)

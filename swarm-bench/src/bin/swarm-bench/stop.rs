@@ -10,7 +10,8 @@ pub static STOP: AtomicBool = AtomicBool::new(false);
 /// the process ends anyway, keeping the last checkpoint written. `SWARM_BENCH_STOP_GRACE`
 /// (seconds) changes it.
 fn stop_grace() -> std::time::Duration {
-    let secs = std::env::var("SWARM_BENCH_STOP_GRACE").ok().and_then(|s| s.parse().ok()).unwrap_or(120);
+    let secs =
+        std::env::var("SWARM_BENCH_STOP_GRACE").ok().and_then(|s| s.parse().ok()).unwrap_or(120);
     std::time::Duration::from_secs(secs)
 }
 
@@ -20,17 +21,24 @@ pub fn set_stop_handler() -> Result<(), ctrlc::Error> {
     ctrlc::set_handler(|| {
         // (ctrlc calls this on its own thread, not in the signal handler: printing is safe)
         if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("\nsecond interrupt: aborting without a checkpoint (the last one written is kept)");
+            eprintln!(
+                "\nsecond interrupt: aborting without a checkpoint (the last one written is kept)"
+            );
             std::process::exit(130);
         }
         let grace = stop_grace();
         eprintln!(
-            "\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again to abort; aborting by itself after {} s)",
+            "\ninterrupted: finishing this iteration, then writing a checkpoint (interrupt again \
+                to abort; aborting by itself after {} s)",
             grace.as_secs()
         );
         std::thread::spawn(move || {
             std::thread::sleep(grace);
-            eprintln!("the iteration did not finish within {} s: aborting (the last checkpoint written is kept)", grace.as_secs());
+            eprintln!(
+                "the iteration did not finish within {} s: aborting (the last checkpoint \
+                written is kept)",
+                grace.as_secs()
+            );
             std::process::exit(130);
         });
     })

@@ -44,12 +44,16 @@ impl TrainArgs {
                 (Trainer::resume(&dir, &self.set)?, dir)
             }
             (None, Some(c), Some(out)) => {
-                let text = std::fs::read_to_string(&c).map_err(|e| format!("cannot read {}: {e}", c.display()))?;
+                let text = std::fs::read_to_string(&c)
+                    .map_err(|e| format!("cannot read {}: {e}", c.display()))?;
                 let out = RunDir::new(out);
                 _lock = out.lock()?;
                 if let Some(f) = out.run_file() {
                     let shown = out.path().display();
-                    return Err(format!("{shown} already holds a run ({f}): use --resume {shown} or another --out").into());
+                    return Err(format!(
+                        "{shown} already holds a run ({f}): use --resume {shown} or another --out"
+                    )
+                    .into());
                 }
                 (Trainer::new(TrainConfig::from_toml(&text, &self.set)?)?, out)
             }
@@ -66,8 +70,15 @@ impl TrainArgs {
             c.steps_per_env()
         );
         let t = Instant::now();
-        let summary =
-            trainer.run_in(&dir, RunOptions { progress_bar: !self.quiet, stop: Some(&STOP), label: None, checkpoint_lines: true })?;
+        let summary = trainer.run_in(
+            &dir,
+            RunOptions {
+                progress_bar: !self.quiet,
+                stop: Some(&STOP),
+                label: None,
+                checkpoint_lines: true,
+            },
+        )?;
         let last = summary.last.as_ref();
         eprintln!(
             "{} after {} iterations in {:.1} s: last mean return {}, checkpoint in {}",
@@ -91,7 +102,10 @@ impl TrainArgs {
                 l.eval_seconds,
                 l.comparison.summary()
             );
-            eprintln!("wrote {}", l.written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+            eprintln!(
+                "wrote {}",
+                l.written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            );
         }
         Ok(Outcome::Done)
     }

@@ -6,7 +6,11 @@ use crate::experiment::Experiment;
 
 /// The table of the distance tasks: learned and assembled by the final pair distance.
 pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "| policy | done | learned | assembled | final pair distance | range | eval return | random distance | random return | take-off (env steps, median) |\n|---|---|---|---|---|---|---|---|---|---|\n".to_string();
+    let mut s =
+        "| policy | done | learned | assembled | final pair distance | range | eval return | \
+            random distance | random return | take-off (env steps, median) \
+            |\n|---|---|---|---|---|---|---|---|---|---|\n"
+            .to_string();
     for p in &experiment.params.policies {
         let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
         let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == RunStatus::Done).collect();
@@ -30,7 +34,11 @@ pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
             fmt_mean_std(&ret),
             fmt_mean(&rdist),
             fmt_mean(&rret),
-            if take.is_empty() { "-".into() } else { format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len()) },
+            if take.is_empty() {
+                "-".into()
+            } else {
+                format!("{} ({} of {})", take[take.len() / 2], take.len(), done.len())
+            },
         );
     }
     s

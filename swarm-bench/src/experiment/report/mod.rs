@@ -140,15 +140,20 @@ fn read_curve(dir: &RunDir) -> Result<RunCurve, ExperimentError> {
     }
     let log = crate::train::RunLog::read(&path)?;
     let steps = log.parsed::<u64>("env_steps")?;
-    let [ret, dist, wall] = ["return_mean", "final_pair_distance", "wall_time"].map(|c| log.column(c));
+    let [ret, dist, wall] =
+        ["return_mean", "final_pair_distance", "wall_time"].map(|c| log.column(c));
     let (ret, dist, wall) = (ret?, dist?, wall?);
     let rows = steps
         .iter()
         .zip(&ret)
         .zip(&dist)
         .map(|((&(iteration, env_steps), &(_, return_mean)), &(_, final_pair_distance))| {
-            let env_steps = env_steps
-                .ok_or_else(|| ExperimentError::content(&path, format!("iteration {iteration}: no env_steps: the log is damaged")))?;
+            let env_steps = env_steps.ok_or_else(|| {
+                ExperimentError::content(
+                    &path,
+                    format!("iteration {iteration}: no env_steps: the log is damaged"),
+                )
+            })?;
             Ok(LogRow { iteration, env_steps, return_mean, final_pair_distance })
         })
         .collect::<Result<_, ExperimentError>>()?;
@@ -176,15 +181,21 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
             let unreadable = state.as_ref().err().or(curve.as_ref().err()).map(ToString::to_string);
             let state = state.ok().filter(|_| unreadable.is_none());
             let curve = curve.unwrap_or_default();
-            let meta: Option<Metadata> = std::fs::read(spec.dir.file(RunDir::METADATA)).ok().and_then(|b| serde_json::from_slice(&b).ok());
+            let meta: Option<Metadata> = std::fs::read(spec.dir.file(RunDir::METADATA))
+                .ok()
+                .and_then(|b| serde_json::from_slice(&b).ok());
             let sessions = meta.map(|m| m.sessions).unwrap_or_default();
             let eval = match &state {
                 Some(RunState::Done(c)) => Some(c.as_ref()),
                 _ => None,
             };
             let random_distance = eval.and_then(|c| c.random.mean_final_pair_distance);
-            let preference = eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads));
-            let take_off = take_off(random_distance, curve.rows.iter().map(|r| (r.env_steps, r.final_pair_distance)));
+            let preference =
+                eval.and_then(|c| segregation::preference(&c.trained.final_type_spreads));
+            let take_off = take_off(
+                random_distance,
+                curve.rows.iter().map(|r| (r.env_steps, r.final_pair_distance)),
+            );
             let last = curve.rows.last();
             let row = ResultRow {
                 policy: spec.policy.clone(),
@@ -214,7 +225,9 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
                 eval_between: eval.and_then(|c| c.trained.mean_final_between_group_distance),
                 random_between: eval.and_then(|c| c.random.mean_final_between_group_distance),
                 preference: preference.map(|p| p.0),
-                random_preference: eval.and_then(|c| segregation::preference(&c.random.final_type_spreads)).map(|p| p.0),
+                random_preference: eval
+                    .and_then(|c| segregation::preference(&c.random.final_type_spreads))
+                    .map(|p| p.0),
                 type0_tighter: preference.map(|p| p.1),
                 instruction_set: joined(sessions.iter().map(|s| s.instruction_set.clone())),
                 commit: joined(sessions.iter().map(|s| s.commit.clone())),
@@ -231,7 +244,8 @@ pub fn gather(experiment: &Experiment) -> Vec<(ResultRow, RunCurve)> {
 pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     let criterion = criterion_of(experiment);
     let mut s = format!(
-        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes (seed {}). {}.\n\n",
+        "# {}\n\nTrained policy (mean action) against the random policy on the same {} episodes \
+            (seed {}). {}.\n\n",
         experiment.params.name,
         experiment.params.eval.episodes,
         experiment.params.eval.seed,
@@ -257,10 +271,12 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     if !missing.is_empty() {
         s += &format!("\nNot finished: {}.\n", missing.join(", "));
     }
-    let isas: BTreeSet<&str> = rows.iter().flat_map(|r| r.instruction_set.split('+')).filter(|s| !s.is_empty()).collect();
+    let isas: BTreeSet<&str> =
+        rows.iter().flat_map(|r| r.instruction_set.split('+')).filter(|s| !s.is_empty()).collect();
     if isas.len() > 1 {
         s += &format!(
-            "\n**Mixed instruction sets** ({}): f32 results can differ in the last bits between them.\n",
+            "\n**Mixed instruction sets** ({}): f32 results can differ in the last bits between \
+                them.\n",
             isas.into_iter().collect::<Vec<_>>().join(", ")
         );
     }
@@ -283,7 +299,11 @@ pub(super) fn fmt_mean(v: &[f64]) -> String {
 pub(super) fn fmt_range(v: &[f64]) -> String {
     match v.is_empty() {
         true => "-".to_string(),
-        false => format!("{:.3}-{:.3}", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(f64::MIN, f64::max)),
+        false => format!(
+            "{:.3}-{:.3}",
+            v.iter().cloned().fold(f64::MAX, f64::min),
+            v.iter().cloned().fold(f64::MIN, f64::max)
+        ),
     }
 }
 
@@ -307,10 +327,14 @@ fn per_seed_table(experiment: &Experiment, rows: &[ResultRow], push: bool) -> St
         for seed in &seeds {
             let cell = match rows.iter().find(|r| r.policy == p.name && r.seed == *seed) {
                 None => String::new(),
-                Some(r) => match (r.status, if push { r.eval_return } else { r.eval_pair_distance }) {
-                    (RunStatus::Done, Some(v)) => format!("{v:.3}{}", if r.learned == Some(true) { "\\*" } else { "" }),
-                    _ => "-".into(),
-                },
+                Some(r) => {
+                    match (r.status, if push { r.eval_return } else { r.eval_pair_distance }) {
+                        (RunStatus::Done, Some(v)) => {
+                            format!("{v:.3}{}", if r.learned == Some(true) { "\\*" } else { "" })
+                        }
+                        _ => "-".into(),
+                    }
+                }
             };
             s += &format!(" {cell} |");
         }
@@ -324,15 +348,26 @@ pub const MLP_POLICY: &str = "mlp";
 
 /// Each policy's mean training return over its finished seeds, per iteration (iterations that
 /// every finished seed logged), with the env steps there.
-pub fn mean_return_curve(gathered: &[(ResultRow, RunCurve)], policy: &str) -> Vec<(usize, u64, f64)> {
-    let done: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| r.policy == policy && r.status == RunStatus::Done).map(|(_, c)| c).collect();
+pub fn mean_return_curve(
+    gathered: &[(ResultRow, RunCurve)],
+    policy: &str,
+) -> Vec<(usize, u64, f64)> {
+    let done: Vec<&RunCurve> = gathered
+        .iter()
+        .filter(|(r, _)| r.policy == policy && r.status == RunStatus::Done)
+        .map(|(_, c)| c)
+        .collect();
     let Some(first) = done.first() else { return Vec::new() };
     first
         .rows
         .iter()
         .filter_map(|row| {
-            let values: Option<Vec<f64>> =
-                done.iter().map(|c| c.rows.iter().find(|r| r.iteration == row.iteration).and_then(|r| r.return_mean)).collect();
+            let values: Option<Vec<f64>> = done
+                .iter()
+                .map(|c| {
+                    c.rows.iter().find(|r| r.iteration == row.iteration).and_then(|r| r.return_mean)
+                })
+                .collect();
             let v = values?;
             Some((row.iteration, row.env_steps, v.iter().sum::<f64>() / v.len() as f64))
         })
@@ -347,7 +382,9 @@ fn reach_mlp(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Str
     let Some(&(_, mlp_steps, target)) = mlp.last() else { return String::new() };
     let mut s = format!(
         "
-Env steps until a policy's mean training return over its finished seeds first reaches the MLP's final mean return ({target:.3} at {mlp_steps} env steps):\n\n| policy | env steps | share of the MLP's |\n|---|---|---|\n"
+Env steps until a policy's mean training return over its finished seeds first reaches the MLP's \
+final mean return ({target:.3} at {mlp_steps} env steps):\n\n| policy | env steps | share of the \
+MLP's |\n|---|---|---|\n"
     );
     for p in experiment.params.policies.iter().filter(|p| p.name != MLP_POLICY) {
         let curve = mean_return_curve(gathered, &p.name);
@@ -355,8 +392,14 @@ Env steps until a policy's mean training return over its finished seeds first re
             continue;
         }
         s += &match curve.iter().find(|c| c.2 >= target) {
-            Some(&(_, steps, _)) => format!("| {} | {steps} | {:.2} |\n", p.name, steps as f64 / mlp_steps as f64),
-            None => format!("| {} | never (final mean {:.3}) | - |\n", p.name, curve.last().map_or(f64::NAN, |c| c.2)),
+            Some(&(_, steps, _)) => {
+                format!("| {} | {steps} | {:.2} |\n", p.name, steps as f64 / mlp_steps as f64)
+            }
+            None => format!(
+                "| {} | never (final mean {:.3}) | - |\n",
+                p.name,
+                curve.last().map_or(f64::NAN, |c| c.2)
+            ),
         };
     }
     s
@@ -366,11 +409,16 @@ Env steps until a policy's mean training return over its finished seeds first re
 /// from 5 seeds, the range over seeds below that, cut at `floor`), at every iteration that some
 /// run logged a value for.
 #[cfg(feature = "viz")]
-pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>, floor: f64) -> Vec<crate::viz::plot::BandPoint> {
+pub fn band(
+    curves: &[&RunCurve],
+    column: fn(&LogRow) -> Option<f64>,
+    floor: f64,
+) -> Vec<crate::viz::plot::BandPoint> {
     let last = curves.iter().filter_map(|c| c.rows.last().map(|r| r.iteration)).max().unwrap_or(0);
     (1..=last)
         .filter_map(|it| {
-            let at: Vec<&LogRow> = curves.iter().filter_map(|c| c.rows.iter().find(|r| r.iteration == it)).collect();
+            let at: Vec<&LogRow> =
+                curves.iter().filter_map(|c| c.rows.iter().find(|r| r.iteration == it)).collect();
             let values: Vec<f64> = at.iter().filter_map(|r| column(r)).collect();
             crate::viz::plot::BandPoint::of(it, at.first()?.env_steps, &values, floor)
         })
@@ -381,7 +429,8 @@ pub fn band(curves: &[&RunCurve], column: fn(&LogRow) -> Option<f64>, floor: f64
 /// returns the files written.
 pub fn write_report(experiment: &Experiment) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let gathered = gather(experiment);
-    std::fs::create_dir_all(&experiment.out).map_err(|e| ExperimentError::io(&experiment.out, e))?;
+    std::fs::create_dir_all(&experiment.out)
+        .map_err(|e| ExperimentError::io(&experiment.out, e))?;
     let mut written = Vec::new();
     let csv_path = experiment.out.join("results.csv");
     let mut w = csv::Writer::from_writer(Vec::new());
@@ -419,7 +468,10 @@ pub fn curves_beside(
 ) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
     let gathered = [gather(experiments[0]), gather(experiments[1])];
-    let random = mean_std(&gathered.iter().flatten().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>()).map(|(m, _)| m);
+    let random = mean_std(
+        &gathered.iter().flatten().filter_map(|(r, _)| r.random_pair_distance).collect::<Vec<_>>(),
+    )
+    .map(|(m, _)| m);
     type Column = fn(&LogRow) -> Option<f64>;
     let columns: [(&str, &str, Column, Option<f64>, f64); 2] = [
         ("return", "mean episode return", |r| r.return_mean, None, f64::NEG_INFINITY),
@@ -430,10 +482,17 @@ pub fn curves_beside(
         let mut bands = Vec::new();
         for policy in policies {
             for (g, label) in gathered.iter().zip(labels) {
-                let mine: Vec<&RunCurve> = g.iter().filter(|(r, c)| r.policy == *policy && !c.rows.is_empty()).map(|(_, c)| c).collect();
+                let mine: Vec<&RunCurve> = g
+                    .iter()
+                    .filter(|(r, c)| r.policy == *policy && !c.rows.is_empty())
+                    .map(|(_, c)| c)
+                    .collect();
                 let points = band(&mine, column, floor);
                 if !points.is_empty() {
-                    bands.push(Band { label: format!("{policy} {label} ({} seeds)", mine.len()), points });
+                    bands.push(Band {
+                        label: format!("{policy} {label} ({} seeds)", mine.len()),
+                        points,
+                    });
                 }
             }
         }
@@ -441,21 +500,36 @@ pub fn curves_beside(
             continue;
         }
         let out = experiments[0].out.join(format!("{name}-{file}-vs-env-steps.svg"));
-        let title = format!("{} beside {}: {y_desc}, mean and ± 2 std over seeds", experiments[0].params.name, experiments[1].params.name);
-        plot_bands(&bands, true, "env steps", y_desc, baseline.map(|b| (b, "random policy (eval)")), &title, &out)
-            .map_err(|e| ExperimentError::content(&out, e))?;
+        let title = format!(
+            "{} beside {}: {y_desc}, mean and ± 2 std over seeds",
+            experiments[0].params.name, experiments[1].params.name
+        );
+        plot_bands(
+            &bands,
+            true,
+            "env steps",
+            y_desc,
+            baseline.map(|b| (b, "random policy (eval)")),
+            &title,
+            &out,
+        )
+        .map_err(|e| ExperimentError::content(&out, e))?;
         written.push(out);
     }
     Ok(written)
 }
 
 #[cfg(feature = "viz")]
-fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result<Vec<PathBuf>, ExperimentError> {
+fn curves(
+    experiment: &Experiment,
+    gathered: &[(ResultRow, RunCurve)],
+) -> Result<Vec<PathBuf>, ExperimentError> {
     use crate::viz::plot::{plot_bands, Band};
     // pushing and segregation are judged by their return against the random policy's
     let push = criterion_of(experiment).by_return();
-    let random =
-        |f: fn(&ResultRow) -> Option<f64>| mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m);
+    let random = |f: fn(&ResultRow) -> Option<f64>| {
+        mean_std(&gathered.iter().filter_map(|(r, _)| f(r)).collect::<Vec<_>>()).map(|(m, _)| m)
+    };
     let mut written = Vec::new();
     type Column = fn(&LogRow) -> Option<f64>;
     // (file, axis, column, baseline, the quantity's lower bound); pushing is judged by its
@@ -468,21 +542,39 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
         f64::NEG_INFINITY,
     )];
     if !push {
-        columns.push(("pair-distance", "final mean pair distance (m)", |r| r.final_pair_distance, random(|r| r.random_pair_distance), 0.0));
+        columns.push((
+            "pair-distance",
+            "final mean pair distance (m)",
+            |r| r.final_pair_distance,
+            random(|r| r.random_pair_distance),
+            0.0,
+        ));
     }
     let all: Vec<String> = experiment.params.policies.iter().map(|p| p.name.clone()).collect();
     let groups: Vec<(String, &[String])> = match experiment.params.figures.is_empty() {
         true => vec![(String::new(), &all[..])],
-        false => experiment.params.figures.iter().map(|f| (format!("{}-", f.name), &f.policies[..])).collect(),
+        false => experiment
+            .params
+            .figures
+            .iter()
+            .map(|f| (format!("{}-", f.name), &f.policies[..]))
+            .collect(),
     };
     for (prefix, policies) in &groups {
         for &(file, y_desc, column, baseline, floor) in &columns {
             let bands: Vec<Band> = policies
                 .iter()
                 .map(|name| {
-                    let mine: Vec<&RunCurve> = gathered.iter().filter(|(r, _)| &r.policy == name).map(|(_, c)| c).collect();
+                    let mine: Vec<&RunCurve> = gathered
+                        .iter()
+                        .filter(|(r, _)| &r.policy == name)
+                        .map(|(_, c)| c)
+                        .collect();
                     let seeds = mine.iter().filter(|c| !c.rows.is_empty()).count();
-                    Band { label: format!("{name} ({seeds} seeds)"), points: band(&mine, column, floor) }
+                    Band {
+                        label: format!("{name} ({seeds} seeds)"),
+                        points: band(&mine, column, floor),
+                    }
                 })
                 .filter(|b| !b.points.is_empty())
                 .collect();
@@ -491,10 +583,14 @@ fn curves(experiment: &Experiment, gathered: &[(ResultRow, RunCurve)]) -> Result
             }
             for (x, x_desc) in [("iterations", "iteration"), ("env-steps", "env steps")] {
                 let out = experiment.out.join(format!("{prefix}{file}-vs-{x}.svg"));
-                let title = format!("{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)", experiment.params.name);
+                let title = format!(
+                    "{}: {y_desc}, mean and ± 2 std over seeds (range under 5 seeds)",
+                    experiment.params.name
+                );
                 let by_steps = x == "env-steps";
                 let baseline = baseline.map(|b| (b, "random policy (eval)"));
-                plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out).map_err(|e| ExperimentError::content(&out, e))?;
+                plot_bands(&bands, by_steps, x_desc, y_desc, baseline, &title, &out)
+                    .map_err(|e| ExperimentError::content(&out, e))?;
                 written.push(out);
             }
         }

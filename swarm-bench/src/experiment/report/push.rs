@@ -7,10 +7,12 @@ use crate::experiment::Experiment;
 /// The push table: pushing has no assembly, take-off or distance criterion, so the return is
 /// the result.
 pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "| policy | done | learned | eval return | range | random return | final pair distance |\n|---|---|---|---|---|---|---|\n"
+    let mut s = "| policy | done | learned | eval return | range | random return | final pair \
+        distance |\n|---|---|---|---|---|---|---|\n"
         .to_string();
     for p in &experiment.params.policies {
-        let done: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name && r.status == RunStatus::Done).collect();
+        let done: Vec<&ResultRow> =
+            rows.iter().filter(|r| r.policy == p.name && r.status == RunStatus::Done).collect();
         let all = rows.iter().filter(|r| r.policy == p.name).count();
         let ret: Vec<f64> = done.iter().filter_map(|r| r.eval_return).collect();
         let rret: Vec<f64> = done.iter().filter_map(|r| r.random_return).collect();

@@ -27,11 +27,17 @@ pub(super) fn preference(spreads: &[[f64; 2]]) -> Option<(f64, f64)> {
 
 /// The segregation table of `summary.md`.
 pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "| policy | done | learned | eval return | random return | within-group spread | random spread | between the groups | random between | looser / tighter type (random) |\n|---|---|---|---|---|---|---|---|---|---|\n".to_string();
+    let mut s =
+        "| policy | done | learned | eval return | random return | within-group spread | random \
+            spread | between the groups | random between | looser / tighter type (random) \
+            |\n|---|---|---|---|---|---|---|---|---|---|\n"
+            .to_string();
     for p in &experiment.params.policies {
         let mine: Vec<&ResultRow> = rows.iter().filter(|r| r.policy == p.name).collect();
         let done: Vec<&&ResultRow> = mine.iter().filter(|r| r.status == RunStatus::Done).collect();
-        let col = |f: fn(&ResultRow) -> Option<f64>| done.iter().filter_map(|r| f(r)).collect::<Vec<f64>>();
+        let col = |f: fn(&ResultRow) -> Option<f64>| {
+            done.iter().filter_map(|r| f(r)).collect::<Vec<f64>>()
+        };
         s += &format!(
             "| {} | {}/{} | {}/{} | {} | {} | {} | {} | {} | {} | {} ({}) |\n",
             p.name,
@@ -55,7 +61,10 @@ pub(super) fn table(experiment: &Experiment, rows: &[ResultRow]) -> String {
 /// Per seed: the preference ratio of the trained policy and the random policy's, and the share
 /// of episodes in which type 0 was the tighter.
 pub(super) fn preference_table(experiment: &Experiment, rows: &[ResultRow]) -> String {
-    let mut s = "\nPer seed, the looser type's final spread over the tighter type's (the random policy's on the same episodes; the share of episodes in which type 0 is the tighter):\n\n| policy | seed | learned | trained | random | type 0 tighter |\n|---|---|---|---|---|---|\n".to_string();
+    let mut s = "\nPer seed, the looser type's final spread over the tighter type's (the random \
+        policy's on the same episodes; the share of episodes in which type 0 is the tighter):\n\n| \
+        policy | seed | learned | trained | random | type 0 tighter |\n|---|---|---|---|---|---|\n"
+        .to_string();
     for p in &experiment.params.policies {
         for r in rows.iter().filter(|r| r.policy == p.name && r.status == RunStatus::Done) {
             let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.2}"));

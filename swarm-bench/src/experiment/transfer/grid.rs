@@ -24,22 +24,32 @@ pub(super) fn write_grids(
         Some(a) => {
             let path = a.results.join("transfer.csv");
             if !path.exists() {
-                return Err(bad("against", format!("{} does not exist: run that experiment's transfer first", path.display())));
+                return Err(bad(
+                    "against",
+                    format!(
+                        "{} does not exist: run that experiment's transfer first",
+                        path.display()
+                    ),
+                ));
             }
             Some((a, read_transfer_csv(&path)?))
         }
         None => None,
     };
     let mut md = format!(
-        "# {}: transfer\n\nThe mean action of every finished run in every cell, {} roll-outs per cell (seed {}), the reward {}; the random policy on the same episodes.\n",
+        "# {}: transfer\n\nThe mean action of every finished run in every cell, {} roll-outs per \
+            cell (seed {}), the reward {}; the random policy on the same episodes.\n",
         experiment.params.name,
         t.episodes,
         t.seed,
         match (t.pair_reward, rows.iter().any(|r| r.spread.is_some())) {
             (PairReward::Sum, false) => "summed over object pairs",
             (PairReward::Sum, true) => "the paper's (each group's pair sum over the group's size)",
-            (PairReward::MeanOverPairs, false) => "averaged over object pairs (the paper's Fig. 12)",
-            (PairReward::MeanOverPairs, true) => "the original code's (each group's pair sum averaged over its pairs)",
+            (PairReward::MeanOverPairs, false) =>
+                "averaged over object pairs (the paper's Fig. 12)",
+            (PairReward::MeanOverPairs, true) =>
+                "the original code's (each group's pair sum \
+                averaged over its pairs)",
         }
     );
     for name in &t.policies {
@@ -52,10 +62,12 @@ pub(super) fn write_grids(
             Some((a, m)) => format!("Trained with {a} agents and {m} objects (the marked cell).\n"),
             None => "Trained on counts drawn per episode (no single training cell).\n".to_string(),
         };
-        md += &grid.section("Mean return (mean ± standard deviation over seeds)", |c| c.ret, marked);
+        md +=
+            &grid.section("Mean return (mean ± standard deviation over seeds)", |c| c.ret, marked);
         md += &grid.section(
             &format!(
-                "Final {} over the random policy's (mean ± standard deviation over seeds; below 1 is better)",
+                "Final {} over the random policy's (mean ± standard deviation over seeds; below 1 \
+                    is better)",
                 ratio_name(grid.segregate)
             ),
             |c| c.ratio,
@@ -63,7 +75,8 @@ pub(super) fn write_grids(
         );
         if grid.segregate {
             md += &grid.section(
-                "Final distance between the group means over the random policy's (mean ± standard deviation over seeds; above 1 is better)",
+                "Final distance between the group means over the random policy's (mean ± standard \
+                    deviation over seeds; above 1 is better)",
                 |c| c.between,
                 marked,
             );
@@ -80,7 +93,11 @@ pub(super) fn write_grids(
             })
             .collect();
         let random_grid = Grid::of(&random_rows.iter().collect::<Vec<_>>(), &t.agents, &t.objects);
-        md += &random_grid.section("The random policy's mean return (the same episodes; ± 0: one policy)", |c| c.ret, marked);
+        md += &random_grid.section(
+            "The random policy's mean return (the same episodes; ± 0: one policy)",
+            |c| c.ret,
+            marked,
+        );
         #[cfg(feature = "viz")]
         if grid.seeds > 0 {
             let slug = name.replace('/', "-");
@@ -93,11 +110,18 @@ pub(super) fn write_grids(
                     ("between-ratio", "final distance between groups / random", |c| c.between.0),
                 ]
             } else {
-                &[("return", "mean return", |c| c.ret.0), ("distance-ratio", "final pair distance / random", |c| c.ratio.0)]
+                &[
+                    ("return", "mean return", |c| c.ret.0),
+                    ("distance-ratio", "final pair distance / random", |c| c.ratio.0),
+                ]
             };
             for &(file, what, f) in maps {
                 let path = out.join(format!("transfer-{slug}-{file}.svg"));
-                let title = format!("{} {name}: {what}, mean of {}", experiment.params.name, seeds(grid.seeds));
+                let title = format!(
+                    "{} {name}: {what}, mean of {}",
+                    experiment.params.name,
+                    seeds(grid.seeds)
+                );
                 grid.plot(f, marked, false, &title, &path)?;
                 written.push(path);
             }
@@ -116,7 +140,11 @@ pub(super) fn write_grids(
                 ));
             }
             if other.is_empty() || grid.seeds == 0 {
-                md += &format!("\nAgainst {} {}: no finished runs on one side yet.\n", a.results.display(), a.policy);
+                md += &format!(
+                    "\nAgainst {} {}: no finished runs on one side yet.\n",
+                    a.results.display(),
+                    a.policy
+                );
                 continue;
             }
             let base = Grid::of(&other, &t.agents, &t.objects);
@@ -127,10 +155,15 @@ pub(super) fn write_grids(
                 a.policy,
                 seeds(base.seeds)
             );
-            md += &diff.section("Mean return, this minus that (± the standard error of the difference over seeds)", |c| c.ret, None);
+            md += &diff.section(
+                "Mean return, this minus that (± the standard error of the difference over seeds)",
+                |c| c.ret,
+                None,
+            );
             md += &diff.section(
                 &format!(
-                    "The {} ratio, this minus that (± its standard error; below 0: this policy gathers more)",
+                    "The {} ratio, this minus that (± its standard error; below 0: this policy \
+                        gathers more)",
                     ratio_name(grid.segregate)
                 ),
                 |c| c.ratio,
@@ -141,8 +174,14 @@ pub(super) fn write_grids(
             {
                 let slug = name.replace('/', "-");
                 let path = out.join(format!("transfer-{slug}-return-difference.svg"));
-                let theirs = a.results.file_name().map_or_else(|| a.results.display().to_string(), |f| f.to_string_lossy().into_owned());
-                let title = format!("{} {name} minus {theirs} {}: mean return", experiment.params.name, a.policy);
+                let theirs = a.results.file_name().map_or_else(
+                    || a.results.display().to_string(),
+                    |f| f.to_string_lossy().into_owned(),
+                );
+                let title = format!(
+                    "{} {name} minus {theirs} {}: mean return",
+                    experiment.params.name, a.policy
+                );
                 diff.plot(|c| c.ret.0, None, true, &title, &path)?;
                 written.push(path);
             }
@@ -201,12 +240,15 @@ impl<'a> Grid<'a> {
                 objects
                     .iter()
                     .map(|&m| {
-                        let here: Vec<&&TransferRow> = rows.iter().filter(|r| r.agents == a && r.objects == m).collect();
+                        let here: Vec<&&TransferRow> =
+                            rows.iter().filter(|r| r.agents == a && r.objects == m).collect();
                         if here.is_empty() {
                             return None;
                         }
                         let ret: Vec<f64> = here.iter().map(|r| r.return_mean).collect();
-                        let of = |t: Option<f64>, r: Option<f64>| t.zip(r).map_or(f64::NAN, |(t, r)| t / r);
+                        let of = |t: Option<f64>, r: Option<f64>| {
+                            t.zip(r).map_or(f64::NAN, |(t, r)| t / r)
+                        };
                         let ratio: Vec<f64> = here
                             .iter()
                             .map(|r| match r.spread {
@@ -214,8 +256,14 @@ impl<'a> Grid<'a> {
                                 None => r.pair_distance / r.random_pair_distance,
                             })
                             .collect();
-                        let between: Vec<f64> = here.iter().map(|r| of(r.between, r.random_between)).collect();
-                        Some(Cell { ret: mean_sd(&ret), ratio: mean_sd(&ratio), between: mean_sd(&between), seeds: here.len() })
+                        let between: Vec<f64> =
+                            here.iter().map(|r| of(r.between, r.random_between)).collect();
+                        Some(Cell {
+                            ret: mean_sd(&ret),
+                            ratio: mean_sd(&ratio),
+                            between: mean_sd(&between),
+                            seeds: here.len(),
+                        })
                     })
                     .collect()
             })
@@ -230,7 +278,9 @@ impl<'a> Grid<'a> {
     /// This grid minus `base`, cell by cell; the spread is the standard error of the difference
     /// of the two means over seeds, `sqrt(sd_a² / n_a + sd_b² / n_b)`.
     fn minus(&self, base: &Grid<'_>) -> Grid<'a> {
-        let se = |a: (f64, f64), na: usize, b: (f64, f64), nb: usize| (a.1 * a.1 / na as f64 + b.1 * b.1 / nb as f64).sqrt();
+        let se = |a: (f64, f64), na: usize, b: (f64, f64), nb: usize| {
+            (a.1 * a.1 / na as f64 + b.1 * b.1 / nb as f64).sqrt()
+        };
         let cells = self
             .cells
             .iter()
@@ -242,7 +292,10 @@ impl<'a> Grid<'a> {
                         (Some(a), Some(b)) => Some(Cell {
                             ret: (a.ret.0 - b.ret.0, se(a.ret, a.seeds, b.ret, b.seeds)),
                             ratio: (a.ratio.0 - b.ratio.0, se(a.ratio, a.seeds, b.ratio, b.seeds)),
-                            between: (a.between.0 - b.between.0, se(a.between, a.seeds, b.between, b.seeds)),
+                            between: (
+                                a.between.0 - b.between.0,
+                                se(a.between, a.seeds, b.between, b.seeds),
+                            ),
                             seeds: a.seeds.min(b.seeds),
                         }),
                         _ => None,
@@ -250,7 +303,13 @@ impl<'a> Grid<'a> {
                     .collect()
             })
             .collect();
-        Grid { agents: self.agents, objects: self.objects, cells, seeds: self.seeds.min(base.seeds), segregate: self.segregate }
+        Grid {
+            agents: self.agents,
+            objects: self.objects,
+            cells,
+            seeds: self.seeds.min(base.seeds),
+            segregate: self.segregate,
+        }
     }
 
     fn at(&self, a: usize, m: usize) -> Option<Cell> {
@@ -261,7 +320,12 @@ impl<'a> Grid<'a> {
 
     /// A markdown table (rows: agents, columns: objects) of `value ± spread`, then the min, the
     /// max and the training cell in numbers, as the paper's Fig. 12 gives them.
-    fn section(&self, title: &str, value: fn(&Cell) -> (f64, f64), marked: Option<(usize, usize)>) -> String {
+    fn section(
+        &self,
+        title: &str,
+        value: fn(&Cell) -> (f64, f64),
+        marked: Option<(usize, usize)>,
+    ) -> String {
         let mut s = format!("\n{title}:\n\n| agents \\ objects |");
         for m in self.objects {
             s += &format!(" {m} |");
@@ -288,7 +352,10 @@ impl<'a> Grid<'a> {
         let lo = all.iter().copied().min_by(|x, y| x.2.total_cmp(&y.2));
         let hi = all.iter().copied().max_by(|x, y| x.2.total_cmp(&y.2));
         if let (Some(lo), Some(hi)) = (lo, hi) {
-            s += &format!("\nMin {:.3} ({} agents, {} objects), max {:.3} ({} agents, {} objects)", lo.2, lo.0, lo.1, hi.2, hi.0, hi.1);
+            s += &format!(
+                "\nMin {:.3} ({} agents, {} objects), max {:.3} ({} agents, {} objects)",
+                lo.2, lo.0, lo.1, hi.2, hi.0, hi.1
+            );
             if let Some(c) = marked.and_then(|(a, m)| self.at(a, m)) {
                 s += &format!(", training cell {:.3}", value(&c).0);
             }
@@ -319,7 +386,8 @@ impl<'a> Grid<'a> {
         };
         let n = self.cells.iter().flatten().flatten().count();
         format!(
-            "\nOf {n} cells, the return is higher by more than 2 standard errors in {} and lower in {}; the {} ratio is lower (better) in {} and higher in {}.\n",
+            "\nOf {n} cells, the return is higher by more than 2 standard errors in {} and lower \
+                in {}; the {} ratio is lower (better) in {} and higher in {}.\n",
             count(|c| c.ret, true),
             count(|c| c.ret, false),
             ratio_name(self.segregate),
@@ -340,11 +408,16 @@ impl<'a> Grid<'a> {
         let map = crate::viz::heatmap::HeatMap {
             rows: self.agents.to_vec(),
             columns: self.objects.to_vec(),
-            values: self.cells.iter().map(|r| r.iter().map(|c| c.as_ref().map(value)).collect()).collect(),
+            values: self
+                .cells
+                .iter()
+                .map(|r| r.iter().map(|c| c.as_ref().map(value)).collect())
+                .collect(),
             marked,
             diverging,
         };
-        crate::viz::heatmap::plot_heatmap(&map, "objects", "agents", title, path).map_err(|e| ExperimentError::content(path, e))
+        crate::viz::heatmap::plot_heatmap(&map, "objects", "agents", title, path)
+            .map_err(|e| ExperimentError::content(path, e))
     }
 }
 

@@ -104,11 +104,15 @@ impl CellResult {
 }
 
 /// Evaluates every finished run of the transfer's policies in every cell (and the random
-/// policy once per cell scenario: its episodes do not depend on the run), and writes `transfer.csv`,
+/// policy once per cell scenario: its episodes do not depend on the run), and writes
+/// `transfer.csv`,
 /// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
 /// written and the summary. Runs not finished, and finished runs whose folder keeps no policy
 /// file, are left out and named in the summary.
-pub fn run_transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> Result<(Vec<PathBuf>, String), ExperimentError> {
+pub fn run_transfer(
+    experiment: &Experiment,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let t = transfer_params(experiment)?;
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
@@ -123,23 +127,39 @@ pub fn run_transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> 
             // a clone holds no policy files but those kept for the figures
             let policies = spec.dir.policies()?;
             if policies.final_file.is_none() && policies.checkpoint.is_none() {
-                left_out.push(format!("{name} seed {} (no policy file in {})", spec.seed, spec.dir.path().display()));
+                left_out.push(format!(
+                    "{name} seed {} (no policy file in {})",
+                    spec.seed,
+                    spec.dir.path().display()
+                ));
                 continue;
             }
             let run = spec.dir.load()?;
             for &a in &t.agents {
                 for &m in &t.objects {
                     let cfg = cell_config(&run.config, a, m, t.pair_reward)?;
-                    let scenario = cfg.scenario().cloned().ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
+                    let scenario = cfg.scenario().cloned().ok_or_else(|| {
+                        bad("policies", format!("{name:?} is not a swarm policy"))
+                    })?;
                     let r = match random.iter().find(|(s, _)| *s == scenario) {
                         Some((_, r)) => *r,
                         None => {
-                            let r = CellResult::of(&evaluate(&cfg, EvalPolicy::Random, t.episodes, t.seed)?);
+                            let r = CellResult::of(&evaluate(
+                                &cfg,
+                                EvalPolicy::Random,
+                                t.episodes,
+                                t.seed,
+                            )?);
                             random.push((scenario, r));
                             r
                         }
                     };
-                    let e = CellResult::of(&evaluate(&cfg, EvalPolicy::Deterministic(&run.policy), t.episodes, t.seed)?);
+                    let e = CellResult::of(&evaluate(
+                        &cfg,
+                        EvalPolicy::Deterministic(&run.policy),
+                        t.episodes,
+                        t.seed,
+                    )?);
                     rows.push(TransferRow {
                         policy: name.clone(),
                         seed: spec.seed,
@@ -157,7 +177,11 @@ pub fn run_transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> 
                     });
                 }
             }
-            progress(&format!("{name} seed {}: {} cells", spec.seed, t.agents.len() * t.objects.len()));
+            progress(&format!(
+                "{name} seed {}: {} cells",
+                spec.seed,
+                t.agents.len() * t.objects.len()
+            ));
         }
     }
     let out = &experiment.out;
@@ -172,7 +196,9 @@ pub fn run_transfer(experiment: &Experiment, progress: &mut dyn FnMut(&str)) -> 
 /// The tables and heat maps of the experiment's `transfer.csv` as it is, evaluating nothing:
 /// the report of committed results, whose policy files are not kept. `None` when there is no
 /// `transfer.csv` yet.
-pub fn write_transfer_report(experiment: &Experiment) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
+pub fn write_transfer_report(
+    experiment: &Experiment,
+) -> Result<Option<(Vec<PathBuf>, String)>, ExperimentError> {
     let path = experiment.out.join("transfer.csv");
     if !path.exists() {
         return Ok(None);
@@ -192,7 +218,11 @@ pub fn write_transfer_report(experiment: &Experiment) -> Result<Option<(Vec<Path
 
 /// The experiment's `[transfer]` table.
 fn transfer_params(experiment: &Experiment) -> Result<&TransferParams, ExperimentError> {
-    experiment.params.transfer.as_ref().ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))
+    experiment
+        .params
+        .transfer
+        .as_ref()
+        .ok_or_else(|| bad("", "the experiment file has no [transfer] table".into()))
 }
 
 fn write_csv(path: &Path, rows: &[TransferRow]) -> Result<(), ExperimentError> {
@@ -207,5 +237,7 @@ fn write_csv(path: &Path, rows: &[TransferRow]) -> Result<(), ExperimentError> {
 /// Reads a `transfer.csv`.
 pub fn read_transfer_csv(path: &Path) -> Result<Vec<TransferRow>, ExperimentError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| ExperimentError::content(path, e))?;
-    r.deserialize().collect::<Result<Vec<TransferRow>, _>>().map_err(|e| ExperimentError::content(path, e))
+    r.deserialize()
+        .collect::<Result<Vec<TransferRow>, _>>()
+        .map_err(|e| ExperimentError::content(path, e))
 }

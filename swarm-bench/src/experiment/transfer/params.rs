@@ -85,7 +85,10 @@ impl TransferParams {
         }
         for p in &self.policies {
             if !policies.iter().any(|(name, _)| name == p) {
-                return Err(bad("policies", format!("{p:?} is not one of the experiment's policies")));
+                return Err(bad(
+                    "policies",
+                    format!("{p:?} is not one of the experiment's policies"),
+                ));
             }
         }
         let list = |key: &str, v: &[usize], min: usize, max: usize| {
@@ -103,7 +106,14 @@ impl TransferParams {
         list("agents", &self.agents, 1, MAX_AGENTS)?;
         list("objects", &self.objects, 0, MAX_OBJECTS)?;
         if self.agents.len() * self.objects.len() > MAX_CELLS {
-            return Err(bad("agents", format!("{} x {} cells: at most {MAX_CELLS}", self.agents.len(), self.objects.len())));
+            return Err(bad(
+                "agents",
+                format!(
+                    "{} x {} cells: at most {MAX_CELLS}",
+                    self.agents.len(),
+                    self.objects.len()
+                ),
+            ));
         }
         if self.episodes == 0 {
             return Err(bad("episodes", "must be at least 1".into()));
@@ -115,24 +125,35 @@ impl TransferParams {
         }
         for p in &self.policies {
             let config = policies.iter().find(|(name, _)| name == p).expect("checked above").1;
-            let s = config.scenario().ok_or_else(|| bad("policies", format!("{p:?} is not a swarm policy")))?;
+            let s = config
+                .scenario()
+                .ok_or_else(|| bad("policies", format!("{p:?} is not a swarm policy")))?;
             if config.network().architecture == crate::train::Architecture::Mlp {
                 return Err(bad(
                     "policies",
-                    format!("{p:?} is an MLP: its padded input takes no more agents or objects than it was trained on"),
+                    format!(
+                        "{p:?} is an MLP: its padded input takes no more agents or objects \
+                        than it was trained on"
+                    ),
                 ));
             }
-            if self.pair_reward != PairReward::Sum && !matches!(s.task, Task::Assemble | Task::Segregate) {
+            if self.pair_reward != PairReward::Sum
+                && !matches!(s.task, Task::Assemble | Task::Segregate)
+            {
                 return Err(bad(
                     "pair_reward",
-                    format!("{:?} weighs object pairs: only the assemble and segregate tasks have them", self.pair_reward),
+                    format!(
+                        "{:?} weighs object pairs: only the assemble and segregate tasks have them",
+                        self.pair_reward
+                    ),
                 ));
             }
             // the largest agent count with each object count: the object limits (the area the
             // placement square holds) do not depend on the agents
             let most = *self.agents.iter().max().expect("checked non-empty");
             for &m in &self.objects {
-                cell_config(config, most, m, self.pair_reward).map_err(|e| bad("objects", format!("{m} objects: {e}")))?;
+                cell_config(config, most, m, self.pair_reward)
+                    .map_err(|e| bad("objects", format!("{m} objects: {e}")))?;
             }
         }
         Ok(())

@@ -97,7 +97,8 @@ pub struct TrpoParams {
     pub value_minibatch: Option<usize>,
     /// Adam steps per epoch of the value fit when `value_minibatch` is unset: the minibatch is
     /// the fit's samples / this, at least 64. 512 is the original's arithmetic (512 steps of 64
-    /// samples on each of its MPI workers, their gradients averaged; `configs/assembly-paper-run.toml`).
+    /// samples on each of its MPI workers, their gradients averaged;
+    /// `configs/assembly-paper-run.toml`).
     /// Unset: minibatches of 64, one worker's, which learned on more seeds at the quick scale
     /// (docs/results.md). Default unset.
     pub value_steps_per_epoch: Option<usize>,
@@ -170,14 +171,23 @@ impl TrpoParams {
             ((1..=1000).contains(&self.cg_iters), E::CgIters(self.cg_iters)),
             (self.cg_damping >= 0.0 && self.cg_damping.is_finite(), E::CgDamping(self.cg_damping)),
             (self.fvp_every >= 1, E::FvpEvery),
-            ((1..=100).contains(&self.line_search_steps), E::LineSearchSteps(self.line_search_steps)),
-            (self.accept_kl_factor >= 1.0 && self.accept_kl_factor.is_finite(), E::AcceptKlFactor(self.accept_kl_factor)),
+            (
+                (1..=100).contains(&self.line_search_steps),
+                E::LineSearchSteps(self.line_search_steps),
+            ),
+            (
+                self.accept_kl_factor >= 1.0 && self.accept_kl_factor.is_finite(),
+                E::AcceptKlFactor(self.accept_kl_factor),
+            ),
             (self.entropy_coef.is_finite(), E::EntropyCoef(self.entropy_coef)),
             (self.gamma > 0.0 && self.gamma <= 1.0, E::Gamma(self.gamma)),
             ((0.0..=1.0).contains(&self.lambda), E::Lambda(self.lambda)),
             (pos(self.value_lr), E::ValueLr(self.value_lr)),
             ((1..=1000).contains(&self.value_epochs), E::ValueEpochs(self.value_epochs)),
-            (self.value_minibatch.is_none_or(|m| (1..=1 << 24).contains(&m)), E::ValueMinibatch(self.value_minibatch.unwrap_or(0))),
+            (
+                self.value_minibatch.is_none_or(|m| (1..=1 << 24).contains(&m)),
+                E::ValueMinibatch(self.value_minibatch.unwrap_or(0)),
+            ),
             (
                 self.value_steps_per_epoch.is_none_or(|m| (1..=1 << 24).contains(&m)),
                 E::ValueStepsPerEpoch(self.value_steps_per_epoch.unwrap_or(0)),

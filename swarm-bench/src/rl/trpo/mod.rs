@@ -27,7 +27,12 @@ use serde::{Deserialize, Serialize};
 
 /// Solves `A x = b` for symmetric positive-definite `A`, given only products `A v`, in at most
 /// `iters` steps (stopping early when `|r|² < tol`).
-pub fn conjugate_gradient<E>(mut a: impl FnMut(&[f64]) -> Result<Vec<f64>, E>, b: &[f64], iters: usize, tol: f64) -> Result<Vec<f64>, E> {
+pub fn conjugate_gradient<E>(
+    mut a: impl FnMut(&[f64]) -> Result<Vec<f64>, E>,
+    b: &[f64],
+    iters: usize,
+    tol: f64,
+) -> Result<Vec<f64>, E> {
     let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
     let mut x = vec![0.0; b.len()];
     let mut r = b.to_vec();
@@ -82,7 +87,10 @@ pub struct StepReport {
 
 /// The surrogate `mean(exp(log π_θ(a) - log π_old(a)) A) + c · mean entropy` and the mean KL
 /// from `old`, at the policy's current parameters.
-#[allow(clippy::too_many_arguments, reason = "the step's inputs as Section 2.1 lists them: policy, batch, advantages and settings")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the step's inputs as Section 2.1 lists them: policy, batch, advantages and settings"
+)]
 fn surrogate_and_kl<F: Scalar>(
     policy: &GaussianPolicy<F>,
     obs: &NetworkInput<F>,
@@ -97,7 +105,8 @@ fn surrogate_and_kl<F: Scalar>(
     let new = policy.dist_from_output(out);
     let logp = new.log_prob(actions)?;
     let n = adv.len() as f64;
-    let surr = logp.iter().zip(logp_old).zip(adv).map(|((l, lo), a)| (l - lo).exp() * a).sum::<f64>() / n;
+    let surr =
+        logp.iter().zip(logp_old).zip(adv).map(|((l, lo), a)| (l - lo).exp() * a).sum::<f64>() / n;
     let ent = new.entropy().iter().sum::<f64>() / n;
     let kl = old.kl(&new)?.iter().sum::<f64>() / n;
     Ok((surr + entropy_coef * ent, kl))
@@ -106,7 +115,10 @@ fn surrogate_and_kl<F: Scalar>(
 /// The line search of step 4: tries `θ_old + 2⁻ᵏ full_step` for `k = 0..line_search_steps`;
 /// on failure the parameters are restored to `θ_old` exactly. Returns the report (entropy
 /// left 0 for the caller).
-#[allow(clippy::too_many_arguments, reason = "the step's inputs as Section 2.1 lists them: policy, batch, advantages and settings")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the step's inputs as Section 2.1 lists them: policy, batch, advantages and settings"
+)]
 pub fn line_search<F: Scalar>(
     policy: &mut GaussianPolicy<F>,
     obs: &NetworkInput<F>,
@@ -119,10 +131,15 @@ pub fn line_search<F: Scalar>(
 ) -> Result<StepReport, TrpoError> {
     let theta_old = policy.params();
     if full_step.len() != theta_old.len() {
-        return Err(TrpoError::Batch(format!("a step of {} values for {} parameters", full_step.len(), theta_old.len())));
+        return Err(TrpoError::Batch(format!(
+            "a step of {} values for {} parameters",
+            full_step.len(),
+            theta_old.len()
+        )));
     }
     let n = adv.len() as f64;
-    let surr_old = adv.iter().sum::<f64>() / n + cfg.entropy_coef * old.entropy().iter().sum::<f64>() / n;
+    let surr_old =
+        adv.iter().sum::<f64>() / n + cfg.entropy_coef * old.entropy().iter().sum::<f64>() / n;
     let mut ws = Workspace::new();
     let mut theta = theta_old.clone();
     let mut frac = 1.0;
@@ -133,10 +150,29 @@ pub fn line_search<F: Scalar>(
         // a step to non-finite parameters is simply not accepted
         if theta.iter().all(|t| t.is_finite()) {
             policy.set_params(&theta)?;
-            let (surr, kl) = surrogate_and_kl(policy, obs, &mut ws, actions, adv, old, logp_old, cfg.entropy_coef)?;
+            let (surr, kl) = surrogate_and_kl(
+                policy,
+                obs,
+                &mut ws,
+                actions,
+                adv,
+                old,
+                logp_old,
+                cfg.entropy_coef,
+            )?;
             let gain = surr - surr_old;
-            if gain.is_finite() && kl.is_finite() && kl <= cfg.accept_kl_factor * cfg.max_kl && gain > 0.0 {
-                return Ok(StepReport { surrogate_gain: gain, kl, entropy: 0.0, line_search_steps: k + 1, rejected: None });
+            if gain.is_finite()
+                && kl.is_finite()
+                && kl <= cfg.accept_kl_factor * cfg.max_kl
+                && gain > 0.0
+            {
+                return Ok(StepReport {
+                    surrogate_gain: gain,
+                    kl,
+                    entropy: 0.0,
+                    line_search_steps: k + 1,
+                    rejected: None,
+                });
             }
         }
         frac *= 0.5;
@@ -178,13 +214,16 @@ pub fn policy_step<F: Scalar>(
     cfg: &TrpoConfig,
     scales: Option<&StepMeanScales>,
 ) -> Result<(StepReport, StepTimes), TrpoError> {
-    let set_scale = |policy: &mut GaussianPolicy<F>, which: fn(&StepMeanScales) -> f64| -> Result<(), TrpoError> {
+    let set_scale = |policy: &mut GaussianPolicy<F>,
+                     which: fn(&StepMeanScales) -> f64|
+     -> Result<(), TrpoError> {
         if let Some(m) = scales {
             policy.set_mean_scale(&m.set, which(m))?;
         }
         Ok(())
     };
-    let [step, fisher, acting]: [fn(&StepMeanScales) -> f64; 3] = [|m| m.step, |m| m.fisher, |m| m.acting];
+    let [step, fisher, acting]: [fn(&StepMeanScales) -> f64; 3] =
+        [|m| m.step, |m| m.fisher, |m| m.acting];
     set_scale(policy, step)?;
     let n = obs.batch_size();
     if actions.nrows() != n || advantages.len() != n || actions.ncols() != policy.act_dim() {
@@ -225,7 +264,13 @@ pub fn policy_step<F: Scalar>(
         (old, logp_old, g)
     };
     let entropy = old.entropy().iter().sum::<f64>() / n as f64;
-    let rejected = |r| StepReport { surrogate_gain: 0.0, kl: 0.0, entropy, line_search_steps: 0, rejected: Some(r) };
+    let rejected = |r| StepReport {
+        surrogate_gain: 0.0,
+        kl: 0.0,
+        entropy,
+        line_search_steps: 0,
+        rejected: Some(r),
+    };
     let g = match g {
         Some(g) if g.iter().all(|x| x.is_finite()) => g,
         _ => {

@@ -11,7 +11,10 @@
 //! use swarm_bench::sim::world::{ObjectShape, ObjectSpec, Pose, World, WorldConfig};
 //! let square = ObjectSpec { shape: ObjectShape::Rect { w: 0.1, h: 0.1 }, kind: 0 };
 //! // two 0.1 m squares 3 cm into each other
-//! let placed = [(square, Pose { x: -0.035, y: 0.0, theta: 0.0 }), (square, Pose { x: 0.035, y: 0.0, theta: 0.0 })];
+//! let placed = [
+//!     (square, Pose { x: -0.035, y: 0.0, theta: 0.0 }),
+//!     (square, Pose { x: 0.035, y: 0.0, theta: 0.0 }),
+//! ];
 //! let w = World::new(WorldConfig::default(), &[], &placed)?;
 //! assert!(w.deepest_overlap().is_none());
 //! assert!(w.settle_steps() > 0);
@@ -76,7 +79,12 @@ impl World {
         while let Some(overlap) = self.deepest_overlap() {
             if steps == SETTLE_STEPS {
                 if overlap.depth > OVERLAP_LIMIT {
-                    return Err(WorldError::Overlap { a: overlap.a, b: overlap.b, depth: overlap.depth, steps });
+                    return Err(WorldError::Overlap {
+                        a: overlap.a,
+                        b: overlap.b,
+                        depth: overlap.depth,
+                        steps,
+                    });
                 }
                 break;
             }
@@ -116,7 +124,8 @@ impl World {
 
     /// The deepest interpenetration of two bodies beyond [`OVERLAP_TOLERANCE`], if any.
     pub fn deepest_overlap(&self) -> Option<Overlap> {
-        let colliders: Vec<(&Collider, Aabb)> = self.colliders.iter().map(|(_, c)| (c, c.compute_aabb())).collect();
+        let colliders: Vec<(&Collider, Aabb)> =
+            self.colliders.iter().map(|(_, c)| (c, c.compute_aabb())).collect();
         let mut deepest: Option<Overlap> = None;
         for (n, (c1, box1)) in colliders.iter().enumerate() {
             for (c2, box2) in &colliders[n + 1..] {
@@ -124,7 +133,9 @@ impl World {
                     continue;
                 }
                 // every pair of our shapes is supported; an unsupported one would not be a contact
-                let Ok(Some(contact)) = query::contact(c1.position(), c1.shape(), c2.position(), c2.shape(), 0.0) else {
+                let Ok(Some(contact)) =
+                    query::contact(c1.position(), c1.shape(), c2.position(), c2.shape(), 0.0)
+                else {
                     continue;
                 };
                 let depth = -contact.dist;
