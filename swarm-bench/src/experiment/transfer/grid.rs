@@ -142,7 +142,7 @@ pub(super) fn write_grids(
             if other.is_empty() || grid.seeds == 0 {
                 md += &format!(
                     "\nAgainst {} {}: no finished runs on one side yet.\n",
-                    a.results.display(),
+                    shown(&a.results).display(),
                     a.policy
                 );
                 continue;
@@ -151,7 +151,7 @@ pub(super) fn write_grids(
             let diff = grid.minus(&base);
             md += &format!(
                 "\n### Against {} {} ({}), cell by cell on the same episodes\n\n",
-                a.results.display(),
+                shown(&a.results).display(),
                 a.policy,
                 seeds(base.seeds)
             );
@@ -424,4 +424,12 @@ impl<'a> Grid<'a> {
 /// `1 seed`, `5 seeds`.
 fn seeds(n: usize) -> String {
     format!("{n} seed{}", if n == 1 { "" } else { "s" })
+}
+
+/// A path as the report shows it: relative to the working folder when it lies inside it (the
+/// examples resolve experiment files' paths against the repository), so that a report does not
+/// depend on where the repository is.
+fn shown(path: &Path) -> &Path {
+    let cwd = std::env::current_dir().ok();
+    cwd.and_then(|d| path.strip_prefix(d).ok()).unwrap_or(path)
 }
