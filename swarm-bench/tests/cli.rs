@@ -171,6 +171,26 @@ fn train_eval_render_and_resume_a_run() {
     let o =
         bin().args(["eval", "--episodes", "2", "--random", "--run"]).arg(&run).output().unwrap();
     assert!(o.status.success());
+    // the policy as it acts in training: sampled actions, other returns, the same every time
+    let stochastic = || {
+        let o = bin().args(["eval", "--episodes", "2", "--stochastic", "--run"]).arg(&run).output();
+        let o = o.unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let (s, again) = (stochastic(), stochastic());
+    assert_eq!(s, again);
+    assert_eq!(s["policy"], "stochastic");
+    let mean = bin().args(["eval", "--episodes", "2", "--run"]).arg(&run).output().unwrap();
+    let mean: serde_json::Value = serde_json::from_slice(&mean.stdout).unwrap();
+    assert_eq!(mean["policy"], "deterministic");
+    assert_ne!(s["returns"], mean["returns"]);
+    let o = bin()
+        .args(["eval", "--episodes", "2", "--stochastic", "--random", "--run"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "--stochastic with --random is a usage error");
     // a reader that closes stdout early (`| head -3`) ends the command quietly, with success
     let mut child = bin()
         .args(["eval", "--episodes", "2", "--run"])

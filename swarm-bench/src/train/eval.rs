@@ -13,6 +13,7 @@ use crate::sim::task::{Task, TaskMetrics};
 use dme::{NetworkInput, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -49,8 +50,11 @@ pub struct EvalReport {
 
 /// How to act in [`evaluate`].
 pub enum EvalPolicy<'a> {
-    /// The policy's mean action.
+    /// The policy's mean action (what counts as the policy's result).
     Deterministic(&'a GaussianPolicy<f32>),
+    /// Actions sampled from the policy as in training: the mean plus its standard deviation
+    /// times standard normal noise, drawn from the episode's own stream in sample order.
+    Stochastic(&'a GaussianPolicy<f32>),
     /// Uniform actions in `[-1, 1]` (the baseline a trained swarm policy must beat).
     Random,
     /// A policy's mean action computed in integers ([`crate::export`]): an int8 network of the
@@ -139,6 +143,13 @@ pub fn evaluate(
                         let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
                         actions.extend(d.mean.iter().map(|&m| m as f32));
                     }
+                    EvalPolicy::Stochastic(p) => {
+                        let obs: NetworkInput<f32> = env.observe()?;
+                        let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
+                        actions.extend(d.mean.iter().zip(&d.log_std).map(|(&m, &s)| {
+                            (m + s.exp() * rng.sample::<f64, _>(StandardNormal)) as f32
+                        }));
+                    }
                     EvalPolicy::Random => actions.extend(
                         (0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0)),
                     ),
@@ -182,6 +193,7 @@ pub fn evaluate(
         objects: s.map(|s| s.max_counts().1),
         policy: match policy {
             EvalPolicy::Deterministic(_) => "deterministic".into(),
+            EvalPolicy::Stochastic(_) => "stochastic".into(),
             EvalPolicy::Integer(_) => "integer".into(),
             EvalPolicy::Random => "random".into(),
         },

@@ -5,8 +5,8 @@ use clap::Args;
 use std::path::PathBuf;
 use swarm_bench::train::{evaluate, with_counts, EvalPolicy, LoadedRun, RunDir, EVAL_SEED};
 
-/// Evaluates a run's policy deterministically (its mean action); prints JSON with
-/// `mean_return`.
+/// Evaluates a run's policy deterministically (its mean action), or as it acts in training
+/// (`--stochastic`); prints JSON with `mean_return`.
 #[derive(Args)]
 pub struct EvalArgs {
     /// The run folder.
@@ -27,6 +27,9 @@ pub struct EvalArgs {
     /// Uniform random actions instead of the policy (the baseline to beat).
     #[arg(long)]
     random: bool,
+    /// Actions sampled from the policy, as in training, instead of its mean action.
+    #[arg(long, conflicts_with = "random")]
+    stochastic: bool,
 }
 
 impl EvalArgs {
@@ -36,7 +39,11 @@ impl EvalArgs {
             eprintln!("note: {note}");
         }
         let config = with_counts(&config, self.agents, self.objects)?;
-        let how = if self.random { EvalPolicy::Random } else { EvalPolicy::Deterministic(&policy) };
+        let how = match (self.random, self.stochastic) {
+            (true, _) => EvalPolicy::Random,
+            (false, true) => EvalPolicy::Stochastic(&policy),
+            (false, false) => EvalPolicy::Deterministic(&policy),
+        };
         let report = evaluate(&config, how, self.episodes, self.seed)?;
         print_out(&serde_json::to_string_pretty(&report)?)
     }
