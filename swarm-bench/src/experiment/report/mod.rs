@@ -79,9 +79,8 @@ pub struct ResultRow {
     pub wall_time_s: Option<f64>,
 }
 
-/// Where a run stands in `results.csv` (its `status` column).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+/// Where a run stands in `results.csv` (its `status` column, [`RunStatus::name`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RunStatus {
     /// Finished and evaluated as the experiment asks.
     Done,
@@ -108,6 +107,12 @@ impl RunStatus {
             RunStatus::Missing => "missing",
             RunStatus::Unreadable => "unreadable",
         }
+    }
+}
+
+impl Serialize for RunStatus {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
     }
 }
 
