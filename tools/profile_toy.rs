@@ -1,10 +1,9 @@
 //! Runs one benchmark shape in a loop, for profilers: `cargo run --release --bin
 //! profile_toy -- toy mean fwd_bwd 200` or `-- swarm softmax fwd 20000 10 softmax`; modes
 //! `fwd`, `fwd_free` (forward with `Workspace::allocation_free`), `fwd_bwd`, `jvp_vjp` (the passes
-//! of
-//! one Fisher-vector product on a recorded tape) and `fit` (a value-fit step: forward, MSE,
-//! backward, Adam); `-- pointcloud
-//! max step 100` runs the classifier's training step (forward, cross-entropy, backward, Adam).
+//! of one Fisher-vector product on a recorded tape) and `fit` (a value-fit step: forward, MSE,
+//! backward, Adam); `-- pointcloud max step 100` runs the classifier's training step (forward,
+//! cross-entropy, backward, Adam).
 use dme_suite::bench_shapes::{point_cloud_case, swarm_case, toy_case};
 
 fn main() {

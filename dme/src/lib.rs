@@ -3,11 +3,10 @@
 //! Permutation-invariant networks on sets, after Gebhardt, Hüttenrauch and Neumann, "Using
 //! M-Embeddings to Learn Control Strategies for Robot Swarms" (Swarm Intelligence, 2020;
 //! Section 3, the equations cited below are that paper's): every element of a set goes through the
-//! same
-//! feature network phi, and a pooling — mean (eq. 7), max (eq. 8) or softmax with a learnable
-//! temperature per feature (eq. 9), plus sum, min and concatenations of them — turns the set
-//! into one vector, whatever the number or order of its elements. A [`SetNetwork`] (Fig. 4)
-//! combines several such embeddings with a flat input and a head MLP.
+//! same feature network phi, and a pooling — mean (eq. 7), max (eq. 8) or softmax with a learnable
+//! temperature per feature (eq. 9), plus sum, min and concatenations of them — turns the set into
+//! one vector, whatever the number or order of its elements. A [`SetNetwork`] (Fig. 4) combines
+//! several such embeddings with a flat input and a head MLP.
 //!
 //! Every layer and every network has hand-written, exactly tested derivatives in both modes:
 //! reverse ([`SetNetwork::vjp`]) and forward ([`SetNetwork::jvp`]), with all parameters in one

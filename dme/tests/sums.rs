@@ -2,9 +2,8 @@
 //! pooled tangents) stay within 1e-6 of the sum of their terms' magnitudes at 65,536 rows
 //! (a feature's magnitude being that of the products it is made of, as its own f32 rounding
 //! is relative to those), against an f64 reference computed here from the same f32 values: once in
-//! one set of
-//! 65,536 rows (sums inside a tile) and once over 65,536 sets of one row (sums across 1,024
-//! tiles and their groups). A running f32 sum is off by about 6e-4 there.
+//! one set of 65,536 rows (sums inside a tile) and once over 65,536 sets of one row (sums across
+//! 1,024 tiles and their groups). A running f32 sum is off by about 6e-4 there.
 
 use dme::Activation;
 use dme::{

@@ -189,12 +189,12 @@ impl<F: Scalar> SetNetwork<F> {
     /// ```
     /// use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec};
     /// use ndarray::array;
-    /// let spec = SetNetworkSpec { sets: vec![EmbeddingSpec::new("objects", 2, vec![],
-    ///     vec![Pooling::Mean])], flat: None, head: None };
     /// # use rand::SeedableRng;
+    /// let objects = EmbeddingSpec::new("objects", 2, vec![], vec![Pooling::Mean]);
+    /// let spec = SetNetworkSpec { sets: vec![objects], flat: None, head: None };
     /// let mut net = SetNetwork::<f64>::new(spec, &mut rand::rngs::StdRng::seed_from_u64(0))?;
-    /// let x = NetworkInput::new(vec![("objects", SetBatch::new(array![[1.0, 2.0], [3.0, 6.0]],
-    ///     vec![0, 2])?)], None)?;
+    /// let rows = SetBatch::new(array![[1.0, 2.0], [3.0, 6.0]], vec![0, 2])?;
+    /// let x = NetworkInput::new(vec![("objects", rows)], None)?;
     /// assert_eq!(net.forward(&x)?, array![[2.0, 4.0]]);
     /// net.set_mean_scale("objects", 0.25)?; // the sum over a batch of 4 such sets' rows
     /// assert_eq!(net.forward(&x)?, array![[0.5, 1.0]]);

@@ -240,8 +240,8 @@ impl<F: Scalar> SetNetwork<F> {
     /// applies `M` to each sample's `J v`.
     ///
     /// ```
-    /// # use dme::{EmbeddingSpec, NetworkInput, Pooling, SetBatch, SetNetwork, SetNetworkSpec,
-    ///     HeadSpec};
+    /// # use dme::{EmbeddingSpec, HeadSpec, NetworkInput, Pooling};
+    /// # use dme::{SetBatch, SetNetwork, SetNetworkSpec};
     /// # use rand::SeedableRng;
     /// let spec = SetNetworkSpec {
     ///     sets: vec![EmbeddingSpec::new("x", 2, vec![8], vec![Pooling::Softmax])],

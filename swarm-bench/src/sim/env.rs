@@ -171,11 +171,10 @@ impl Env {
 
     /// The env's whole state as bytes: the random stream before this episode's layout was
     /// drawn, the actions of the episode so far, the episode count and the sensing stream. An env
-    /// of the same
-    /// scenario restored from them rebuilds the world by drawing the layout again and replaying
-    /// the actions, so it continues bit for bit on the same build, and nothing of the physics
-    /// engine's internal state is ever read from a file (docs/reliability.md, "Checkpoints are
-    /// data"). A snapshot holds `t x agents` actions: at most an episode's.
+    /// of the same scenario restored from them rebuilds the world by drawing the layout again and
+    /// replaying the actions, so it continues bit for bit on the same build, and nothing of the
+    /// physics engine's internal state is ever read from a file (docs/reliability.md, "Checkpoints
+    /// are data"). A snapshot holds `t x agents` actions: at most an episode's.
     pub fn snapshot(&self) -> Result<Vec<u8>, EnvError> {
         let state = EnvStateRef {
             episode_rng: &self.episode_rng,

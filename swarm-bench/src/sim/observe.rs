@@ -303,9 +303,8 @@ fn agent_slot(config: ObserveConfig) -> usize {
 /// made by [`Observer::observe`]): the other agents' rows padded with zeros to `max_agents - 1`
 /// slots (each row followed by a valid flag (1) when the sensing is partial: a range or drops,
 /// [`Sensing::is_partial`]), the objects' rows each followed by a valid flag (1) and padded with
-/// zero slots to
-/// `max_objects`, the proprioception, and the number of objects. Fails when a set is larger
-/// than its padding.
+/// zero slots to `max_objects`, the proprioception, and the number of objects. Fails when a set is
+/// larger than its padding.
 pub fn flat_padded(
     input: &NetworkInput<f32>,
     config: ObserveConfig,

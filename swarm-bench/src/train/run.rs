@@ -1,6 +1,5 @@
 //! A whole run in its folder ([`RunDir`]): the loop over iterations with a progress bar, the log,
-//! periodic
-//! checkpoints, a clean stop on request, and the final networks.
+//! periodic checkpoints, a clean stop on request, and the final networks.
 
 use super::log::{write_log, RunLog};
 use super::run_dir::{RunDir, FINAL_ITERATION_KEY};

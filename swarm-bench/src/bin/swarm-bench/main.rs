@@ -1,7 +1,7 @@
 //! The `swarm-bench` command line: TRPO training, evaluation, rendering and integer export of
 //! trained policies, scripted roll-outs, env benchmarks, and point-cloud shape data. Each
-//! subcommand is
-//! one `clap` struct with its own `run`, in the file of its name; the work is the library's.
+//! subcommand is one `clap` struct with its own `run`, in the file of its name; the work is the
+//! library's.
 
 mod bench_env;
 mod eval;
