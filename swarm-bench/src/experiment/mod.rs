@@ -37,9 +37,11 @@ pub use file::{
     EvalParams, Experiment, ExperimentParams, FigureParams, PolicyParams, RunSpec, Shard,
     KNOWN_POLICIES, VARIANTS,
 };
+#[cfg(feature = "viz")]
+pub use report::{band, curves_beside};
 pub use report::{
-    band, curves_beside, gather, mean_return_curve, summary_markdown, write_report, LogRow,
-    ResultRow, RunCurve, RunStatus, MLP_POLICY,
+    gather, mean_return_curve, summary_markdown, write_report, LogRow, ResultRow, RunCurve,
+    RunStatus, MLP_POLICY,
 };
 pub use runner::{
     inspect, run_experiment, status, ExperimentOptions, ExperimentSummary, Metadata, RunState,

@@ -429,7 +429,7 @@ fn seeds(n: usize) -> String {
 /// A path as the report shows it: relative to the working folder when it lies inside it (the
 /// examples resolve experiment files' paths against the repository), so that a report does not
 /// depend on where the repository is.
-fn shown(path: &Path) -> &Path {
+fn shown(path: &std::path::Path) -> &std::path::Path {
     let cwd = std::env::current_dir().ok();
     cwd.and_then(|d| path.strip_prefix(d).ok()).unwrap_or(path)
 }
