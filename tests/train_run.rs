@@ -1,6 +1,6 @@
-//! The trainer: configs and their errors, the sampler's trajectory links, exact resume from a
-//! checkpoint (episodes in progress included), fault handling, thread-count independence, and
-//! the Pendulum port.
+//! The trainer: the sampler's trajectory links, exact resume from a checkpoint (episodes in
+//! progress included), fault handling, thread-count independence, observation normalisation
+//! and the Pendulum port (config errors: train_config.rs; judging: train_criterion.rs).
 
 use dme::{NetworkInput, SetNetwork};
 use dme_suite::fixtures::{tmp, TinyRun};
@@ -234,8 +234,16 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
         })
         .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let b =
-        collect(&mut slots, trainer.policy(), 5, 1, TimeLimit::Bootstrap, false, &mut rng).unwrap();
+    let b = collect(
+        &mut slots,
+        &mut trainer.policy().clone(),
+        5,
+        1,
+        TimeLimit::Bootstrap,
+        false,
+        &mut rng,
+    )
+    .unwrap();
     // samples in time order, env 0 then env 1: t0 [0, 1], t1 [2, 3], ... t4 [8, 9]
     assert_eq!(b.rewards, vec![1.0; 10]);
     assert_eq!(b.links[0], Next::Sample(2));
@@ -255,8 +263,16 @@ fn the_sampler_links_each_agents_steps_and_bootstraps_cut_trajectories() {
     );
     assert_eq!(b.episode_returns, vec![3.0, 3.0]);
     // the original's treatment: the time limit is terminal, nothing bootstraps there
-    let b =
-        collect(&mut slots, trainer.policy(), 3, 1, TimeLimit::Terminal, false, &mut rng).unwrap();
+    let b = collect(
+        &mut slots,
+        &mut trainer.policy().clone(),
+        3,
+        1,
+        TimeLimit::Terminal,
+        false,
+        &mut rng,
+    )
+    .unwrap();
     // both envs were at t = 2: their first step ends the episode
     assert_eq!(
         (b.links[0], b.links[1], b.links[2]),
@@ -291,8 +307,16 @@ fn a_centralised_critic_sees_one_global_state_per_env_step() {
         .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // 25 steps of 20-step episodes: one cut by the time limit, one at the batch's end
-    let b =
-        collect(&mut slots, trainer.policy(), 25, 2, TimeLimit::Bootstrap, true, &mut rng).unwrap();
+    let b = collect(
+        &mut slots,
+        &mut trainer.policy().clone(),
+        25,
+        2,
+        TimeLimit::Bootstrap,
+        true,
+        &mut rng,
+    )
+    .unwrap();
     let (states, state_of) = b.states.as_ref().expect("global states");
     assert_eq!(states.batch_size(), 25 * 2, "one state per env step");
     assert_eq!(state_of.len(), b.rewards.len());
@@ -493,65 +517,41 @@ fn a_policy_file_with_a_log_std_beyond_f32_is_refused() {
     assert!(e.contains("log_std[1] = 1e39"), "{e}");
 }
 
-/// A push run learns by its return: more than 3 standard errors of the difference above the
-/// random policy on the same episodes; it is never said to assemble.
+/// Observation normalisation (`network.obs_norm`): resumed runs continue bit for bit, the
+/// statistics travel in the policy file (count: every agent's rows of every env step), evaluation
+/// applies them, the export refuses them by name, and damaged statistics are refused on load.
 #[test]
-fn push_runs_are_judged_by_their_return() {
-    let config = TrainConfig::from_toml(&SMALL_SWARM, &["env.scenario.task=push".into()]).unwrap();
-    let t = Trainer::new(config.clone()).unwrap();
-    let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
-    assert_eq!(c.task, Some(swarm_bench::sim::task::Task::Push));
-    assert_eq!(c.assembled, None);
-    let se = c.return_standard_error();
-    assert!(se > 0.0, "the episodes differ");
-    assert_eq!(
-        c.learned,
-        Some(c.return_difference > swarm_bench::train::LEARNED_STANDARD_ERRORS * se)
+fn observation_statistics_resume_travel_with_the_policy_and_are_checked() {
+    four_iterations_resumed_after_two(&SMALL_SWARM, &["network.obs_norm=true".into()], "obs-norm");
+    let dir = tmp("obs-norm-run");
+    let config = TrainConfig::from_toml(&SMALL_SWARM, &["network.obs_norm=true".into()]).unwrap();
+    Trainer::new(config.clone()).unwrap().run_in(&RunDir::new(&dir), quiet()).unwrap();
+    let loaded = RunDir::new(&dir).load().unwrap();
+    let stats = loaded.policy.obs_norm().expect("the policy file holds the statistics");
+    // 4 iterations x 2 envs x 24 steps, each step every agent's row of proprioception
+    let steps = 4.0 * 2.0 * 24.0;
+    assert_eq!(stats.flat.as_ref().unwrap().count, steps * 3.0);
+    let eval = swarm_bench::train::evaluate(
+        &loaded.config,
+        swarm_bench::train::EvalPolicy::Deterministic(&loaded.policy),
+        2,
+        5,
+    )
+    .unwrap();
+    assert!(eval.mean_return.is_finite());
+    let e = swarm_bench::export::quantize_policy(&loaded.policy, &[]).unwrap_err().to_string();
+    assert!(e.contains("network.obs_norm"), "{e}");
+    // without the option, policy files hold no statistics
+    let plain = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
+    assert!(Trainer::new(plain).unwrap().policy().obs_norm().is_none());
+    // statistics of the wrong width are refused, naming the policy file
+    let bytes = std::fs::read(dir.join(RunDir::POLICY)).unwrap();
+    let edited = dme_suite::fixtures::edit_header(
+        &bytes,
+        "\"obs_norm\":{\"sets\":[{",
+        "\"obs_norm\":{\"sets\":[{\"count\":1.0,\"mean\":[],\"m2\":[]},{",
     );
-    assert!(c.summary().contains("standard errors"), "{}", c.summary());
-    // by hand: the two sample variances over n, added
-    let var = |r: &[f64]| {
-        let m = r.iter().sum::<f64>() / r.len() as f64;
-        r.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (r.len() - 1) as f64 / r.len() as f64
-    };
-    assert!((se - (var(&c.trained.returns) + var(&c.random.returns)).sqrt()).abs() < 1e-12);
-}
-
-/// A segregation run learns by its return, as a push run does, and by a final within-group
-/// spread below the random policy's; the eval reports both types' spreads per episode.
-#[test]
-fn segregation_runs_are_judged_by_their_return_and_their_spread() {
-    let two_types = SMALL_SWARM.replace(
-        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.1\ncount = 2",
-        "[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\ncount = \
-            2\n[[env.scenario.objects]]\nshape = \"square\"\nsize = 0.08\nkind = 1\ncount = 2",
-    );
-    assert_ne!(two_types, *SMALL_SWARM);
-    let config =
-        TrainConfig::from_toml(&two_types, &["env.scenario.task=segregate".into()]).unwrap();
-    let t = Trainer::new(config.clone()).unwrap();
-    let c = swarm_bench::train::compare(&config, t.policy(), 6, 3).unwrap();
-    assert_eq!((c.task, c.assembled), (Some(swarm_bench::sim::task::Task::Segregate), None));
-    let (spread, random) = (
-        c.trained.mean_final_within_group_spread.unwrap(),
-        c.random.mean_final_within_group_spread.unwrap(),
-    );
-    let by_return = c.return_difference
-        > swarm_bench::train::LEARNED_STANDARD_ERRORS * c.return_standard_error();
-    assert_eq!(c.learned, Some(by_return && spread < random));
-    assert_eq!(c.trained.final_type_spreads.len(), 6);
-    // the within-group spread is the mean over the objects: here, of the two types' spreads
-    let mean = c.trained.final_type_spreads.iter().map(|s| (s[0] + s[1]) / 2.0).sum::<f64>() / 6.0;
-    assert!((mean - spread).abs() < 1e-6, "{mean} {spread}");
-    assert!(
-        c.summary().contains("within-group spread") && c.summary().contains("between the groups"),
-        "{}",
-        c.summary()
-    );
-    // an assembly eval has none of these
-    let assembly = TrainConfig::from_toml(&SMALL_SWARM, &[]).unwrap();
-    let e = swarm_bench::train::evaluate(&assembly, swarm_bench::train::EvalPolicy::Random, 2, 3)
-        .unwrap();
-    assert!(e.mean_final_within_group_spread.is_none() && e.final_type_spreads.is_empty());
-    assert!(!serde_json::to_string(&e).unwrap().contains("spread"));
+    let e = GaussianPolicy::<f32>::from_safetensors(&edited).unwrap_err().to_string();
+    assert!(e.contains("policy file") && e.contains("statistics of 3 set inputs"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
 }

@@ -135,6 +135,14 @@ pub fn quantize_policy(
     policy: &GaussianPolicy<f32>,
     calibration: &[NetworkInput<f32>],
 ) -> Result<QuantizedNetwork, ExportError> {
+    if policy.obs_norm().is_some() {
+        // the int8 network would have to take the normalisation into its first layers
+        return Err(ExportError::Params(
+            "a policy trained with network.obs_norm = true cannot be exported yet: the integer \
+             network has no observation normalisation"
+                .into(),
+        ));
+    }
     let mean = policy.net().with_outputs(0..policy.act_dim())?;
     Ok(QuantizedNetwork::quantize(&mean, calibration)?)
 }

@@ -28,7 +28,8 @@ pub fn record_observations(
             let mut seen = Vec::with_capacity(length);
             for _ in 0..length {
                 let obs = env.observe()?;
-                let d = policy.dist_from_output(policy.net().forward_with(&obs, &mut ws)?);
+                let x = policy.normalize(&obs)?;
+                let d = policy.dist_from_output(policy.net().forward_with(&x, &mut ws)?);
                 let actions: Vec<f32> = d.mean.iter().map(|&m| m as f32).collect();
                 seen.push(obs);
                 if env.advance(&actions)?.truncated {

@@ -7,6 +7,7 @@
 
 pub mod env;
 pub mod gae;
+pub mod normalize;
 pub mod pendulum;
 pub mod policy;
 pub mod rollout;

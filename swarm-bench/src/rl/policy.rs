@@ -20,9 +20,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::rl::normalize::ObsNormalizer;
 use dme::{NetworkInput, Scalar, SetNetwork, Tape};
 use ndarray::{s, Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::HashMap;
 use thiserror::Error;
 
@@ -32,6 +34,9 @@ pub enum PolicyError {
     /// From the network.
     #[error(transparent)]
     Network(#[from] dme::Error),
+    /// Observation statistics that do not fit.
+    #[error(transparent)]
+    Normalize(#[from] crate::rl::normalize::NormalizeError),
     /// The network's output does not fit the action dimension and log-std variant.
     #[error(
         "a {mode:?} log-std policy with {act_dim} actions needs a network output of \
@@ -181,6 +186,8 @@ pub struct GaussianPolicy<F> {
     mode: LogStd,
     /// The free log-std (empty for [`LogStd::State`]).
     log_std: Vec<F>,
+    /// Running statistics that normalise the observations (`network.obs_norm`).
+    obs_norm: Option<ObsNormalizer>,
 }
 
 impl<F: Scalar> GaussianPolicy<F> {
@@ -211,12 +218,27 @@ impl<F: Scalar> GaussianPolicy<F> {
             LogStd::State => vec![],
             LogStd::Free => vec![F::cast_from(init_log_std); act_dim],
         };
-        Ok(GaussianPolicy { net, act_dim, mode, log_std })
+        Ok(GaussianPolicy { net, act_dim, mode, log_std, obs_norm: None })
     }
 
     /// The network.
     pub fn net(&self) -> &SetNetwork<F> {
         &self.net
+    }
+    /// The observation statistics, if the policy normalises its observations.
+    pub fn obs_norm(&self) -> Option<&ObsNormalizer> {
+        self.obs_norm.as_ref()
+    }
+    /// Normalises observations by `stats` from here on (checked against the network's inputs),
+    /// or not with `None`.
+    pub fn set_obs_norm(&mut self, stats: Option<ObsNormalizer>) -> Result<(), PolicyError> {
+        if let Some(n) = &stats {
+            let spec = self.net.spec();
+            let sets: Vec<usize> = spec.sets.iter().map(|s| s.input_dim).collect();
+            n.validate(&sets, spec.flat.as_ref().map(|f| f.input_dim))?;
+        }
+        self.obs_norm = stats;
+        Ok(())
     }
     /// Action dimension.
     pub fn act_dim(&self) -> usize {
@@ -406,6 +428,7 @@ impl<F: Scalar> GaussianPolicy<F> {
             act_dim: self.act_dim,
             log_std_mode: self.mode,
             log_std: self.log_std.iter().map(|x| x.as_f64()).collect(),
+            obs_norm: self.obs_norm.clone(),
         };
         extra
             .insert(POLICY_META_KEY.to_string(), serde_json::to_string(&meta).expect("plain data"));
@@ -433,6 +456,7 @@ impl<F: Scalar> GaussianPolicy<F> {
             check_log_std(|| format!("policy file: log_std[{i}]"), x)?;
         }
         p.log_std = m.log_std.iter().map(|&x| F::cast_from(x)).collect();
+        p.set_obs_norm(m.obs_norm).map_err(|e| PolicyError::File(e.to_string()))?;
         Ok(p)
     }
 }
@@ -444,4 +468,30 @@ struct PolicyMeta {
     act_dim: usize,
     log_std_mode: LogStd,
     log_std: Vec<f64>,
+    // absent from the files of policies without it, which keep their bytes
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    obs_norm: Option<ObsNormalizer>,
+}
+
+impl GaussianPolicy<f32> {
+    /// `obs` as the network takes it: normalised by the policy's statistics, if it has them.
+    pub fn normalize<'a>(
+        &self,
+        obs: &'a NetworkInput<f32>,
+    ) -> Result<Cow<'a, NetworkInput<f32>>, PolicyError> {
+        Ok(match &self.obs_norm {
+            Some(n) => Cow::Owned(n.apply(obs)?),
+            None => Cow::Borrowed(obs),
+        })
+    }
+    /// Folds raw observations into the statistics (nothing without them).
+    pub fn observe(
+        &mut self,
+        obs: &NetworkInput<f32>,
+    ) -> Result<(), crate::rl::normalize::NormalizeError> {
+        if let Some(n) = &mut self.obs_norm {
+            n.update(obs)?;
+        }
+        Ok(())
+    }
 }

@@ -11,6 +11,7 @@ use ndarray::Array2;
 use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// One environment with the bookkeeping that survives across batches (and checkpoints).
 pub struct Slot {
@@ -108,7 +109,7 @@ impl Batch {
 /// `record` agents per episode; with `central`, also every step's global state.
 pub fn collect(
     slots: &mut [Slot],
-    policy: &GaussianPolicy<f32>,
+    policy: &mut GaussianPolicy<f32>,
     steps: usize,
     record: usize,
     time_limit: TimeLimit,
@@ -135,12 +136,17 @@ pub fn collect(
         }
         noise_at.push(noise.len());
         // each env observes, acts with the policy and steps in one task: one hand-off per step
+        let acting = &*policy;
         let stepped: Vec<Stepped> =
             step_all(slots, parallel, |e, s| -> Result<Stepped, SampleError> {
-                let obs = s.env.observe()?;
+                let raw = s.env.observe()?;
+                let obs = match acting.obs_norm() {
+                    Some(n) => Cow::Owned(n.apply(&raw)?),
+                    None => Cow::Borrowed(&raw),
+                };
                 let state = if central { Some(s.env.global_state()?) } else { None };
                 let mut ws = workspaces[e].lock().expect("one task per env");
-                let dist = policy.dist_from_output(policy.net().forward_with(&obs, &mut ws)?);
+                let dist = acting.dist_from_output(acting.net().forward_with(&obs, &mut ws)?);
                 let eps = &noise[noise_at[e]..noise_at[e + 1]];
                 let actions: Vec<f32> = (0..obs.batch_size() * act_dim)
                     .map(|k| {
@@ -149,8 +155,18 @@ pub fn collect(
                     })
                     .collect();
                 let feedback = s.env.advance(&actions)?;
-                Ok(Stepped { recorded: obs.select(&s.state.recorded)?, state, actions, feedback })
+                let recorded = obs.select(&s.state.recorded)?;
+                // the raw observations, for the statistics after this parallel stage
+                let raw = acting.obs_norm().map(|_| raw);
+                Ok(Stepped { recorded, raw, state, actions, feedback })
             })?;
+        // the statistics take in this step's observations env by env, in a fixed order
+        for st in &stepped {
+            if let Some(raw) = &st.raw {
+                policy.observe(raw)?;
+            }
+        }
+        let acting = &*policy;
         for (e, st) in stepped.into_iter().enumerate() {
             let feedback = st.feedback;
             let slot = &mut slots[e];
@@ -160,9 +176,12 @@ pub fn collect(
             if feedback.truncated {
                 buffer.end_episode(&slot.state, feedback);
                 let boot = match time_limit {
-                    TimeLimit::Bootstrap => {
-                        Some(bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?)
-                    }
+                    TimeLimit::Bootstrap => Some(bootstrap_input(
+                        acting,
+                        slot.env.as_mut(),
+                        &slot.state.recorded,
+                        central,
+                    )?),
                     TimeLimit::Terminal => None,
                 };
                 buffer.cut(e, boot);
@@ -173,7 +192,7 @@ pub fn collect(
     // the batch ends mid-episode: bootstrap every open trajectory from its current state
     for (e, slot) in slots.iter_mut().enumerate() {
         if buffer.is_open(e) {
-            let boot = bootstrap_input(slot.env.as_mut(), &slot.state.recorded, central)?;
+            let boot = bootstrap_input(policy, slot.env.as_mut(), &slot.state.recorded, central)?;
             buffer.cut(e, Some(boot));
         }
     }
@@ -308,21 +327,26 @@ impl RolloutBuffer {
 /// state (centralised critic), every agent's action and the env's feedback.
 struct Stepped {
     recorded: NetworkInput<f32>,
+    raw: Option<NetworkInput<f32>>,
     state: Option<NetworkInput<f32>>,
     actions: Vec<f32>,
     feedback: Feedback,
 }
 
-/// What a cut trajectory bootstraps from: the recorded agents' observations, or the env's
-/// global state for a centralised critic.
+/// What a cut trajectory bootstraps from: the recorded agents' observations (normalised as the
+/// policy normalises them), or the env's global state for a centralised critic.
 fn bootstrap_input(
+    policy: &GaussianPolicy<f32>,
     env: &mut dyn TrainEnv,
     recorded: &[usize],
     central: bool,
 ) -> Result<NetworkInput<f32>, SampleError> {
     if central {
-        env.global_state()
-    } else {
-        Ok(env.observe()?.select(recorded)?)
+        return env.global_state();
     }
+    let obs = env.observe()?.select(recorded)?;
+    Ok(match policy.obs_norm() {
+        Some(n) => n.apply(&obs)?,
+        None => obs,
+    })
 }

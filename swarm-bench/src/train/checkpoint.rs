@@ -153,6 +153,15 @@ impl Trainer {
         };
         let policy = GaussianPolicy::from_safetensors(&read(RunDir::POLICY)?)?;
         t.policy.set_params(&policy.params())?;
+        // the observation statistics so far (a run with `network.obs_norm`); a checkpoint
+        // without them, of a run that has them, would not continue as it started
+        if t.policy.obs_norm().is_some() != policy.obs_norm().is_some() {
+            return Err(file_err(
+                &dir.join(RunDir::POLICY),
+                "the checkpoint's policy and the config disagree on network.obs_norm",
+            ));
+        }
+        t.policy.set_obs_norm(policy.obs_norm().cloned())?;
         t.value.load_params_safetensors(&read(RunDir::VALUE)?)?;
         let state_path = dir.join(RunDir::STATE);
         if state.slots.len() != t.slots.len() {

@@ -91,6 +91,11 @@ pub struct NetworkConfig {
     /// `"none"`.
     #[serde(skip_serializing_if = "Defect::is_none")]
     pub defect: Defect,
+    /// Normalise the policy's observations by running statistics
+    /// ([`crate::rl::normalize`]), saved with the policy; off in the paper's configs. Default
+    /// `false`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub obs_norm: bool,
 }
 
 impl Default for NetworkConfig {
@@ -109,6 +114,7 @@ impl Default for NetworkConfig {
             beta_init: BetaInit::default(),
             critic: Critic::Local,
             defect: Defect::None,
+            obs_norm: false,
         }
     }
 }

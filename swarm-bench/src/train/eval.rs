@@ -140,11 +140,13 @@ pub fn evaluate(
                 match &policy {
                     EvalPolicy::Deterministic(p) => {
                         let obs: NetworkInput<f32> = env.observe()?;
+                        let obs = p.normalize(&obs)?;
                         let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
                         actions.extend(d.mean.iter().map(|&m| m as f32));
                     }
                     EvalPolicy::Stochastic(p) => {
                         let obs: NetworkInput<f32> = env.observe()?;
+                        let obs = p.normalize(&obs)?;
                         let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
                         actions.extend(d.mean.iter().zip(&d.log_std).map(|(&m, &s)| {
                             (m + s.exp() * rng.sample::<f64, _>(StandardNormal)) as f32
@@ -343,6 +345,7 @@ impl SwarmActor {
     pub fn act(&mut self, world: &crate::sim::world::World) -> Result<Vec<[f32; 2]>, TrainError> {
         let sets = self.observer.observe(world.agents(), world.objects())?;
         let obs = self.layout.arrange(sets, self.observer.config(), self.max)?;
+        let obs = self.policy.normalize(&obs)?;
         let d = self.policy.dist_from_output(self.policy.net().forward_with(&obs, &mut self.ws)?);
         Ok(d.mean.rows().into_iter().map(|r| [r[0] as f32, r[1] as f32]).collect())
     }

@@ -8,6 +8,7 @@ use super::log::{beta_summary, mean_std_min_max, IterationTimes};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::env::TrainEnv;
 use crate::rl::gae::gae;
+use crate::rl::normalize::ObsNormalizer;
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Batch, Slot, SlotState};
 use crate::rl::stats::explained_variance;
@@ -74,6 +75,12 @@ impl Trainer {
         let network = config.network();
         let mut policy =
             GaussianPolicy::new(net, config.act_dim(), network.log_std, network.init_log_std)?;
+        if network.obs_norm {
+            let spec = config.policy_spec();
+            let sets: Vec<usize> = spec.sets.iter().map(|s| s.input_dim).collect();
+            let flat = spec.flat.as_ref().map(|f| f.input_dim);
+            policy.set_obs_norm(Some(ObsNormalizer::new(&sets, flat)))?;
+        }
         let mut value = SetNetwork::new(config.value_spec().clone(), &mut rng)?;
         // both networks act from here on; the policy step and the value fit set their own
         config.defect_scales().act(&mut policy, &mut value)?;
@@ -219,7 +226,7 @@ impl Trainer {
         let time_limit = self.config.trpo().time_limit;
         let batch = collect(
             &mut self.slots,
-            &self.policy,
+            &mut self.policy,
             steps,
             record,
             time_limit,
