@@ -23,9 +23,9 @@ pub enum SampleError {
     /// A snapshot could not be read.
     #[error("env snapshot: {0}")]
     Snapshot(String),
-    /// Observations that do not fit the policy's normalisation statistics.
+    /// From the policy (observations that do not fit its normalisation statistics).
     #[error(transparent)]
-    Normalize(#[from] crate::rl::normalize::NormalizeError),
+    Policy(#[from] crate::rl::policy::PolicyError),
     /// A centralised critic on an env that has no global state.
     #[error("this env has no global state for a centralised critic")]
     NoGlobalState,

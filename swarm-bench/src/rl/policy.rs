@@ -233,12 +233,21 @@ impl<F: Scalar> GaussianPolicy<F> {
     /// or not with `None`.
     pub fn set_obs_norm(&mut self, stats: Option<ObsNormalizer>) -> Result<(), PolicyError> {
         if let Some(n) = &stats {
-            let spec = self.net.spec();
-            let sets: Vec<usize> = spec.sets.iter().map(|s| s.input_dim).collect();
-            n.validate(&sets, spec.flat.as_ref().map(|f| f.input_dim))?;
+            let (sets, flat) = self.input_widths();
+            n.validate(&sets, flat)?;
         }
         self.obs_norm = stats;
         Ok(())
+    }
+    /// Starts normalising observations, from empty statistics of the network's inputs.
+    pub fn start_obs_norm(&mut self) {
+        let (sets, flat) = self.input_widths();
+        self.obs_norm = Some(ObsNormalizer::new(&sets, flat));
+    }
+    /// The widths of the network's set inputs and of its flat input.
+    fn input_widths(&self) -> (Vec<usize>, Option<usize>) {
+        let spec = self.net.spec();
+        (spec.sets.iter().map(|s| s.input_dim).collect(), spec.flat.as_ref().map(|f| f.input_dim))
     }
     /// Action dimension.
     pub fn act_dim(&self) -> usize {
@@ -485,10 +494,7 @@ impl GaussianPolicy<f32> {
         })
     }
     /// Folds raw observations into the statistics (nothing without them).
-    pub fn observe(
-        &mut self,
-        obs: &NetworkInput<f32>,
-    ) -> Result<(), crate::rl::normalize::NormalizeError> {
+    pub fn observe(&mut self, obs: &NetworkInput<f32>) -> Result<(), PolicyError> {
         if let Some(n) = &mut self.obs_norm {
             n.update(obs)?;
         }

@@ -11,7 +11,6 @@ use ndarray::Array2;
 use rand::Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 
 /// One environment with the bookkeeping that survives across batches (and checkpoints).
 pub struct Slot {
@@ -140,10 +139,7 @@ pub fn collect(
         let stepped: Vec<Stepped> =
             step_all(slots, parallel, |e, s| -> Result<Stepped, SampleError> {
                 let raw = s.env.observe()?;
-                let obs = match acting.obs_norm() {
-                    Some(n) => Cow::Owned(n.apply(&raw)?),
-                    None => Cow::Borrowed(&raw),
-                };
+                let obs = acting.normalize(&raw)?;
                 let state = if central { Some(s.env.global_state()?) } else { None };
                 let mut ws = workspaces[e].lock().expect("one task per env");
                 let dist = acting.dist_from_output(acting.net().forward_with(&obs, &mut ws)?);
@@ -345,8 +341,5 @@ fn bootstrap_input(
         return env.global_state();
     }
     let obs = env.observe()?.select(recorded)?;
-    Ok(match policy.obs_norm() {
-        Some(n) => n.apply(&obs)?,
-        None => obs,
-    })
+    Ok(policy.normalize(&obs)?.into_owned())
 }

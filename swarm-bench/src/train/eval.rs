@@ -138,19 +138,17 @@ pub fn evaluate(
             for _ in 0..length {
                 actions.clear();
                 match &policy {
-                    EvalPolicy::Deterministic(p) => {
+                    EvalPolicy::Deterministic(p) | EvalPolicy::Stochastic(p) => {
                         let obs: NetworkInput<f32> = env.observe()?;
                         let obs = p.normalize(&obs)?;
                         let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
-                        actions.extend(d.mean.iter().map(|&m| m as f32));
-                    }
-                    EvalPolicy::Stochastic(p) => {
-                        let obs: NetworkInput<f32> = env.observe()?;
-                        let obs = p.normalize(&obs)?;
-                        let d = p.dist_from_output(p.net().forward_with(&obs, &mut ws)?);
-                        actions.extend(d.mean.iter().zip(&d.log_std).map(|(&m, &s)| {
-                            (m + s.exp() * rng.sample::<f64, _>(StandardNormal)) as f32
-                        }));
+                        if matches!(policy, EvalPolicy::Stochastic(_)) {
+                            actions.extend(d.mean.iter().zip(&d.log_std).map(|(&m, &s)| {
+                                (m + s.exp() * rng.sample::<f64, _>(StandardNormal)) as f32
+                            }));
+                        } else {
+                            actions.extend(d.mean.iter().map(|&m| m as f32));
+                        }
                     }
                     EvalPolicy::Random => actions.extend(
                         (0..env.n_agents() * act_dim).map(|_| rng.random_range(-1.0f32..=1.0)),

@@ -8,7 +8,6 @@ use super::log::{beta_summary, mean_std_min_max, IterationTimes};
 use super::{Critic, IterationLog, TrainConfig, TrainError};
 use crate::rl::env::TrainEnv;
 use crate::rl::gae::gae;
-use crate::rl::normalize::ObsNormalizer;
 use crate::rl::policy::GaussianPolicy;
 use crate::rl::rollout::{choose_recorded, collect, Batch, Slot, SlotState};
 use crate::rl::stats::explained_variance;
@@ -76,10 +75,7 @@ impl Trainer {
         let mut policy =
             GaussianPolicy::new(net, config.act_dim(), network.log_std, network.init_log_std)?;
         if network.obs_norm {
-            let spec = config.policy_spec();
-            let sets: Vec<usize> = spec.sets.iter().map(|s| s.input_dim).collect();
-            let flat = spec.flat.as_ref().map(|f| f.input_dim);
-            policy.set_obs_norm(Some(ObsNormalizer::new(&sets, flat)))?;
+            policy.start_obs_norm();
         }
         let mut value = SetNetwork::new(config.value_spec().clone(), &mut rng)?;
         // both networks act from here on; the policy step and the value fit set their own
