@@ -2,6 +2,18 @@
 
 use std::path::PathBuf;
 
+/// The `swarm-bench` binary cargo built beside the running test (tests run the CLI as users do).
+pub fn swarm_bench_bin() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test's own path");
+    let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
+    exe.ancestors()
+        .skip(1)
+        .take(3)
+        .map(|d| d.join(&name))
+        .find(|p| p.exists())
+        .expect("cargo builds the swarm-bench binary for tests")
+}
+
 /// A fresh, empty folder under the system's temporary folder, named by the test process and
 /// `name` (test binaries run side by side, each in its own process).
 pub fn tmp(name: &str) -> PathBuf {

@@ -5,7 +5,7 @@
 //! uninterrupted run's bit for bit. Also: a second process on a run folder is refused, and a
 //! disk that fills up during a checkpoint leaves the previous checkpoint whole.
 
-use dme_suite::fixtures::{tmp, TinyRun};
+use dme_suite::fixtures::{swarm_bench_bin, tmp, TinyRun};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -26,21 +26,10 @@ fn tiny() -> String {
 }
 
 /// The swarm-bench binary cargo built beside this test (`target/*/swarm-bench`).
-fn bin() -> PathBuf {
-    let exe = std::env::current_exe().unwrap();
-    let name = format!("swarm-bench{}", std::env::consts::EXE_SUFFIX);
-    exe.ancestors()
-        .skip(1)
-        .take(3)
-        .map(|d| d.join(&name))
-        .find(|p| p.exists())
-        .expect("cargo builds the swarm-bench binary for tests")
-}
-
 /// `train` on `dir`: a resume when the folder holds a run, a new run otherwise (what a user, or
 /// the experiment runner, does after a crash).
 fn train(dir: &Path, config: &Path, extra: &[&str]) -> Command {
-    let mut c = Command::new(bin());
+    let mut c = Command::new(swarm_bench_bin());
     c.args(["train", "--quiet", "--eval-episodes", "2"])
         .args(extra)
         .stdout(Stdio::null())
@@ -227,8 +216,11 @@ fn a_crash_before_the_final_files_leaves_no_older_policy_to_evaluate() {
     );
     assert!(policy_bits(&dir) != reference, "the final policy left behind is iteration 2's");
     let eval = |d: &Path| {
-        let o =
-            Command::new(bin()).args(["eval", "--episodes", "2", "--run"]).arg(d).output().unwrap();
+        let o = Command::new(swarm_bench_bin())
+            .args(["eval", "--episodes", "2", "--run"])
+            .arg(d)
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         (String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
     };

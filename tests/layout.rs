@@ -156,7 +156,7 @@ fn circles(src: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn no_library_has_a_circle_among_its_modules() {
-    for lib in ["dme/src", "swarm-bench/src", "src"] {
+    for lib in ["dme/src", "swarm-bench/src", "src", "python/src"] {
         let c = circles(&Path::new(ROOT).join(lib));
         assert!(c.is_empty(), "{lib}: modules that import each other: {c:?}");
     }
