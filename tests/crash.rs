@@ -74,13 +74,21 @@ fn assert_complete(dir: &Path, config: &Path, reference: &[u32], what: &str) {
 }
 
 fn setup(name: &str, toml: &str) -> (PathBuf, PathBuf, Vec<u32>) {
+    let (base, config, bits, _) = setup_timed(name, toml);
+    (base, config, bits)
+}
+
+/// [`setup`], and how long the uninterrupted reference run took on this machine.
+fn setup_timed(name: &str, toml: &str) -> (PathBuf, PathBuf, Vec<u32>, std::time::Duration) {
     let base = tmp(name);
     let config = base.join("tiny.toml");
     std::fs::write(&config, toml).unwrap();
     let reference = base.join("reference");
+    let start = std::time::Instant::now();
     finish(&reference, &config);
+    let took = start.elapsed();
     let bits = policy_bits(&reference);
-    (base, config, bits)
+    (base, config, bits, took)
 }
 
 #[test]
@@ -118,13 +126,15 @@ fn seeded_kills_at_random_moments_resume_to_the_same_run() {
         .replace("iterations = 6", "iterations = 30")
         .replace("envs = 1", "envs = 4")
         .replace("steps_per_env = 32", "steps_per_env = 256");
-    let (base, config, reference) = setup("kills", &longer);
+    let (base, config, reference, took) = setup_timed("kills", &longer);
     let mut rng = rand::rngs::StdRng::seed_from_u64(20261215);
     let dir = base.join("run");
     let mut kills = 0;
     for _ in 0..40 {
         let mut child = train(&dir, &config, &[]).spawn().unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(rng.random_range(10..600)));
+        // at most a quarter of an uninterrupted run each time, however fast the machine: the run
+        // needs at least four attempts, so at least three kills land
+        std::thread::sleep(took.mul_f64(rng.random_range(0.02..0.25)));
         if child.try_wait().unwrap().is_some_and(|s| s.success()) {
             break;
         }

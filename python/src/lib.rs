@@ -5,6 +5,7 @@
 //! PettingZoo) are plain Python over these two classes (`swarm_bench/`).
 
 mod error;
+mod judge;
 mod layout;
 mod policy;
 mod source;
@@ -29,6 +30,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TASKS", source::TASKS.to_vec())?;
     m.add("EVAL_SEED", swarm_bench::train::EVAL_SEED)?;
     m.add_function(wrap_pyfunction!(derive_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(judge::judge, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -115,9 +115,8 @@ pub fn with_sensing(
             k.extract().map_err(|_| crate::error::type_error(arg, "keys must be str"))?;
         let value = if let Ok(b) = v.cast::<pyo3::types::PyBool>() {
             toml::Value::Boolean(b.is_true())
-        } else if let Ok(i) = v.extract::<i64>() {
-            toml::Value::Integer(i)
         } else if let Ok(x) = v.extract::<f64>() {
+            // every numeric sensing key is a float: an int given for one is its value
             toml::Value::Float(x)
         } else if let Ok(t) = v.extract::<String>() {
             toml::Value::String(t)

@@ -42,6 +42,7 @@ from ._native import (
     VecEnv,
     __version__,
     derive_seed,
+    judge,
 )
 from .episodes import EpisodeResult, evaluate_policy
 
@@ -64,6 +65,7 @@ __all__ = [
     "__version__",
     "derive_seed",
     "evaluate_policy",
+    "judge",
 ]
 
 _LAZY = {

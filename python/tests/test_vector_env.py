@@ -238,3 +238,6 @@ def test_sensing_options_replace_the_scenarios(small: str) -> None:
     obs, _ = env.reset(seed=0)
     assert env.agent_dim == 1 and env.proprio_dim == 2
     assert obs["agents_mask"].sum() < obs["agents_mask"].size  # a short range misses some
+    # an int for a float key is its value
+    whole, _ = VecEnv(small, num_envs=1, sensing={"range": 1}).reset()
+    assert whole["agents_mask"].any()
