@@ -1,6 +1,6 @@
 //! `swarm_bench._native`: swarm-bench's Kilobot world and run policies for Python. The vector env
-//! ([`vec_env::VecEnv`]) steps every world in Rust, in parallel, with the GIL released, and hands
-//! over numpy arrays in one of three observation layouts ([`layout`]); a [`policy::Policy`] acts
+//! (`vec_env::VecEnv`) steps every world in Rust, in parallel, with the GIL released, and hands
+//! over numpy arrays in one of three observation layouts (`layout`); a `policy::Policy` acts
 //! with a trained run's mean action on the sets layout. The framework adapters (Gymnasium,
 //! PettingZoo) are plain Python over these two classes (`swarm_bench/`).
 
