@@ -1,7 +1,7 @@
 //! What the experiment figures draw: axis ticks people read (100k, 1.6M) and spreads over
 //! seeds that stay inside the quantity's range.
 
-use swarm_bench::viz::plot::{count_tick, BandPoint, MIN_SEEDS_FOR_STD};
+use swarm_bench::viz::plot::{count_tick, iteration_tick, plot_runs, BandPoint, MIN_SEEDS_FOR_STD};
 
 #[test]
 fn count_ticks_read_as_people_write_counts() {
@@ -10,6 +10,70 @@ fn count_ticks_read_as_people_write_counts() {
             .map(count_tick)
             .into();
     assert_eq!(ticks, ["0", "950", "1k", "100k", "819.2k", "1.6M", "16.4M", "2.5G"]);
+}
+
+#[test]
+fn iteration_ticks_are_whole_iterations() {
+    let ticks: Vec<String> = [0.0, 0.2, 1.0, 1.5, 5.0, 80.0].iter().map(iteration_tick).collect();
+    assert_eq!(ticks, ["0", "", "1", "", "5", "80"]);
+}
+
+/// The `y` of every point of each `<polyline>` drawn with `stroke-width` 2 (the curves and
+/// their legend marks), and of each `<text>` with its content.
+fn svg_parts(svg: &str) -> (Vec<Vec<f64>>, Vec<(f64, String)>) {
+    let attr = |el: &str, name: &str| -> Option<String> {
+        let at = el.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(el[at..].split('"').next()?.to_string())
+    };
+    let lines = svg
+        .split("<polyline")
+        .skip(1)
+        .filter(|el| attr(el, "stroke-width").as_deref() == Some("2"))
+        .map(|el| {
+            let pts = attr(el, "points").unwrap_or_default();
+            pts.split_whitespace().filter_map(|p| p.split(',').nth(1)?.parse().ok()).collect()
+        })
+        .collect();
+    let texts = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|el| {
+            let y = attr(el, "y")?.parse().ok()?;
+            let body = el.split('>').nth(1)?.split('<').next()?.trim().to_string();
+            Some((y, body))
+        })
+        .collect();
+    (lines, texts)
+}
+
+#[test]
+fn a_run_curve_keeps_its_legend_above_the_curve() {
+    let dir = dme_suite::fixtures::tmp("plot-legend");
+    let run = dir.join("run");
+    let out = std::process::Command::new(dme_suite::fixtures::swarm_bench_bin())
+        .args(["train", "--quiet", "--eval-episodes", "0", "--set", "iterations=6", "--config"])
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/tiny-assembly.toml"))
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg_path = dir.join("curve.svg");
+    // a baseline below the curve, as a random policy's distance is for a run that gets worse
+    plot_runs(&[run], "final_pair_distance", Some((0.3, "random")), "t", &svg_path).unwrap();
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    let (lines, texts) = svg_parts(&svg);
+    // the curve has a point per iteration, the legend's marks two
+    let curve = lines.iter().find(|l| l.len() == 6).expect("the curve");
+    let top = curve.iter().copied().fold(f64::MAX, f64::min);
+    let legend = texts.iter().find(|(_, s)| s == "run").expect("the legend's entry").0;
+    // SVG y grows downwards: the legend's last line ends above the curve's highest point
+    let random = texts.iter().find(|(_, s)| s == "random").expect("the baseline's entry").0;
+    assert!(legend.max(random) + 12.0 < top, "legend at {legend}-{random}, curve top {top}");
+    let iteration_labels: Vec<&str> =
+        texts.iter().map(|(_, s)| s.as_str()).filter(|s| s.contains('.')).collect();
+    assert!(!iteration_labels.contains(&"1.0"), "{iteration_labels:?}");
+    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]

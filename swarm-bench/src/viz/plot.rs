@@ -64,6 +64,9 @@ pub fn plot_runs(
         return Err(PlotError::Draw(format!("no values in column {column:?}")));
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9);
+    // room above the curves for the legend, one line per series and the baseline
+    let rows = series.len() + usize::from(baseline.is_some());
+    let headroom = ((y1 - y0) * (0.12 + 0.08 * rows as f64)).max(pad);
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
     let mut svg = String::new();
     let root = SVGBackend::with_string(&mut svg, (720, 400)).into_drawing_area();
@@ -73,9 +76,16 @@ pub fn plot_runs(
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(56)
-        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + pad))
+        .build_cartesian_2d(0.0..x1, (y0 - pad)..(y1 + headroom))
         .map_err(|e| draw(&e))?;
-    chart.configure_mesh().x_desc("iteration").y_desc(column).draw().map_err(|e| draw(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc(column)
+        .x_labels((x1 as usize + 1).min(11))
+        .x_label_formatter(&iteration_tick)
+        .draw()
+        .map_err(|e| draw(&e))?;
     for (k, (name, s)) in series.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         chart
@@ -86,7 +96,8 @@ pub fn plot_runs(
                 PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
             });
     }
-    finish(chart, baseline, x1)?;
+    // above the curves, in the headroom left for it
+    finish(chart, baseline, x1, SeriesLabelPosition::UpperRight)?;
     root.present().map_err(|e| draw(&e))?;
     drop(root);
     write_svg(out, &svg)
@@ -147,6 +158,16 @@ pub struct Band {
     pub label: String,
     /// The points, by iteration.
     pub points: Vec<BandPoint>,
+}
+
+/// An iteration axis tick: whole iterations as integers (`5`, not `5.0`); ticks between two
+/// iterations are left unlabelled.
+pub fn iteration_tick(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("{}", v.round() as i64)
+    } else {
+        String::new()
+    }
 }
 
 /// An axis tick as people read counts: `100k`, `1.6M`, `950`.
@@ -229,7 +250,7 @@ pub fn plot_bands(
                 PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
             });
     }
-    finish(chart, baseline, x1)?;
+    finish(chart, baseline, x1, SeriesLabelPosition::MiddleRight)?;
     root.present().map_err(|e| draw(&e))?;
     drop(root);
     write_svg(out, &svg)
@@ -246,11 +267,12 @@ type Chart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-/// The horizontal baseline over `[0, x1]` and the legend.
+/// The horizontal baseline over `[0, x1]` and the legend at `legend`.
 fn finish<'a>(
     mut chart: Chart<'a, 'a>,
     baseline: Option<(f64, &'a str)>,
     x1: f64,
+    legend: SeriesLabelPosition,
 ) -> Result<(), PlotError> {
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw(e.to_string());
     if let Some((b, label)) = baseline {
@@ -262,6 +284,7 @@ fn finish<'a>(
     }
     chart
         .configure_series_labels()
+        .position(legend)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
