@@ -57,6 +57,7 @@ pub mod pool;
 pub mod quant;
 mod scalar;
 mod set;
+pub mod shares;
 mod spec;
 mod sum;
 #[cfg(feature = "testing")]

@@ -22,6 +22,7 @@
 use crate::network::{InputArrays, NetworkInput, SetNetwork};
 use crate::scalar::Scalar;
 use crate::set::SetBatch;
+use crate::spec::Pooling;
 use ndarray::Array2;
 use proptest::prelude::*;
 use rand::seq::SliceRandom;
@@ -384,4 +385,39 @@ pub fn random_input(
         .as_ref()
         .map(|f| Array2::from_shape_fn((batch, f.input_dim), |_| r.random_range(-scale..scale)));
     NetworkInput::new(sets, flat).expect("the network's own inputs")
+}
+
+/// The pooling shares of one set's elements ([`crate::shares`]) the long way, feature by
+/// feature: the arg-max or arg-min counted by brute force (ties split evenly), the softmax
+/// weights `exp(beta_j h_ij) / sum_k exp(beta_j h_kj)` recomputed from phi's outputs `h`
+/// (`[elements, features]`) and `beta`, uniform shares for mean and sum. A reference for tests.
+///
+/// ```
+/// use dme::{testing::reference_shares, Pooling};
+/// let h = ndarray::array![[0.0, 1.0], [2.0, 1.0]];
+/// assert_eq!(reference_shares(Pooling::Max, h.view(), &[]), vec![0.25, 0.75]);
+/// ```
+pub fn reference_shares(p: Pooling, h: ndarray::ArrayView2<f64>, beta: &[f64]) -> Vec<f64> {
+    let (n, d) = h.dim();
+    let mut share = vec![0.0; n];
+    for (j, col) in h.columns().into_iter().enumerate() {
+        let weights: Vec<f64> = match p {
+            Pooling::Mean | Pooling::Sum => vec![1.0 / n as f64; n],
+            Pooling::Max | Pooling::Min => {
+                let best = match p {
+                    Pooling::Max => col.iter().cloned().fold(f64::MIN, f64::max),
+                    _ => col.iter().cloned().fold(f64::MAX, f64::min),
+                };
+                let ties = col.iter().filter(|&&v| v == best).count() as f64;
+                col.iter().map(|&v| if v == best { 1.0 / ties } else { 0.0 }).collect()
+            }
+            Pooling::Softmax => {
+                let e: Vec<f64> = col.iter().map(|v| (beta[j] * v).exp()).collect();
+                let z: f64 = e.iter().sum();
+                e.iter().map(|v| v / z).collect()
+            }
+        };
+        share.iter_mut().zip(&weights).for_each(|(s, w)| *s += w / d as f64);
+    }
+    share
 }

@@ -1,10 +1,12 @@
 //! The network and its parts, in the order of a forward pass: `plan.rs` lays the spec out as
 //! layers over one flat parameter buffer; `input.rs` holds the inputs; `schedule.rs` and
 //! `tiles.rs` cut a batch into tiles and run them; `chain.rs` runs a chain of dense layers;
-//! `tape.rs` records what VJP and JVP need; `io.rs` saves and loads.
+//! `tape.rs` records what VJP and JVP need; `io.rs` saves and loads; `inspect.rs` shows phi's
+//! outputs and the pooling shares.
 
 mod chain;
 mod input;
+mod inspect;
 mod io;
 mod plan;
 mod schedule;

@@ -87,6 +87,8 @@ pub struct Observer {
     objects: SetBatchBuilder<f32>,
     proprio: Vec<f32>,
     row: Vec<f32>,
+    /// The body behind each row of the last observation's agent and object sets.
+    sources: [Vec<u32>; 2],
     /// The stream of sensing noise and drops (untouched when the sensing draws nothing).
     stream: ChaCha8Rng,
 }
@@ -117,6 +119,7 @@ impl Observer {
             objects: SetBatchBuilder::new(config.object_dim()),
             proprio: Vec::new(),
             row: Vec::new(),
+            sources: [Vec::new(), Vec::new()],
             stream: ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -160,6 +163,13 @@ impl Observer {
         self.config
     }
 
+    /// Which body each row of the last [`Observer::observe`]'s sets shows: the agent index of
+    /// every row of the agent set and the object index of every row of the object set, in row
+    /// order (a sensing range or drops leave bodies out).
+    pub fn sources(&self) -> (&[u32], &[u32]) {
+        (&self.sources[0], &self.sources[1])
+    }
+
     /// Observations of every agent: the network input with sets `[agents, objects]` and the
     /// proprioception as the flat input; sample i is agent i.
     pub fn observe(
@@ -170,6 +180,7 @@ impl Observer {
         self.agents.clear();
         self.objects.clear();
         self.proprio.clear();
+        self.sources.iter_mut().for_each(Vec::clear);
         let cfg = self.config;
         let trig: Vec<(f32, f32)> =
             agents.iter().map(|a| (a.pose.theta.cos(), a.pose.theta.sin())).collect();
@@ -198,6 +209,7 @@ impl Observer {
                     self.row.extend_from_slice(&[b.v, b.w]);
                 }
                 self.agents.push_row(&self.row)?;
+                self.sources[0].push(j as u32);
             }
             self.agents.finish_set();
             for (k, o) in objects.iter().enumerate() {
@@ -214,6 +226,7 @@ impl Observer {
                     self.row.extend_from_slice(if t == 0 { &[1.0, 0.0] } else { &[0.0, 1.0] });
                 }
                 self.objects.push_row(&self.row)?;
+                self.sources[1].push(k as u32);
             }
             self.objects.finish_set();
             if kilobot {

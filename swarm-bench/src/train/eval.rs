@@ -5,7 +5,6 @@
 use super::criterion::{return_standard_error, Criterion, Verdict};
 use super::log::mean_std_min_max;
 use super::{file_err, io_err, Architecture, TrainConfig, TrainError};
-use crate::rl::env::SwarmObservation;
 use crate::rl::policy::GaussianPolicy;
 use crate::sim::env::derive_seed;
 use crate::sim::scenario::Count;
@@ -315,36 +314,4 @@ pub fn compare(
         task,
     };
     Ok(c)
-}
-
-/// Acts with a trained swarm policy's mean action on a world (for rendering).
-pub struct SwarmActor {
-    policy: GaussianPolicy<f32>,
-    observer: crate::sim::observe::Observer,
-    layout: SwarmObservation,
-    max: (usize, usize),
-    ws: Workspace<f32>,
-}
-
-impl SwarmActor {
-    /// The actor of a swarm run's policy.
-    pub fn new(config: &TrainConfig, policy: GaussianPolicy<f32>) -> Result<Self, TrainError> {
-        let s = config.scenario().ok_or_else(|| TrainError::Config("not a swarm run".into()))?;
-        Ok(SwarmActor {
-            policy,
-            observer: crate::sim::observe::Observer::new(s.observe_config()?),
-            layout: config.observation(),
-            max: s.max_counts(),
-            ws: Workspace::new(),
-        })
-    }
-
-    /// Every agent's mean action.
-    pub fn act(&mut self, world: &crate::sim::world::World) -> Result<Vec<[f32; 2]>, TrainError> {
-        let sets = self.observer.observe(world.agents(), world.objects())?;
-        let obs = self.layout.arrange(sets, self.observer.config(), self.max)?;
-        let obs = self.policy.normalize(&obs)?;
-        let d = self.policy.dist_from_output(self.policy.net().forward_with(&obs, &mut self.ws)?);
-        Ok(d.mean.rows().into_iter().map(|r| [r[0] as f32, r[1] as f32]).collect())
-    }
 }

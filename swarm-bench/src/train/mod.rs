@@ -13,6 +13,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod actor;
 mod betas;
 mod checkpoint;
 mod config;
@@ -25,6 +26,7 @@ mod run;
 mod run_dir;
 mod trainer;
 
+pub use actor::{Perception, SwarmActor};
 pub use betas::{beta_changes, read_betas, BetaRow};
 pub use config::{
     Architecture, Critic, EnvConfig, EnvKind, NetworkConfig, TrainConfig, TrainConfigError,
@@ -34,9 +36,7 @@ pub use criterion::{
     return_standard_error, take_off, Criterion, Verdict, ASSEMBLED_DISTANCE, LEARNED_RATIO,
     LEARNED_STANDARD_ERRORS,
 };
-pub use eval::{
-    compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, SwarmActor, EVAL_SEED,
-};
+pub use eval::{compare, evaluate, with_counts, Comparison, EvalPolicy, EvalReport, EVAL_SEED};
 pub use log::{IterationLog, RunLog};
 pub use run::{RunOptions, RunSummary};
 pub use run_dir::{final_iteration, LoadedRun, RunDir, RunLock, RunPolicies, FINAL_ITERATION_KEY};

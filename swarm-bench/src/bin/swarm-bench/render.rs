@@ -1,13 +1,26 @@
-//! `swarm-bench render`: an episode as an animated GIF.
+//! `swarm-bench render`: an episode as an animated GIF, or as an HTML page to play and inspect.
 
 use crate::scripted::{load_scenario, parse_action, PolicyName};
-use clap::Args;
-use std::path::PathBuf;
-use swarm_bench::train::{LoadedRun, RunDir, SwarmActor};
+use clap::{Args, ValueEnum};
+use std::path::{Path, PathBuf};
+use swarm_bench::sim::scenario::Scenario;
+use swarm_bench::store::AtomicFile;
+use swarm_bench::train::{Architecture, LoadedRun, RunDir, SwarmActor};
+use swarm_bench::viz::page;
 use swarm_bench::viz::render::{render_scenario, Actor, EpisodeOptions};
 
-/// Renders an episode of a scripted policy as an animated GIF (and PNG frames), in the
-/// style of the paper's figures.
+/// What `render` writes.
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+pub enum Format {
+    /// An animated GIF (and PNG frames with --frames).
+    Gif,
+    /// One self-contained HTML page: play, scrub, and click an agent to inspect what it sensed
+    /// and which bodies its poolings weigh.
+    Html,
+}
+
+/// Renders an episode of a trained run or a scripted policy as an animated GIF (and PNG
+/// frames) in the style of the paper's figures, or as an HTML page to play and inspect.
 #[derive(Args)]
 pub struct RenderArgs {
     /// Scenario file (TOML); the reference scenario when omitted.
@@ -34,29 +47,55 @@ pub struct RenderArgs {
     /// Seed of the env and of the random policy (default: the scenario's seed).
     #[arg(long)]
     seed: Option<u64>,
-    /// Output GIF.
+    /// Output file: the GIF, or the HTML page.
     #[arg(long)]
     out: PathBuf,
+    /// What to write.
+    #[arg(long, value_enum, default_value = "gif")]
+    format: Format,
+    /// With --format html and --run: a second run shown beside the first on the same episode
+    /// (the same scenario, seed and steps).
+    #[arg(long, requires = "run")]
+    compare: Option<PathBuf>,
     /// Also write numbered PNG frames into this folder.
     #[arg(long)]
     frames: Option<PathBuf>,
 }
 
+/// A run's scenario, its policy as an actor, and its label on a page.
+fn load_run(dir: &Path) -> Result<(Scenario, Actor, String), Box<dyn std::error::Error>> {
+    let LoadedRun { config, policy, stale_final, .. } = RunDir::new(dir).load()?;
+    if let Some(note) = stale_final {
+        eprintln!("note: {note}");
+    }
+    let s = config.scenario().cloned().ok_or("render needs a swarm run")?;
+    let kind = match config.network().architecture {
+        Architecture::Mlp => "MLP".to_string(),
+        Architecture::Dme => "M-embeddings".to_string(),
+    };
+    let label = format!("{} ({kind})", dir.display());
+    Ok((s, Actor::Trained(Box::new(SwarmActor::new(&config, policy)?)), label))
+}
+
 impl RenderArgs {
     pub fn run(self) -> Result<(), Box<dyn std::error::Error>> {
-        let (scenario, actor) = match &self.run {
-            Some(dir) => {
-                let LoadedRun { config, policy, stale_final, .. } = RunDir::new(dir).load()?;
-                if let Some(note) = stale_final {
-                    eprintln!("note: {note}");
-                }
-                let s = config.scenario().cloned().ok_or("render needs a swarm run")?;
-                (s, Actor::Trained(Box::new(SwarmActor::new(&config, policy)?)))
-            }
+        if self.compare.is_some() && self.format != Format::Html {
+            return Err("--compare needs --format html".into());
+        }
+        let (scenario, actor, label) = match &self.run {
+            Some(dir) => load_run(dir)?,
             None => {
-                (load_scenario(&self.scenario)?, Actor::Scripted(self.policy.with(self.action)))
+                let p = self.policy.with(self.action);
+                let label = match self.policy {
+                    PolicyName::Random => "random policy".to_string(),
+                    PolicyName::Constant => format!("constant action {:?}", self.action),
+                };
+                (load_scenario(&self.scenario)?, Actor::Scripted(p), label)
             }
         };
+        if self.format == Format::Html {
+            return self.page(scenario, actor, label);
+        }
         let o = EpisodeOptions {
             steps: self.steps,
             every: self.every,
@@ -70,6 +109,40 @@ impl RenderArgs {
             s.steps,
             self.out.display(),
             s.total_reward
+        );
+        Ok(())
+    }
+
+    fn page(
+        &self,
+        scenario: Scenario,
+        actor: Actor,
+        label: String,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let seed = self.seed.unwrap_or(scenario.seed);
+        let steps = self.steps.unwrap_or(scenario.episode_length);
+        let mut runs = vec![page::record(&scenario, actor, seed, steps, &label)?];
+        if let Some(dir) = &self.compare {
+            let (other, actor, label) = load_run(dir)?;
+            page::same_scenario(&scenario, &other)?;
+            runs.push(page::record(&other, actor, seed, steps, &label)?);
+        }
+        let html = page::page_html(&scenario, seed, &runs)?;
+        let out = &self.out;
+        let err = |e: std::io::Error| format!("cannot write {}: {e}", out.display());
+        let mut f = AtomicFile::create(out).map_err(err)?;
+        std::io::Write::write_all(&mut f, html.as_bytes()).map_err(err)?;
+        f.commit().map_err(err)?;
+        let returns: Vec<String> = runs
+            .iter()
+            .map(|r| format!("{:.4}", r.episode.rewards.iter().map(|&x| x as f64).sum::<f64>()))
+            .collect();
+        eprintln!(
+            "wrote {steps} env steps of {} run(s) to {} ({} KB; return {})",
+            runs.len(),
+            out.display(),
+            html.len().div_ceil(1024),
+            returns.join(" and ")
         );
         Ok(())
     }

@@ -156,6 +156,35 @@ impl ObjectShape {
         }
     }
 
+    /// The shape as convex polygons in the body frame (counter-clockwise `[u, v]` corners; a disc
+    /// as a 32-gon), for drawing outside Rust (the episode page).
+    pub fn outline(self) -> Vec<Vec<[f32; 2]>> {
+        let rect = |cx: f32, cy: f32, hw: f32, hh: f32| {
+            vec![[cx - hw, cy - hh], [cx + hw, cy - hh], [cx + hw, cy + hh], [cx - hw, cy + hh]]
+        };
+        match self {
+            ObjectShape::Rect { w, h } => vec![rect(0.0, 0.0, w / 2.0, h / 2.0)],
+            ObjectShape::Circle { r } => {
+                let corner = |k: usize| {
+                    let a = k as f32 * std::f32::consts::TAU / 32.0;
+                    [r * a.cos(), r * a.sin()]
+                };
+                vec![(0..32).map(corner).collect()]
+            }
+            ObjectShape::Triangle { w, h } => {
+                vec![vec![
+                    [-w / 3.0, -h / 3.0],
+                    [2.0 * w / 3.0, -h / 3.0],
+                    [-w / 3.0, 2.0 * h / 3.0],
+                ]]
+            }
+            _ => {
+                let (boxes, n) = self.centred_boxes();
+                boxes[..n].iter().map(|b| rect(b[0], b[1], b[2], b[3])).collect()
+            }
+        }
+    }
+
     /// Radius of a disc around the centroid that holds the shape.
     pub fn reach(self) -> f32 {
         match self {
