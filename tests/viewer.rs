@@ -172,13 +172,25 @@ fn errors_are_clear() {
     }
     // a run folder without a policy
     let dir = tmp("viewer-no-policy");
-    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(format!("{FIXTURE}/config.toml"), dir.join("config.toml")).unwrap();
     let out = std::process::Command::new(dme_suite::fixtures::swarm_bench_bin())
-        .args(["render", "--format", "html", "--out", "target/browser/none.html", "--run"])
+        .args(["render", "--format", "html", "--out"])
+        .arg(dir.join("episode.html"))
+        .arg("--run")
         .arg(&dir)
         .output()
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("config.toml") || err.contains("policy"), "{err}");
+    assert!(err.contains("no policy here (expected policy.safetensors or checkpoint/)"), "{err}");
+    assert!(!dir.join("episode.html").exists());
+    // two runs of different scenarios on one page
+    let out = std::process::Command::new(dme_suite::fixtures::swarm_bench_bin())
+        .args(["render", "--format", "html", "--run", FIXTURE, "--out"])
+        .arg(dir.join("compare.html"))
+        .args(["--compare", "results/push/mean-max/seed-103"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the runs' scenarios differ at `episode_length`"), "{err}");
 }
