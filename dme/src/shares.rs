@@ -14,7 +14,7 @@
 //! use ndarray::array;
 //! // one set of three elements with two features: element 2 holds both maxima,
 //! // elements 0 and 1 one minimum each
-//! let h = SetBatch::new(array![[0.0, 1.0], [1.0, 0.0], [2.0, 3.0]], vec![0, 3])?;
+//! let h = SetBatch::new(array![[0.0f64, 1.0], [1.0, 0.0], [2.0, 3.0]], vec![0, 3])?;
 //! let s = shares::shares(&[Pooling::Max, Pooling::Min, Pooling::Mean], &h, None)?;
 //! assert_eq!(s.column(0).to_vec(), vec![0.0, 0.0, 1.0]);
 //! assert_eq!(s.column(1).to_vec(), vec![0.5, 0.5, 0.0]);
