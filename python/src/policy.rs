@@ -121,12 +121,60 @@ impl Policy {
         if obs.batch_size() == 0 {
             return Ok(vec![]);
         }
+        self.forward_mean(&obs)
+    }
+
+    /// The mean action of every sample of a network input.
+    fn forward_mean(&self, obs: &NetworkInput<f32>) -> Result<Vec<[f32; 2]>, String> {
         let p = &self.policy;
-        let obs = p.normalize(&obs).map_err(|x| x.to_string())?;
+        let obs = p.normalize(obs).map_err(|x| x.to_string())?;
         let mut ws = dme::Workspace::new();
         let out = p.net().forward_with(&obs, &mut ws).map_err(|x| x.to_string())?;
         let d = p.dist_from_output(out);
         Ok(d.mean.rows().into_iter().map(|r| [r[0] as f32, r[1] as f32]).collect())
+    }
+}
+
+impl Policy {
+    /// [`Policy::act`] on the flat layout: each world's valid agents' padded vectors are the
+    /// MLP's input as they stand.
+    fn act_flat(&self, py: Python<'_>, obs: &Bound<'_, PyDict>) -> PyResult<ndarray::Array3<f32>> {
+        let d = self.dims;
+        if self.layout != SwarmObservation::FlatPadded {
+            return Err(value_error(
+                "observation",
+                format!("a flat observation, but this policy takes {:?}", self.network_input()),
+            ));
+        }
+        let flat = array::<f32, ndarray::Ix3>(obs, "flat", None, &[d.max_agents, d.flat_dim])?;
+        let worlds = flat.as_array().shape()[0];
+        let mask = array::<bool, ndarray::Ix2>(obs, "agent_mask", Some(worlds), &[d.max_agents])?;
+        let (flat, mask) = (flat.as_array(), mask.as_array());
+        if let Some(bad) = flat.iter().find(|v| !v.is_finite()) {
+            return Err(value_error("observation[\"flat\"]", format!("holds {bad}")));
+        }
+        let mut out = ndarray::Array3::<f32>::zeros((worlds, d.max_agents, 2));
+        py.detach(|| {
+            guard(|| {
+                for e in 0..worlds {
+                    let n = mask.row(e).iter().take_while(|&&m| m).count();
+                    if n == 0 {
+                        continue;
+                    }
+                    let x = flat.slice(ndarray::s![e, ..n, ..]).to_owned();
+                    let input = NetworkInput::new(vec![], Some(x))
+                        .map_err(|x| value_error("observation", x))?;
+                    let acts =
+                        self.forward_mean(&input).map_err(|x| value_error("observation", x))?;
+                    for (j, a) in acts.iter().enumerate() {
+                        out[[e, j, 0]] = a[0];
+                        out[[e, j, 1]] = a[1];
+                    }
+                }
+                Ok(())
+            })
+        })?;
+        Ok(out)
     }
 }
 
@@ -158,13 +206,17 @@ impl Policy {
     }
 
     /// The mean action of every agent of every world, `(worlds, max_agents, 2)` float32 (zeros
-    /// for padded agents), from a sets observation of the run's scenario.
+    /// for padded agents), from a sets observation of the run's scenario, or for an MLP run
+    /// (`network_input == "flat"`) also from a flat one (what SB3's adapter hands out).
     fn act<'py>(
         &self,
         py: Python<'py>,
         observation: &Bound<'py, PyDict>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f32>>> {
         use numpy::IntoPyArray;
+        if observation.contains("flat")? {
+            return self.act_flat(py, observation).map(|a| a.into_pyarray(py));
+        }
         let d = self.dims;
         let (a, nb, o) = (d.max_agents, d.neighbours(), d.max_objects);
         let obs = observation;

@@ -99,3 +99,14 @@ def test_rollout_matches_the_cli_trace(tmp_path: Path, small: str) -> None:
             assert abs(obs["proprio"][0, i, 3] - np.cos(theta)) < 1e-6
         obs, rewards, _, _, _ = env.step(actions)
         assert rewards[0, 0] == np.float32(agents[0]["reward"])
+
+
+def test_an_mlp_acts_on_the_flat_layout_as_on_the_sets() -> None:
+    run = REPO / "results" / "push" / "mlp" / "seed-101"
+    policy = swarm_bench.Policy.from_run(run)
+    (sets, _) = swarm_bench.VecEnv(str(run), num_envs=2, seed=3).reset()
+    (flat, _) = swarm_bench.VecEnv(str(run), num_envs=2, seed=3, layout="flat").reset()
+    np.testing.assert_array_equal(policy.act(sets), policy.act(flat))
+    sets_policy = swarm_bench.Policy.from_run(REPO / "results" / "push" / "mean-max" / "seed-103")
+    with pytest.raises(ValueError, match='a flat observation, but this policy takes "sets"'):
+        sets_policy.act(flat)

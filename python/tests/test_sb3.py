@@ -18,7 +18,10 @@ from stable_baselines3.common.vec_env import (  # noqa: E402
 )
 
 import swarm_bench  # noqa: E402
+from conftest import REPO, cli_json  # noqa: E402
 from swarm_bench.sb3_env import SwarmSB3VecEnv  # noqa: E402
+
+MLP_RUN = REPO / "results" / "push" / "mlp" / "seed-101"
 
 
 def test_sb3_check_env_on_the_single_world_env(small: str) -> None:
@@ -77,3 +80,24 @@ def test_under_sb3_wrappers_and_ppo(small: str) -> None:
     model.learn(10_000)
     mean, std = evaluate_policy(model, env, n_eval_episodes=16)
     assert np.isfinite(mean) and np.isfinite(std)
+
+
+def test_a_trpo_mlp_earns_its_eval_returns_through_the_adapter() -> None:
+    """What SB3's PPO sees and earns is what our TRPO's MLP saw and earned: the committed TRPO
+    MLP policy, acting on the adapter's flat observations and summing its rewards, gets
+    `swarm-bench eval`'s returns on the same episodes."""
+    worlds = 3
+    policy = swarm_bench.Policy.from_run(MLP_RUN)
+    env = SwarmSB3VecEnv(str(MLP_RUN), num_worlds=worlds, seed=1000)
+    n = env.agents
+    obs = env.reset()
+    returns = np.zeros(worlds)
+    mask = np.ones((worlds, n), dtype=bool)
+    for _ in range(env.core.episode_length):
+        actions = policy.act({"flat": obs.reshape(worlds, n, -1), "agent_mask": mask})
+        obs, rewards, dones, _ = env.step(actions.reshape(-1, 2))
+        returns += rewards.reshape(worlds, n)[:, 0]
+    assert dones.all()
+    theirs = cli_json("eval", "--run", MLP_RUN, "--episodes", str(worlds), "--seed", "1000")
+    np.testing.assert_array_equal(returns, theirs["returns"])
+
