@@ -114,7 +114,8 @@ def train_one(task: str, seed: int, out: Path, binary: Path, fraction: float) ->
             return True
 
         def _on_rollout_end(self) -> None:
-            # every world's episode ends with the rollout (n_steps is the episode length)
+            # the mean return of the last 100 finished episodes (SB3's buffer): assembly's episodes
+            # end with each rollout (n_steps is their length), push's with every second one
             returns = [ep["r"] for ep in self.model.ep_info_buffer] if self.model.ep_info_buffer else []
             rows.append({
                 "timesteps": self.model.num_timesteps,
