@@ -162,6 +162,10 @@ fn errors_are_clear() {
     page::same_scenario(&s, &s.clone()).unwrap();
     // damaged pages: no data, bad JSON, truncated episode data
     let rec = page::record(&s, scripted(), 0, 5, "x").unwrap();
+    for runs in [vec![], vec![rec.clone(); 3]] {
+        let e = page::page_html(&s, 0, &runs).unwrap_err().to_string();
+        assert!(e.contains(&format!("one run, or two to compare (got {})", runs.len())), "{e}");
+    }
     let html = page::page_html(&s, 0, &[rec]).unwrap();
     assert!(page::read_page("<html></html>").unwrap_err().to_string().contains("no episode data"));
     let cut = html.replacen("\"data\":\"", "\"data\":\"eJ", 1);

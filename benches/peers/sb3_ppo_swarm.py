@@ -70,7 +70,9 @@ def random_policy(run: str, binary: Path) -> dict[str, Any]:
     return json.loads(out.stdout)
 
 
-def train_one(task: str, seed: int, out: Path, binary: Path, fraction: float) -> None:
+def train_one(
+    task: str, seed: int, out: Path, binary: Path, fraction: float, threads: int
+) -> None:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -84,8 +86,8 @@ def train_one(task: str, seed: int, out: Path, binary: Path, fraction: float) ->
     if (run / "eval.json").exists():
         print(f"{task} seed {seed}: done before", file=sys.stderr)
         return
-    torch.set_num_threads(2)
-    env = SwarmSB3VecEnv(str(REPO / config), num_worlds=WORLDS, seed=seed)
+    torch.set_num_threads(threads)
+    env = SwarmSB3VecEnv(str(REPO / config), num_worlds=WORLDS, seed=seed, num_threads=threads)
     agents = env.agents
     total = int(WORLD_STEPS * agents * fraction)
     checkpoint = run / "checkpoint.zip"
@@ -167,7 +169,7 @@ def train_one(task: str, seed: int, out: Path, binary: Path, fraction: float) ->
     meta = {
         "task": task, "config": config, "seed": seed, "sb3_steps": total, "world_steps": total // agents,
         "worlds": WORLDS, "n_steps": N_STEPS, "gamma": GAMMA, "gae_lambda": GAE_LAMBDA,
-        "wall_time_s": wall, "cpu": cpu_name(), "python": platform.python_version(),
+        "wall_time_s": wall, "threads": threads, "cpu": cpu_name(), "python": platform.python_version(),
         "torch": torch.__version__, "stable_baselines3": __import__("stable_baselines3").__version__,
     }
     write_atomic(run / "metadata.json", json.dumps(meta, indent=2) + "\n")
@@ -187,10 +189,13 @@ def main() -> None:
     p.add_argument("--binary", type=Path, default=REPO / "target/release/swarm-bench")
     p.add_argument("--budget-fraction", type=float, default=1.0,
                    help="a share of the budget, for trying the script (not for the table)")
+    p.add_argument("--threads", type=int, default=2,
+                   help="torch's and the worlds' threads; 1 lets two runs share 2 cores without "
+                        "oversubscribing them (SB3's minibatches of 64 gain little from a second)")
     args = p.parse_args()
     out = args.out or REPO / "results" / "sb3-ppo" / args.task
     for seed in args.seeds:
-        train_one(args.task, seed, out, args.binary, args.budget_fraction)
+        train_one(args.task, seed, out, args.binary, args.budget_fraction, args.threads)
 
 
 if __name__ == "__main__":

@@ -86,20 +86,20 @@ pub fn encode(e: &Episode) -> Result<Vec<u8>, PageError> {
             b.extend_from_slice(&a[1].to_le_bytes());
         }
         // plane by plane: a body's index repeats from step to step, and deflate finds it
-        let elements = || ins.views.iter().flat_map(|v| v.sets.iter().zip(ins.shares).enumerate());
-        for (_, (set, _)) in elements() {
+        let elements = || ins.views.iter().flat_map(|v| v.sets.iter().zip(ins.shares));
+        for (set, _) in elements() {
             b.extend_from_slice(&(set.len() as u16).to_le_bytes());
         }
-        for (_, (set, _)) in elements() {
+        for (set, _) in elements() {
             set.iter().for_each(|s| b.extend_from_slice(&(s.body as u16).to_le_bytes()));
         }
-        for (_, (set, _)) in elements() {
+        for (set, _) in elements() {
             for s in set {
                 let r = fixed("sensed distance", s.distance, 0.0, DISTANCE_STEP, u16::MAX)?;
                 b.extend_from_slice(&r.to_le_bytes());
             }
         }
-        for (_, (set, _)) in elements() {
+        for (set, _) in elements() {
             for s in set {
                 let a = match s.bearing {
                     Some(a) => angle(a)?.min(NO_BEARING - 1),
@@ -108,7 +108,7 @@ pub fn encode(e: &Episode) -> Result<Vec<u8>, PageError> {
                 b.extend_from_slice(&a.to_le_bytes());
             }
         }
-        for (_, (set, k)) in elements() {
+        for (set, k) in elements() {
             for s in set {
                 for k in 0..k {
                     let v = s.shares.get(k).copied().unwrap_or(0.0);

@@ -75,7 +75,10 @@ fn pack(e: &Episode) -> Result<String, PageError> {
 
 /// The page of `runs` (one, or two to compare; recorded from `scenario` and `seed`).
 pub fn page_html(scenario: &Scenario, seed: u64, runs: &[Recorded]) -> Result<String, PageError> {
-    let first = runs.first().ok_or(PageError::NoSteps)?;
+    let [first, ..] = runs else { return Err(PageError::Runs(0)) };
+    if runs.len() > 2 {
+        return Err(PageError::Runs(runs.len()));
+    }
     let agents = first.episode.agents;
     let notice = (first.episode.inspection.is_none()).then(|| {
         format!(

@@ -46,6 +46,9 @@ pub enum PageError {
     /// An episode of zero steps has nothing to play.
     #[error("an episode page needs at least 1 step (got 0)")]
     NoSteps,
+    /// A page plays one run, or two side by side.
+    #[error("a page shows one run, or two to compare (got {0})")]
+    Runs(usize),
     /// A value outside what the page's fixed-point numbers hold.
     #[error("cannot store in the page: {0}")]
     Range(String),
