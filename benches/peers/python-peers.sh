@@ -3,7 +3,7 @@
 # which pull torch, a few GB from the package index): builds its own virtual environment, installs
 # the package and the frameworks, runs every suite of python/tests (test_sb3.py and test_torchrl.py
 # run here; the README's test command skips them), and writes the log and the environment's
-# `pip freeze` to results/python-peers/.
+# `pip freeze` to results/python-peers/. (matplotlib draws sb3_ppo_report.py's figure.)
 #   bash benches/peers/python-peers.sh [VENV]      # VENV defaults to target/peers-venv
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -11,7 +11,7 @@ venv=${1:-target/peers-venv}
 out=results/python-peers
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 "$venv/bin/pip" install --quiet --disable-pip-version-check torch stable-baselines3 torchrl \
-    "gymnasium>=1.0,<2" "pettingzoo>=1.24" numpy pytest mypy
+    "gymnasium>=1.0,<2" "pettingzoo>=1.24" numpy pytest mypy matplotlib
 "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
 cargo build --release --quiet --bin swarm-bench
 mkdir -p "$out"
