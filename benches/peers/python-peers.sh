@@ -1,17 +1,25 @@
 #!/bin/bash
-# The Python package's suites with the peers' learners installed (Stable-Baselines3 and TorchRL,
-# which pull torch, a few GB from the package index): builds its own virtual environment, installs
-# the package and the frameworks, runs every suite of python/tests (test_sb3.py and test_torchrl.py
-# run here; the README's test command skips them), and writes the log and the environment's
-# `pip freeze` to results/python-peers/. (matplotlib draws sb3_ppo_report.py's figure.)
-#   bash benches/peers/python-peers.sh [VENV]      # VENV defaults to target/peers-venv
+# The Python package's suites with the peers' learners installed, in a virtual environment of
+# their own (torch from the package index is a few GB): installs the package and one set of
+# frameworks, runs every suite of python/tests (those of frameworks not installed skip, as the
+# README's test command skips them all), and writes the log and the environment's `pip freeze`.
+#   bash benches/peers/python-peers.sh [VENV] [SET]
+# SET `peers` (the default; VENV defaults to target/peers-venv): torch, Stable-Baselines3,
+# TorchRL and matplotlib (sb3_ppo_report.py's figure), into results/python-peers/.
+# SET `benchmarl` (VENV defaults to target/benchmarl-venv): BenchMARL, which pins an older
+# TorchRL (<0.12), so it gets its own venv; into results/python-benchmarl/.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=${1:-target/peers-venv}
-out=results/python-peers
+set_name=${2:-peers}
+case "$set_name" in
+    peers) packages=(torch stable-baselines3 torchrl matplotlib) out=results/python-peers ;;
+    benchmarl) packages=(benchmarl) out=results/python-benchmarl ;;
+    *) echo "unknown set \`$set_name\` (peers or benchmarl)" >&2; exit 2 ;;
+esac
+venv=${1:-target/$set_name-venv}
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check torch stable-baselines3 torchrl \
-    "gymnasium>=1.0,<2" "pettingzoo>=1.24" numpy pytest mypy matplotlib
+"$venv/bin/pip" install --quiet --disable-pip-version-check "${packages[@]}" \
+    "gymnasium>=1.0,<2" "pettingzoo>=1.24" numpy pytest mypy
 "$venv/bin/pip" install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
 cargo build --release --quiet --bin swarm-bench
 mkdir -p "$out"
