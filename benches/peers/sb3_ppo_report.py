@@ -26,6 +26,18 @@ TRPO = {
 }
 
 
+def sides(task: str) -> dict[str, tuple[Path, str]]:
+    """Each learner's run folder and the log column that counts world steps."""
+    out = {"SB3 PPO, MlpPolicy (flat)": (REPO / "results" / "sb3-ppo" / task, "world_steps")}
+    out.update({k: (REPO / v, "env_steps") for k, v in TRPO[task].items()})
+    return out
+
+
+def random_policy(task: str) -> dict | None:
+    """The random policy's evaluation, as the TRPO runs recorded it."""
+    return next((e["random"] for e in runs(REPO / TRPO[task]["TRPO, mean/max DME"]).values()), None)
+
+
 def runs(folder: Path) -> dict[int, dict]:
     out = {}
     for seed in SEEDS:
@@ -44,15 +56,13 @@ def spread(values: list[float]) -> str:
 
 
 def table(task: str) -> list[str]:
-    sides = {"SB3 PPO, MlpPolicy (flat)": REPO / "results" / "sb3-ppo" / task}
-    sides.update({k: REPO / v for k, v in TRPO[task].items()})
     lines = [
         f"### {task}",
         "",
         "| learner | runs | learned | assembled | final pair distance | eval return | per seed (final pair distance or return) |",
         "|---|---|---|---|---|---|---|",
     ]
-    for name, folder in sides.items():
+    for name, (folder, _) in sides(task).items():
         r = runs(folder)
         done = list(r.values())
         learned = sum(1 for e in done if e.get("learned"))
@@ -63,7 +73,7 @@ def table(task: str) -> list[str]:
         per = ", ".join(f"{s}: {r[s]['trained'][key]:.3f}" for s in SEEDS if s in r)
         a = f"{assembled} of {len(done)}" if task == "assembly" else "-"
         lines.append(f"| {name} | {len(done)} of {len(SEEDS)} | {learned} of {len(done)} | {a} | {spread(dist)} | {spread(ret)} | {per} |")
-    random = next((e["random"] for e in runs(REPO / TRPO[task]["TRPO, mean/max DME"]).values()), None)
+    random = random_policy(task)
     if random:
         lines += ["", f"The random policy on the same 20 episodes: final pair distance {random['mean_final_pair_distance']:.3f}, return {random['mean_return']:.3f}."]
     return lines + [""]
@@ -73,15 +83,11 @@ def curves(task: str) -> dict[str, list[tuple[list[float], list[float]]]]:
     """Each learner's (world steps, training return) per seed, from the runs' log.csv: PPO's
     return is the mean of SB3's last 100 finished agent episodes, TRPO's the mean of the
     iteration's finished episodes of its recorded agents, both under the stochastic policy."""
-    sides = {"SB3 PPO, MlpPolicy (flat)": (REPO / "results" / "sb3-ppo" / task, "world_steps")}
-    sides.update({k: (REPO / v, "env_steps") for k, v in TRPO[task].items()})
     out: dict[str, list[tuple[list[float], list[float]]]] = {}
-    for name, (folder, x_column) in sides.items():
+    for name, (folder, x_column) in sides(task).items():
         out[name] = []
-        for seed in SEEDS:
+        for seed in runs(folder):
             run = folder / f"seed-{seed}"
-            if not (run / "eval.json").exists():
-                continue
             xs, ys = [], []
             for row in csv.DictReader((run / "log.csv").open()):
                 y = float(row["return_mean"] or "nan")
@@ -106,11 +112,11 @@ def figure(path: Path) -> bool:
     colours = ["#d62728", "#1f77b4", "#7f7f7f"]
     for ax, task in zip(axes, ["assembly", "push"]):
         for (name, runs_of), colour in zip(curves(task).items(), colours):
+            n = len(runs_of)
             for i, (xs, ys) in enumerate(runs_of):
-                n = len(runs_of)
                 label = f"{name} ({n} seed{'s' if n > 1 else ''})" if i == 0 else None
                 ax.plot([x / 1e3 for x in xs], ys, color=colour, alpha=0.7, lw=1.2, label=label)
-        random = next((e["random"] for e in runs(REPO / TRPO[task]["TRPO, mean/max DME"]).values()), None)
+        random = random_policy(task)
         if random:
             ax.axhline(random["mean_return"], color="black", ls="--", lw=1,
                        label="random policy (eval episodes)")
