@@ -172,6 +172,25 @@ fn transfer_evaluates_every_finished_run_in_every_cell_and_compares_grids() {
     let before = std::fs::read(dir.join("fixed/transfer.csv")).unwrap();
     run_transfer(&fixed, &mut |_| {}).unwrap();
     assert_eq!(before, std::fs::read(dir.join("fixed/transfer.csv")).unwrap());
+    // a run whose policy files are gone (as in a clone) keeps its rows of the file, so the
+    // grid is the same; with its random policy's results not this grid's, it is left out
+    let seed_1 = dir.join("fixed/mean-max/seed-1");
+    std::fs::remove_file(seed_1.join("policy.safetensors")).unwrap();
+    let _ = std::fs::remove_dir_all(seed_1.join("checkpoint"));
+    let mut lines = Vec::new();
+    run_transfer(&fixed, &mut |l| lines.push(l.to_string())).unwrap();
+    assert_eq!(before, std::fs::read(dir.join("fixed/transfer.csv")).unwrap());
+    assert!(lines.iter().any(|l| l.contains("seed 1: 4 cells kept")), "{lines:?}");
+    let mut tampered = read_transfer_csv(&dir.join("fixed/transfer.csv")).unwrap();
+    tampered[0].random_return += 0.5;
+    let mut w = csv::Writer::from_path(dir.join("fixed/transfer.csv")).unwrap();
+    tampered.iter().for_each(|r| w.serialize(r).unwrap());
+    w.flush().unwrap();
+    drop(w);
+    let (_, md) = run_transfer(&fixed, &mut |_| {}).unwrap();
+    assert!(md.contains("mean/max seed 1 (no policy file"), "{md}");
+    assert_eq!(read_transfer_csv(&dir.join("fixed/transfer.csv")).unwrap().len(), 4);
+    std::fs::write(dir.join("fixed/transfer.csv"), &before).unwrap();
 
     // another experiment of the same policy trained with the agent count drawn per episode,
     // against the first cell by cell; with the training counts drawn there is no training cell

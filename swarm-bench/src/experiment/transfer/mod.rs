@@ -93,6 +93,20 @@ struct CellResult {
 }
 
 impl CellResult {
+    /// Whether a kept row's random policy is this one: the same episodes and reward. Not bit
+    /// for bit, so that a row written on a machine of another instruction set still counts.
+    fn agrees_with(&self, row: &TransferRow) -> bool {
+        let close = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-9;
+        let close_opt = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => close(a, b),
+            (a, b) => a.is_none() && b.is_none(),
+        };
+        close(self.ret, row.random_return)
+            && close(self.pair_distance, row.random_pair_distance)
+            && close_opt(self.spread, row.random_spread)
+            && close_opt(self.between, row.random_between)
+    }
+
     fn of(e: &EvalReport) -> Self {
         CellResult {
             ret: e.mean_return,
@@ -107,53 +121,82 @@ impl CellResult {
 /// policy once per cell scenario: its episodes do not depend on the run), and writes
 /// `transfer.csv`,
 /// `transfer.md` and (with `viz`) the heat maps into the experiment's folder. Returns the files
-/// written and the summary. Runs not finished, and finished runs whose folder keeps no policy
-/// file, are left out and named in the summary.
+/// written and the summary. A finished run whose folder keeps no policy file (a clone holds
+/// none) keeps its rows of the `transfer.csv` already there when they cover this grid and their
+/// random policy's results are this grid's, cell by cell (the same episodes and reward); runs
+/// not finished, and those without either, are left out and named in the summary.
 pub fn run_transfer(
     experiment: &Experiment,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Vec<PathBuf>, String), ExperimentError> {
     let t = transfer_params(experiment)?;
+    let csv_path = experiment.out.join("transfer.csv");
+    let before = if csv_path.exists() { read_transfer_csv(&csv_path)? } else { Vec::new() };
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
     // the random policy's results per cell scenario (a policy's overrides may change it)
     let mut random: Vec<(crate::sim::scenario::Scenario, CellResult)> = Vec::new();
+    let mut random_in = |cfg: &TrainConfig, name: &str| -> Result<CellResult, ExperimentError> {
+        let scenario = cfg
+            .scenario()
+            .cloned()
+            .ok_or_else(|| bad("policies", format!("{name:?} is not a swarm policy")))?;
+        if let Some((_, r)) = random.iter().find(|(s, _)| *s == scenario) {
+            return Ok(*r);
+        }
+        let r = CellResult::of(&evaluate(cfg, EvalPolicy::Random, t.episodes, t.seed)?);
+        random.push((scenario, r));
+        Ok(r)
+    };
     for name in &t.policies {
         for spec in experiment.runs.iter().filter(|r| &r.policy == name) {
             if !matches!(super::inspect(experiment, spec)?, super::RunState::Done(_)) {
                 left_out.push(format!("{name} seed {}", spec.seed));
                 continue;
             }
-            // a clone holds no policy files but those kept for the figures
             let policies = spec.dir.policies()?;
             if policies.final_file.is_none() && policies.checkpoint.is_none() {
-                left_out.push(format!(
-                    "{name} seed {} (no policy file in {})",
-                    spec.seed,
-                    spec.dir.path().display()
-                ));
+                let config = spec.dir.read_config()?;
+                let mut kept = Vec::new();
+                for &a in &t.agents {
+                    for &m in &t.objects {
+                        let cfg = cell_config(&config, a, m, t.pair_reward)?;
+                        let r = random_in(&cfg, name)?;
+                        let row = before.iter().find(|q| {
+                            &q.policy == name
+                                && q.seed == spec.seed
+                                && q.agents == a
+                                && q.objects == m
+                                && q.episodes == t.episodes
+                        });
+                        match row {
+                            Some(q) if r.agrees_with(q) => kept.push(q.clone()),
+                            _ => break,
+                        }
+                    }
+                }
+                if kept.len() == t.agents.len() * t.objects.len() {
+                    progress(&format!(
+                        "{name} seed {}: {} cells kept from {} (no policy file)",
+                        spec.seed,
+                        kept.len(),
+                        csv_path.display()
+                    ));
+                    rows.extend(kept);
+                } else {
+                    left_out.push(format!(
+                        "{name} seed {} (no policy file in {})",
+                        spec.seed,
+                        spec.dir.path().display()
+                    ));
+                }
                 continue;
             }
             let run = spec.dir.load()?;
             for &a in &t.agents {
                 for &m in &t.objects {
                     let cfg = cell_config(&run.config, a, m, t.pair_reward)?;
-                    let scenario = cfg.scenario().cloned().ok_or_else(|| {
-                        bad("policies", format!("{name:?} is not a swarm policy"))
-                    })?;
-                    let r = match random.iter().find(|(s, _)| *s == scenario) {
-                        Some((_, r)) => *r,
-                        None => {
-                            let r = CellResult::of(&evaluate(
-                                &cfg,
-                                EvalPolicy::Random,
-                                t.episodes,
-                                t.seed,
-                            )?);
-                            random.push((scenario, r));
-                            r
-                        }
-                    };
+                    let r = random_in(&cfg, name)?;
                     let e = CellResult::of(&evaluate(
                         &cfg,
                         EvalPolicy::Deterministic(&run.policy),
@@ -186,7 +229,6 @@ pub fn run_transfer(
     }
     let out = &experiment.out;
     std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
-    let csv_path = out.join("transfer.csv");
     write_csv(&csv_path, &rows)?;
     let (mut written, md) = write_grids(experiment, &rows, &left_out)?;
     written.insert(0, csv_path);
