@@ -96,7 +96,11 @@ fn shards_and_jobs_give_the_results_of_one_plain_run() {
     // a run that was never started is marked missing
     std::fs::remove_dir_all(&plain.runs[3].dir).unwrap();
     let (_, summary) = write_report(&plain).unwrap();
-    assert!(summary.contains("Not finished: free-std seed 2 (missing)"), "{summary}");
+    assert!(summary.contains("Not finished: free-std seed 2 (missing)."), "{summary}");
+    // neighbouring seeds of one state are named as a range
+    std::fs::remove_dir_all(&plain.runs[2].dir).unwrap();
+    let (_, summary) = write_report(&plain).unwrap();
+    assert!(summary.contains("Not finished: free-std seeds 1-2 (missing)."), "{summary}");
     // a partial run whose checkpoint another swarm-bench wrote is named, and the report goes on
     let old = &plain.runs[1].dir;
     for f in ["eval.json", "policy.safetensors", "value.safetensors"] {

@@ -272,14 +272,7 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
     if criterion == Criterion::ReturnAndSpread {
         s += &segregation::preference_table(experiment, rows);
     }
-    let missing: Vec<String> = rows
-        .iter()
-        .filter(|r| r.status != RunStatus::Done)
-        .map(|r| match &r.unreadable {
-            Some(why) => format!("{} seed {} (unreadable: {why})", r.policy, r.seed),
-            None => format!("{} seed {} ({})", r.policy, r.seed, r.status.name()),
-        })
-        .collect();
+    let missing = not_finished(rows);
     if !missing.is_empty() {
         s += &format!("\nNot finished: {}.\n", missing.join(", "));
     }
@@ -293,6 +286,37 @@ pub fn summary_markdown(experiment: &Experiment, rows: &[ResultRow]) -> String {
         );
     }
     s
+}
+
+/// The runs not finished, a policy's neighbouring seeds of one state named as a range
+/// ("mlp seeds 104-110 (missing)"), so that a large experiment's list stays readable.
+fn not_finished(rows: &[ResultRow]) -> Vec<String> {
+    // (policy, state, first seed, last seed)
+    let mut groups: Vec<(&str, String, u64, u64)> = Vec::new();
+    for r in rows.iter().filter(|r| r.status != RunStatus::Done) {
+        let state = match &r.unreadable {
+            Some(why) => format!("unreadable: {why}"),
+            None => r.status.name().to_string(),
+        };
+        match groups.last_mut() {
+            Some((p, st, _, last))
+                if *p == r.policy
+                    && *st == state
+                    && r.seed == *last + 1
+                    && r.unreadable.is_none() =>
+            {
+                *last = r.seed
+            }
+            _ => groups.push((&r.policy, state, r.seed, r.seed)),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(p, state, first, last)| match first == last {
+            true => format!("{p} seed {first} ({state})"),
+            false => format!("{p} seeds {first}-{last} ({state})"),
+        })
+        .collect()
 }
 
 /// How the experiment's runs are judged: by their tasks' shared criterion.
