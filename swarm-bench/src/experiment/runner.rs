@@ -247,11 +247,12 @@ pub fn run_experiment(
         }
     }
     eprintln!(
-        "experiment {}: shard {}/{} has {} runs, {} finished, {} to do ({} at a time)",
+        "experiment {}: shard {}/{} has {} run{}, {} finished, {} to do ({} at a time)",
         experiment.params.name,
         options.shard.index,
         options.shard.count,
         summary.runs,
+        if summary.runs == 1 { "" } else { "s" },
         summary.skipped,
         todo.len(),
         options.jobs

@@ -84,10 +84,11 @@ impl ExperimentCommand {
                     ExperimentOptions { shard, jobs, stop: Some(&STOP), verbose },
                 )?;
                 eprintln!(
-                    "shard {}/{}: {} runs, {} finished now, {} before{}",
+                    "shard {}/{}: {} run{}, {} finished now, {} before{}",
                     shard.index,
                     shard.count,
                     s.runs,
+                    if s.runs == 1 { "" } else { "s" },
                     s.finished,
                     s.skipped,
                     if s.interrupted { "; stopped, checkpoints written" } else { "" }
