@@ -302,7 +302,7 @@ fn not_finished(rows: &[ResultRow]) -> Vec<String> {
             Some((p, st, _, last))
                 if *p == r.policy
                     && *st == state
-                    && r.seed == *last + 1
+                    && last.checked_add(1) == Some(r.seed)
                     && r.unreadable.is_none() =>
             {
                 *last = r.seed
